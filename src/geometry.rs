@@ -1,0 +1,116 @@
+//! Periodic cubic box and small vector helpers.
+//!
+//! Positions are kept wrapped into `[0, L)` at every step boundary; between boundaries a
+//! particle may stray outside by at most the engine's displacement bound, which the minimum
+//! image below handles exactly. With L ~ 300 an f64 position carries ~5e-14 absolute precision.
+
+/// A 3-vector of f64, plain data.
+pub type Vec3 = [f64; 3];
+
+#[inline(always)]
+pub fn dot(a: Vec3, b: Vec3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+pub fn norm2(a: Vec3) -> f64 {
+    dot(a, a)
+}
+
+#[inline(always)]
+pub fn sub(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `a + b * s`
+#[inline(always)]
+pub fn axpy(a: Vec3, b: Vec3, s: f64) -> Vec3 {
+    [a[0] + b[0] * s, a[1] + b[1] * s, a[2] + b[2] * s]
+}
+
+/// A cubic periodic box of side `length` (symbol L, in diameters).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeriodicBox {
+    /// Side L of the cube, in particle diameters.
+    pub length: f64,
+    /// 1 / L, cached.
+    pub inv_length: f64,
+}
+
+impl PeriodicBox {
+    pub fn new(length: f64) -> Self {
+        assert!(
+            length > 0.0 && length.is_finite(),
+            "box length must be positive and finite"
+        );
+        Self {
+            length,
+            inv_length: 1.0 / length,
+        }
+    }
+
+    /// The box holding `n_particles` at number density `density` (L = (N / n)^(1/3)).
+    pub fn for_density(n_particles: usize, density: f64) -> Self {
+        Self::new((n_particles as f64 / density).cbrt())
+    }
+
+    pub fn volume(&self) -> f64 {
+        self.length.powi(3)
+    }
+
+    /// Minimum-image displacement of `d` (exact for |d| up to many box lengths).
+    #[inline(always)]
+    pub fn min_image(&self, d: Vec3) -> Vec3 {
+        let l = self.length;
+        let il = self.inv_length;
+        [
+            d[0] - l * (d[0] * il).round(),
+            d[1] - l * (d[1] * il).round(),
+            d[2] - l * (d[2] * il).round(),
+        ]
+    }
+
+    /// Wrap a coordinate into `[0, L)`.
+    #[inline(always)]
+    pub fn wrap_coord(&self, x: f64) -> f64 {
+        let mut y = x - self.length * (x * self.inv_length).floor();
+        // floor() can leave y == L by rounding when x is a tiny negative number.
+        if y >= self.length {
+            y -= self.length;
+        }
+        if y < 0.0 {
+            y = 0.0;
+        }
+        y
+    }
+
+    #[inline(always)]
+    pub fn wrap(&self, r: Vec3) -> Vec3 {
+        [
+            self.wrap_coord(r[0]),
+            self.wrap_coord(r[1]),
+            self.wrap_coord(r[2]),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn min_image_picks_nearest_copy() {
+        let b = PeriodicBox::new(10.0);
+        assert_eq!(b.min_image([9.0, -9.0, 4.0]), [-1.0, 1.0, 4.0]);
+        assert_eq!(b.min_image([21.0, 0.0, 0.0]), [1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn wrap_stays_in_half_open_box() {
+        let b = PeriodicBox::new(292.4);
+        for x in [-1e-17, -292.4, 292.4, 584.8 + 1e-13, 1.5] {
+            let y = b.wrap_coord(x);
+            assert!((0.0..292.4).contains(&y), "{x} -> {y}");
+        }
+    }
+}
