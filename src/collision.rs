@@ -38,30 +38,30 @@ pub fn contact_time(dr: Vec3, dv: Vec3, sigma2: f64) -> Option<f64> {
 
 /// The same test as [`contact_time`] but only reporting roots strictly before `horizon`.
 ///
-/// This is the hot path of the predictor: most candidate pairs are rejected by the sign of `b`
-/// or by the cheap bound `gap >= 2 |b| horizon` (the root is never earlier than `gap / 2|b|`)
-/// before any square root is taken.
+/// This is the hot path of the predictor, and nearly every pair it sees misses. So it first
+/// decides *whether* the root is before the horizon without a square root or a division:
+/// with `s = sqrt(disc)`, `t < H` is `gap < H (s - b)`, i.e. `q = gap + H b < H s`, which holds
+/// when `q <= 0` and otherwise iff `q^2 < H^2 disc`. The test is evaluated with a horizon
+/// enlarged by 1e-9 (so round-off can only let a pair through, never drop one), and only
+/// then is the root computed, exactly as in [`contact_time`], and compared with the true horizon.
+/// Written with `&` rather than `&&`: the sign of `b` is a coin flip for neighbouring pairs, and
+/// selects beat mispredicted branches.
 #[inline(always)]
 pub fn contact_time_before(dr: Vec3, dv: Vec3, sigma2: f64, horizon: f64) -> Option<f64> {
     let b = dot(dr, dv);
-    if b >= 0.0 {
-        return None;
-    }
     let gap = norm2(dr) - sigma2;
-    if gap <= 0.0 {
-        return Some(0.0);
-    }
-    // The root t = gap / (-b + sqrt(disc)) is at least gap / (-2 b) because sqrt(disc) <= -b.
-    // So a pair with gap >= -2 b horizon cannot touch before the horizon.
-    if gap >= -2.0 * b * horizon {
+    let disc = b * b - norm2(dv) * gap;
+    let hl = horizon * (1.0 + 1e-9);
+    let q = gap + hl * b;
+    let maybe = (b < 0.0) & (disc >= 0.0) & ((q <= 0.0) | (q * q < hl * hl * disc));
+    if !maybe {
         return None;
     }
-    let v2 = norm2(dv);
-    let disc = b * b - v2 * gap;
-    if disc < 0.0 {
-        return None;
-    }
-    let t = gap / (-b + disc.sqrt());
+    let t = if gap <= 0.0 {
+        0.0
+    } else {
+        gap / (-b + disc.sqrt())
+    };
     (t < horizon).then_some(t)
 }
 

@@ -61,13 +61,27 @@ impl PeriodicBox {
     /// Minimum-image displacement of `d` (exact for |d| up to many box lengths).
     #[inline(always)]
     pub fn min_image(&self, d: Vec3) -> Vec3 {
-        let l = self.length;
+        self.shift_image(d, self.nearest_image(d))
+    }
+
+    /// The integer image shifts `round(d / L)` that take `d` to its minimum image (ties, at
+    /// exactly L/2, go to even; either image is a minimum there).
+    #[inline(always)]
+    pub fn nearest_image(&self, d: Vec3) -> Vec3 {
         let il = self.inv_length;
         [
-            d[0] - l * (d[0] * il).round(),
-            d[1] - l * (d[1] * il).round(),
-            d[2] - l * (d[2] * il).round(),
+            (d[0] * il).round_ties_even(),
+            (d[1] * il).round_ties_even(),
+            (d[2] * il).round_ties_even(),
         ]
+    }
+
+    /// `d - L k` for integer shifts `k`: with `k = nearest_image(d)`, the same bits as
+    /// [`Self::min_image`].
+    #[inline(always)]
+    pub fn shift_image(&self, d: Vec3, k: Vec3) -> Vec3 {
+        let l = self.length;
+        [d[0] - l * k[0], d[1] - l * k[1], d[2] - l * k[2]]
     }
 
     /// Wrap a coordinate into `[0, L)`.

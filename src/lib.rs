@@ -3,5 +3,10 @@
 //! See `README.md` for the physics, the commands and the design.
 
 pub mod collision;
+pub mod engine;
 pub mod geometry;
+pub mod init;
 pub mod philox;
+pub mod reference;
+pub mod state;
+pub mod theory;

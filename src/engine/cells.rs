@@ -1,0 +1,225 @@
+//! The cell grid of the engine: a cube of `dims^3` cells of side `width >= sigma + 2 D`,
+//! rebuilt at every (sub)step by a counting sort, so that the slots of one cell are contiguous.
+//!
+//! The guarantee it gives: every particle stays within the skin D of its *anchor* (the position
+//! it was binned at), so two particles whose anchors lie in cells that are not neighbours are
+//! at least `width - 2 D >= sigma` apart and cannot touch. A particle about to leave its skin is
+//! re-anchored and moves to another cell through the per-cell `extra` lists.
+
+use crate::geometry::{PeriodicBox, Vec3};
+use crate::state::State;
+
+/// Marks "no slot" in the linked lists.
+pub const NONE: u32 = u32::MAX;
+
+/// Cells per side must be 1 (everything is a neighbour of everything) or at least 4: with 3 the
+/// minimum image of a neighbour pair can be ambiguous, and the 13 forward neighbours alias.
+const MIN_DIMS: usize = 4;
+
+#[derive(Clone, Debug, Default)]
+pub struct CellGrid {
+    /// Cells per side.
+    pub dims: usize,
+    /// Cell side (diameters), `L / dims`.
+    pub width: f64,
+    inv_width: f64,
+    /// `start[c]..start[c + 1]` are the slots binned into cell c at the last rebuild.
+    pub start: Vec<u32>,
+    /// Cell of each slot now (changes when a particle is re-anchored).
+    pub cell_of: Vec<u32>,
+    /// Head of each cell's list of re-anchored arrivals, into `extra_nodes`.
+    extra_head: Vec<u32>,
+    /// (slot, next) nodes of the arrival lists; append-only within a step.
+    extra_nodes: Vec<(u32, u32)>,
+    /// Cells whose `extra_head` must be cleared at the next rebuild.
+    touched: Vec<u32>,
+    /// Scratch for the counting sort.
+    counts: Vec<u32>,
+}
+
+impl CellGrid {
+    /// Cell side and count for the skin `skin` (D) in `bbox`: the largest `dims` with
+    /// `L / dims >= sigma + 2 D`, or 1 if that is below [`MIN_DIMS`].
+    pub fn layout(bbox: &PeriodicBox, skin: f64) -> (usize, f64) {
+        let dims = (bbox.length / (1.0 + 2.0 * skin)).floor() as usize;
+        let dims = if dims < MIN_DIMS {
+            1
+        } else {
+            dims.min(1 << 10)
+        };
+        (dims, bbox.length / dims as f64)
+    }
+
+    /// The largest skin a box allows when everything is one cell: the minimum image stays
+    /// unambiguous while `L / 2 > sigma + 4 D`.
+    pub fn single_cell_max_skin(bbox: &PeriodicBox) -> f64 {
+        ((0.5 * bbox.length - 1.0) / 4.0).max(0.0) * 0.999
+    }
+
+    #[inline(always)]
+    pub fn ncells(&self) -> usize {
+        self.dims * self.dims * self.dims
+    }
+
+    /// Cell of a wrapped position.
+    #[inline(always)]
+    pub fn cell_index(&self, bbox: &PeriodicBox, r: Vec3) -> u32 {
+        let d = self.dims;
+        let c = |x: f64| (((bbox.wrap_coord(x)) * self.inv_width) as usize).min(d - 1);
+        ((c(r[2]) * d + c(r[1])) * d + c(r[0])) as u32
+    }
+
+    /// Set up for `n` slots with the given layout; computes the cell of every anchor and the
+    /// permutation `order` (new slot -> old slot) that sorts slots by cell, stable.
+    pub fn rebuild(
+        &mut self,
+        bbox: &PeriodicBox,
+        dims: usize,
+        anchors: &[Vec3],
+        order: &mut Vec<u32>,
+    ) {
+        self.dims = dims;
+        self.width = bbox.length / dims as f64;
+        self.inv_width = 1.0 / self.width;
+        let nc = self.ncells();
+        let n = anchors.len();
+        if self.extra_head.len() != nc {
+            self.extra_head.clear();
+            self.extra_head.resize(nc, NONE);
+            self.touched.clear();
+        } else {
+            for &c in &self.touched {
+                self.extra_head[c as usize] = NONE;
+            }
+            self.touched.clear();
+        }
+        self.extra_nodes.clear();
+        self.counts.clear();
+        self.counts.resize(nc + 1, 0);
+        self.cell_of.resize(n, 0);
+        for (k, a) in anchors.iter().enumerate() {
+            let c = self.cell_index(bbox, *a);
+            self.cell_of[k] = c;
+            self.counts[c as usize + 1] += 1;
+        }
+        for c in 0..nc {
+            self.counts[c + 1] += self.counts[c];
+        }
+        self.start.clear();
+        self.start.extend_from_slice(&self.counts);
+        order.clear();
+        order.resize(n, 0);
+        for (k, &c) in self.cell_of.iter().enumerate() {
+            let slot = &mut self.counts[c as usize];
+            order[*slot as usize] = k as u32;
+            *slot += 1;
+        }
+        // After the permutation the cell of new slot s is the cell of old slot order[s].
+        let old = std::mem::take(&mut self.cell_of);
+        self.cell_of = order.iter().map(|&o| old[o as usize]).collect();
+    }
+
+    /// Move `slot` into cell `cell` (after a re-anchoring).
+    pub fn move_to(&mut self, slot: u32, cell: u32) {
+        if self.cell_of[slot as usize] == cell {
+            return;
+        }
+        self.cell_of[slot as usize] = cell;
+        let head = self.extra_head[cell as usize];
+        if head == NONE {
+            self.touched.push(cell);
+        }
+        self.extra_nodes.push((slot, head));
+        self.extra_head[cell as usize] = (self.extra_nodes.len() - 1) as u32;
+    }
+
+    /// Calls `f(slot)` for every slot now in cell `c` (a re-anchored slot that came back to a
+    /// cell it had left may be visited twice; callers only take minima, so that is harmless).
+    #[inline(always)]
+    pub fn for_each_in_cell(&self, c: u32, mut f: impl FnMut(u32)) {
+        let (s, e) = (self.start[c as usize], self.start[c as usize + 1]);
+        for k in s..e {
+            if self.cell_of[k as usize] == c {
+                f(k);
+            }
+        }
+        let mut node = self.extra_head[c as usize];
+        while node != NONE {
+            let (slot, next) = self.extra_nodes[node as usize];
+            if self.cell_of[slot as usize] == c {
+                f(slot);
+            }
+            node = next;
+        }
+    }
+
+    /// Coordinates of cell `c`.
+    #[inline(always)]
+    pub fn coords(&self, c: u32) -> [usize; 3] {
+        let d = self.dims;
+        let c = c as usize;
+        [c % d, (c / d) % d, c / (d * d)]
+    }
+
+    /// The 27 cells around the cell at `xyz` (just that cell when dims == 1), in base-3 order
+    /// of the offsets (dx, dy, dz) in {-1, 0, 1}, dx fastest; the centre is entry 13, and the
+    /// entries 14..27 are the 13 "forward" neighbours (half shell): every unordered pair of
+    /// neighbouring cells is (c, forward neighbour of c) for exactly one c.
+    #[inline(always)]
+    pub fn neighbours_at(&self, xyz: [usize; 3]) -> ([u32; 27], usize) {
+        let d = self.dims;
+        let mut out = [0u32; 27];
+        if d == 1 {
+            return (out, 1);
+        }
+        let axis = |x: usize| {
+            [
+                if x == 0 { d - 1 } else { x - 1 },
+                x,
+                if x + 1 == d { 0 } else { x + 1 },
+            ]
+        };
+        let (xs, ys, zs) = (axis(xyz[0]), axis(xyz[1]), axis(xyz[2]));
+        let mut k = 0;
+        for z in zs {
+            for y in ys {
+                let row = (z * d + y) * d;
+                for x in xs {
+                    out[k] = (row + x) as u32;
+                    k += 1;
+                }
+            }
+        }
+        (out, 27)
+    }
+
+    /// [`Self::neighbours_at`] of cell `c`.
+    #[inline(always)]
+    pub fn neighbours(&self, c: u32) -> ([u32; 27], usize) {
+        self.neighbours_at(self.coords(c))
+    }
+}
+
+/// Smallest pair distance of a synchronised state, by a fresh unit-width cell list.
+pub fn min_pair_distance(state: &State) -> f64 {
+    let bbox = state.bbox;
+    let mut grid = CellGrid::default();
+    let (dims, _) = CellGrid::layout(&bbox, 0.5);
+    let mut order = Vec::new();
+    grid.rebuild(&bbox, dims, &state.pos, &mut order);
+    let mut best = f64::INFINITY;
+    for s in 0..state.len() as u32 {
+        let i = order[s as usize] as usize;
+        let (cells, count) = grid.neighbours(grid.cell_of[s as usize]);
+        for &c in &cells[..count] {
+            grid.for_each_in_cell(c, |t| {
+                let j = order[t as usize] as usize;
+                if j != i {
+                    let d = bbox.min_image(crate::geometry::sub(state.pos[i], state.pos[j]));
+                    best = best.min(crate::geometry::norm2(d));
+                }
+            });
+        }
+    }
+    best.sqrt()
+}

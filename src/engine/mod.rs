@@ -1,0 +1,555 @@
+//! The event-driven engine: advances a synchronised [`State`] exactly from t to t + h.
+//!
+//! Design (performance.md; DynamO's split of prediction and execution):
+//! - A step `[t, t + h]` is cut into substeps short enough that a particle at `skin_speeds`
+//!   times the rms speed moves at most the skin D (`max_skin`) in one.
+//! - At each substep start the cell grid is rebuilt with cells of side `>= sigma + 2 D`, the slots
+//!   are reordered by cell, and every particle's earliest event *before the substep's end* is
+//!   found by one half-shell sweep. No cell-crossing events exist: the only bookkeeping event is
+//!   the rare *escape* of a particle that reaches the edge of its skin (faster than assumed, or
+//!   sped up by a collision), which re-anchors it into its new cell.
+//! - One pending event per particle in a binary heap with lazy invalidation by counters.
+//! - Positions are streamed lazily; only collisions and the step end move them (escapes and
+//!   substep boundaries do not), so the arithmetic is the same as the brute-force reference's.
+//!
+//! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
+
+pub mod cells;
+mod events;
+pub mod predict;
+
+use std::collections::BinaryHeap;
+
+use crate::collision::{collide, escape_time};
+use crate::geometry::{Vec3, axpy, sub};
+use crate::state::State;
+use cells::{CellGrid, NONE};
+use events::{ESCAPE, Event};
+use predict::{pair_time, stream};
+
+/// Parameters of the engine.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EngineConfig {
+    /// Normal coefficient of restitution e, in (0, 1]. Default 1 (elastic).
+    pub restitution: f64,
+    /// Skin D bound in diameters. Larger skins mean wider cells (more candidates per
+    /// prediction) but longer substeps; 1.0 (cells of ~3 diameters) is where the elastic
+    /// benchmark is fastest at n = 0.02.
+    pub max_skin: f64,
+    /// The speed, in units of the rms speed, that may cross the skin in one substep without an
+    /// escape event. 2 leaves ~0.7% of a Maxwellian gas escaping per full-length substep.
+    pub skin_speeds: f64,
+    /// Inelastic-collapse guard: more than this many collisions per particle in one substep
+    /// (where ~0.1 are expected) stops the run with [`EngineError::InelasticCollapse`].
+    pub collapse_limit: f64,
+    /// Threads for the prediction sweep (1 = the sequential half-shell sweep).
+    pub threads: usize,
+    /// Record every collision (time, ids) for tests.
+    pub record_collisions: bool,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        Self {
+            restitution: 1.0,
+            max_skin: 1.0,
+            skin_speeds: 2.0,
+            collapse_limit: 1000.0,
+            threads: 1,
+            record_collisions: false,
+        }
+    }
+}
+
+/// Why the engine stopped.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum EngineError {
+    #[error(
+        "inelastic collapse at t = {time:.6e}: {collisions} collisions among {n} particles within one substep of length {substep:.3e} (more than {limit} per particle); raise the restitution coefficient, lower the density, or enable a collapse guard"
+    )]
+    InelasticCollapse {
+        time: f64,
+        collisions: u64,
+        n: usize,
+        substep: f64,
+        limit: f64,
+    },
+    #[error("the box (L = {length}) is too small for hard spheres of diameter 1: it needs L > 2")]
+    BoxTooSmall { length: f64 },
+    #[error("a velocity is not finite (slot {slot}): the state is corrupt")]
+    NonFiniteVelocity { slot: usize },
+}
+
+/// One collision, for tests: time and the two permanent ids (smaller first).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CollisionRecord {
+    pub time: f64,
+    pub ids: (u32, u32),
+}
+
+/// Counters of the work done, cumulative over the engine's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EngineStats {
+    pub substeps: u64,
+    pub collisions: u64,
+    pub escapes: u64,
+    /// Popped events whose partner had changed (re-predicted) or whose owner had (discarded).
+    pub stale_events: u64,
+    pub pair_tests: u64,
+}
+
+/// The engine: configuration and scratch space, no physical state of its own.
+#[derive(Debug, Default)]
+pub struct Engine {
+    pub config: EngineConfig,
+    pub stats: EngineStats,
+    pub log: Vec<CollisionRecord>,
+    grid: CellGrid,
+    t_loc: Vec<f64>,
+    anchor: Vec<Vec3>,
+    counter: Vec<u32>,
+    best_t: Vec<f64>,
+    best_p: Vec<u32>,
+    order: Vec<u32>,
+    scratch_v: Vec<Vec3>,
+    scratch_u: Vec<u32>,
+    scratch_t: Vec<f64>,
+    heap: BinaryHeap<Event>,
+    skin: f64,
+    pool: Option<rayon::ThreadPool>,
+}
+
+/// What one substep sees: the end of its window and the live skin.
+#[derive(Clone, Copy)]
+struct Window {
+    end: f64,
+    skin: f64,
+}
+
+impl Engine {
+    pub fn new(config: EngineConfig) -> Self {
+        let pool = (config.threads > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(config.threads)
+                .build()
+                .expect("rayon thread pool")
+        });
+        Self {
+            config,
+            pool,
+            ..Default::default()
+        }
+    }
+
+    /// Advance `state` exactly from `state.time` to `state.time + h`, processing every collision
+    /// in time order; on return every particle is synchronised at the new time and wrapped.
+    pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        assert!(
+            h >= 0.0 && h.is_finite(),
+            "step length must be finite and >= 0"
+        );
+        let n = state.len();
+        if state.bbox.length <= 2.0 {
+            return Err(EngineError::BoxTooSmall {
+                length: state.bbox.length,
+            });
+        }
+        let t_start = state.time;
+        let t_final = t_start + h;
+        self.t_loc.clear();
+        self.t_loc.resize(n, t_start);
+        let mut now = t_start;
+        while now < t_final && n > 1 {
+            let win = self.plan_substep(state, now, t_final)?;
+            self.rebuild(state, now, win);
+            self.sweep(state, now, win);
+            self.run_events(state, now, win)?;
+            self.stats.substeps += 1;
+            now = win.end;
+        }
+        for (k, p) in state.pos.iter_mut().enumerate() {
+            *p = state
+                .bbox
+                .wrap(axpy(*p, state.vel[k], t_final - self.t_loc[k]));
+        }
+        state.time = t_final;
+        Ok(())
+    }
+
+    /// Choose the substep's end and skin from the rms speed.
+    fn plan_substep(
+        &mut self,
+        state: &State,
+        now: f64,
+        t_final: f64,
+    ) -> Result<Window, EngineError> {
+        let bbox = state.bbox;
+        let mut sum_v2 = 0.0;
+        for (slot, v) in state.vel.iter().enumerate() {
+            let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            if !v2.is_finite() {
+                return Err(EngineError::NonFiniteVelocity { slot });
+            }
+            sum_v2 += v2;
+        }
+        let v_rms = (sum_v2 / state.len() as f64).sqrt();
+        let (dims_max, _) = CellGrid::layout(&bbox, self.config.max_skin);
+        let skin_cap = if dims_max == 1 {
+            self.config
+                .max_skin
+                .min(CellGrid::single_cell_max_skin(&bbox))
+        } else {
+            self.config.max_skin
+        };
+        let remaining = t_final - now;
+        let speed = self.config.skin_speeds * v_rms;
+        let mut h_sub = if speed > 0.0 {
+            skin_cap / speed
+        } else {
+            remaining
+        };
+        // Split what is left evenly rather than leaving a sliver of a last substep.
+        if h_sub < remaining {
+            h_sub = remaining / (remaining / h_sub).ceil();
+        }
+        let end = if h_sub >= remaining {
+            t_final
+        } else {
+            now + h_sub
+        };
+        let wanted = (speed * (end - now)).min(skin_cap);
+        let (dims, width) = CellGrid::layout(&bbox, wanted);
+        // Use all the room the integer cell count leaves, less a hair for round-off.
+        let skin = if dims == 1 {
+            CellGrid::single_cell_max_skin(&bbox)
+        } else {
+            0.5 * (width - 1.0) - 1e-9
+        };
+        self.grid.dims = dims;
+        Ok(Window { end, skin })
+    }
+
+    /// Anchor every particle where it is now, bin, and reorder all slots by cell.
+    fn rebuild(&mut self, state: &mut State, now: f64, win: Window) {
+        let n = state.len();
+        self.skin = win.skin;
+        self.anchor.clear();
+        self.anchor
+            .extend((0..n).map(|k| axpy(state.pos[k], state.vel[k], now - self.t_loc[k])));
+        let dims = self.grid.dims;
+        self.grid
+            .rebuild(&state.bbox, dims, &self.anchor, &mut self.order);
+        permute(&mut state.pos, &self.order, &mut self.scratch_v);
+        permute(&mut state.vel, &self.order, &mut self.scratch_v);
+        permute(&mut self.anchor, &self.order, &mut self.scratch_v);
+        permute(&mut state.id, &self.order, &mut self.scratch_u);
+        permute(&mut self.t_loc, &self.order, &mut self.scratch_t);
+        self.counter.clear();
+        self.counter.resize(n, 0);
+        self.heap.clear();
+    }
+
+    /// Earliest event of every slot before the window's end, then the heap.
+    fn sweep(&mut self, state: &State, now: f64, win: Window) {
+        let n = state.len();
+        self.best_t.clear();
+        self.best_p.clear();
+        for v in &state.vel {
+            let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let te = now + win.skin / speed;
+            if te < win.end {
+                self.best_t.push(te);
+                self.best_p.push(ESCAPE);
+            } else {
+                self.best_t.push(win.end);
+                self.best_p.push(NONE);
+            }
+        }
+        if self.pool.is_some() {
+            self.sweep_parallel(state, now);
+        } else {
+            self.sweep_half_shell(state, now);
+        }
+        let mut events = std::mem::take(&mut self.heap).into_vec();
+        events.clear();
+        for k in 0..n {
+            if self.best_p[k] != NONE {
+                events.push(Event {
+                    time: self.best_t[k].max(now),
+                    owner: k as u32,
+                    partner: self.best_p[k],
+                    owner_count: 0,
+                    partner_count: 0,
+                });
+            }
+        }
+        self.heap = BinaryHeap::from(events);
+    }
+
+    /// Each unordered pair of neighbouring slots once (cell, then the 13 forward cells).
+    fn sweep_half_shell(&mut self, state: &State, now: f64) {
+        let grid = &self.grid;
+        let mut pairs = PairSweep {
+            bbox: state.bbox,
+            now,
+            pos: &state.pos,
+            vel: &state.vel,
+            t_loc: &self.t_loc,
+            best_t: &mut self.best_t,
+            best_p: &mut self.best_p,
+            tests: 0,
+        };
+        let d = grid.dims;
+        let mut c = 0usize;
+        for z in 0..d {
+            for y in 0..d {
+                for x in 0..d {
+                    let (s, e) = (grid.start[c] as usize, grid.start[c + 1] as usize);
+                    c += 1;
+                    if s == e {
+                        continue;
+                    }
+                    for a in s..e {
+                        for b in a + 1..e {
+                            pairs.test(a, b);
+                        }
+                    }
+                    let (cells, count) = grid.neighbours_at([x, y, z]);
+                    let forward = if count == 27 {
+                        &cells[14..]
+                    } else {
+                        &cells[..0]
+                    };
+                    for &c2 in forward {
+                        let (s2, e2) = (
+                            grid.start[c2 as usize] as usize,
+                            grid.start[c2 as usize + 1] as usize,
+                        );
+                        for a in s..e {
+                            for b in s2..e2 {
+                                pairs.test(a, b);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.stats.pair_tests += pairs.tests;
+    }
+
+    /// Every slot against its full neighbourhood, slots split among the pool's threads.
+    fn sweep_parallel(&mut self, state: &State, now: f64) {
+        use rayon::prelude::*;
+        let grid = &self.grid;
+        let t_loc = &self.t_loc;
+        let pool = self.pool.as_ref().expect("pool");
+        let chunk = 4096;
+        pool.install(|| {
+            self.best_t
+                .par_chunks_mut(chunk)
+                .zip(self.best_p.par_chunks_mut(chunk))
+                .enumerate()
+                .for_each(|(ci, (bt, bp))| {
+                    for (off, (bt, bp)) in bt.iter_mut().zip(bp.iter_mut()).enumerate() {
+                        let a = ci * chunk + off;
+                        let (cells, count) = grid.neighbours(grid.cell_of[a]);
+                        for &c in &cells[..count] {
+                            let (s, e) = (
+                                grid.start[c as usize] as usize,
+                                grid.start[c as usize + 1] as usize,
+                            );
+                            for b in s..e {
+                                if b == a {
+                                    continue;
+                                }
+                                if let Some(tc) = pair_time(
+                                    &state.bbox,
+                                    state.pos[a],
+                                    state.vel[a],
+                                    t_loc[a],
+                                    state.pos[b],
+                                    state.vel[b],
+                                    t_loc[b],
+                                    now,
+                                    *bt,
+                                ) {
+                                    if tc < *bt {
+                                        *bt = tc;
+                                        *bp = b as u32;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                })
+        });
+    }
+
+    /// Pop and execute events until the window's end.
+    fn run_events(&mut self, state: &mut State, now: f64, win: Window) -> Result<(), EngineError> {
+        let n = state.len();
+        let e = self.config.restitution;
+        let limit = (self.config.collapse_limit * n as f64) as u64;
+        let mut collisions = 0u64;
+        while let Some(ev) = self.heap.pop() {
+            let i = ev.owner as usize;
+            if self.counter[i] != ev.owner_count {
+                self.stats.stale_events += 1;
+                continue;
+            }
+            if ev.partner == ESCAPE {
+                self.stats.escapes += 1;
+                let a = axpy(state.pos[i], state.vel[i], ev.time - self.t_loc[i]);
+                self.anchor[i] = a;
+                let cell = self.grid.cell_index(&state.bbox, a);
+                self.grid.move_to(i as u32, cell);
+                self.predict(state, i, ev.time, win);
+                continue;
+            }
+            let j = ev.partner as usize;
+            if self.counter[j] != ev.partner_count {
+                self.stats.stale_events += 1;
+                self.predict(state, i, ev.time, win);
+                continue;
+            }
+            let t = ev.time;
+            stream(&mut state.pos[i], state.vel[i], &mut self.t_loc[i], t);
+            stream(&mut state.pos[j], state.vel[j], &mut self.t_loc[j], t);
+            let dr = state.bbox.min_image(sub(state.pos[i], state.pos[j]));
+            let (vi, vj) = pair_mut(&mut state.vel, i, j);
+            state.energy_dissipated += collide(vi, vj, dr, e);
+            state.collisions += 1;
+            collisions += 1;
+            self.stats.collisions += 1;
+            self.counter[i] = self.counter[i].wrapping_add(1);
+            self.counter[j] = self.counter[j].wrapping_add(1);
+            if self.config.record_collisions {
+                let (a, b) = (state.id[i], state.id[j]);
+                self.log.push(CollisionRecord {
+                    time: t,
+                    ids: (a.min(b), a.max(b)),
+                });
+            }
+            if collisions > limit {
+                return Err(EngineError::InelasticCollapse {
+                    time: t,
+                    collisions,
+                    n,
+                    substep: win.end - now,
+                    limit: self.config.collapse_limit,
+                });
+            }
+            self.predict(state, i, t, win);
+            self.predict(state, j, t, win);
+        }
+        Ok(())
+    }
+
+    /// Find slot i's earliest event from `now` and push it.
+    fn predict(&mut self, state: &State, i: usize, now: f64, win: Window) {
+        let (pos, vel, t_loc) = (&state.pos, &state.vel, &self.t_loc);
+        let mut best_t = win.end;
+        let mut best_p = NONE;
+        let d = sub(axpy(pos[i], vel[i], now - t_loc[i]), self.anchor[i]);
+        let te = now + escape_time(d, vel[i], self.skin);
+        if te < best_t {
+            best_t = te;
+            best_p = ESCAPE;
+        }
+        let mut tests = 0u64;
+        let (cells, count) = self.grid.neighbours(self.grid.cell_of[i]);
+        for &c in &cells[..count] {
+            self.grid.for_each_in_cell(c, |k| {
+                let k = k as usize;
+                if k == i {
+                    return;
+                }
+                tests += 1;
+                if let Some(tc) = pair_time(
+                    &state.bbox,
+                    pos[i],
+                    vel[i],
+                    t_loc[i],
+                    pos[k],
+                    vel[k],
+                    t_loc[k],
+                    now,
+                    best_t,
+                ) {
+                    let tc = tc.max(now);
+                    if tc < best_t {
+                        best_t = tc;
+                        best_p = k as u32;
+                    }
+                }
+            });
+        }
+        self.stats.pair_tests += tests;
+        if best_p != NONE {
+            let partner_count = if best_p == ESCAPE {
+                0
+            } else {
+                self.counter[best_p as usize]
+            };
+            self.heap.push(Event {
+                time: best_t,
+                owner: i as u32,
+                partner: best_p,
+                owner_count: self.counter[i],
+                partner_count,
+            });
+        }
+    }
+}
+
+/// The half-shell sweep's view of the slots: each test updates both slots' earliest event.
+struct PairSweep<'a> {
+    bbox: crate::geometry::PeriodicBox,
+    now: f64,
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    t_loc: &'a [f64],
+    best_t: &'a mut [f64],
+    best_p: &'a mut [u32],
+    tests: u64,
+}
+
+impl PairSweep<'_> {
+    #[inline(always)]
+    fn test(&mut self, a: usize, b: usize) {
+        self.tests += 1;
+        let horizon = self.best_t[a].max(self.best_t[b]);
+        let (p, v, t) = (self.pos, self.vel, self.t_loc);
+        if let Some(tc) = pair_time(
+            &self.bbox, p[a], v[a], t[a], p[b], v[b], t[b], self.now, horizon,
+        ) {
+            if tc < self.best_t[a] {
+                self.best_t[a] = tc;
+                self.best_p[a] = b as u32;
+            }
+            if tc < self.best_t[b] {
+                self.best_t[b] = tc;
+                self.best_p[b] = a as u32;
+            }
+        }
+    }
+}
+
+/// Two distinct mutable elements of a slice.
+fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    assert_ne!(i, j);
+    if i < j {
+        let (a, b) = v.split_at_mut(j);
+        (&mut a[i], &mut b[0])
+    } else {
+        let (a, b) = v.split_at_mut(i);
+        (&mut b[0], &mut a[j])
+    }
+}
+
+/// `v[new] = v[order[new]]`, through a reusable scratch buffer.
+fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
+    scratch.clear();
+    scratch.extend(order.iter().map(|&o| v[o as usize]));
+    std::mem::swap(v, scratch);
+}

@@ -1,0 +1,99 @@
+//! Plain particle data: what a run *is* at a step boundary, nothing about how it is advanced.
+
+use crate::geometry::{PeriodicBox, Vec3};
+
+/// The state of N identical hard spheres (m = 1, sigma = 1) in a periodic cube, synchronised:
+/// every position is the position at `time`.
+///
+/// The arrays are parallel and indexed by *slot*. The engine reorders slots by cell at every
+/// rebuild for memory locality, so a particle's permanent label is `id[slot]`, which also keys
+/// its noise (see [`crate::philox`]). Observables are sums over slots and do not care.
+#[derive(Clone, Debug, PartialEq)]
+pub struct State {
+    /// The periodic box (side L in diameters).
+    pub bbox: PeriodicBox,
+    /// Positions, wrapped into `[0, L)^3`.
+    pub pos: Vec<Vec3>,
+    /// Velocities.
+    pub vel: Vec<Vec3>,
+    /// Permanent particle labels, `0..N` in some order.
+    pub id: Vec<u32>,
+    /// Simulated time t.
+    pub time: f64,
+    /// Collisions processed since the counters were last reset (tau = 2 collisions / N).
+    pub collisions: u64,
+    /// Kinetic energy dissipated by collisions since the counters were last reset (m = 1).
+    pub energy_dissipated: f64,
+}
+
+impl State {
+    /// Number of particles N.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Number density n = N / L^3.
+    pub fn density(&self) -> f64 {
+        self.len() as f64 / self.bbox.volume()
+    }
+
+    /// tau: mean number of collisions per particle, `2 * collisions / N`.
+    pub fn tau(&self) -> f64 {
+        2.0 * self.collisions as f64 / self.len() as f64
+    }
+
+    /// Total kinetic energy `sum v^2 / 2` (m = 1), summed in slot order.
+    pub fn kinetic_energy(&self) -> f64 {
+        0.5 * self
+            .vel
+            .iter()
+            .map(|v| v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            .sum::<f64>()
+    }
+
+    /// Granular temperature T = <v^2> / 3 (d = 3, m = 1).
+    pub fn temperature(&self) -> f64 {
+        2.0 * self.kinetic_energy() / (3.0 * self.len() as f64)
+    }
+
+    /// Total momentum `sum v`.
+    pub fn momentum(&self) -> Vec3 {
+        let mut p = [0.0; 3];
+        for v in &self.vel {
+            for k in 0..3 {
+                p[k] += v[k];
+            }
+        }
+        p
+    }
+
+    /// Subtract the mean velocity from every particle (the centre-of-mass reset).
+    pub fn remove_mean_velocity(&mut self) {
+        let p = self.momentum();
+        let inv_n = 1.0 / self.len() as f64;
+        let mean = [p[0] * inv_n, p[1] * inv_n, p[2] * inv_n];
+        for v in &mut self.vel {
+            for k in 0..3 {
+                v[k] -= mean[k];
+            }
+        }
+    }
+
+    /// Multiply every velocity by `s` (free-cooling rescale; time runs 1/s faster after it).
+    pub fn scale_velocities(&mut self, s: f64) {
+        for v in &mut self.vel {
+            for c in v.iter_mut() {
+                *c *= s;
+            }
+        }
+    }
+
+    /// Smallest pair distance in units of sigma, by cells (tests and diagnostics; O(N)).
+    pub fn min_pair_distance(&self) -> f64 {
+        crate::engine::cells::min_pair_distance(self)
+    }
+}
