@@ -2,6 +2,7 @@
 //!
 //! See `README.md` for the physics, the commands and the design.
 
+pub mod bench;
 pub mod collision;
 pub mod engine;
 pub mod geometry;

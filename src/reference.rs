@@ -81,10 +81,9 @@ impl ReferenceEngine {
                 ids: (ia.min(ib), ia.max(ib)),
             });
         }
-        for k in 0..n {
-            state.pos[k] = state
-                .bbox
-                .wrap(axpy(state.pos[k], state.vel[k], t_final - t_loc[k]));
+        let bbox = state.bbox;
+        for ((p, v), t) in state.pos.iter_mut().zip(&state.vel).zip(&t_loc) {
+            *p = bbox.wrap(axpy(*p, *v, t_final - t));
         }
         state.time = t_final;
     }

@@ -193,10 +193,103 @@ impl CellGrid {
         (out, 27)
     }
 
+    /// Slot ranges of the cells `x - 1 ..= x + 1` of row `(y, z)` as binned at the last rebuild:
+    /// one range, or two where the row wraps. Three neighbouring cells of a row are contiguous
+    /// slots, so a sweep loads 2 bounds per row instead of 6 (and stays in cache as x advances).
+    #[inline(always)]
+    fn row_ranges(&self, x: usize, y: usize, z: usize, out: &mut SlotRanges) {
+        let d = self.dims;
+        let base = (z * d + y) * d;
+        let st = |k: usize| self.start[base + k];
+        if x == 0 {
+            out.push(st(0), st(2));
+            out.push(st(d - 1), st(d));
+        } else if x + 1 == d {
+            out.push(st(d - 2), st(d));
+            out.push(st(0), st(1));
+        } else {
+            out.push(st(x - 1), st(x + 2));
+        }
+    }
+
+    /// The slots of the 13 forward neighbour cells of cell `(x, y, z)` (half shell), as ranges:
+    /// cell x + 1 of the own row, row y + 1 of the own plane, and the 3 rows of plane z + 1.
+    /// Empty when dims == 1.
+    #[inline(always)]
+    pub fn forward_ranges(&self, [x, y, z]: [usize; 3]) -> SlotRanges {
+        let mut out = SlotRanges::default();
+        let d = self.dims;
+        if d == 1 {
+            return out;
+        }
+        let base = (z * d + y) * d;
+        let xp = if x + 1 == d { 0 } else { x + 1 };
+        out.push(self.start[base + xp], self.start[base + xp + 1]);
+        let (ym, yp) = (
+            if y == 0 { d - 1 } else { y - 1 },
+            if y + 1 == d { 0 } else { y + 1 },
+        );
+        let zp = if z + 1 == d { 0 } else { z + 1 };
+        self.row_ranges(x, yp, z, &mut out);
+        for yy in [ym, y, yp] {
+            self.row_ranges(x, yy, zp, &mut out);
+        }
+        out
+    }
+
+    /// The slots of all 27 neighbour cells of cell `(x, y, z)` as binned at the last rebuild
+    /// (the cell itself included), as ranges: 9 rows. The whole grid when dims == 1.
+    #[inline(always)]
+    pub fn neighbour_ranges(&self, [x, y, z]: [usize; 3]) -> SlotRanges {
+        let mut out = SlotRanges::default();
+        let d = self.dims;
+        if d == 1 {
+            out.push(self.start[0], self.start[1]);
+            return out;
+        }
+        let (ym, yp) = (
+            if y == 0 { d - 1 } else { y - 1 },
+            if y + 1 == d { 0 } else { y + 1 },
+        );
+        let (zm, zp) = (
+            if z == 0 { d - 1 } else { z - 1 },
+            if z + 1 == d { 0 } else { z + 1 },
+        );
+        for zz in [zm, z, zp] {
+            for yy in [ym, y, yp] {
+                self.row_ranges(x, yy, zz, &mut out);
+            }
+        }
+        out
+    }
+
     /// [`Self::neighbours_at`] of cell `c`.
     #[inline(always)]
     pub fn neighbours(&self, c: u32) -> ([u32; 27], usize) {
         self.neighbours_at(self.coords(c))
+    }
+}
+
+/// Up to 18 half-open slot ranges (9 rows, each split at most once by the periodic wrap).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SlotRanges {
+    ranges: [(u32, u32); 18],
+    len: usize,
+}
+
+impl SlotRanges {
+    #[inline(always)]
+    fn push(&mut self, start: u32, end: u32) {
+        if start < end {
+            self.ranges[self.len] = (start, end);
+            self.len += 1;
+        }
+    }
+
+    /// The non-empty ranges.
+    #[inline(always)]
+    pub fn as_slice(&self) -> &[(u32, u32)] {
+        &self.ranges[..self.len]
     }
 }
 

@@ -25,7 +25,7 @@ use crate::geometry::{Vec3, axpy, sub};
 use crate::state::State;
 use cells::{CellGrid, NONE};
 use events::{ESCAPE, Event};
-use predict::{pair_time, stream};
+use predict::{pair_time, pair_time_synchronised, stream};
 
 /// Parameters of the engine.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,6 +39,9 @@ pub struct EngineConfig {
     /// The speed, in units of the rms speed, that may cross the skin in one substep without an
     /// escape event. 2 leaves ~0.7% of a Maxwellian gas escaping per full-length substep.
     pub skin_speeds: f64,
+    /// Smallest cell side (diameters). Cells narrower than the skin needs cost more in cell
+    /// bookkeeping than they save in pair tests; see `granular bench engine`.
+    pub min_cell_width: f64,
     /// Inelastic-collapse guard: more than this many collisions per particle in one substep
     /// (where ~0.1 are expected) stops the run with [`EngineError::InelasticCollapse`].
     pub collapse_limit: f64,
@@ -54,6 +57,7 @@ impl Default for EngineConfig {
             restitution: 1.0,
             max_skin: 1.0,
             skin_speeds: 2.0,
+            min_cell_width: 2.0,
             collapse_limit: 1000.0,
             threads: 1,
             record_collisions: false,
@@ -217,7 +221,9 @@ impl Engine {
         } else {
             now + h_sub
         };
-        let wanted = (speed * (end - now)).min(skin_cap);
+        let wanted = (speed * (end - now))
+            .max(0.5 * (self.config.min_cell_width - 1.0))
+            .min(skin_cap);
         let (dims, width) = CellGrid::layout(&bbox, wanted);
         // Use all the room the integer cell count leaves, less a hair for round-off.
         let skin = if dims == 1 {
@@ -268,7 +274,11 @@ impl Engine {
         if self.pool.is_some() {
             self.sweep_parallel(state, now);
         } else {
-            self.sweep_half_shell(state, now);
+            if self.t_loc.iter().all(|&t| t == now) {
+                self.sweep_half_shell::<true>(state, now);
+            } else {
+                self.sweep_half_shell::<false>(state, now);
+            }
         }
         let mut events = std::mem::take(&mut self.heap).into_vec();
         events.clear();
@@ -287,7 +297,8 @@ impl Engine {
     }
 
     /// Each unordered pair of neighbouring slots once (cell, then the 13 forward cells).
-    fn sweep_half_shell(&mut self, state: &State, now: f64) {
+    /// `SYNCED`: every slot's local time is `now` (the first substep of a step).
+    fn sweep_half_shell<const SYNCED: bool>(&mut self, state: &State, now: f64) {
         let grid = &self.grid;
         let mut pairs = PairSweep {
             bbox: state.bbox,
@@ -309,25 +320,14 @@ impl Engine {
                     if s == e {
                         continue;
                     }
+                    let forward = grid.forward_ranges([x, y, z]);
                     for a in s..e {
                         for b in a + 1..e {
-                            pairs.test(a, b);
+                            pairs.test::<SYNCED>(a, b);
                         }
-                    }
-                    let (cells, count) = grid.neighbours_at([x, y, z]);
-                    let forward = if count == 27 {
-                        &cells[14..]
-                    } else {
-                        &cells[..0]
-                    };
-                    for &c2 in forward {
-                        let (s2, e2) = (
-                            grid.start[c2 as usize] as usize,
-                            grid.start[c2 as usize + 1] as usize,
-                        );
-                        for a in s..e {
-                            for b in s2..e2 {
-                                pairs.test(a, b);
+                        for &(s2, e2) in forward.as_slice() {
+                            for b in s2 as usize..e2 as usize {
+                                pairs.test::<SYNCED>(a, b);
                             }
                         }
                     }
@@ -352,17 +352,15 @@ impl Engine {
                 .for_each(|(ci, (bt, bp))| {
                     for (off, (bt, bp)) in bt.iter_mut().zip(bp.iter_mut()).enumerate() {
                         let a = ci * chunk + off;
-                        let (cells, count) = grid.neighbours(grid.cell_of[a]);
-                        for &c in &cells[..count] {
-                            let (s, e) = (
-                                grid.start[c as usize] as usize,
-                                grid.start[c as usize + 1] as usize,
-                            );
-                            for b in s..e {
+                        for &(s, e) in grid
+                            .neighbour_ranges(grid.coords(grid.cell_of[a]))
+                            .as_slice()
+                        {
+                            for b in s as usize..e as usize {
                                 if b == a {
                                     continue;
                                 }
-                                if let Some(tc) = pair_time(
+                                let hit = pair_time(
                                     &state.bbox,
                                     state.pos[a],
                                     state.vel[a],
@@ -372,11 +370,11 @@ impl Engine {
                                     t_loc[b],
                                     now,
                                     *bt,
-                                ) {
-                                    if tc < *bt {
-                                        *bt = tc;
-                                        *bp = b as u32;
-                                    }
+                                );
+                                // pair_time only reports times before the horizon *bt.
+                                if let Some(tc) = hit {
+                                    *bt = tc;
+                                    *bp = b as u32;
                                 }
                             }
                         }
@@ -516,13 +514,18 @@ struct PairSweep<'a> {
 
 impl PairSweep<'_> {
     #[inline(always)]
-    fn test(&mut self, a: usize, b: usize) {
+    fn test<const SYNCED: bool>(&mut self, a: usize, b: usize) {
         self.tests += 1;
         let horizon = self.best_t[a].max(self.best_t[b]);
         let (p, v, t) = (self.pos, self.vel, self.t_loc);
-        if let Some(tc) = pair_time(
-            &self.bbox, p[a], v[a], t[a], p[b], v[b], t[b], self.now, horizon,
-        ) {
+        let hit = if SYNCED {
+            pair_time_synchronised(&self.bbox, p[a], v[a], p[b], v[b], self.now, horizon)
+        } else {
+            pair_time(
+                &self.bbox, p[a], v[a], t[a], p[b], v[b], t[b], self.now, horizon,
+            )
+        };
+        if let Some(tc) = hit {
             if tc < self.best_t[a] {
                 self.best_t[a] = tc;
                 self.best_p[a] = b as u32;

@@ -45,3 +45,21 @@ pub fn stream(pos: &mut Vec3, vel: Vec3, t_loc: &mut f64, t: f64) {
     *pos = axpy(*pos, vel, t - *t_loc);
     *t_loc = t;
 }
+
+/// [`pair_time`] for two particles both synchronised at `now` (every slot at the first
+/// substep of a step, the hot path of a kicked run): the streaming terms vanish exactly, so
+/// this gives the same bits with a third of the arithmetic.
+#[inline(always)]
+pub fn pair_time_synchronised(
+    bbox: &PeriodicBox,
+    pos_i: Vec3,
+    vel_i: Vec3,
+    pos_j: Vec3,
+    vel_j: Vec3,
+    now: f64,
+    horizon: f64,
+) -> Option<f64> {
+    let dr = bbox.min_image(sub(pos_i, pos_j));
+    let dv = sub(vel_i, vel_j);
+    contact_time_before(dr, dv, 1.0, horizon - now).map(|dt| now + dt)
+}

@@ -1,0 +1,176 @@
+//! `granular bench engine`: the cost of the event-driven core, as JSON lines.
+//!
+//! Two modes (issue 2):
+//! - `elastic`: a Maxwellian gas at T = 1, n = 0.02, advanced in long steps so the engine picks
+//!   its own substeps; cost per collision.
+//! - `kicked`: e = 0.9 at the temperature where the kick interval `dt` is 1/40 of the mean free
+//!   time, with the thermostat amplitude r that holds that temperature steady (energy balance),
+//!   every velocity kicked (uniform Philox noise, then the COM reset) every dt and everything
+//!   re-predicted; cost per particle-step, engine alone and with the kick.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::engine::{Engine, EngineConfig};
+use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
+use crate::philox::{Stream, centered_uniform, draw};
+use crate::state::State;
+use crate::theory::omega_maxwell;
+
+/// Number density of both modes (the study's).
+pub const DENSITY: f64 = 0.02;
+
+/// One benchmark measurement.
+#[derive(Clone, Debug, Serialize)]
+pub struct EngineBenchRow {
+    pub n: usize,
+    pub mode: &'static str,
+    pub threads: usize,
+    pub collisions: u64,
+    pub us_per_collision: f64,
+    /// Engine only, per particle and kick interval (kicked mode).
+    pub ns_per_particle_step: Option<f64>,
+    /// Engine plus the CPU kick and COM reset (kicked mode).
+    pub ns_per_particle_step_with_kick: Option<f64>,
+    pub steps: u64,
+    pub substeps: u64,
+    pub escapes: u64,
+    pub pair_tests_per_collision: f64,
+    pub temperature: f64,
+    pub kick_dt: Option<f64>,
+    pub wall_s: f64,
+}
+
+/// Options of one engine benchmark.
+#[derive(Clone, Debug)]
+pub struct EngineBenchOptions {
+    pub n: usize,
+    pub threads: usize,
+    /// Kick interval dt; `None` runs the elastic mode.
+    pub kick_dt: Option<f64>,
+    /// Work to do: collisions (elastic) or particle-steps (kicked).
+    pub work: f64,
+    pub seed: u64,
+}
+
+fn start(n: usize, temperature: f64, seed: u64) -> State {
+    initial_state(&InitConfig {
+        n,
+        density: DENSITY,
+        velocities: VelocityLaw::Gaussian { temperature },
+        placement: Placement::Random,
+        seed,
+    })
+    .expect("benchmark initial state")
+}
+
+/// The cheap CPU kick of the benchmark: uniform xi of the study from Philox, then COM reset.
+pub fn kick_uniform(state: &mut State, seed: u64, step: u64, amplitude: f64) {
+    for (v, &id) in state.vel.iter_mut().zip(&state.id) {
+        let w = draw(seed, Stream::Kick, step, id);
+        for k in 0..3 {
+            v[k] += amplitude * centered_uniform(w[k]);
+        }
+    }
+    state.remove_mean_velocity();
+}
+
+/// Run one engine benchmark.
+pub fn run_engine(opts: &EngineBenchOptions) -> EngineBenchRow {
+    match opts.kick_dt {
+        None => elastic(opts),
+        Some(dt) => kicked(opts, dt),
+    }
+}
+
+fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
+    let mut s = start(opts.n, 1.0, opts.seed);
+    let mut eng = Engine::new(EngineConfig {
+        threads: opts.threads,
+        ..Default::default()
+    });
+    eng.advance(&mut s, 2.0).expect("warm-up");
+    let before = eng.stats;
+    let c0 = s.collisions;
+    let target = opts.work as u64;
+    // Steps of ~0.2 collisions per particle; the engine cuts them into its own substeps.
+    let chunk = 0.4 / omega_maxwell(DENSITY, 1.0);
+    let t = Instant::now();
+    while s.collisions - c0 < target {
+        eng.advance(&mut s, chunk).expect("elastic run");
+    }
+    let wall = t.elapsed().as_secs_f64();
+    let collisions = s.collisions - c0;
+    EngineBenchRow {
+        n: opts.n,
+        mode: "elastic",
+        threads: opts.threads,
+        collisions,
+        us_per_collision: wall * 1e6 / collisions as f64,
+        ns_per_particle_step: None,
+        ns_per_particle_step_with_kick: None,
+        steps: 0,
+        substeps: eng.stats.substeps - before.substeps,
+        escapes: eng.stats.escapes - before.escapes,
+        pair_tests_per_collision: (eng.stats.pair_tests - before.pair_tests) as f64
+            / collisions as f64,
+        temperature: s.temperature(),
+        kick_dt: None,
+        wall_s: wall,
+    }
+}
+
+fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
+    let e = 0.9;
+    // The temperature at which dt is 1/40 of the mean free time 1 / omega_M(T).
+    let sqrt_t = 1.0 / (40.0 * dt * omega_maxwell(DENSITY, 1.0));
+    let temperature = sqrt_t * sqrt_t;
+    // The r that balances the cooling there: (r/12) = (1 - e^2)/3 omega_M(T) T.
+    let r = 12.0 * (1.0 - e * e) / 3.0 * omega_maxwell(DENSITY, temperature) * temperature;
+    let amplitude = (r * dt).sqrt();
+    let mut s = start(opts.n, temperature, opts.seed);
+    let mut eng = Engine::new(EngineConfig {
+        restitution: e,
+        threads: opts.threads,
+        min_cell_width: std::env::var("MCW")
+            .map(|x| x.parse().unwrap())
+            .unwrap_or(2.0),
+        ..Default::default()
+    });
+    for step in 0..10 {
+        kick_uniform(&mut s, opts.seed, step, amplitude);
+        eng.advance(&mut s, dt).expect("warm-up");
+    }
+    let steps = ((opts.work / opts.n as f64).ceil() as u64).max(5);
+    let before = eng.stats;
+    let c0 = s.collisions;
+    let (mut t_engine, mut t_kick) = (0.0, 0.0);
+    for step in 10..10 + steps {
+        let t = Instant::now();
+        kick_uniform(&mut s, opts.seed, step, amplitude);
+        let t_mid = Instant::now();
+        eng.advance(&mut s, dt).expect("kicked run");
+        t_engine += t_mid.elapsed().as_secs_f64();
+        t_kick += (t_mid - t).as_secs_f64();
+    }
+    let collisions = s.collisions - c0;
+    let particle_steps = (steps * opts.n as u64) as f64;
+    EngineBenchRow {
+        n: opts.n,
+        mode: "kicked",
+        threads: opts.threads,
+        collisions,
+        us_per_collision: t_engine * 1e6 / collisions.max(1) as f64,
+        ns_per_particle_step: Some(t_engine * 1e9 / particle_steps),
+        ns_per_particle_step_with_kick: Some((t_engine + t_kick) * 1e9 / particle_steps),
+        steps,
+        substeps: eng.stats.substeps - before.substeps,
+        escapes: eng.stats.escapes - before.escapes,
+        pair_tests_per_collision: (eng.stats.pair_tests - before.pair_tests) as f64
+            / collisions.max(1) as f64,
+        temperature: s.temperature(),
+        kick_dt: Some(dt),
+        wall_s: t_engine + t_kick,
+    }
+}
