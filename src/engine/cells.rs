@@ -33,8 +33,8 @@ pub struct CellGrid {
     extra_nodes: Vec<(u32, u32)>,
     /// Cells whose `extra_head` must be cleared at the next rebuild.
     touched: Vec<u32>,
-    /// Scratch for the counting sort.
-    counts: Vec<u32>,
+    /// Scratch for the counting sort: the cell of each slot before the permutation.
+    cell_before: Vec<u32>,
 }
 
 impl CellGrid {
@@ -94,29 +94,35 @@ impl CellGrid {
             self.touched.clear();
         }
         self.extra_nodes.clear();
-        self.counts.clear();
-        self.counts.resize(nc + 1, 0);
-        self.cell_of.resize(n, 0);
-        for (k, a) in anchors.iter().enumerate() {
-            let c = self.cell_index(bbox, *a);
-            self.cell_of[k] = c;
-            self.counts[c as usize + 1] += 1;
-        }
-        for c in 0..nc {
-            self.counts[c + 1] += self.counts[c];
-        }
+        // Counting sort in one array: count into start[c], prefix-sum to cell ends, then place
+        // slots from the last to the first at --start[c]; that leaves start[c] at the cell's
+        // first slot and keeps the order stable.
         self.start.clear();
-        self.start.extend_from_slice(&self.counts);
+        self.start.resize(nc + 1, 0);
+        let mut cells = std::mem::take(&mut self.cell_before);
+        cells.clear();
+        cells.extend(anchors.iter().map(|a| self.cell_index(bbox, *a)));
+        self.cell_before = cells;
+        for &c in &self.cell_before {
+            self.start[c as usize] += 1;
+        }
+        let mut sum = 0;
+        for x in self.start.iter_mut() {
+            sum += *x;
+            *x = sum;
+        }
         order.clear();
         order.resize(n, 0);
-        for (k, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut self.counts[c as usize];
-            order[*slot as usize] = k as u32;
-            *slot += 1;
+        for (k, &c) in self.cell_before.iter().enumerate().rev() {
+            let end = &mut self.start[c as usize];
+            *end -= 1;
+            order[*end as usize] = k as u32;
         }
+        debug_assert_eq!(self.start[nc], n as u32);
         // After the permutation the cell of new slot s is the cell of old slot order[s].
-        let old = std::mem::take(&mut self.cell_of);
-        self.cell_of = order.iter().map(|&o| old[o as usize]).collect();
+        self.cell_of.clear();
+        self.cell_of
+            .extend(order.iter().map(|&o| self.cell_before[o as usize]));
     }
 
     /// Move `slot` into cell `cell` (after a re-anchoring).
@@ -150,6 +156,34 @@ impl CellGrid {
                 f(slot);
             }
             node = next;
+        }
+    }
+
+    /// Calls `f(slot)` for every slot that may be within the 27-cell neighbourhood of cell `c`:
+    /// the 9 row ranges binned there at the last rebuild, plus the re-anchored arrivals of the
+    /// 27 cells. A slot that has since left is visited too (and an arrival may be visited
+    /// twice); a pair time is exact for any pair, so such extra candidates are harmless.
+    #[inline(always)]
+    pub fn for_each_candidate(&self, c: u32, mut f: impl FnMut(u32)) {
+        let xyz = self.coords(c);
+        for &(s, e) in self.neighbour_ranges(xyz).as_slice() {
+            for k in s..e {
+                f(k);
+            }
+        }
+        if self.extra_nodes.is_empty() {
+            return;
+        }
+        let (cells, count) = self.neighbours_at(xyz);
+        for &cc in &cells[..count] {
+            let mut node = self.extra_head[cc as usize];
+            while node != NONE {
+                let (slot, next) = self.extra_nodes[node as usize];
+                if self.cell_of[slot as usize] == cc {
+                    f(slot);
+                }
+                node = next;
+            }
         }
     }
 

@@ -455,33 +455,31 @@ impl Engine {
             best_p = ESCAPE;
         }
         let mut tests = 0u64;
-        let (cells, count) = self.grid.neighbours(self.grid.cell_of[i]);
-        for &c in &cells[..count] {
-            self.grid.for_each_in_cell(c, |k| {
-                let k = k as usize;
-                if k == i {
-                    return;
+        let (pi, vi, ti) = (pos[i], vel[i], t_loc[i]);
+        self.grid.for_each_candidate(self.grid.cell_of[i], |k| {
+            let k = k as usize;
+            if k == i {
+                return;
+            }
+            tests += 1;
+            if let Some(tc) = pair_time(
+                &state.bbox,
+                pi,
+                vi,
+                ti,
+                pos[k],
+                vel[k],
+                t_loc[k],
+                now,
+                best_t,
+            ) {
+                let tc = tc.max(now);
+                if tc < best_t {
+                    best_t = tc;
+                    best_p = k as u32;
                 }
-                tests += 1;
-                if let Some(tc) = pair_time(
-                    &state.bbox,
-                    pos[i],
-                    vel[i],
-                    t_loc[i],
-                    pos[k],
-                    vel[k],
-                    t_loc[k],
-                    now,
-                    best_t,
-                ) {
-                    let tc = tc.max(now);
-                    if tc < best_t {
-                        best_t = tc;
-                        best_p = k as u32;
-                    }
-                }
-            });
-        }
+            }
+        });
         self.stats.pair_tests += tests;
         if best_p != NONE {
             let partner_count = if best_p == ESCAPE {
