@@ -4,4 +4,6 @@
 
 pub mod collision;
 pub mod geometry;
+pub mod observables;
 pub mod philox;
+pub mod stages;

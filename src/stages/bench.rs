@@ -1,0 +1,235 @@
+//! Stage benchmark: per-step time of kick, COM reset, moments and the fused step on the CPU
+//! (private rayon pools of given sizes) and on the GPU, with and without host-device transfers.
+//!
+//! Used by `granular bench stages` (one JSON line per [`BenchRow`]) and by `Backend::Auto`.
+//! Times are medians over repetitions (robust to a machine shared with other work).
+
+use super::gpu::{GpuOptions, GpuStages, StageKind};
+use super::{CpuStages, KickParams, NoiseLaw, Stages};
+use crate::geometry::Vec3;
+use crate::philox::{self, Stream};
+use anyhow::Result;
+use serde::Serialize;
+use std::time::Instant;
+
+/// One measurement.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BenchRow {
+    /// `kick`, `com`, `moments`, `step` (moments + kick + COM, the engine's call), `upload`
+    /// (velocities + ids + parameters), `download` (velocities).
+    pub stage: String,
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    /// Number of particles N.
+    pub n: usize,
+    /// CPU threads (rayon pool size); 0 for GPU rows.
+    pub threads: usize,
+    /// Median wall time per call, in milliseconds.
+    pub ms: f64,
+    /// Whether the time includes moving the velocities between host and device (always true on
+    /// the CPU, where there is nothing to move).
+    pub transfers: bool,
+    /// Implementation description (device name, precision).
+    pub device: String,
+}
+
+impl BenchRow {
+    /// The row as one JSON line.
+    pub fn json(&self) -> String {
+        serde_json::to_string(self).expect("plain struct serialises")
+    }
+}
+
+/// Result of [`run`]: the rows and notes (e.g. why GPU rows are missing).
+#[derive(Clone, Debug, Default)]
+pub struct BenchReport {
+    /// Measurements, CPU rows first.
+    pub rows: Vec<BenchRow>,
+    /// Human-readable remarks.
+    pub notes: Vec<String>,
+}
+
+/// Default sizes of the study-scale benchmark: N = 1e4, 1e5, 5e5 (the study), 2e6.
+pub const DEFAULT_NS: [usize; 4] = [10_000, 100_000, 500_000, 2_000_000];
+
+/// Random non-zero velocities (components uniform in [-1, 1) plus a drift, so the COM reset has
+/// work) and permuted ids, deterministic in `n`.
+pub fn test_state(n: usize) -> (Vec<Vec3>, Vec<u32>) {
+    let vel = (0..n as u32)
+        .map(|i| {
+            let w = philox::draw(77, Stream::Test, 0, i);
+            [
+                2.0 * philox::centered_uniform(w[0]) + 0.01,
+                2.0 * philox::centered_uniform(w[1]) - 0.02,
+                2.0 * philox::centered_uniform(w[2]) + 0.03,
+            ]
+        })
+        .collect();
+    let ids = (0..n as u32).rev().collect();
+    (vel, ids)
+}
+
+/// The kick used by the benchmark: the study's r = 0.001 with dt = 1, uniform xi.
+pub fn bench_kick(step: u64) -> KickParams {
+    KickParams {
+        seed: 2024,
+        step,
+        amplitude: KickParams::amplitude_for(1e-3, 1.0),
+        noise: NoiseLaw::Uniform,
+    }
+}
+
+/// Median seconds per call of `f`, after one warm-up call; repetitions fill ~0.3 s (3 to 50).
+pub fn median_seconds(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    let t0 = Instant::now();
+    f()?;
+    let first = t0.elapsed().as_secs_f64();
+    let reps = ((0.3 / first.max(1e-6)).ceil() as usize).clamp(3, 50);
+    let mut t = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let s = Instant::now();
+        f()?;
+        t.push(s.elapsed().as_secs_f64());
+    }
+    t.sort_by(f64::total_cmp);
+    Ok(t[reps / 2])
+}
+
+/// Median seconds of one fused step (moments + kick + COM) of `stages` at `n` particles, over
+/// `reps` calls after a warm-up (used by `Backend::Auto`).
+pub fn time_fused_step(stages: &mut dyn Stages, n: usize, reps: usize) -> Result<f64> {
+    let (mut vel, ids) = test_state(n);
+    let mut step = 0;
+    stages.step(&mut vel, &ids, Some(&bench_kick(step)), true)?;
+    let mut t = Vec::with_capacity(reps);
+    for _ in 0..reps.max(1) {
+        step += 1;
+        let s = Instant::now();
+        stages.step(&mut vel, &ids, Some(&bench_kick(step)), true)?;
+        t.push(s.elapsed().as_secs_f64());
+    }
+    t.sort_by(f64::total_cmp);
+    Ok(t[t.len() / 2])
+}
+
+/// Time the four trait calls of `s` at size `n`.
+fn trait_rows(
+    s: &mut dyn Stages,
+    n: usize,
+    backend: &str,
+    threads: usize,
+) -> Result<Vec<BenchRow>> {
+    let (mut vel, ids) = test_state(n);
+    let dev = s.describe();
+    let mut step = 0u64;
+    let mut rows = Vec::new();
+    let row = |stage: &str, ms: f64| BenchRow {
+        stage: stage.into(),
+        backend: backend.into(),
+        n,
+        threads,
+        ms,
+        transfers: true,
+        device: dev.clone(),
+    };
+    let t = median_seconds(|| {
+        step += 1;
+        s.kick(&mut vel, &ids, &bench_kick(step))
+    })?;
+    rows.push(row("kick", t * 1e3));
+    let t = median_seconds(|| s.remove_com(&mut vel))?;
+    rows.push(row("com", t * 1e3));
+    let t = median_seconds(|| s.moments(&vel).map(|_| ()))?;
+    rows.push(row("moments", t * 1e3));
+    let t = median_seconds(|| {
+        step += 1;
+        s.step(&mut vel, &ids, Some(&bench_kick(step)), true)
+            .map(|_| ())
+    })?;
+    rows.push(row("step", t * 1e3));
+    Ok(rows)
+}
+
+/// GPU rows without transfers (data resident on the device) plus upload and download alone.
+fn resident_rows(g: &mut GpuStages, n: usize) -> Result<Vec<BenchRow>> {
+    let (mut vel, ids) = test_state(n);
+    let dev = g.describe();
+    let p = bench_kick(1);
+    g.upload(&vel, Some(&ids), Some(&p))?;
+    let mut rows = Vec::new();
+    let row = |stage: &str, transfers: bool, ms: f64| BenchRow {
+        stage: stage.into(),
+        backend: "gpu".into(),
+        n,
+        threads: 0,
+        ms,
+        transfers,
+        device: dev.clone(),
+    };
+    for (name, kinds) in [
+        ("kick", &[StageKind::Kick][..]),
+        ("com", &[StageKind::Com][..]),
+        ("moments", &[StageKind::Moments][..]),
+        (
+            "step",
+            &[StageKind::Moments, StageKind::Kick, StageKind::Com][..],
+        ),
+    ] {
+        let t = median_seconds(|| g.run(n, kinds, None, false).map(|_| ()))?;
+        rows.push(row(name, false, t * 1e3));
+    }
+    let t = median_seconds(|| {
+        g.upload(&vel, Some(&ids), Some(&p))?;
+        g.run(n, &[], None, false).map(|_| ())
+    })?;
+    rows.push(row("upload", true, t * 1e3));
+    let t = median_seconds(|| g.run(n, &[], Some(&mut vel), false).map(|_| ()))?;
+    rows.push(row("download", true, t * 1e3));
+    Ok(rows)
+}
+
+/// Benchmark every stage for each N in `ns`: CPU with each pool size in `threads`, then the GPU
+/// (any adapter, software included, so that lavapipe can be measured) with and without
+/// transfers. A missing GPU is a note, not an error.
+pub fn run(ns: &[usize], threads: &[usize]) -> Result<BenchReport> {
+    let mut rep = BenchReport::default();
+    let mut gpu = match GpuStages::new(GpuOptions::default()) {
+        Ok(g) => Some(g),
+        Err(e) => {
+            rep.notes.push(format!("no GPU rows: {e:#}"));
+            None
+        }
+    };
+    for &n in ns {
+        for &t in threads {
+            let mut cpu = CpuStages::new(Some(t))?;
+            rep.rows.extend(trait_rows(&mut cpu, n, "cpu", t)?);
+        }
+        if let Some(g) = gpu.as_mut() {
+            let before = g.traffic();
+            rep.rows.extend(trait_rows(g, n, "gpu", 0)?);
+            rep.rows.extend(resident_rows(g, n)?);
+            let after = g.traffic();
+            rep.notes.push(format!(
+                "gpu N = {n}: {} MB up, {} MB down during the benchmark; one fused step moves {} + {} bytes",
+                (after.uploaded - before.uploaded) / 1_000_000,
+                (after.downloaded - before.downloaded) / 1_000_000,
+                step_upload_bytes(g, n),
+                step_download_bytes(g, n),
+            ));
+        }
+    }
+    Ok(rep)
+}
+
+/// Bytes uploaded by one fused step with a kick: velocities, ids, parameter block.
+pub fn step_upload_bytes(g: &GpuStages, n: usize) -> u64 {
+    (3 * n * g.precision().bytes() + 4 * n + 48) as u64
+}
+
+/// Bytes downloaded by one fused step with a kick and moments: velocities and moment partials.
+pub fn step_download_bytes(g: &GpuStages, n: usize) -> u64 {
+    let rs = g.precision().bytes();
+    let v = (3 * n * rs) as u64;
+    v.div_ceil(8) * 8 + (n.div_ceil(super::CHUNK) * 5 * rs) as u64
+}

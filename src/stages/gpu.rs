@@ -1,0 +1,707 @@
+//! The stages on a GPU through wgpu compute shaders (`shaders/*.wgsl`), twins of the CPU modules.
+//!
+//! Pipelines are built once; buffers persist and are reallocated only when N grows past their
+//! capacity, so a step allocates nothing on the device. Precision: f64 velocities and sums where
+//! the adapter has `SHADER_F64` (results equal to the CPU's up to the summation order); otherwise
+//! f32 velocities on the device (rounded on upload, relative 2^-24) and f32 partial sums per block
+//! of 256 particles, finished in f64 on the host. Every byte written to or read from the device is
+//! counted in [`Traffic`].
+
+pub use super::adapter::{describe_adapter, gpu_info, is_software};
+use super::{CHUNK, KickParams, NoiseLaw, Stages, Traffic};
+use crate::geometry::Vec3;
+use crate::observables::{MAX_POWER, Moments};
+use anyhow::{Context, Result, anyhow, bail, ensure};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, Ordering};
+
+const PARAMS_WGSL: &str = include_str!("../../shaders/params.wgsl");
+const PHILOX_WGSL: &str = include_str!("../../shaders/philox.wgsl");
+const KICK_WGSL: &str = include_str!("../../shaders/kick.wgsl");
+const COM_WGSL: &str = include_str!("../../shaders/com.wgsl");
+const MOMENTS_WGSL: &str = include_str!("../../shaders/moments.wgsl");
+const PHILOX_KAT_WGSL: &str = include_str!("../../shaders/philox_kat.wgsl");
+
+/// Size of the parameter block (shaders/params.wgsl): 8 u32 + amplitude, padded to 16 bytes.
+const PARAMS_BYTES: usize = 48;
+
+/// How to pick and drive the adapter.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GpuOptions {
+    /// Refuse software adapters (llvmpipe/lavapipe, CPU type). Used by `Backend::Auto`.
+    pub hardware_only: bool,
+    /// Use the f32 path even where the adapter has SHADER_F64 (to test and measure it).
+    pub force_f32: bool,
+}
+
+/// Floating-point type of velocities and sums on the device.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum Precision {
+    /// f64 (needs `wgpu::Features::SHADER_F64`).
+    F64,
+    /// f32 on the device, partial sums finished in f64 on the host.
+    F32,
+}
+
+impl Precision {
+    /// Bytes per scalar.
+    pub fn bytes(self) -> usize {
+        match self {
+            Precision::F64 => 8,
+            Precision::F32 => 4,
+        }
+    }
+}
+
+/// One stage run on data already on the device (benchmarks).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StageKind {
+    /// The kick (needs ids uploaded).
+    Kick,
+    /// COM reset: partial sums, finalize, subtract.
+    Com,
+    /// Moment partial sums (without their download).
+    Moments,
+}
+
+struct Pipelines {
+    kick: wgpu::ComputePipeline,
+    moments: wgpu::ComputePipeline,
+    com_partial: wgpu::ComputePipeline,
+    com_finalize: wgpu::ComputePipeline,
+    com_subtract: wgpu::ComputePipeline,
+    layout_kick: wgpu::BindGroupLayout,
+    layout_moments: wgpu::BindGroupLayout,
+    layout_com: wgpu::BindGroupLayout,
+}
+
+/// Device buffers sized for `cap` particles, with their bind groups.
+struct Buffers {
+    cap: usize,
+    vel: wgpu::Buffer,
+    ids: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    partials_m: wgpu::Buffer,
+    bg_kick: wgpu::BindGroup,
+    bg_moments: wgpu::BindGroup,
+    bg_com: wgpu::BindGroup,
+}
+
+/// The GPU implementation of [`Stages`].
+pub struct GpuStages {
+    info: wgpu::AdapterInfo,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    precision: Precision,
+    max_groups: u32,
+    max_binding: u64,
+    params: wgpu::Buffer,
+    pipes: Pipelines,
+    bufs: Option<Buffers>,
+    /// Host copy of f32 velocities (f32 path only), grown with N.
+    host_f32: Vec<f32>,
+    map_state: Arc<AtomicU8>,
+    traffic: Traffic,
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn uniform_entry() -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Storage-buffer bindings (after the uniform at 0) of each shader: (binding, read-only).
+const KICK_BINDINGS: &[(u32, bool)] = &[(1, false), (2, true)];
+const MOMENTS_BINDINGS: &[(u32, bool)] = &[(1, true), (2, false)];
+const COM_BINDINGS: &[(u32, bool)] = &[(1, false), (2, false), (3, false)];
+
+fn align8(x: u64) -> u64 {
+    x.div_ceil(8) * 8
+}
+
+impl GpuStages {
+    /// Open the best adapter (see `adapter::select`) and build the pipelines. Errors say which
+    /// adapter was missing and how to fix it.
+    pub fn new(opts: GpuOptions) -> Result<Self> {
+        let adapter = super::adapter::select(opts.hardware_only)?;
+        let info = adapter.get_info();
+        let has_f64 = adapter.features().contains(wgpu::Features::SHADER_F64);
+        let precision = if has_f64 && !opts.force_f32 {
+            Precision::F64
+        } else {
+            Precision::F32
+        };
+        let required_features = if precision == Precision::F64 {
+            wgpu::Features::SHADER_F64
+        } else {
+            wgpu::Features::empty()
+        };
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("granular stages"),
+            required_features,
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .with_context(|| format!("opening {}", describe_adapter(&adapter)))?;
+        let pipes = build_pipelines(&device, precision)
+            .with_context(|| format!("compiling the stage shaders for {}", info.name))?;
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("params"),
+            size: PARAMS_BYTES as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(Self {
+            info,
+            device,
+            queue,
+            precision,
+            max_groups: limits.max_compute_workgroups_per_dimension,
+            max_binding: limits
+                .max_storage_buffer_binding_size
+                .min(limits.max_buffer_size),
+            params,
+            pipes,
+            bufs: None,
+            host_f32: Vec::new(),
+            map_state: Arc::new(AtomicU8::new(0)),
+            traffic: Traffic::default(),
+        })
+    }
+
+    /// Precision used on the device.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// The adapter's wgpu description.
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.info
+    }
+
+    fn vel_bytes(&self, n: usize) -> u64 {
+        (3 * n * self.precision.bytes()) as u64
+    }
+
+    fn moments_bytes(&self, n: usize) -> u64 {
+        (n.div_ceil(CHUNK).max(1) * MAX_POWER * self.precision.bytes()) as u64
+    }
+
+    /// Workgroup grid covering n particles in blocks of 256.
+    fn grid(&self, n: usize) -> (u32, u32) {
+        let blocks = n.div_ceil(CHUNK).max(1) as u32;
+        let gx = blocks.min(self.max_groups);
+        (gx, blocks.div_ceil(gx))
+    }
+
+    /// Make sure the device buffers hold `n` particles (reallocating, with 25% headroom, only
+    /// when N grows).
+    fn ensure_capacity(&mut self, n: usize) -> Result<()> {
+        if self.bufs.as_ref().is_some_and(|b| b.cap >= n) {
+            return Ok(());
+        }
+        let cap = (n + n / 4).max(CHUNK);
+        let rs = self.precision.bytes() as u64;
+        let vel_size = align8(3 * cap as u64 * rs);
+        ensure!(
+            vel_size <= self.max_binding,
+            "N = {n} needs a {vel_size}-byte velocity buffer; {} allows {} bytes per binding",
+            self.info.name,
+            self.max_binding
+        );
+        let blocks = cap.div_ceil(CHUNK) as u64;
+        let d = &self.device;
+        let mk = |label, size: u64, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: align8(size.max(16)),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        use wgpu::BufferUsages as U;
+        let vel = mk("vel", vel_size, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let ids = mk("ids", 4 * cap as u64, U::STORAGE | U::COPY_DST);
+        let partials_m = mk("moment partials", blocks * 5 * rs, U::STORAGE | U::COPY_SRC);
+        let partials_c = mk("com partials", blocks * 3 * rs, U::STORAGE);
+        let mean = mk("com mean", 4 * rs, U::STORAGE);
+        let readback = mk(
+            "readback",
+            vel_size + blocks * 5 * rs,
+            U::MAP_READ | U::COPY_DST,
+        );
+        let bind = |layout: &wgpu::BindGroupLayout, bufs: &[&wgpu::Buffer]| {
+            let mut entries = vec![wgpu::BindGroupEntry {
+                binding: 0,
+                resource: self.params.as_entire_binding(),
+            }];
+            for (k, b) in bufs.iter().enumerate() {
+                entries.push(wgpu::BindGroupEntry {
+                    binding: k as u32 + 1,
+                    resource: b.as_entire_binding(),
+                });
+            }
+            d.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: None,
+                layout,
+                entries: &entries,
+            })
+        };
+        let bg_kick = bind(&self.pipes.layout_kick, &[&vel, &ids]);
+        let bg_moments = bind(&self.pipes.layout_moments, &[&vel, &partials_m]);
+        let bg_com = bind(&self.pipes.layout_com, &[&vel, &partials_c, &mean]);
+        self.bufs = Some(Buffers {
+            cap,
+            vel,
+            ids,
+            readback,
+            partials_m,
+            bg_kick,
+            bg_moments,
+            bg_com,
+        });
+        if self.precision == Precision::F32 {
+            self.host_f32
+                .reserve(3 * cap - self.host_f32.len().min(3 * cap));
+        }
+        Ok(())
+    }
+
+    fn write_params(&mut self, n: usize, kick: Option<&KickParams>) {
+        let (gx, _) = self.grid(n);
+        let (seed, step, law, amp) = kick.map_or((0, 0, 0, 0.0), |p| {
+            let law = match p.noise {
+                NoiseLaw::Uniform => 0u32,
+                NoiseLaw::Gaussian => 1,
+            };
+            (p.seed, p.step, law, p.amplitude)
+        });
+        let words = [
+            n as u32,
+            gx,
+            seed as u32,
+            (seed >> 32) as u32,
+            step as u32,
+            (step >> 32) as u32,
+            law,
+            0,
+        ];
+        let mut bytes = [0u8; PARAMS_BYTES];
+        bytes[..32].copy_from_slice(bytemuck::cast_slice(&words));
+        match self.precision {
+            Precision::F64 => bytes[32..40].copy_from_slice(&amp.to_le_bytes()),
+            Precision::F32 => bytes[32..36].copy_from_slice(&(amp as f32).to_le_bytes()),
+        }
+        self.queue.write_buffer(&self.params, 0, &bytes);
+        self.traffic.uploaded += PARAMS_BYTES as u64;
+    }
+
+    /// Copy velocities (and ids, if given) to the device, growing the buffers if needed, and set
+    /// the parameters for N = `vel.len()` and `kick`.
+    pub fn upload(
+        &mut self,
+        vel: &[Vec3],
+        ids: Option<&[u32]>,
+        kick: Option<&KickParams>,
+    ) -> Result<()> {
+        let n = vel.len();
+        self.ensure_capacity(n)?;
+        self.write_params(n, kick);
+        let b = self
+            .bufs
+            .as_ref()
+            .expect("buffers exist after ensure_capacity");
+        match self.precision {
+            Precision::F64 => self
+                .queue
+                .write_buffer(&b.vel, 0, bytemuck::cast_slice(vel)),
+            Precision::F32 => {
+                self.host_f32.clear();
+                self.host_f32
+                    .extend(vel.iter().flatten().map(|&x| x as f32));
+                self.queue
+                    .write_buffer(&b.vel, 0, bytemuck::cast_slice(&self.host_f32));
+            }
+        }
+        self.traffic.uploaded += self.vel_bytes(n);
+        if let Some(ids) = ids {
+            ensure!(ids.len() == n, "ids and velocities differ in length");
+            self.queue
+                .write_buffer(&b.ids, 0, bytemuck::cast_slice(ids));
+            self.traffic.uploaded += 4 * n as u64;
+        }
+        Ok(())
+    }
+
+    fn encode(&self, enc: &mut wgpu::CommandEncoder, stage: StageKind, n: usize) {
+        let b = self.bufs.as_ref().expect("upload before encoding");
+        let (gx, gy) = self.grid(n);
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: None,
+            timestamp_writes: None,
+        });
+        match stage {
+            StageKind::Kick => {
+                pass.set_pipeline(&self.pipes.kick);
+                pass.set_bind_group(0, &b.bg_kick, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            StageKind::Moments => {
+                pass.set_pipeline(&self.pipes.moments);
+                pass.set_bind_group(0, &b.bg_moments, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            StageKind::Com => {
+                pass.set_bind_group(0, &b.bg_com, &[]);
+                pass.set_pipeline(&self.pipes.com_partial);
+                pass.dispatch_workgroups(gx, gy, 1);
+                pass.set_pipeline(&self.pipes.com_finalize);
+                pass.dispatch_workgroups(1, 1, 1);
+                pass.set_pipeline(&self.pipes.com_subtract);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+        }
+    }
+
+    /// Run `stages` in order on the data already on the device (after [`Self::upload`]), then
+    /// read back the velocities into `vel_out` (if given) and the moment partials (if
+    /// `want_moments`), with one submission and at most one mapping.
+    pub fn run(
+        &mut self,
+        n: usize,
+        stages: &[StageKind],
+        vel_out: Option<&mut [Vec3]>,
+        want_moments: bool,
+    ) -> Result<Option<Moments>> {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        for &s in stages {
+            self.encode(&mut enc, s, n);
+        }
+        let b = self
+            .bufs
+            .as_ref()
+            .ok_or_else(|| anyhow!("run before upload"))?;
+        let vel_bytes = if vel_out.is_some() {
+            self.vel_bytes(n)
+        } else {
+            0
+        };
+        let m_off = align8(vel_bytes);
+        let m_bytes = if want_moments {
+            self.moments_bytes(n)
+        } else {
+            0
+        };
+        if vel_bytes > 0 {
+            enc.copy_buffer_to_buffer(&b.vel, 0, &b.readback, 0, vel_bytes);
+        }
+        if m_bytes > 0 {
+            enc.copy_buffer_to_buffer(&b.partials_m, 0, &b.readback, m_off, m_bytes);
+        }
+        self.queue.submit([enc.finish()]);
+        let total = if m_bytes > 0 {
+            m_off + m_bytes
+        } else {
+            vel_bytes
+        };
+        if total == 0 {
+            self.device.poll(wgpu::PollType::wait_indefinitely())?;
+            return Ok(None);
+        }
+        let slice = b.readback.slice(..total);
+        self.map_state.store(0, Ordering::Release);
+        let state = Arc::clone(&self.map_state);
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            state.store(if r.is_ok() { 1 } else { 2 }, Ordering::Release);
+        });
+        self.device.poll(wgpu::PollType::wait_indefinitely())?;
+        if self.map_state.load(Ordering::Acquire) != 1 {
+            bail!("mapping the readback buffer failed on {}", self.info.name);
+        }
+        let view = slice.get_mapped_range()?;
+        self.traffic.downloaded += total;
+        if let Some(out) = vel_out {
+            let src = &view[..vel_bytes as usize];
+            match self.precision {
+                Precision::F64 => bytemuck::cast_slice_mut::<Vec3, u8>(out).copy_from_slice(src),
+                Precision::F32 => {
+                    self.host_f32.resize(3 * n, 0.0);
+                    bytemuck::cast_slice_mut::<f32, u8>(&mut self.host_f32).copy_from_slice(src);
+                    for (v, h) in out.iter_mut().zip(self.host_f32.chunks_exact(3)) {
+                        *v = [h[0] as f64, h[1] as f64, h[2] as f64];
+                    }
+                }
+            }
+        }
+        let moments = (m_bytes > 0).then(|| {
+            let src = &view[m_off as usize..(m_off + m_bytes) as usize];
+            finish_moments(src, self.precision, n)
+        });
+        drop(view);
+        b.readback.unmap();
+        Ok(moments)
+    }
+
+    /// Philox4x32-10 of `(counter, key)` pairs computed by `shaders/philox.wgsl` on this device
+    /// (for the known-answer tests). Builds a small pipeline on each call.
+    pub fn philox_on_device(&self, cases: &[([u32; 4], [u32; 2])]) -> Result<Vec<[u32; 4]>> {
+        philox_kat(&self.device, &self.queue, cases)
+    }
+}
+
+/// Add the per-block partial sums (f64 or f32 on the device) in block order in f64.
+fn finish_moments(src: &[u8], precision: Precision, n: usize) -> Moments {
+    let mut m = Moments {
+        n: n as u64,
+        ..Default::default()
+    };
+    let rs = precision.bytes();
+    for (j, w) in src.chunks_exact(rs).enumerate() {
+        let x = match precision {
+            Precision::F64 => f64::from_le_bytes(w.try_into().expect("8 bytes")),
+            Precision::F32 => f32::from_le_bytes(w.try_into().expect("4 bytes")) as f64,
+        };
+        m.sum_v2k[j % MAX_POWER] += x;
+    }
+    m
+}
+
+fn shader(
+    device: &wgpu::Device,
+    label: &str,
+    precision: Precision,
+    parts: &[&str],
+) -> wgpu::ShaderModule {
+    let alias = match precision {
+        Precision::F64 => "alias real = f64;\n",
+        Precision::F32 => "alias real = f32;\n",
+    };
+    let src: String = std::iter::once(alias)
+        .chain(parts.iter().copied())
+        .collect::<Vec<_>>()
+        .join("\n");
+    device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    })
+}
+
+fn layout(device: &wgpu::Device, storage: &[(u32, bool)]) -> wgpu::BindGroupLayout {
+    let mut entries = vec![uniform_entry()];
+    entries.extend(storage.iter().map(|&(b, ro)| storage_entry(b, ro)));
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: None,
+        entries: &entries,
+    })
+}
+
+fn pipeline(
+    device: &wgpu::Device,
+    bgl: &wgpu::BindGroupLayout,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+) -> wgpu::ComputePipeline {
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: None,
+        bind_group_layouts: &[Some(bgl)],
+        immediate_size: 0,
+    });
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: Some(&pl),
+        module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
+
+fn build_pipelines(device: &wgpu::Device, precision: Precision) -> Result<Pipelines> {
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let kick_m = shader(
+        device,
+        "kick",
+        precision,
+        &[PARAMS_WGSL, PHILOX_WGSL, KICK_WGSL],
+    );
+    let mom_m = shader(device, "moments", precision, &[PARAMS_WGSL, MOMENTS_WGSL]);
+    let com_m = shader(device, "com", precision, &[PARAMS_WGSL, COM_WGSL]);
+    let layout_kick = layout(device, KICK_BINDINGS);
+    let layout_moments = layout(device, MOMENTS_BINDINGS);
+    let layout_com = layout(device, COM_BINDINGS);
+    let p = Pipelines {
+        kick: pipeline(device, &layout_kick, &kick_m, "main"),
+        moments: pipeline(device, &layout_moments, &mom_m, "main"),
+        com_partial: pipeline(device, &layout_com, &com_m, "partial"),
+        com_finalize: pipeline(device, &layout_com, &com_m, "finalize"),
+        com_subtract: pipeline(device, &layout_com, &com_m, "subtract"),
+        layout_kick,
+        layout_moments,
+        layout_com,
+    };
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!("{e}");
+    }
+    Ok(p)
+}
+
+fn philox_kat(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    cases: &[([u32; 4], [u32; 2])],
+) -> Result<Vec<[u32; 4]>> {
+    use wgpu::util::DeviceExt;
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = shader(
+        device,
+        "philox_kat",
+        Precision::F32,
+        &[PHILOX_WGSL, PHILOX_KAT_WGSL],
+    );
+    let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: None,
+        entries: &[storage_entry(0, true), storage_entry(1, false)],
+    });
+    let pipe = pipeline(device, &bgl, &module, "main");
+    let input: Vec<u32> = cases
+        .iter()
+        .flat_map(|(c, k)| c.iter().chain(k).copied())
+        .collect();
+    use wgpu::BufferUsages as U;
+    let inb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::cast_slice(&input),
+        usage: U::STORAGE,
+    });
+    let size = 16 * cases.len() as u64;
+    let out = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: U::STORAGE | U::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let rb = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size,
+        usage: U::MAP_READ | U::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &bgl,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: inb.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: out.as_entire_binding(),
+            },
+        ],
+    });
+    let mut enc = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipe);
+        pass.set_bind_group(0, &bg, &[]);
+        pass.dispatch_workgroups((cases.len() as u32).div_ceil(64), 1, 1);
+    }
+    enc.copy_buffer_to_buffer(&out, 0, &rb, 0, size);
+    queue.submit([enc.finish()]);
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        bail!("philox test kernel: {e}");
+    }
+    let (tx, rx) = std::sync::mpsc::channel();
+    rb.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device.poll(wgpu::PollType::wait_indefinitely())?;
+    rx.recv()??;
+    let view = rb.slice(..).get_mapped_range()?;
+    let words: Vec<u32> = view
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    Ok(words
+        .chunks_exact(4)
+        .map(|w| [w[0], w[1], w[2], w[3]])
+        .collect())
+}
+
+impl Stages for GpuStages {
+    fn describe(&self) -> String {
+        format!(
+            "gpu ({}, {:?}, {:?}, {:?})",
+            self.info.name, self.info.backend, self.info.device_type, self.precision
+        )
+    }
+
+    fn kick(&mut self, vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> Result<()> {
+        self.upload(vel, Some(ids), Some(p))?;
+        self.run(vel.len(), &[StageKind::Kick], Some(vel), false)?;
+        Ok(())
+    }
+
+    fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()> {
+        self.upload(vel, None, None)?;
+        self.run(vel.len(), &[StageKind::Com], Some(vel), false)?;
+        Ok(())
+    }
+
+    fn moments(&mut self, vel: &[Vec3]) -> Result<Moments> {
+        self.upload(vel, None, None)?;
+        let m = self.run(vel.len(), &[StageKind::Moments], None, true)?;
+        m.ok_or_else(|| anyhow!("no moments read back"))
+    }
+
+    fn step(
+        &mut self,
+        vel: &mut [Vec3],
+        ids: &[u32],
+        kick: Option<&KickParams>,
+        want_moments: bool,
+    ) -> Result<Option<Moments>> {
+        if kick.is_none() && !want_moments {
+            return Ok(None);
+        }
+        self.upload(vel, kick.map(|_| ids), kick)?;
+        let n = vel.len();
+        match kick {
+            Some(_) => {
+                let stages: &[StageKind] = if want_moments {
+                    &[StageKind::Moments, StageKind::Kick, StageKind::Com]
+                } else {
+                    &[StageKind::Kick, StageKind::Com]
+                };
+                self.run(n, stages, Some(vel), want_moments)
+            }
+            None => self.run(n, &[StageKind::Moments], None, true),
+        }
+    }
+
+    fn traffic(&self) -> Traffic {
+        self.traffic
+    }
+}

@@ -1,0 +1,247 @@
+//! The per-step stages of the thermostat: white-noise kick, centre-of-mass reset, moments.
+//!
+//! One interface, [`Stages`], two implementations that compute the same thing (HOOMD-blue style
+//! twins): [`CpuStages`] (f64, rayon, deterministic) and [`gpu::GpuStages`] (wgpu compute
+//! shaders, `shaders/<stage>.wgsl`, one per CPU module of the same name and loop shape).
+//!
+//! Velocities are `&mut [Vec3]` (f64, m = 1) with a parallel `ids: &[u32]`, each particle's
+//! permanent label. The engine reorders the arrays between steps, so the noise is keyed by id:
+//! particle `id` at step `s` gets the Philox words `philox::draw(seed, Stream::Kick, s, id)`
+//! wherever it sits in the arrays, on either backend.
+
+pub mod adapter;
+pub mod bench;
+pub mod com;
+pub mod gpu;
+pub mod kick;
+pub mod moments;
+
+use crate::geometry::Vec3;
+use crate::observables::Moments;
+use anyhow::Result;
+
+/// Number of particles per work unit of the CPU stages and threads per workgroup on the GPU.
+/// Fixed (not derived from the thread count) so that reductions give the same bits on any number
+/// of threads. 256 is the largest workgroup every WebGPU adapter must support.
+pub const CHUNK: usize = 256;
+
+/// Law of the kick variable xi (per particle, per component, per step).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum NoiseLaw {
+    /// xi uniform in [-1/2, 1/2): `centered_uniform(w[k])` of Philox words 0, 1, 2 for x, y, z.
+    /// Variance 1/12. The study's thermostat, hence the default.
+    #[default]
+    Uniform,
+    /// xi standard normal (variance 1), by Box-Muller on the four Philox words computed in f32
+    /// on both backends (see [`kick::gaussian_xi`]): heats 12x faster than `Uniform` at equal
+    /// amplitude. An option for testing the discreteness bias, never the default.
+    Gaussian,
+}
+
+/// Parameters of one kick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KickParams {
+    /// Run seed (the Philox key).
+    pub seed: u64,
+    /// Kick counter s (0, 1, 2, ...): the Philox counter's step word.
+    pub step: u64,
+    /// Amplitude A = sqrt(r dt) (velocity units) with r the heating strength (study: 0.001) and
+    /// dt the kick interval: v += A xi per component.
+    pub amplitude: f64,
+    /// Law of xi.
+    pub noise: NoiseLaw,
+}
+
+impl KickParams {
+    /// Amplitude A = sqrt(r dt) for heating strength `r` (velocity^2 per time) and interval `dt`.
+    pub fn amplitude_for(r: f64, dt: f64) -> f64 {
+        (r * dt).sqrt()
+    }
+}
+
+/// Bytes moved between host and device (zero for the CPU backend).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Traffic {
+    /// Bytes written host -> device (velocities, ids, parameters).
+    pub uploaded: u64,
+    /// Bytes read device -> host (velocities, partial sums).
+    pub downloaded: u64,
+}
+
+/// The per-step stages. All methods keep the particle order of `vel` and `ids`.
+pub trait Stages: Send {
+    /// Short description of the implementation (backend, device, precision).
+    fn describe(&self) -> String;
+
+    /// Kick: `v[i][c] += p.amplitude * xi(p.seed, p.step, ids[i], c)`. `ids.len() == vel.len()`.
+    fn kick(&mut self, vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> Result<()>;
+
+    /// Subtract the mean velocity from every particle (total momentum 0 up to rounding).
+    fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()>;
+
+    /// Power sums of v^2 (see [`Moments`]).
+    fn moments(&mut self, vel: &[Vec3]) -> Result<Moments>;
+
+    /// One fused thermostat step: moments of the incoming velocities (if `want_moments`), then,
+    /// if `kick` is given, the kick followed by the COM reset (the reset belongs to the
+    /// thermostat, so it is skipped without a kick; call [`Stages::remove_com`] for it alone).
+    /// On the GPU this is at most one upload and one download of the velocities.
+    fn step(
+        &mut self,
+        vel: &mut [Vec3],
+        ids: &[u32],
+        kick: Option<&KickParams>,
+        want_moments: bool,
+    ) -> Result<Option<Moments>>;
+
+    /// Bytes moved so far.
+    fn traffic(&self) -> Traffic {
+        Traffic::default()
+    }
+}
+
+/// Which implementation to use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Backend {
+    /// The f64 rayon reference, always available.
+    Cpu,
+    /// wgpu compute shaders; an error if no adapter can run them.
+    Gpu,
+    /// The GPU only on a hardware adapter where one measured fused step is faster than the CPU
+    /// at this N; otherwise the CPU. Default because it is never slower than the CPU by more
+    /// than the one-off measurement.
+    #[default]
+    Auto,
+}
+
+/// The reference CPU stages: f64, rayon-parallel over fixed chunks of [`CHUNK`] particles,
+/// reductions in fixed order (bit-identical results for any thread count).
+pub struct CpuStages {
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl CpuStages {
+    /// CPU stages on the global rayon pool (`threads = None`) or on a private pool of `threads`
+    /// threads (for benchmarks and for sharing the machine with the event loop).
+    pub fn new(threads: Option<usize>) -> Result<Self> {
+        let pool = match threads {
+            None => None,
+            Some(t) => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build()?),
+        };
+        Ok(Self { pool })
+    }
+
+    fn run<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(p) => p.install(f),
+            None => f(),
+        }
+    }
+}
+
+impl Stages for CpuStages {
+    fn describe(&self) -> String {
+        let t = self
+            .pool
+            .as_ref()
+            .map_or(rayon::current_num_threads(), |p| p.current_num_threads());
+        format!("cpu (f64, {t} threads)")
+    }
+
+    fn kick(&mut self, vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> Result<()> {
+        anyhow::ensure!(
+            ids.len() == vel.len(),
+            "ids and velocities differ in length"
+        );
+        self.run(|| kick::kick(vel, ids, p));
+        Ok(())
+    }
+
+    fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()> {
+        self.run(|| com::remove_com(vel));
+        Ok(())
+    }
+
+    fn moments(&mut self, vel: &[Vec3]) -> Result<Moments> {
+        Ok(self.run(|| moments::moments(vel)))
+    }
+
+    fn step(
+        &mut self,
+        vel: &mut [Vec3],
+        ids: &[u32],
+        kick: Option<&KickParams>,
+        want_moments: bool,
+    ) -> Result<Option<Moments>> {
+        let m = if want_moments {
+            Some(self.moments(vel)?)
+        } else {
+            None
+        };
+        if let Some(p) = kick {
+            self.kick(vel, ids, p)?;
+            self.remove_com(vel)?;
+        }
+        Ok(m)
+    }
+}
+
+/// Build the stages for `backend` and `n` particles (the size Auto measures at; buffers grow
+/// later if N grows). `threads`: CPU pool size (`None`: the global rayon pool).
+/// Returns the implementation and a sentence saying what was chosen and why.
+pub fn create(
+    backend: Backend,
+    n: usize,
+    threads: Option<usize>,
+) -> Result<(Box<dyn Stages>, String)> {
+    match backend {
+        Backend::Cpu => {
+            let s = CpuStages::new(threads)?;
+            let why = format!("{}: requested with --backend cpu", s.describe());
+            Ok((Box::new(s), why))
+        }
+        Backend::Gpu => {
+            let g = gpu::GpuStages::new(gpu::GpuOptions::default())?;
+            let why = format!("{}: requested with --backend gpu", g.describe());
+            Ok((Box::new(g), why))
+        }
+        Backend::Auto => auto(n, threads),
+    }
+}
+
+fn auto(n: usize, threads: Option<usize>) -> Result<(Box<dyn Stages>, String)> {
+    let mut cpu = CpuStages::new(threads)?;
+    let opts = gpu::GpuOptions {
+        hardware_only: true,
+        ..Default::default()
+    };
+    let mut g = match gpu::GpuStages::new(opts) {
+        Ok(g) => g,
+        Err(e) => {
+            let why = format!("{}: auto, no hardware GPU adapter ({e:#})", cpu.describe());
+            return Ok((Box::new(cpu), why));
+        }
+    };
+    let t_cpu = bench::time_fused_step(&mut cpu, n, 3)?;
+    let t_gpu = bench::time_fused_step(&mut g, n, 3)?;
+    if t_gpu < t_cpu {
+        let why = format!(
+            "{}: auto, fused step at N = {n} measured {:.3} ms on the GPU against {:.3} ms on the CPU",
+            g.describe(),
+            t_gpu * 1e3,
+            t_cpu * 1e3
+        );
+        Ok((Box::new(g), why))
+    } else {
+        let why = format!(
+            "{}: auto, fused step at N = {n} measured {:.3} ms on the CPU against {:.3} ms on {}",
+            cpu.describe(),
+            t_cpu * 1e3,
+            t_gpu * 1e3,
+            g.describe()
+        );
+        Ok((Box::new(cpu), why))
+    }
+}
+
+pub use gpu::gpu_info;
