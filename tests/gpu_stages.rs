@@ -8,11 +8,13 @@
 //! - Gaussian xi: computed in f32 on both sides; only the device's log/sqrt/cos/sin differ, bounded
 //!   by the WGSL accuracy guarantees (see `gaussian_xi_bound`).
 //! - Moment sums: positive terms, so the sum's relative error is at most the terms' plus the
-//!   summation's. f64: < 1e-12 (the sums' orders differ; (256 + N/256) e ~ 5e-14 for N = 1e5).
-//!   f32: rounding of the components and of x = v^2 (4u), of x^k (4ku + (k-1)u), and an 8-level
-//!   tree (8u): (5k + 7) u, 1.9e-6 at k = 5.
-//! - COM residual, relative to max|v|: f64 (16 + N/65536) e for the mean plus e for the
-//!   subtraction: 1e-12 holds with margin; f32: (18 + N/65536) u.
+//!   summation's. f32: components rounded (u), squares (3u), x = v^2 (5u), x^k ((6k - 1) u); each
+//!   invocation adds 256/RW slots, then a log2(RW) tree: (6k - 2 + 256/RW + log2 RW) u, with RW
+//!   the reduction width (8 on lavapipe: 3.8e-6 at k = 5, a worst case; typical errors are ~100x
+//!   smaller). f64: the same count in units of e plus N/256 host additions: < 1e-12.
+//! - COM mean, relative to max|v|: (256/RW + nb/RW + 2 log2 RW + 2) units (block sums, sum of
+//!   the nb = N/256 partials, the division and the subtraction), plus (256 + nb + 1) e for the
+//!   test's own f64 measurement of the mean.
 
 use granular::geometry::Vec3;
 use granular::observables::Moments;
@@ -178,6 +180,13 @@ fn kick_gaussian_f32_within_rounding() {
     check_kick(true, NoiseLaw::Gaussian);
 }
 
+/// Bound on |mean velocity| after a GPU COM reset, relative to max|v| (see the header).
+fn com_bound(g: &GpuStages, n: usize, unit: f64) -> f64 {
+    let rw = g.reduction_width() as f64;
+    let nb = n.div_ceil(256) as f64;
+    (256.0 / rw + nb / rw + 2.0 * rw.log2() + 2.0) * unit + (256.0 + nb + 1.0) * f64::EPSILON / 2.0
+}
+
 fn max_abs(v: &[Vec3]) -> f64 {
     v.iter().flatten().fold(0.0, |m, x| m.max(x.abs()))
 }
@@ -189,12 +198,8 @@ fn check_com(force_f32: bool) {
         let vmax = max_abs(&v);
         g.remove_com(&mut v).unwrap();
         let m = stages::com::mean_velocity(&v);
-        let (unit, extra) = if force_f32 {
-            (U32F, 18.0)
-        } else {
-            (f64::EPSILON / 2.0, 17.0)
-        };
-        let tol = (extra + n as f64 / 65536.0) * unit * vmax + 1e-15 * vmax;
+        let unit = if force_f32 { U32F } else { f64::EPSILON / 2.0 };
+        let tol = com_bound(&g, n, unit) * vmax;
         for c in m {
             assert!(c.abs() <= tol, "N = {n}: mean after reset {m:?}, tol {tol}");
         }
@@ -278,12 +283,20 @@ fn check_step(force_f32: bool) {
             (ma.sum_v2k[0] / before.sum_v2k[0] - 1.0).abs() < 1e-12,
             "moments are pre-kick"
         );
-        let tol_m = if force_f32 { 12.0 * U32F } else { 1e-12 };
+        let rw = g.reduction_width() as f64;
+        let tol_m = if force_f32 {
+            (4.0 + 256.0 / rw + rw.log2()) * U32F
+        } else {
+            1e-12
+        };
         assert!((mb.sum_v2k[0] / ma.sum_v2k[0] - 1.0).abs() <= tol_m);
         let vmax = max_abs(&a);
         let unit = if force_f32 { U32F } else { f64::EPSILON / 2.0 };
-        // Kick rounding plus two COM means (CPU and GPU), each within (18 + N/65536) unit vmax.
-        let tol = (4.0 + 2.0 * (18.0 + n as f64 / 65536.0)) * unit * vmax;
+        // Kick rounding (4 units of |v| + |A xi| <= 2 vmax) plus the GPU's and the CPU's COM means.
+        let tol = (8.0 * unit
+            + com_bound(&g, n, unit)
+            + (256.0 + n as f64 / 256.0 + 1.0) * f64::EPSILON / 2.0)
+            * vmax;
         for i in 0..n {
             for c in 0..3 {
                 assert!(

@@ -8,6 +8,7 @@
 //! counted in [`Traffic`].
 
 pub use super::adapter::{describe_adapter, gpu_info, is_software};
+use super::pipelines::{Pipelines, build_pipelines, philox_kat};
 use super::{CHUNK, KickParams, NoiseLaw, Stages, Traffic};
 use crate::geometry::Vec3;
 use crate::observables::{MAX_POWER, Moments};
@@ -15,15 +16,16 @@ use anyhow::{Context, Result, anyhow, bail, ensure};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU8, Ordering};
 
-const PARAMS_WGSL: &str = include_str!("../../shaders/params.wgsl");
-const PHILOX_WGSL: &str = include_str!("../../shaders/philox.wgsl");
-const KICK_WGSL: &str = include_str!("../../shaders/kick.wgsl");
-const COM_WGSL: &str = include_str!("../../shaders/com.wgsl");
-const MOMENTS_WGSL: &str = include_str!("../../shaders/moments.wgsl");
-const PHILOX_KAT_WGSL: &str = include_str!("../../shaders/philox_kat.wgsl");
-
 /// Size of the parameter block (shaders/params.wgsl): 8 u32 + amplitude, padded to 16 bytes.
 const PARAMS_BYTES: usize = 48;
+
+/// Reduction width on hardware adapters: two warps (NVIDIA) or one wave64 (AMD), enough lanes
+/// for coalesced loads; each invocation adds 4 slots of its block before a 6-level tree.
+pub const HARDWARE_REDUCTION_WIDTH: u32 = 64;
+
+/// Reduction width on software rasterisers: one 8-lane AVX2 batch of llvmpipe, so barriers cost
+/// no coroutine switches (measured: moments 4x faster than width 64, 25x faster than 256).
+pub const SOFTWARE_REDUCTION_WIDTH: u32 = 8;
 
 /// How to pick and drive the adapter.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -64,17 +66,6 @@ pub enum StageKind {
     Moments,
 }
 
-struct Pipelines {
-    kick: wgpu::ComputePipeline,
-    moments: wgpu::ComputePipeline,
-    com_partial: wgpu::ComputePipeline,
-    com_finalize: wgpu::ComputePipeline,
-    com_subtract: wgpu::ComputePipeline,
-    layout_kick: wgpu::BindGroupLayout,
-    layout_moments: wgpu::BindGroupLayout,
-    layout_com: wgpu::BindGroupLayout,
-}
-
 /// Device buffers sized for `cap` particles, with their bind groups.
 struct Buffers {
     cap: usize,
@@ -93,6 +84,7 @@ pub struct GpuStages {
     device: wgpu::Device,
     queue: wgpu::Queue,
     precision: Precision,
+    reduction_width: u32,
     max_groups: u32,
     max_binding: u64,
     params: wgpu::Buffer,
@@ -103,37 +95,6 @@ pub struct GpuStages {
     map_state: Arc<AtomicU8>,
     traffic: Traffic,
 }
-
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn uniform_entry() -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding: 0,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-/// Storage-buffer bindings (after the uniform at 0) of each shader: (binding, read-only).
-const KICK_BINDINGS: &[(u32, bool)] = &[(1, false), (2, true)];
-const MOMENTS_BINDINGS: &[(u32, bool)] = &[(1, true), (2, false)];
-const COM_BINDINGS: &[(u32, bool)] = &[(1, false), (2, false), (3, false)];
 
 fn align8(x: u64) -> u64 {
     x.div_ceil(8) * 8
@@ -164,7 +125,12 @@ impl GpuStages {
             ..Default::default()
         }))
         .with_context(|| format!("opening {}", describe_adapter(&adapter)))?;
-        let pipes = build_pipelines(&device, precision)
+        let reduction_width = if is_software(&info) {
+            SOFTWARE_REDUCTION_WIDTH
+        } else {
+            HARDWARE_REDUCTION_WIDTH
+        };
+        let pipes = build_pipelines(&device, precision, reduction_width)
             .with_context(|| format!("compiling the stage shaders for {}", info.name))?;
         let params = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("params"),
@@ -177,6 +143,7 @@ impl GpuStages {
             device,
             queue,
             precision,
+            reduction_width,
             max_groups: limits.max_compute_workgroups_per_dimension,
             max_binding: limits
                 .max_storage_buffer_binding_size
@@ -193,6 +160,11 @@ impl GpuStages {
     /// Precision used on the device.
     pub fn precision(&self) -> Precision {
         self.precision
+    }
+
+    /// Invocations per block of 256 slots in the reduction kernels (moments, COM sums).
+    pub fn reduction_width(&self) -> u32 {
+        self.reduction_width
     }
 
     /// The adapter's wgpu description.
@@ -485,169 +457,6 @@ fn finish_moments(src: &[u8], precision: Precision, n: usize) -> Moments {
         m.sum_v2k[j % MAX_POWER] += x;
     }
     m
-}
-
-fn shader(
-    device: &wgpu::Device,
-    label: &str,
-    precision: Precision,
-    parts: &[&str],
-) -> wgpu::ShaderModule {
-    let alias = match precision {
-        Precision::F64 => "alias real = f64;\n",
-        Precision::F32 => "alias real = f32;\n",
-    };
-    let src: String = std::iter::once(alias)
-        .chain(parts.iter().copied())
-        .collect::<Vec<_>>()
-        .join("\n");
-    device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(label),
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    })
-}
-
-fn layout(device: &wgpu::Device, storage: &[(u32, bool)]) -> wgpu::BindGroupLayout {
-    let mut entries = vec![uniform_entry()];
-    entries.extend(storage.iter().map(|&(b, ro)| storage_entry(b, ro)));
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: None,
-        entries: &entries,
-    })
-}
-
-fn pipeline(
-    device: &wgpu::Device,
-    bgl: &wgpu::BindGroupLayout,
-    module: &wgpu::ShaderModule,
-    entry: &str,
-) -> wgpu::ComputePipeline {
-    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: None,
-        bind_group_layouts: &[Some(bgl)],
-        immediate_size: 0,
-    });
-    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(entry),
-        layout: Some(&pl),
-        module,
-        entry_point: Some(entry),
-        compilation_options: Default::default(),
-        cache: None,
-    })
-}
-
-fn build_pipelines(device: &wgpu::Device, precision: Precision) -> Result<Pipelines> {
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let kick_m = shader(
-        device,
-        "kick",
-        precision,
-        &[PARAMS_WGSL, PHILOX_WGSL, KICK_WGSL],
-    );
-    let mom_m = shader(device, "moments", precision, &[PARAMS_WGSL, MOMENTS_WGSL]);
-    let com_m = shader(device, "com", precision, &[PARAMS_WGSL, COM_WGSL]);
-    let layout_kick = layout(device, KICK_BINDINGS);
-    let layout_moments = layout(device, MOMENTS_BINDINGS);
-    let layout_com = layout(device, COM_BINDINGS);
-    let p = Pipelines {
-        kick: pipeline(device, &layout_kick, &kick_m, "main"),
-        moments: pipeline(device, &layout_moments, &mom_m, "main"),
-        com_partial: pipeline(device, &layout_com, &com_m, "partial"),
-        com_finalize: pipeline(device, &layout_com, &com_m, "finalize"),
-        com_subtract: pipeline(device, &layout_com, &com_m, "subtract"),
-        layout_kick,
-        layout_moments,
-        layout_com,
-    };
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        bail!("{e}");
-    }
-    Ok(p)
-}
-
-fn philox_kat(
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-    cases: &[([u32; 4], [u32; 2])],
-) -> Result<Vec<[u32; 4]>> {
-    use wgpu::util::DeviceExt;
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = shader(
-        device,
-        "philox_kat",
-        Precision::F32,
-        &[PHILOX_WGSL, PHILOX_KAT_WGSL],
-    );
-    let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: None,
-        entries: &[storage_entry(0, true), storage_entry(1, false)],
-    });
-    let pipe = pipeline(device, &bgl, &module, "main");
-    let input: Vec<u32> = cases
-        .iter()
-        .flat_map(|(c, k)| c.iter().chain(k).copied())
-        .collect();
-    use wgpu::BufferUsages as U;
-    let inb = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(&input),
-        usage: U::STORAGE,
-    });
-    let size = 16 * cases.len() as u64;
-    let out = device.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: U::STORAGE | U::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let rb = device.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size,
-        usage: U::MAP_READ | U::COPY_DST,
-        mapped_at_creation: false,
-    });
-    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &bgl,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: inb.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: out.as_entire_binding(),
-            },
-        ],
-    });
-    let mut enc = device.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipe);
-        pass.set_bind_group(0, &bg, &[]);
-        pass.dispatch_workgroups((cases.len() as u32).div_ceil(64), 1, 1);
-    }
-    enc.copy_buffer_to_buffer(&out, 0, &rb, 0, size);
-    queue.submit([enc.finish()]);
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        bail!("philox test kernel: {e}");
-    }
-    let (tx, rx) = std::sync::mpsc::channel();
-    rb.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device.poll(wgpu::PollType::wait_indefinitely())?;
-    rx.recv()??;
-    let view = rb.slice(..).get_mapped_range()?;
-    let words: Vec<u32> = view
-        .chunks_exact(4)
-        .map(|b| u32::from_le_bytes(b.try_into().unwrap()))
-        .collect();
-    Ok(words
-        .chunks_exact(4)
-        .map(|w| [w[0], w[1], w[2], w[3]])
-        .collect())
 }
 
 impl Stages for GpuStages {

@@ -15,6 +15,7 @@ pub mod com;
 pub mod gpu;
 pub mod kick;
 pub mod moments;
+mod pipelines;
 
 use crate::geometry::Vec3;
 use crate::observables::Moments;
