@@ -7,6 +7,8 @@
 //! module turns it into T and a2..a5. The sums are f64 because the Sonine coefficients subtract
 //! numbers of order 1 to get numbers of order 1e-3.
 
+#![warn(missing_docs)]
+
 use crate::geometry::Vec3;
 use serde::{Deserialize, Serialize};
 

@@ -30,10 +30,15 @@ fn required() -> bool {
 
 /// The GPU stages in the requested precision, or None (printing why) when unavailable.
 fn open(force_f32: bool) -> Option<GpuStages> {
-    match GpuStages::new(GpuOptions {
-        hardware_only: false,
+    open_with(GpuOptions {
         force_f32,
-    }) {
+        ..Default::default()
+    })
+}
+
+fn open_with(opts: GpuOptions) -> Option<GpuStages> {
+    let force_f32 = opts.force_f32;
+    match GpuStages::new(opts) {
         Ok(g) if !force_f32 && g.precision() != Precision::F64 => {
             assert!(
                 !required(),
@@ -266,8 +271,14 @@ fn moments_f32_finished_in_f64() {
 
 /// The fused step (moments before the kick, kick, COM reset) matches the CPU, also when N grows
 /// and shrinks between calls (buffer reuse).
-fn check_step(force_f32: bool) {
-    let Some(mut g) = open(force_f32) else { return };
+fn check_step(force_f32: bool, max_workgroups_per_dim: Option<u32>) {
+    let Some(mut g) = open_with(GpuOptions {
+        force_f32,
+        max_workgroups_per_dim,
+        ..Default::default()
+    }) else {
+        return;
+    };
     let mut cpu = CpuStages::new(None).unwrap();
     for (k, n) in [1000usize, 70_001, 513].into_iter().enumerate() {
         let (v0, ids) = state(n, 10 + k as u64);
@@ -315,19 +326,39 @@ fn check_step(force_f32: bool) {
 
 #[test]
 fn fused_step_f64() {
-    check_step(false);
+    check_step(false, None);
+}
+
+/// At most 7 workgroups per row: 70_001 particles (274 blocks) need a 7 x 40 grid, whose last
+/// 6 workgroups have no block and must do nothing.
+#[test]
+fn fused_step_on_two_dimensional_grid() {
+    check_step(false, Some(7));
+    check_step(true, Some(7));
+}
+
+#[test]
+fn empty_input_is_a_no_op() {
+    let Some(mut g) = open(true) else { return };
+    let mut v: Vec<Vec3> = Vec::new();
+    let m = g
+        .step(&mut v, &[], Some(&kick(NoiseLaw::Uniform)), true)
+        .unwrap();
+    assert_eq!(m.unwrap().n, 0);
+    assert_eq!(g.moments(&v).unwrap(), Moments::default());
+    g.remove_com(&mut v).unwrap();
 }
 
 #[test]
 fn fused_step_f32() {
-    check_step(true);
+    check_step(true, None);
 }
 
 #[test]
 fn hardware_only_error_names_the_fix() {
     match GpuStages::new(GpuOptions {
         hardware_only: true,
-        force_f32: false,
+        ..Default::default()
     }) {
         Ok(g) => eprintln!(
             "hardware adapter present ({}), nothing to check",

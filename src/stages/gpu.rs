@@ -34,6 +34,9 @@ pub struct GpuOptions {
     pub hardware_only: bool,
     /// Use the f32 path even where the adapter has SHADER_F64 (to test and measure it).
     pub force_f32: bool,
+    /// Cap on workgroups per grid dimension below the adapter's limit (`None`: the limit,
+    /// 65535 on every current adapter). Only for testing the second grid row with small N.
+    pub max_workgroups_per_dim: Option<u32>,
 }
 
 /// Floating-point type of velocities and sums on the device.
@@ -144,7 +147,11 @@ impl GpuStages {
             queue,
             precision,
             reduction_width,
-            max_groups: limits.max_compute_workgroups_per_dimension,
+            max_groups: opts
+                .max_workgroups_per_dim
+                .map_or(limits.max_compute_workgroups_per_dimension, |m| {
+                    m.clamp(1, limits.max_compute_workgroups_per_dimension)
+                }),
             max_binding: limits
                 .max_storage_buffer_binding_size
                 .min(limits.max_buffer_size),
@@ -468,18 +475,31 @@ impl Stages for GpuStages {
     }
 
     fn kick(&mut self, vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> Result<()> {
+        ensure!(
+            ids.len() == vel.len(),
+            "ids and velocities differ in length"
+        );
+        if vel.is_empty() {
+            return Ok(());
+        }
         self.upload(vel, Some(ids), Some(p))?;
         self.run(vel.len(), &[StageKind::Kick], Some(vel), false)?;
         Ok(())
     }
 
     fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()> {
+        if vel.is_empty() {
+            return Ok(());
+        }
         self.upload(vel, None, None)?;
         self.run(vel.len(), &[StageKind::Com], Some(vel), false)?;
         Ok(())
     }
 
     fn moments(&mut self, vel: &[Vec3]) -> Result<Moments> {
+        if vel.is_empty() {
+            return Ok(Moments::default());
+        }
         self.upload(vel, None, None)?;
         let m = self.run(vel.len(), &[StageKind::Moments], None, true)?;
         m.ok_or_else(|| anyhow!("no moments read back"))
@@ -494,6 +514,9 @@ impl Stages for GpuStages {
     ) -> Result<Option<Moments>> {
         if kick.is_none() && !want_moments {
             return Ok(None);
+        }
+        if vel.is_empty() {
+            return Ok(want_moments.then(Moments::default));
         }
         self.upload(vel, kick.map(|_| ids), kick)?;
         let n = vel.len();

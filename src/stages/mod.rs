@@ -9,6 +9,8 @@
 //! particle `id` at step `s` gets the Philox words `philox::draw(seed, Stream::Kick, s, id)`
 //! wherever it sits in the arrays, on either backend.
 
+#![warn(missing_docs)]
+
 pub mod adapter;
 pub mod bench;
 pub mod com;
@@ -27,7 +29,17 @@ use anyhow::Result;
 pub const CHUNK: usize = 256;
 
 /// Law of the kick variable xi (per particle, per component, per step).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 pub enum NoiseLaw {
     /// xi uniform in [-1/2, 1/2): `centered_uniform(w[k])` of Philox words 0, 1, 2 for x, y, z.
     /// Variance 1/12. The study's thermostat, hence the default.
@@ -102,7 +114,17 @@ pub trait Stages: Send {
 }
 
 /// Which implementation to use.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 pub enum Backend {
     /// The f64 rayon reference, always available.
     Cpu,
