@@ -16,8 +16,8 @@ command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,driver_version,m
 echo "== build (release)"
 cargo build --release --all-targets 2>&1 | tail -n 3
 
-echo "== parity tests (GRANULAR_REQUIRE_GPU=1)"
-GRANULAR_REQUIRE_GPU=1 timeout 180 cargo test --release --test gpu_stages -- --nocapture \
+echo "== parity tests (GRANULAR_REQUIRE_GPU=1, hardware adapter only)"
+GRANULAR_REQUIRE_GPU=1 GRANULAR_GPU_HARDWARE=1 timeout 180 cargo test --release --test gpu_stages -- --nocapture \
     2>&1 | tee "$OUT/tests.log" | grep -E '^test |test result|worst|max \||adapter [0-9]|stages would'
 
 echo "== gpu-info"

@@ -2,7 +2,9 @@
 //!
 //! Without an adapter each test prints why and passes; with `GRANULAR_REQUIRE_GPU=1` it fails.
 //! Tolerances, with u = 2^-24 (f32 unit roundoff) and e = 2^-53 (f64):
-//! - f64 kick: identical operations in identical order, so bit-identical.
+//! - f64 kick: identical operations in identical order, so bit-identical, except that SPIR-V lets
+//!   a driver contract v + A xi into one fused multiply-add (one rounding fewer): |dv| <= e (|A xi|
+//!   + |v'|). The number of slots that differ at all is printed (0 on lavapipe).
 //! - f32 kick: v and A rounded to f32 (u |v|, u |A xi|), product and sum rounded (u |A xi|,
 //!   u |v'|): |dv| <= 4 u (|v| + |A xi|).
 //! - Gaussian xi: computed in f32 on both sides; only the device's log/sqrt/cos/sin differ, bounded
@@ -24,8 +26,15 @@ use granular::stages::{self, Backend, CpuStages, KickParams, NoiseLaw, Stages};
 
 const U32F: f64 = 1.0 / 16_777_216.0; // 2^-24
 
+/// `GRANULAR_REQUIRE_GPU=1`: a missing adapter fails the tests instead of skipping them.
 fn required() -> bool {
     std::env::var("GRANULAR_REQUIRE_GPU").as_deref() == Ok("1")
+}
+
+/// `GRANULAR_GPU_HARDWARE=1`: test only a hardware adapter (never lavapipe), so that a GPU check
+/// cannot pass on the software driver when the vendor's Vulkan driver is missing.
+fn hardware() -> bool {
+    std::env::var("GRANULAR_GPU_HARDWARE").as_deref() == Ok("1")
 }
 
 /// The GPU stages in the requested precision, or None (printing why) when unavailable.
@@ -36,7 +45,8 @@ fn open(force_f32: bool) -> Option<GpuStages> {
     })
 }
 
-fn open_with(opts: GpuOptions) -> Option<GpuStages> {
+fn open_with(mut opts: GpuOptions) -> Option<GpuStages> {
+    opts.hardware_only |= hardware();
     let force_f32 = opts.force_f32;
     match GpuStages::new(opts) {
         Ok(g) if !force_f32 && g.precision() != Precision::F64 => {
@@ -137,6 +147,7 @@ fn check_kick(force_f32: bool, noise: NoiseLaw) {
         .unwrap();
     g.kick(&mut b, &ids, &p).unwrap();
     let mut worst = 0.0f64;
+    let mut differ = 0usize;
     for i in 0..n {
         let w = philox::draw(p.seed, philox::Stream::Kick, p.step, ids[i]);
         for c in 0..3 {
@@ -149,8 +160,11 @@ fn check_kick(force_f32: bool, noise: NoiseLaw) {
             }
             if force_f32 {
                 tol += 4.0 * U32F * (v0[i][c].abs() + dv);
+            } else if noise == NoiseLaw::Uniform {
+                tol += f64::EPSILON / 2.0 * (dv + a[i][c].abs());
             }
             let d = (a[i][c] - b[i][c]).abs();
+            differ += usize::from(d > 0.0);
             if tol > 0.0 {
                 worst = worst.max(d / tol);
             }
@@ -162,11 +176,14 @@ fn check_kick(force_f32: bool, noise: NoiseLaw) {
             );
         }
     }
-    eprintln!("kick {noise:?} f32={force_f32}: worst |diff| / tol = {worst:.3}");
+    eprintln!(
+        "kick {noise:?} f32={force_f32}: worst |diff| / tol = {worst:.3}, {differ} of {} components differ",
+        3 * n
+    );
 }
 
 #[test]
-fn kick_uniform_f64_is_bit_identical() {
+fn kick_uniform_f64_exact_up_to_fma() {
     check_kick(false, NoiseLaw::Uniform);
 }
 
