@@ -2,8 +2,8 @@
 // `partial` (one sum of v per block of WG = 256 slots, by RW invocations each adding the slots
 // lid, lid + RW, ... in order, then a tree), `finalize` (one workgroup adds the partials, each
 // invocation the blocks lid, lid + RW, ..., then a tree, and divides by N), `subtract`
-// (v -= mean, one invocation per slot). RW is prepended by src/stages/pipelines.rs (see
-// moments.wgsl).
+// (v -= mean, RW invocations per block, each on the slots lid, lid + RW, ...). RW is prepended
+// by src/stages/pipelines.rs (see moments.wgsl).
 
 @group(0) @binding(1) var<storage, read_write> vel: array<real>;
 @group(0) @binding(2) var<storage, read_write> partials: array<real>; // 3 per block
@@ -60,13 +60,16 @@ fn finalize(@builtin(local_invocation_index) lid: u32) {
     }
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(RW)
 fn subtract(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let i = block_index(wg) * WG + lid;
-    if (i >= params.n) {
-        return;
+    let b = block_index(wg);
+    let m = vec3<real>(mean[0], mean[1], mean[2]);
+    for (var j = lid; j < WG; j += RW) {
+        let i = b * WG + j;
+        if (i < params.n) {
+            vel[3u * i] = vel[3u * i] - m.x;
+            vel[3u * i + 1u] = vel[3u * i + 1u] - m.y;
+            vel[3u * i + 2u] = vel[3u * i + 2u] - m.z;
+        }
     }
-    vel[3u * i] = vel[3u * i] - mean[0];
-    vel[3u * i + 1u] = vel[3u * i + 1u] - mean[1];
-    vel[3u * i + 2u] = vel[3u * i + 2u] - mean[2];
 }

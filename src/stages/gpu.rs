@@ -19,12 +19,14 @@ use std::sync::atomic::{AtomicU8, Ordering};
 /// Size of the parameter block (shaders/params.wgsl): 8 u32 + amplitude, padded to 16 bytes.
 const PARAMS_BYTES: usize = 48;
 
-/// Reduction width on hardware adapters: two warps (NVIDIA) or one wave64 (AMD), enough lanes
-/// for coalesced loads; each invocation adds 4 slots of its block before a 6-level tree.
+/// Invocations per workgroup (RW in the shaders) on hardware adapters. Every stage kernel runs
+/// one workgroup per block of 256 slots, each invocation on the slots lid, lid + RW, ...; 64 is
+/// two warps (NVIDIA) or one wave64 (AMD), so loads coalesce, and reductions need a 6-level tree.
 pub const HARDWARE_REDUCTION_WIDTH: u32 = 64;
 
-/// Reduction width on software rasterisers: one 8-lane AVX2 batch of llvmpipe, so barriers cost
-/// no coroutine switches (measured: moments 4x faster than width 64, 25x faster than 256).
+/// Invocations per workgroup on software rasterisers: one 8-lane AVX2 batch of llvmpipe, so a
+/// barrier costs no coroutine switch (measured on lavapipe, N = 5e5: moments 4x faster than with
+/// 64, 26x faster than with 256; the COM subtraction 2x faster than 256).
 pub const SOFTWARE_REDUCTION_WIDTH: u32 = 8;
 
 /// How to pick and drive the adapter.
@@ -169,7 +171,7 @@ impl GpuStages {
         self.precision
     }
 
-    /// Invocations per block of 256 slots in the reduction kernels (moments, COM sums).
+    /// Invocations per workgroup (per block of 256 slots) in the stage kernels.
     pub fn reduction_width(&self) -> u32 {
         self.reduction_width
     }

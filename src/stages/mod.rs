@@ -23,9 +23,9 @@ use crate::geometry::Vec3;
 use crate::observables::Moments;
 use anyhow::Result;
 
-/// Number of particles per work unit of the CPU stages and threads per workgroup on the GPU.
-/// Fixed (not derived from the thread count) so that reductions give the same bits on any number
-/// of threads. 256 is the largest workgroup every WebGPU adapter must support.
+/// Particles per block: the unit of the CPU reductions and of one GPU workgroup. Fixed (not
+/// derived from the thread count) so that reductions give the same bits on any number of
+/// threads; 256 keeps the partial sums (N / 256 blocks) small next to the velocities.
 pub const CHUNK: usize = 256;
 
 /// Law of the kick variable xi (per particle, per component, per step).

@@ -105,8 +105,8 @@ pub(crate) fn pipeline(
     })
 }
 
-/// Compile every stage pipeline for `precision`, with reduction width `rw` (invocations per block
-/// of 256 slots in the moments and COM-sum kernels; a power of two in 1..=256).
+/// Compile every stage pipeline for `precision`, with `rw` invocations per workgroup (per block
+/// of 256 slots; a power of two in 1..=256).
 pub(crate) fn build_pipelines(
     device: &wgpu::Device,
     precision: Precision,
@@ -119,7 +119,7 @@ pub(crate) fn build_pipelines(
         device,
         "kick",
         precision,
-        &[PARAMS_WGSL, PHILOX_WGSL, KICK_WGSL],
+        &[&rw_line, PARAMS_WGSL, PHILOX_WGSL, KICK_WGSL],
     );
     let mom_m = shader(
         device,
