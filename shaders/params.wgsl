@@ -14,7 +14,7 @@ struct Params {
     amplitude: real, // A = sqrt(r dt)
 }
 
-const WG: u32 = 256u; // threads per workgroup = particles per block (stages::CHUNK)
+const WG: u32 = 256u; // slots (particles) per block = per workgroup (stages::CHUNK)
 
 @group(0) @binding(0) var<uniform> params: Params;
 
