@@ -26,6 +26,7 @@ timeout 60 cargo run --release -q -- gpu-info | tee "$OUT/gpu-info.txt" || echo 
 echo "== stage benchmark"
 timeout 240 cargo run --release -q -- bench stages --json > "$OUT/bench.jsonl"
 
+echo "total $(( $(date +%s) - start )) s; logs in $OUT"
 python3 - "$OUT/bench.jsonl" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1]) if l.startswith("{")]
@@ -53,4 +54,3 @@ for n in ns:
             line += f"{v[0]:14.3f}" if v else f"{'-':>14s}"
         print(line)
 PY
-echo "total $(( $(date +%s) - start )) s; logs in $OUT"
