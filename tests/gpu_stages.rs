@@ -222,6 +222,11 @@ fn check_com(force_f32: bool) {
         let m = stages::com::mean_velocity(&v);
         let unit = if force_f32 { U32F } else { f64::EPSILON / 2.0 };
         let tol = com_bound(&g, n, unit) * vmax;
+        let worst = m.iter().fold(0.0f64, |w, c| w.max(c.abs())) / vmax;
+        eprintln!(
+            "com f32={force_f32} N={n}: |mean| / max|v| = {worst:.2e} (bound {:.2e})",
+            tol / vmax
+        );
         for c in m {
             assert!(c.abs() <= tol, "N = {n}: mean after reset {m:?}, tol {tol}");
         }

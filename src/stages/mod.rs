@@ -8,6 +8,13 @@
 //! permanent label. The engine reorders the arrays between steps, so the noise is keyed by id:
 //! particle `id` at step `s` gets the Philox words `philox::draw(seed, Stream::Kick, s, id)`
 //! wherever it sits in the arrays, on either backend.
+//!
+//! Use from the engine: `let (mut st, why) = stages::create(Backend::Auto, n, None)?;` once
+//! (log `why`), then at every kick boundary
+//! `st.step(&mut vel, &ids, Some(&KickParams { seed, step, amplitude, noise }), sample_now)?`,
+//! which returns the moments of the velocities *before* the kick when `sample_now`.
+//! `stages::gpu_info()` is the text of `granular gpu-info`; `stages::bench::run` feeds
+//! `granular bench stages`.
 
 #![warn(missing_docs)]
 
