@@ -93,7 +93,7 @@ pub fn gpu_info() -> String {
     out
 }
 
-/// The best adapter for the stages on [`STAGE_BACKENDS`] (see [`rank`]); `hardware_only` skips
+/// The best adapter for the stages on [`STAGE_BACKENDS`] (discrete, integrated, virtual, other, software; f64 support breaks ties); `hardware_only` skips
 /// software adapters. The error names what was found and how to fix it.
 pub fn select(hardware_only: bool) -> Result<wgpu::Adapter> {
     let inst = instance(STAGE_BACKENDS);
