@@ -93,8 +93,9 @@ pub fn gpu_info() -> String {
     out
 }
 
-/// The best adapter for the stages on [`STAGE_BACKENDS`] (discrete, integrated, virtual, other, software; f64 support breaks ties); `hardware_only` skips
-/// software adapters. The error names what was found and how to fix it.
+/// The best adapter for the stages on [`STAGE_BACKENDS`]: discrete, integrated, virtual, other,
+/// software, in that order, f64 support breaking ties; `hardware_only` skips software adapters.
+/// The error names what was found and how to fix it.
 pub fn select(hardware_only: bool) -> Result<wgpu::Adapter> {
     let inst = instance(STAGE_BACKENDS);
     let mut adapters = pollster::block_on(inst.enumerate_adapters(STAGE_BACKENDS));
