@@ -13,3 +13,4 @@ pub mod reference;
 pub mod stages;
 pub mod state;
 pub mod theory;
+pub mod scene;

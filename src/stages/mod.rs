@@ -47,6 +47,7 @@ pub const CHUNK: usize = 256;
     serde::Deserialize,
     clap::ValueEnum,
 )]
+#[serde(rename_all = "lowercase")]
 pub enum NoiseLaw {
     /// xi uniform in [-1/2, 1/2): `centered_uniform(w[k])` of Philox words 0, 1, 2 for x, y, z.
     /// Variance 1/12. The study's thermostat, hence the default.
@@ -132,6 +133,7 @@ pub trait Stages: Send {
     serde::Deserialize,
     clap::ValueEnum,
 )]
+#[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// The f64 rayon reference, always available.
     Cpu,

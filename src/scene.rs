@@ -1,0 +1,428 @@
+//! Scenes: everything that defines a run, as a TOML file (`granular scene show quick` prints
+//! one to copy and edit). Unknown keys are refused; every field is range-checked by
+//! [`Scene::validate`] with an error that names the field, its value and what is allowed.
+//!
+//! Presets are embedded from `scenes/*.toml`: `quick` (the default: a reduced study that shows
+//! every effect in about two minutes on two cores), `study` (exactly the published study) and
+//! `cooling` (free cooling against Haff's law).
+
+use serde::{Deserialize, Serialize};
+
+use crate::init::{InitConfig, Placement, VelocityLaw};
+use crate::stages::{Backend, NoiseLaw};
+
+/// The scene format version this build reads and writes.
+pub const SCENE_VERSION: u32 = 1;
+
+/// The embedded presets: (name, TOML text).
+pub const PRESETS: [(&str, &str); 3] = [
+    ("quick", include_str!("../scenes/quick.toml")),
+    ("study", include_str!("../scenes/study.toml")),
+    ("cooling", include_str!("../scenes/cooling.toml")),
+];
+
+/// A run configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Format version, must equal [`SCENE_VERSION`].
+    pub version: u32,
+    /// Name of the run; the default output directory is `runs/<name>`.
+    pub name: String,
+    pub system: System,
+    #[serde(default)]
+    pub initial: Initial,
+    #[serde(default)]
+    pub relaxation: Relaxation,
+    pub run: Run,
+    #[serde(default)]
+    pub thermostat: Thermostat,
+    #[serde(default)]
+    pub sampling: Sampling,
+    #[serde(default)]
+    pub seeds: Seeds,
+    #[serde(default)]
+    pub execution: Execution,
+}
+
+/// The gas and its box.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct System {
+    /// Number of particles N (study: 500000).
+    pub n: usize,
+    /// Number density n = N / L^3 in sigma^-3 (study: 0.02, packing fraction 0.0105).
+    pub density: f64,
+    /// Initial positions: "random" (non-overlapping random addition, up to packing ~0.3) or
+    /// "lattice" (FCC, any density below close packing).
+    #[serde(default = "default_placement")]
+    pub placement: PlacementKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlacementKind {
+    Random,
+    Lattice,
+}
+
+fn default_placement() -> PlacementKind {
+    PlacementKind::Random
+}
+
+/// Initial velocities (the study gives no law; physics.md fixes uniform components in [-1, 1]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Initial {
+    /// "uniform" (components uniform in [-scale, scale], T(0) = scale^2 / 3) or "gaussian"
+    /// (a Maxwellian of temperature `scale`).
+    pub velocities: VelocityKind,
+    /// Half-width (uniform) or temperature (gaussian); default 1, so T(0) = 1/3 for uniform.
+    pub scale: f64,
+}
+
+impl Default for Initial {
+    fn default() -> Self {
+        Self {
+            velocities: VelocityKind::Uniform,
+            scale: 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VelocityKind {
+    Uniform,
+    Gaussian,
+}
+
+/// The elastic relaxation shared by every e of a seed (study: tau = 100, no heating).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Relaxation {
+    /// Collisions per particle at e = 1 before the switch (0: start from the raw initial state).
+    pub tau: f64,
+}
+
+impl Default for Relaxation {
+    fn default() -> Self {
+        Self { tau: 100.0 }
+    }
+}
+
+/// The inelastic runs after the switch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Coefficients of restitution e, one run each (study: 0.95, 0.90, 0.85, 0.80).
+    pub restitution: Vec<f64>,
+    /// Length of each run in collisions per particle tau, counted from the switch (study: 1000).
+    pub tau: f64,
+}
+
+/// The white-noise thermostat (physics.md), or none (free cooling).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Thermostat {
+    /// "white-noise" (kicks every dt, then the COM reset) or "none" (free cooling).
+    pub kind: ThermostatKind,
+    /// Noise strength r (the study's xi_0 = 0.001): each kick adds r dt / 12 to <v_x^2>.
+    pub r: f64,
+    /// Kick interval dt in simulation time units. The accuracy/cost knob: the default 1.0 gives
+    /// ~40 kicks per mean free time at the study's steady states (see README, "Accuracy").
+    pub dt: f64,
+    /// Law of xi: "uniform" in [-1/2, 1/2] (the study) or "gaussian" (unit variance, 12x hotter).
+    pub noise: NoiseLaw,
+}
+
+impl Default for Thermostat {
+    fn default() -> Self {
+        Self {
+            kind: ThermostatKind::WhiteNoise,
+            r: 0.001,
+            dt: 1.0,
+            noise: NoiseLaw::Uniform,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThermostatKind {
+    WhiteNoise,
+    None,
+}
+
+/// What is recorded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sampling {
+    /// Interval between samples of T and a2..a5, in tau. a2 relaxes within one or two
+    /// collisions, so samples one collision apart are nearly independent (physics.md).
+    pub interval_tau: f64,
+    /// The steady-state window starts at this tau (after the transient: physics.md gives 181
+    /// collisions to 0.1% of T_ss at e = 0.95 from T(0) = 1/3).
+    pub steady_from_tau: f64,
+    /// Bins of the f(v_x) histogram over x = v_x / sqrt(T) in [-range, range].
+    pub histogram_bins: usize,
+    /// Half-width of the histogram in units of sqrt(T).
+    pub histogram_range: f64,
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Self {
+            interval_tau: 1.0,
+            steady_from_tau: 200.0,
+            histogram_bins: 120,
+            histogram_range: 6.0,
+        }
+    }
+}
+
+/// Independent initial conditions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Seeds {
+    /// Number of seeds (study: 50).
+    pub count: u64,
+    /// First seed; the seeds are first, first + 1, ...
+    pub first: u64,
+}
+
+impl Default for Seeds {
+    fn default() -> Self {
+        Self { count: 1, first: 1 }
+    }
+}
+
+/// How the run is executed (never changes the numbers beyond the stated GPU tolerance).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Execution {
+    /// Stage backend: "cpu", "gpu" or "auto" (GPU only where a hardware GPU is faster).
+    pub backend: Backend,
+    /// Worker threads for the task pool (0: all cores).
+    pub threads: usize,
+    /// Seconds of wall time between checkpoints of a task.
+    pub checkpoint_interval_s: f64,
+}
+
+impl Default for Execution {
+    fn default() -> Self {
+        Self {
+            backend: Backend::Auto,
+            threads: 0,
+            checkpoint_interval_s: 300.0,
+        }
+    }
+}
+
+/// A scene that cannot be used, with the field and the fix.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SceneError {
+    #[error("{origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("scene field `{field}` = {value} is out of range: {allowed}")]
+    Range {
+        field: &'static str,
+        value: String,
+        allowed: String,
+    },
+    #[error("unknown preset `{0}`: the presets are quick, study and cooling (or give a path to a .toml file)")]
+    UnknownPreset(String),
+    #[error("--set {0}: expected key=value, e.g. --set system.n=20000")]
+    BadOverride(String),
+}
+
+impl Scene {
+    /// Parse and validate TOML text; `origin` names the file in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// A preset by name.
+    pub fn preset(name: &str) -> Result<Scene, SceneError> {
+        let (_, text) = PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| SceneError::UnknownPreset(name.to_string()))?;
+        Scene::from_toml(text, &format!("preset {name}"))
+    }
+
+    /// The scene as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene serialises")
+    }
+
+    /// Apply `key=value` overrides (TOML values; bare words are taken as strings), then
+    /// re-validate: `--set system.n=20000 --set run.restitution=[0.8,0.9]`.
+    pub fn with_overrides(&self, sets: &[String]) -> Result<Scene, SceneError> {
+        if sets.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut doc: toml::Table = toml::from_str(&self.to_toml()).expect("own TOML parses");
+        for set in sets {
+            let (key, raw) = set.split_once('=').ok_or_else(|| SceneError::BadOverride(set.clone()))?;
+            let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+                Ok(mut t) => t.remove("v").expect("parsed key"),
+                Err(_) => toml::Value::String(raw.to_string()),
+            };
+            let mut table = &mut doc;
+            let parts: Vec<&str> = key.trim().split('.').collect();
+            for part in &parts[..parts.len() - 1] {
+                table = table
+                    .entry(part.to_string())
+                    .or_insert_with(|| toml::Value::Table(Default::default()))
+                    .as_table_mut()
+                    .ok_or_else(|| SceneError::BadOverride(set.clone()))?;
+            }
+            table.insert(parts[parts.len() - 1].to_string(), value);
+        }
+        Scene::from_toml(&toml::to_string(&doc).expect("table serialises"), "--set")
+    }
+
+    /// Range checks of every field, in file order.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let range = |field: &'static str, value: String, allowed: &str| {
+            Err(SceneError::Range {
+                field,
+                value,
+                allowed: allowed.to_string(),
+            })
+        };
+        if self.version != SCENE_VERSION {
+            return range("version", self.version.to_string(), "this build reads version 1");
+        }
+        if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
+            return range("name", format!("{:?}", self.name), "letters, digits, '-', '_' and '.' only, not empty");
+        }
+        let s = &self.system;
+        if s.n < 2 || s.n > 50_000_000 {
+            return range("system.n", s.n.to_string(), "2 to 50000000 particles");
+        }
+        let phi = crate::init::packing_fraction(s.density);
+        if !(s.density > 0.0 && phi < 0.74) {
+            return range(
+                "system.density",
+                s.density.to_string(),
+                "above 0 and below close packing (1.414, packing fraction 0.7405)",
+            );
+        }
+        if s.placement == PlacementKind::Random && phi > 0.3 {
+            return range(
+                "system.density",
+                s.density.to_string(),
+                "at most 0.573 (packing fraction 0.3) for placement = \"random\"; use placement = \"lattice\" for denser gases",
+            );
+        }
+        let length = (s.n as f64 / s.density).cbrt();
+        if length <= 4.0 {
+            return range(
+                "system.n",
+                s.n.to_string(),
+                &format!("the box side L = (n/density)^(1/3) = {length:.3} must exceed 4 diameters; raise system.n or lower system.density"),
+            );
+        }
+        if !(self.initial.scale > 0.0 && self.initial.scale.is_finite()) {
+            return range("initial.scale", self.initial.scale.to_string(), "a positive finite number");
+        }
+        if !(self.relaxation.tau >= 0.0 && self.relaxation.tau <= 1e6) {
+            return range("relaxation.tau", self.relaxation.tau.to_string(), "0 to 1e6 collisions per particle");
+        }
+        let r = &self.run;
+        if r.restitution.is_empty() || r.restitution.len() > 16 {
+            return range("run.restitution", format!("{:?}", r.restitution), "a list of 1 to 16 values");
+        }
+        for e in &r.restitution {
+            if !(*e > 0.0 && *e <= 1.0) {
+                return range("run.restitution", e.to_string(), "each in (0, 1]");
+            }
+        }
+        let mut sorted = r.restitution.clone();
+        sorted.sort_by(f64::total_cmp);
+        sorted.dedup();
+        if sorted.len() != r.restitution.len() {
+            return range("run.restitution", format!("{:?}", r.restitution), "distinct values");
+        }
+        if !(r.tau > 0.0 && r.tau <= 1e7) {
+            return range("run.tau", r.tau.to_string(), "above 0, at most 1e7 collisions per particle");
+        }
+        let t = &self.thermostat;
+        if t.kind == ThermostatKind::WhiteNoise {
+            if !(t.r > 0.0 && t.r.is_finite()) {
+                return range("thermostat.r", t.r.to_string(), "a positive finite noise strength (study: 0.001)");
+            }
+            if !(t.dt > 0.0 && t.dt.is_finite()) {
+                return range("thermostat.dt", t.dt.to_string(), "a positive finite kick interval (default 1.0)");
+            }
+        }
+        let sm = &self.sampling;
+        if !(sm.interval_tau > 0.0 && sm.interval_tau <= r.tau) {
+            return range("sampling.interval_tau", sm.interval_tau.to_string(), "above 0 and at most run.tau");
+        }
+        if !(sm.steady_from_tau >= 0.0 && sm.steady_from_tau < r.tau) {
+            return range("sampling.steady_from_tau", sm.steady_from_tau.to_string(), "0 or more and below run.tau");
+        }
+        if !(4..=10_000).contains(&sm.histogram_bins) {
+            return range("sampling.histogram_bins", sm.histogram_bins.to_string(), "4 to 10000 bins");
+        }
+        if !(sm.histogram_range > 0.0 && sm.histogram_range <= 50.0) {
+            return range("sampling.histogram_range", sm.histogram_range.to_string(), "above 0, at most 50 (units of sqrt(T))");
+        }
+        if !(1..=100_000).contains(&self.seeds.count) {
+            return range("seeds.count", self.seeds.count.to_string(), "1 to 100000 seeds");
+        }
+        if self.seeds.first.checked_add(self.seeds.count).is_none() {
+            return range("seeds.first", self.seeds.first.to_string(), "small enough that first + count fits in 64 bits");
+        }
+        let x = &self.execution;
+        if x.threads > 1024 {
+            return range("execution.threads", x.threads.to_string(), "0 (all cores) to 1024");
+        }
+        if !(x.checkpoint_interval_s > 0.0 && x.checkpoint_interval_s.is_finite()) {
+            return range("execution.checkpoint_interval_s", x.checkpoint_interval_s.to_string(), "a positive number of seconds");
+        }
+        Ok(())
+    }
+
+    /// The initial-state configuration of one seed.
+    pub fn init_config(&self, seed: u64) -> InitConfig {
+        InitConfig {
+            n: self.system.n,
+            density: self.system.density,
+            velocities: match self.initial.velocities {
+                VelocityKind::Uniform => VelocityLaw::Uniform {
+                    half_width: self.initial.scale,
+                },
+                VelocityKind::Gaussian => VelocityLaw::Gaussian {
+                    temperature: self.initial.scale,
+                },
+            },
+            placement: match self.system.placement {
+                PlacementKind::Random => Placement::Random,
+                PlacementKind::Lattice => Placement::Lattice,
+            },
+            seed,
+        }
+    }
+
+    /// Whether the runs are heated.
+    pub fn heated(&self) -> bool {
+        self.thermostat.kind == ThermostatKind::WhiteNoise
+    }
+
+    /// All (seed, e index) tasks in task order: seed-major, so `--task K` of a job array
+    /// covers every pair exactly once for K in 0..tasks().len().
+    pub fn tasks(&self) -> Vec<(u64, usize)> {
+        (0..self.seeds.count)
+            .flat_map(|s| (0..self.run.restitution.len()).map(move |e| (self.seeds.first + s, e)))
+            .collect()
+    }
+}
