@@ -1,13 +1,15 @@
 //! The `granular` command line.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Args, Parser, Subcommand};
+use anyhow::Context as _;
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use granular::bench::{EngineBenchOptions, run_engine};
-use granular::engine::{Engine, EngineConfig};
-use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use granular::theory::collision_frequency;
+use granular::run::{Control, RunOptions, run_scene};
+use granular::scene::Scene;
+use granular::stages::Backend;
 
 #[derive(Parser)]
 #[command(
@@ -22,33 +24,79 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Relax an elastic gas and print T, tau and the collision rate against Enskog theory.
+    /// Run a scene (a preset name, a .toml file, or a run directory to resume).
     Run(RunArgs),
+    /// Merge finished task directories of a run into ensemble averages, summary and figures.
+    Merge {
+        /// The run directory.
+        dir: PathBuf,
+    },
+    /// Scenes.
+    #[command(subcommand)]
+    Scene(SceneCommand),
+    /// List the GPU adapters and their relevant features and limits.
+    GpuInfo,
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
 }
 
-#[derive(Args)]
+#[derive(Subcommand)]
+enum SceneCommand {
+    /// Print a preset (quick, study, cooling) as TOML, to copy and edit.
+    Show {
+        /// Preset name.
+        name: String,
+    },
+}
+
+#[derive(Args, Default)]
 struct RunArgs {
-    /// Number of particles N.
-    #[arg(long, default_value_t = 10_000)]
-    n: usize,
-    /// Number density n.
-    #[arg(long, default_value_t = 0.02)]
-    density: f64,
-    /// Collisions per particle to run (tau).
-    #[arg(long, default_value_t = 20.0)]
-    tau: f64,
-    /// Seed of the initial state.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    /// A preset (quick, study, cooling), a scene file, or a run directory to resume.
+    #[arg(default_value = "quick")]
+    scene: String,
+    /// Override a scene field, e.g. --set system.n=20000 --set run.restitution=[0.8,0.9].
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Output directory (default runs/<scene name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite a finished run.
+    #[arg(long)]
+    force: bool,
+    /// Run only task K (0-based, seed-major; also from SLURM_ARRAY_TASK_ID), no merge.
+    #[arg(long)]
+    task: Option<usize>,
+    /// Stage backend (also GRANULAR_BACKEND); overrides the scene's execution.backend.
+    #[arg(long, value_enum)]
+    backend: Option<Backend>,
+    /// Worker threads (0: all cores); overrides execution.threads.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
 enum BenchCommand {
     /// Cost of the event-driven core (JSON lines).
     Engine(EngineBenchArgs),
+    /// Cost of the per-step stages, CPU against GPU (JSON lines).
+    Stages(StagesBenchArgs),
+}
+
+#[derive(Args)]
+struct StagesBenchArgs {
+    /// Particle counts (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = granular::stages::bench::DEFAULT_NS.to_vec())]
+    n: Vec<usize>,
+    /// CPU thread counts (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![1, 2])]
+    threads: Vec<usize>,
+    /// Print JSON lines only (notes go to stderr either way).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -72,16 +120,28 @@ struct EngineBenchArgs {
 }
 
 fn main() -> ExitCode {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        // Mesa's Vulkan loader complains on headless machines without it; harmless otherwise.
+        // SAFETY: single-threaded here, before any thread is started.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir()) };
+    }
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run(&RunArgs {
-            n: 10_000,
-            density: 0.02,
-            tau: 20.0,
-            seed: 1,
+        None => run(RunArgs {
+            scene: "quick".into(),
+            ..Default::default()
         }),
-        Some(Command::Run(args)) => run(&args),
+        Some(Command::Run(args)) => run(args),
+        Some(Command::Merge { dir }) => merge(&dir),
+        Some(Command::Scene(SceneCommand::Show { name })) => Scene::preset(&name)
+            .map(|s| print!("{}", s.to_toml()))
+            .map_err(Into::into),
+        Some(Command::GpuInfo) => {
+            print!("{}", granular::stages::gpu_info());
+            Ok(())
+        }
         Some(Command::Bench(BenchCommand::Engine(args))) => bench_engine(&args),
+        Some(Command::Bench(BenchCommand::Stages(args))) => bench_stages(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -92,42 +152,107 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let mut state = initial_state(&InitConfig {
-        n: args.n,
-        density: args.density,
-        velocities: VelocityLaw::Uniform { half_width: 1.0 },
-        placement: Placement::Random,
-        seed: args.seed,
-    })?;
-    let mut engine = Engine::new(EngineConfig::default());
-    let t0 = std::time::Instant::now();
-    println!(
-        "{:>10} {:>10} {:>12} {:>12} {:>8}",
-        "t", "tau", "T", "rate", "enskog"
-    );
-    let mut last = (0.0, 0);
-    while state.tau() < args.tau {
-        engine.advance(&mut state, 5.0)?;
-        let rate =
-            2.0 * (state.collisions - last.1) as f64 / state.len() as f64 / (state.time - last.0);
-        let theory = collision_frequency(state.density(), state.temperature(), 0.0);
-        println!(
-            "{:>10.2} {:>10.3} {:>12.6} {:>12.6} {:>8.4}",
-            state.time,
-            state.tau(),
-            state.temperature(),
-            rate,
-            rate / theory
-        );
-        last = (state.time, state.collisions);
+/// The scene and output directory named by `granular run`'s argument.
+fn resolve_scene(args: &RunArgs) -> anyhow::Result<(Scene, PathBuf)> {
+    let arg = Path::new(&args.scene);
+    let (scene, default_out) = if arg.join("scene.toml").is_file() {
+        let path = arg.join("scene.toml");
+        let text = std::fs::read_to_string(&path)?;
+        (
+            Scene::from_toml(&text, &path.display().to_string())?,
+            Some(arg.to_path_buf()),
+        )
+    } else if arg.extension().is_some_and(|e| e == "toml") || arg.is_file() {
+        let text = std::fs::read_to_string(arg)
+            .with_context(|| format!("reading scene file {}", arg.display()))?;
+        (Scene::from_toml(&text, &arg.display().to_string())?, None)
+    } else {
+        (Scene::preset(&args.scene)?, None)
+    };
+    let mut scene = scene.with_overrides(&args.sets)?;
+    let backend = match (&args.backend, std::env::var("GRANULAR_BACKEND")) {
+        (Some(b), _) => Some(*b),
+        (None, Ok(v)) => Some(
+            Backend::from_str(&v, true)
+                .map_err(|_| anyhow::anyhow!("GRANULAR_BACKEND={v}: expected cpu, gpu or auto"))?,
+        ),
+        (None, Err(_)) => None,
+    };
+    if let Some(b) = backend {
+        scene.execution.backend = b;
     }
-    eprintln!(
-        "{} collisions in {:.2} s ({:.2} us per collision)",
-        state.collisions,
-        t0.elapsed().as_secs_f64(),
-        t0.elapsed().as_secs_f64() * 1e6 / state.collisions as f64
-    );
+    if let Some(t) = args.threads {
+        scene.execution.threads = t;
+    }
+    scene.validate()?;
+    let out = args
+        .out
+        .clone()
+        .or(default_out)
+        .unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
+    Ok((scene, out))
+}
+
+fn run(args: RunArgs) -> anyhow::Result<()> {
+    let (scene, out) = resolve_scene(&args)?;
+    let task = match (args.task, std::env::var("SLURM_ARRAY_TASK_ID")) {
+        (Some(k), _) => Some(k),
+        (None, Ok(v)) => Some(
+            v.parse()
+                .with_context(|| format!("SLURM_ARRAY_TASK_ID={v} is not a task number"))?,
+        ),
+        (None, Err(_)) => None,
+    };
+    let opts = RunOptions {
+        force: args.force,
+        task,
+        quiet: args.quiet,
+    };
+    let control = Control::with_signal_handlers()?;
+    let started = std::time::Instant::now();
+    if let Some(summary) = run_scene(&scene, &out, &opts, control)? {
+        print_summary(&summary)?;
+        eprintln!(
+            "run {} finished in {:.1} s: {}",
+            scene.name,
+            started.elapsed().as_secs_f64(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+fn merge(dir: &Path) -> anyhow::Result<()> {
+    let summary = granular::run::merge::merge_dir(dir)?;
+    print_summary(&summary)
+}
+
+fn print_summary(summary: &Path) -> anyhow::Result<()> {
+    let md = summary.with_file_name("summary.md");
+    print!("{}", std::fs::read_to_string(&md)?);
+    Ok(())
+}
+
+fn bench_stages(args: &StagesBenchArgs) -> anyhow::Result<()> {
+    let report = granular::stages::bench::run(&args.n, &args.threads)?;
+    for note in &report.notes {
+        eprintln!("note: {note}");
+    }
+    for row in &report.rows {
+        println!("{}", row.json());
+    }
+    if !args.json {
+        eprintln!(
+            "{:>8} {:>10} {:>8} {:>8} {:>10}",
+            "n", "stage", "backend", "threads", "ms"
+        );
+        for r in &report.rows {
+            eprintln!(
+                "{:>8} {:>10} {:>8} {:>8} {:>10.3}",
+                r.n, r.stage, r.backend, r.threads, r.ms
+            );
+        }
+    }
     Ok(())
 }
 

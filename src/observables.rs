@@ -165,10 +165,17 @@ impl VelocityHistogram {
 
     /// Add all three components of every velocity (one snapshot).
     pub fn add(&mut self, vel: &[Vec3]) {
+        self.add_scaled(vel, 1.0);
+    }
+
+    /// Add all three components of every velocity times `scale` (e.g. `1 / sqrt(T)`, to pool
+    /// snapshots of different temperatures on the scaled axis x = v_x / sqrt(T)).
+    pub fn add_scaled(&mut self, vel: &[Vec3], scale: f64) {
         let inv_w = 1.0 / self.bin_width();
         let bins = self.counts.len();
         for v in vel {
             for &x in v {
+                let x = x * scale;
                 self.total += 1;
                 let b = ((x + self.v_max) * inv_w).floor();
                 if b >= 0.0 && (b as usize) < bins {

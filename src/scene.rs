@@ -230,7 +230,9 @@ pub enum SceneError {
         value: String,
         allowed: String,
     },
-    #[error("unknown preset `{0}`: the presets are quick, study and cooling (or give a path to a .toml file)")]
+    #[error(
+        "unknown preset `{0}`: the presets are quick, study and cooling (or give a path to a .toml file)"
+    )]
     UnknownPreset(String),
     #[error("--set {0}: expected key=value, e.g. --set system.n=20000")]
     BadOverride(String),
@@ -269,7 +271,9 @@ impl Scene {
         }
         let mut doc: toml::Table = toml::from_str(&self.to_toml()).expect("own TOML parses");
         for set in sets {
-            let (key, raw) = set.split_once('=').ok_or_else(|| SceneError::BadOverride(set.clone()))?;
+            let (key, raw) = set
+                .split_once('=')
+                .ok_or_else(|| SceneError::BadOverride(set.clone()))?;
             let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
                 Ok(mut t) => t.remove("v").expect("parsed key"),
                 Err(_) => toml::Value::String(raw.to_string()),
@@ -298,10 +302,23 @@ impl Scene {
             })
         };
         if self.version != SCENE_VERSION {
-            return range("version", self.version.to_string(), "this build reads version 1");
+            return range(
+                "version",
+                self.version.to_string(),
+                "this build reads version 1",
+            );
         }
-        if self.name.is_empty() || !self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
-            return range("name", format!("{:?}", self.name), "letters, digits, '-', '_' and '.' only, not empty");
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+        {
+            return range(
+                "name",
+                format!("{:?}", self.name),
+                "letters, digits, '-', '_' and '.' only, not empty",
+            );
         }
         let s = &self.system;
         if s.n < 2 || s.n > 50_000_000 {
@@ -327,18 +344,32 @@ impl Scene {
             return range(
                 "system.n",
                 s.n.to_string(),
-                &format!("the box side L = (n/density)^(1/3) = {length:.3} must exceed 4 diameters; raise system.n or lower system.density"),
+                &format!(
+                    "the box side L = (n/density)^(1/3) = {length:.3} must exceed 4 diameters; raise system.n or lower system.density"
+                ),
             );
         }
         if !(self.initial.scale > 0.0 && self.initial.scale.is_finite()) {
-            return range("initial.scale", self.initial.scale.to_string(), "a positive finite number");
+            return range(
+                "initial.scale",
+                self.initial.scale.to_string(),
+                "a positive finite number",
+            );
         }
         if !(self.relaxation.tau >= 0.0 && self.relaxation.tau <= 1e6) {
-            return range("relaxation.tau", self.relaxation.tau.to_string(), "0 to 1e6 collisions per particle");
+            return range(
+                "relaxation.tau",
+                self.relaxation.tau.to_string(),
+                "0 to 1e6 collisions per particle",
+            );
         }
         let r = &self.run;
         if r.restitution.is_empty() || r.restitution.len() > 16 {
-            return range("run.restitution", format!("{:?}", r.restitution), "a list of 1 to 16 values");
+            return range(
+                "run.restitution",
+                format!("{:?}", r.restitution),
+                "a list of 1 to 16 values",
+            );
         }
         for e in &r.restitution {
             if !(*e > 0.0 && *e <= 1.0) {
@@ -349,45 +380,93 @@ impl Scene {
         sorted.sort_by(f64::total_cmp);
         sorted.dedup();
         if sorted.len() != r.restitution.len() {
-            return range("run.restitution", format!("{:?}", r.restitution), "distinct values");
+            return range(
+                "run.restitution",
+                format!("{:?}", r.restitution),
+                "distinct values",
+            );
         }
         if !(r.tau > 0.0 && r.tau <= 1e7) {
-            return range("run.tau", r.tau.to_string(), "above 0, at most 1e7 collisions per particle");
+            return range(
+                "run.tau",
+                r.tau.to_string(),
+                "above 0, at most 1e7 collisions per particle",
+            );
         }
         let t = &self.thermostat;
         if t.kind == ThermostatKind::WhiteNoise {
             if !(t.r > 0.0 && t.r.is_finite()) {
-                return range("thermostat.r", t.r.to_string(), "a positive finite noise strength (study: 0.001)");
+                return range(
+                    "thermostat.r",
+                    t.r.to_string(),
+                    "a positive finite noise strength (study: 0.001)",
+                );
             }
             if !(t.dt > 0.0 && t.dt.is_finite()) {
-                return range("thermostat.dt", t.dt.to_string(), "a positive finite kick interval (default 1.0)");
+                return range(
+                    "thermostat.dt",
+                    t.dt.to_string(),
+                    "a positive finite kick interval (default 1.0)",
+                );
             }
         }
         let sm = &self.sampling;
         if !(sm.interval_tau > 0.0 && sm.interval_tau <= r.tau) {
-            return range("sampling.interval_tau", sm.interval_tau.to_string(), "above 0 and at most run.tau");
+            return range(
+                "sampling.interval_tau",
+                sm.interval_tau.to_string(),
+                "above 0 and at most run.tau",
+            );
         }
         if !(sm.steady_from_tau >= 0.0 && sm.steady_from_tau < r.tau) {
-            return range("sampling.steady_from_tau", sm.steady_from_tau.to_string(), "0 or more and below run.tau");
+            return range(
+                "sampling.steady_from_tau",
+                sm.steady_from_tau.to_string(),
+                "0 or more and below run.tau",
+            );
         }
         if !(4..=10_000).contains(&sm.histogram_bins) {
-            return range("sampling.histogram_bins", sm.histogram_bins.to_string(), "4 to 10000 bins");
+            return range(
+                "sampling.histogram_bins",
+                sm.histogram_bins.to_string(),
+                "4 to 10000 bins",
+            );
         }
         if !(sm.histogram_range > 0.0 && sm.histogram_range <= 50.0) {
-            return range("sampling.histogram_range", sm.histogram_range.to_string(), "above 0, at most 50 (units of sqrt(T))");
+            return range(
+                "sampling.histogram_range",
+                sm.histogram_range.to_string(),
+                "above 0, at most 50 (units of sqrt(T))",
+            );
         }
         if !(1..=100_000).contains(&self.seeds.count) {
-            return range("seeds.count", self.seeds.count.to_string(), "1 to 100000 seeds");
+            return range(
+                "seeds.count",
+                self.seeds.count.to_string(),
+                "1 to 100000 seeds",
+            );
         }
         if self.seeds.first.checked_add(self.seeds.count).is_none() {
-            return range("seeds.first", self.seeds.first.to_string(), "small enough that first + count fits in 64 bits");
+            return range(
+                "seeds.first",
+                self.seeds.first.to_string(),
+                "small enough that first + count fits in 64 bits",
+            );
         }
         let x = &self.execution;
         if x.threads > 1024 {
-            return range("execution.threads", x.threads.to_string(), "0 (all cores) to 1024");
+            return range(
+                "execution.threads",
+                x.threads.to_string(),
+                "0 (all cores) to 1024",
+            );
         }
         if !(x.checkpoint_interval_s > 0.0 && x.checkpoint_interval_s.is_finite()) {
-            return range("execution.checkpoint_interval_s", x.checkpoint_interval_s.to_string(), "a positive number of seconds");
+            return range(
+                "execution.checkpoint_interval_s",
+                x.checkpoint_interval_s.to_string(),
+                "a positive number of seconds",
+            );
         }
         Ok(())
     }

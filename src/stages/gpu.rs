@@ -469,6 +469,10 @@ fn finish_moments(src: &[u8], precision: Precision, n: usize) -> Moments {
 }
 
 impl Stages for GpuStages {
+    fn is_gpu(&self) -> bool {
+        true
+    }
+
     fn describe(&self) -> String {
         format!(
             "gpu ({}, {:?}, {:?}, {:?})",

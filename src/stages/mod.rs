@@ -94,6 +94,11 @@ pub trait Stages: Send {
     /// Short description of the implementation (backend, device, precision).
     fn describe(&self) -> String;
 
+    /// Whether this implementation runs on a GPU adapter.
+    fn is_gpu(&self) -> bool {
+        false
+    }
+
     /// Kick: `v[i][c] += p.amplitude * xi(p.seed, p.step, ids[i], c)`. `ids.len() == vel.len()`.
     fn kick(&mut self, vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> Result<()>;
 

@@ -1,0 +1,364 @@
+//! `granular merge DIR`: ensemble averages over seeds of finished task directories, the
+//! summary against kinetic theory, and the figures. The same code serves the all-in-one run, so
+//! a job array merged afterwards gives the very same files.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+
+use super::files::{csv_text, num, write_atomic};
+use super::task::{Sample, Steady, TaskId};
+use crate::scene::Scene;
+use crate::stages::NoiseLaw;
+use crate::theory;
+
+/// One e of the summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    pub e: f64,
+    pub seeds: usize,
+    #[serde(rename = "T_ss")]
+    pub t_ss: Option<f64>,
+    #[serde(rename = "T_ss_err")]
+    pub t_ss_err: Option<f64>,
+    pub a: [f64; 4],
+    pub a_err: [f64; 4],
+    pub collisions_per_particle_per_time: f64,
+    /// Free cooling: measured d ln T / d tau over the window.
+    pub haff_slope: Option<f64>,
+    pub theory: Theory,
+    pub r: f64,
+    pub density: f64,
+    pub n: usize,
+    pub noise: NoiseLaw,
+    pub heated: bool,
+}
+
+/// Kinetic-theory values beside a measurement (physics.md).
+#[derive(Clone, Debug, Serialize)]
+pub struct Theory {
+    #[serde(rename = "T_ss")]
+    pub t_ss: Option<f64>,
+    /// Converged Sonine hierarchy (white noise, or HCS for free cooling) where tabulated.
+    pub a: Option<[f64; 4]>,
+    /// First-Sonine a2 (van Noije and Ernst) for white noise; Brilliantov-Poschel for HCS.
+    pub a2_first_sonine: f64,
+    /// Enskog collision frequency at T_ss (or None for free cooling).
+    pub collisions_per_particle_per_time: Option<f64>,
+    /// Haff's law in collision units, d ln T / d tau (free cooling).
+    pub haff_slope: Option<f64>,
+}
+
+struct TaskData {
+    samples: Vec<Sample>,
+    vdf: Vec<[f64; 4]>,
+    steady: Steady,
+}
+
+fn read_task(dir: &Path) -> Result<TaskData> {
+    let ts = dir.join("timeseries.csv");
+    let mut rdr =
+        csv::Reader::from_path(&ts).with_context(|| format!("reading {}", ts.display()))?;
+    let mut samples = Vec::new();
+    for (line, rec) in rdr.records().enumerate() {
+        let rec = rec.with_context(|| format!("{} line {}", ts.display(), line + 2))?;
+        let f = |k: usize| -> Result<f64> {
+            rec.get(k)
+                .and_then(|x| x.parse::<f64>().ok())
+                .with_context(|| {
+                    format!(
+                        "{} line {}: column {} is not a number",
+                        ts.display(),
+                        line + 2,
+                        k + 1
+                    )
+                })
+        };
+        samples.push(Sample {
+            step: f(0)? as u64,
+            t: f(1)?,
+            tau: f(2)?,
+            temperature: f(3)?,
+            a: [f(4)?, f(5)?, f(6)?, f(7)?],
+            collisions: f(8)? as u64,
+        });
+    }
+    let vp = dir.join("vdf.csv");
+    let mut rdr =
+        csv::Reader::from_path(&vp).with_context(|| format!("reading {}", vp.display()))?;
+    let mut vdf = Vec::new();
+    for (line, rec) in rdr.records().enumerate() {
+        let rec = rec.with_context(|| format!("{} line {}", vp.display(), line + 2))?;
+        let mut row = [0.0; 4];
+        for (k, x) in row.iter_mut().enumerate() {
+            *x = rec.get(k).and_then(|x| x.parse().ok()).with_context(|| {
+                format!(
+                    "{} line {}: column {} is not a number",
+                    vp.display(),
+                    line + 2,
+                    k + 1
+                )
+            })?;
+        }
+        vdf.push(row);
+    }
+    let rp = dir.join("run.json");
+    let run: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&rp).with_context(|| format!("reading {}", rp.display()))?,
+    )
+    .with_context(|| format!("parsing {}", rp.display()))?;
+    let steady: Steady = serde_json::from_value(run["steady"].clone())
+        .with_context(|| format!("{}: field steady", rp.display()))?;
+    Ok(TaskData {
+        samples,
+        vdf,
+        steady,
+    })
+}
+
+/// Mean and standard error over seeds (the error of one seed is its own batch-means error).
+fn over_seeds(values: &[f64], single_err: f64) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, single_err);
+    }
+    let var = values.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Least-squares slope of y on x.
+fn slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    sxy / sxx
+}
+
+/// Merge the finished tasks of run directory `out`; returns the path of `summary.json`.
+pub fn merge_dir(out: &Path) -> Result<PathBuf> {
+    let scene_path = out.join("scene.toml");
+    let text = std::fs::read_to_string(&scene_path)
+        .with_context(|| format!("{} is not a run directory (no scene.toml)", out.display()))?;
+    let scene = Scene::from_toml(&text, &scene_path.display().to_string())?;
+    let tasks = super::task_list(&scene);
+    let missing: Vec<String> = tasks
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| {
+            !out.join("tasks")
+                .join(t.dir_name())
+                .join("run.json")
+                .exists()
+        })
+        .map(|(k, t)| format!("{k} ({})", t.dir_name()))
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "cannot merge {}: {} of {} tasks are not finished: {}; run them with `granular run {} --task K`",
+            out.display(),
+            missing.len(),
+            tasks.len(),
+            missing.join(", "),
+            out.display()
+        );
+    }
+    let mut ts_rows = Vec::new();
+    let mut vdf_rows = Vec::new();
+    let mut runs = Vec::new();
+    for (e_index, &e) in scene.run.restitution.iter().enumerate() {
+        let group: Vec<&TaskId> = tasks.iter().filter(|t| t.e_index == e_index).collect();
+        let data: Vec<TaskData> = group
+            .iter()
+            .map(|t| read_task(&out.join("tasks").join(t.dir_name())))
+            .collect::<Result<_>>()?;
+        let rows = data.iter().map(|d| d.samples.len()).min().unwrap_or(0);
+        let seeds = data.len();
+        for k in 0..rows {
+            let col = |f: &dyn Fn(&Sample) -> f64| {
+                over_seeds(
+                    &data.iter().map(|d| f(&d.samples[k])).collect::<Vec<_>>(),
+                    0.0,
+                )
+            };
+            let (tau, _) = col(&|s| s.tau);
+            let (t, t_err) = col(&|s| s.temperature);
+            let mut row = vec![num(e), num(tau), num(t), num(t_err)];
+            for j in 0..4 {
+                let (m, err) = col(&|s| s.a[j]);
+                row.push(num(m));
+                row.push(num(err));
+            }
+            row.push(seeds.to_string());
+            ts_rows.push(row);
+        }
+        let bins = data.iter().map(|d| d.vdf.len()).min().unwrap_or(0);
+        for b in 0..bins {
+            let (f, f_err) = over_seeds(
+                &data.iter().map(|d| d.vdf[b][1]).collect::<Vec<_>>(),
+                data[0].vdf[b][2],
+            );
+            vdf_rows.push(vec![
+                num(e),
+                num(data[0].vdf[b][0]),
+                num(f),
+                num(f_err),
+                num(data[0].vdf[b][3]),
+            ]);
+        }
+        runs.push(summarise(&scene, e, &data));
+    }
+    let header = [
+        "e", "tau", "T_mean", "T_err", "a2_mean", "a2_err", "a3_mean", "a3_err", "a4_mean",
+        "a4_err", "a5_mean", "a5_err", "seeds",
+    ];
+    write_atomic(&out.join("timeseries.csv"), &csv_text(&header, ts_rows)?)?;
+    write_atomic(
+        &out.join("vdf.csv"),
+        &csv_text(&["e", "x", "f_mean", "f_err", "maxwell"], vdf_rows)?,
+    )?;
+    let summary = serde_json::json!({ "scene": scene, "runs": runs });
+    let path = out.join("summary.json");
+    write_atomic(
+        &out.join("summary.md"),
+        summary_markdown(&scene, &runs).as_bytes(),
+    )?;
+    write_atomic(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    Ok(path)
+}
+
+fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
+    let heated = scene.heated();
+    let single = data.len() == 1;
+    let pick = |f: &dyn Fn(&Steady) -> f64, ef: &dyn Fn(&Steady) -> f64| {
+        over_seeds(
+            &data.iter().map(|d| f(&d.steady)).collect::<Vec<_>>(),
+            if single { ef(&data[0].steady) } else { 0.0 },
+        )
+    };
+    let (t_ss, t_ss_err) = pick(&|s| s.temperature, &|s| s.temperature_err);
+    let mut a = [0.0; 4];
+    let mut a_err = [0.0; 4];
+    for k in 0..4 {
+        (a[k], a_err[k]) = pick(&|s| s.a[k], &|s| s.a_err[k]);
+    }
+    let (rate, _) = pick(&|s| s.collisions_per_particle_per_time, &|_| 0.0);
+    let n = scene.system.n;
+    let density = scene.system.density;
+    let th = &scene.thermostat;
+    let gaussian = th.noise == NoiseLaw::Gaussian;
+    let theory = if heated {
+        let table = theory::white_noise_sonine(e);
+        let a2_fs = theory::a2_white_noise_first_sonine(e);
+        let (a2, a3) = table.map_or((a2_fs, 0.0), |t| (t[0], t[1]));
+        let t =
+            theory::steady_temperature(density, e, theory::heating_rate(th.r, n, gaussian), a2, a3);
+        Theory {
+            t_ss: Some(t),
+            a: table,
+            a2_first_sonine: a2_fs,
+            collisions_per_particle_per_time: Some(theory::collision_frequency(density, t, a2)),
+            haff_slope: None,
+        }
+    } else {
+        let table = theory::hcs_sonine(e);
+        let (bp2, bp3) = theory::hcs_brilliantov_poschel(e);
+        let (a2, a3) = table.map_or((bp2, bp3), |t| (t[0], t[1]));
+        Theory {
+            t_ss: None,
+            a: table,
+            a2_first_sonine: bp2,
+            collisions_per_particle_per_time: None,
+            haff_slope: Some(theory::haff_rate_per_collision(e, a2, a3)),
+        }
+    };
+    let haff_slope = (!heated).then(|| {
+        let slopes: Vec<f64> = data
+            .iter()
+            .map(|d| {
+                let w: Vec<&Sample> = d.samples.iter().filter(|s| s.tau >= 2.0).collect();
+                let x: Vec<f64> = w.iter().map(|s| s.tau).collect();
+                let y: Vec<f64> = w.iter().map(|s| s.temperature.ln()).collect();
+                slope(&x, &y)
+            })
+            .collect();
+        slopes.iter().sum::<f64>() / slopes.len() as f64
+    });
+    RunSummary {
+        e,
+        seeds: data.len(),
+        t_ss: heated.then_some(t_ss),
+        t_ss_err: heated.then_some(t_ss_err),
+        a,
+        a_err,
+        collisions_per_particle_per_time: rate,
+        haff_slope,
+        theory,
+        r: th.r,
+        density,
+        n,
+        noise: th.noise,
+        heated,
+    }
+}
+
+fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
+    let mut s = format!(
+        "# {}: N = {}, n = {}, {} seeds\n\n",
+        scene.name, scene.system.n, scene.system.density, scene.seeds.count
+    );
+    let fmt = |x: f64, e: f64| format!("{x:.5} ± {e:.5}");
+    if scene.heated() {
+        s += &format!(
+            "White-noise thermostat r = {}, dt = {}, steady state from tau = {}.\n\n",
+            scene.thermostat.r, scene.thermostat.dt, scene.sampling.steady_from_tau
+        );
+        s += "| e | T_ss | theory | dev | a2 | a2 theory | a3 | a3 theory | a4 | a5 | coll/particle/time | theory |\n";
+        s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+        for r in runs {
+            let t = r.t_ss.unwrap_or(f64::NAN);
+            let tt = r.theory.t_ss.unwrap_or(f64::NAN);
+            let ta = r
+                .theory
+                .a
+                .map(|a| (format!("{:.5}", a[0]), format!("{:.5}", a[1])));
+            let (ta2, ta3) = ta.unwrap_or((
+                format!("{:.5} (1st Sonine)", r.theory.a2_first_sonine),
+                "-".into(),
+            ));
+            s += &format!(
+                "| {} | {} | {:.5} | {:+.2}% | {} | {} | {} | {} | {} | {} | {:.5} | {:.5} |\n",
+                r.e,
+                fmt(t, r.t_ss_err.unwrap_or(f64::NAN)),
+                tt,
+                100.0 * (t / tt - 1.0),
+                fmt(r.a[0], r.a_err[0]),
+                ta2,
+                fmt(r.a[1], r.a_err[1]),
+                ta3,
+                fmt(r.a[2], r.a_err[2]),
+                fmt(r.a[3], r.a_err[3]),
+                r.collisions_per_particle_per_time,
+                r.theory
+                    .collisions_per_particle_per_time
+                    .unwrap_or(f64::NAN)
+            );
+        }
+    } else {
+        s += "Free cooling. Haff's law in collision units: d ln T / d tau = -(1 - e^2)/3 (1 + 3 a2/16 + a3/64)/(1 - a2/16).\n\n";
+        s += "| e | d ln T / d tau | theory | a2 (window) | a2 HCS |\n|---|---|---|---|---|\n";
+        for r in runs {
+            s += &format!(
+                "| {} | {:.5} | {:.5} | {} | {} |\n",
+                r.e,
+                r.haff_slope.unwrap_or(f64::NAN),
+                r.theory.haff_slope.unwrap_or(f64::NAN),
+                fmt(r.a[0], r.a_err[0]),
+                r.theory.a.map_or("-".into(), |a| format!("{:.5}", a[0]))
+            );
+        }
+    }
+    s
+}

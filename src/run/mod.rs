@@ -1,0 +1,339 @@
+//! Running a scene: every (seed, e) task on all cores, or one task of a job array, then the
+//! merge into ensemble averages, the summary and the figures.
+//!
+//! A run directory holds `scene.toml` (the resolved scene), `relaxed/` (the shared relaxed
+//! state of each seed), `tasks/<seed>_<e>/` (per task `timeseries.csv`, `vdf.csv`, `run.json`, or
+//! a `checkpoint.ckpt` while unfinished) and, once merged, `timeseries.csv`, `vdf.csv`,
+//! `summary.json`, `summary.md` and `figures/`.
+
+pub mod checkpoint;
+pub mod files;
+pub mod merge;
+pub mod task;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+
+use crate::scene::Scene;
+use crate::stages::{self, Backend, CpuStages, Stages};
+use task::{Outcome, TaskId};
+
+/// Flags set by signal handlers (or tests) and read by tasks at step boundaries.
+#[derive(Debug, Default)]
+pub struct Control {
+    /// SIGTERM / SIGINT: checkpoint and stop.
+    pub stop: AtomicBool,
+    /// Incremented by SIGUSR1: every task checkpoints once and goes on.
+    pub checkpoint_epoch: AtomicU64,
+}
+
+impl Control {
+    /// Install the handlers: SIGTERM and SIGINT stop after a checkpoint, SIGUSR1 checkpoints.
+    pub fn with_signal_handlers() -> Result<Arc<Control>> {
+        let control = Arc::new(Control::default());
+        for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+            let c = control.clone();
+            // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+            unsafe {
+                signal_hook::low_level::register(sig, move || c.stop.store(true, Ordering::Relaxed))
+            }?;
+        }
+        let c = control.clone();
+        // SAFETY: as above.
+        unsafe {
+            signal_hook::low_level::register(signal_hook::consts::SIGUSR1, move || {
+                c.checkpoint_epoch.fetch_add(1, Ordering::Relaxed);
+            })
+        }?;
+        Ok(control)
+    }
+}
+
+/// Which stage implementation tasks use, resolved once per run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum StageKind {
+    Cpu,
+    Gpu,
+}
+
+/// What every task of a run shares.
+pub struct RunContext<'a> {
+    pub scene: &'a Scene,
+    /// The resolved scene as TOML (checkpoints carry it to refuse a resume under another).
+    pub scene_text: String,
+    pub out: PathBuf,
+    pub control: Arc<Control>,
+    stage_kind: StageKind,
+    /// What was chosen and why (recorded in run.json and printed).
+    pub backend_note: String,
+    progress: Mutex<Progress>,
+}
+
+struct Progress {
+    done: f64,
+    total: f64,
+    bar: Option<indicatif::ProgressBar>,
+    started: Instant,
+    last_line: Instant,
+}
+
+impl<'a> RunContext<'a> {
+    /// Resolve the backend (measuring once for `auto`) and set up progress reporting.
+    pub fn new(
+        scene: &'a Scene,
+        out: &Path,
+        control: Arc<Control>,
+        tasks: usize,
+        quiet: bool,
+    ) -> Result<Self> {
+        let (probe, note) = stages::create(scene.execution.backend, scene.system.n, Some(1))?;
+        let stage_kind = if probe.is_gpu() {
+            StageKind::Gpu
+        } else {
+            StageKind::Cpu
+        };
+        drop(probe);
+        let seeds = scene.seeds.count as f64;
+        let total = tasks as f64 * scene.run.tau + seeds.min(tasks as f64) * scene.relaxation.tau;
+        let bar = (!quiet && console_is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new((total * 100.0) as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {percent}% tau, {msg} eta {eta}",
+                )
+                .expect("template")
+                .progress_chars("=> "),
+            );
+            bar
+        });
+        Ok(Self {
+            scene,
+            scene_text: scene.to_toml(),
+            out: out.to_path_buf(),
+            control,
+            stage_kind,
+            backend_note: note,
+            progress: Mutex::new(Progress {
+                done: 0.0,
+                total,
+                bar,
+                started: Instant::now(),
+                last_line: Instant::now(),
+            }),
+        })
+    }
+
+    /// A fresh stage implementation of the resolved kind for one task (one CPU thread: the
+    /// tasks themselves fill the cores).
+    pub fn make_stages(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
+        match self.stage_kind {
+            StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
+            StageKind::Gpu => stages::create(Backend::Gpu, n, Some(1)),
+        }
+    }
+
+    /// Report `dtau` collisions per particle of progress.
+    pub fn add_progress(&self, dtau: f64) {
+        let mut p = self.progress.lock().expect("progress lock");
+        p.done += dtau;
+        let frac = (p.done / p.total).min(1.0);
+        if let Some(bar) = &p.bar {
+            bar.set_position((p.done * 100.0) as u64);
+            bar.set_message(format!(
+                "{:.0} tau/s",
+                p.done / p.started.elapsed().as_secs_f64().max(1e-9)
+            ));
+        } else if p.last_line.elapsed().as_secs_f64() >= 30.0 {
+            let el = p.started.elapsed().as_secs_f64();
+            let eta = if frac > 0.0 {
+                el * (1.0 - frac) / frac
+            } else {
+                f64::NAN
+            };
+            eprintln!(
+                "progress: {:.1}% of tau after {el:.0} s, eta {eta:.0} s",
+                100.0 * frac
+            );
+            p.last_line = Instant::now();
+        }
+    }
+
+    fn finish_progress(&self) {
+        if let Some(bar) = &self.progress.lock().expect("progress lock").bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+fn console_is_terminal() -> bool {
+    use std::io::IsTerminal;
+    std::io::stderr().is_terminal()
+}
+
+/// Options of `granular run`.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Overwrite a finished run directory.
+    pub force: bool,
+    /// Run only task K (0-based, seed-major) and skip the merge.
+    pub task: Option<usize>,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// The tasks of a scene in task order.
+pub fn task_list(scene: &Scene) -> Vec<TaskId> {
+    scene
+        .tasks()
+        .into_iter()
+        .map(|(seed, e_index)| TaskId {
+            seed,
+            e_index,
+            e: scene.run.restitution[e_index],
+        })
+        .collect()
+}
+
+/// Prepare the run directory: a new one gets `scene.toml`; an existing one must hold the same
+/// scene (then it is resumed), unless `force`, which clears it first.
+pub fn prepare_dir(scene: &Scene, out: &Path, force: bool) -> Result<()> {
+    let scene_path = out.join("scene.toml");
+    if out.join("summary.json").exists() && !force {
+        bail!(
+            "{} holds a finished run (summary.json); use --force to overwrite it, or --out to choose another directory",
+            out.display()
+        );
+    }
+    if force && out.exists() {
+        for sub in ["tasks", "relaxed", "figures"] {
+            let p = out.join(sub);
+            if p.exists() {
+                std::fs::remove_dir_all(&p).with_context(|| format!("clearing {}", p.display()))?;
+            }
+        }
+        for f in [
+            "summary.json",
+            "summary.md",
+            "timeseries.csv",
+            "vdf.csv",
+            "scene.toml",
+        ] {
+            std::fs::remove_file(out.join(f)).ok();
+        }
+    }
+    if scene_path.exists() {
+        let old = std::fs::read_to_string(&scene_path)?;
+        if old != scene.to_toml() {
+            bail!(
+                "{} holds a run of a different scene; resume it with `granular run {}`, or use --force or another --out",
+                out.display(),
+                out.display()
+            );
+        }
+    } else {
+        files::write_atomic(&scene_path, scene.to_toml().as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Run a scene into `out`: all tasks on all cores (or one with `opts.task`), then merge.
+/// Returns the merged summary's path, or None for a single task or an interrupted run.
+pub fn run_scene(
+    scene: &Scene,
+    out: &Path,
+    opts: &RunOptions,
+    control: Arc<Control>,
+) -> Result<Option<PathBuf>> {
+    prepare_dir(scene, out, opts.force)?;
+    let tasks = task_list(scene);
+    if let Some(k) = opts.task {
+        if k >= tasks.len() {
+            bail!(
+                "--task {k} is out of range: this scene has {} tasks (0 to {}: {} seeds x {} values of e)",
+                tasks.len(),
+                tasks.len() - 1,
+                scene.seeds.count,
+                scene.run.restitution.len()
+            );
+        }
+        let ctx = RunContext::new(scene, out, control, 1, opts.quiet)?;
+        eprintln!(
+            "task {k}: seed {} e {}; stages: {}",
+            tasks[k].seed, tasks[k].e, ctx.backend_note
+        );
+        let outcome = task::run_task(&ctx, &tasks[k])?;
+        ctx.finish_progress();
+        report_outcome(&outcome, out);
+        return Ok(None);
+    }
+    let ctx = RunContext::new(scene, out, control, tasks.len(), opts.quiet)?;
+    if !opts.quiet {
+        eprintln!(
+            "{} tasks ({} seeds x {} values of e), N = {}; stages: {}",
+            tasks.len(),
+            scene.seeds.count,
+            scene.run.restitution.len(),
+            scene.system.n,
+            ctx.backend_note
+        );
+    }
+    let threads = match scene.execution.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let results: Vec<Result<Outcome>> = pool.install(|| {
+        use rayon::prelude::*;
+        // Seed-major order: the first task of a seed relaxes it, its other tasks wait on the
+        // per-seed lock and then load the shared relaxed state.
+        let locks: Vec<Mutex<()>> = (0..scene.seeds.count).map(|_| Mutex::new(())).collect();
+        tasks
+            .par_iter()
+            .with_max_len(1)
+            .map(|t| {
+                {
+                    let _guard = locks[(t.seed - scene.seeds.first) as usize]
+                        .lock()
+                        .expect("seed lock");
+                    task::relaxed_state(&ctx, t.seed)?;
+                }
+                task::run_task(&ctx, t)
+            })
+            .collect()
+    });
+    ctx.finish_progress();
+    let mut interrupted = false;
+    for (t, r) in tasks.iter().zip(results) {
+        match r.with_context(|| format!("task seed {} e {}", t.seed, t.e))? {
+            Outcome::Interrupted => interrupted = true,
+            Outcome::Finished | Outcome::AlreadyDone => {}
+        }
+    }
+    if interrupted {
+        report_outcome(&Outcome::Interrupted, out);
+        return Ok(None);
+    }
+    let summary = merge::merge_dir(out)?;
+    Ok(Some(summary))
+}
+
+fn report_outcome(outcome: &Outcome, out: &Path) {
+    match outcome {
+        Outcome::Interrupted => eprintln!(
+            "interrupted: checkpoints written; resume with `granular run {}`",
+            out.display()
+        ),
+        Outcome::AlreadyDone => eprintln!("task already finished"),
+        Outcome::Finished => eprintln!(
+            "task finished; merge with `granular merge {}` once all tasks are done",
+            out.display()
+        ),
+    }
+}

@@ -1,0 +1,362 @@
+//! One task of a run: one seed and one restitution coefficient e (physics.md, "Protocol").
+//!
+//! 1. The relaxed state of the seed: an elastic, unheated run to `relaxation.tau` from the
+//!    seed's initial state, computed once and shared (in `relaxed/`) by every e of the seed.
+//! 2. The switch: e < 1 and the thermostat on, counters reset (tau and t count from here).
+//! 3. Steps of dt: moments of the velocities (on sampling steps), kick, COM reset (the stages),
+//!    then the exact event-driven advance over dt. Free cooling has no kicks and takes steps of
+//!    a quarter sampling interval, rescaling velocities (after a COM reset) when T falls by 1e4.
+//! 4. Outputs in the task directory, each written atomically; a checkpoint at intervals and on
+//!    request, from which a resumed task continues bit for bit.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+use anyhow::{Context as _, Result};
+use serde::{Deserialize, Serialize};
+
+use super::files::{csv_text, num, write_atomic};
+use super::{RunContext, checkpoint};
+use crate::engine::{Engine, EngineConfig};
+use crate::init::initial_state;
+use crate::observables::{VelocityHistogram, maxwellian_vx};
+use crate::stages::KickParams;
+use crate::state::State;
+use crate::theory::omega_maxwell;
+
+/// One (seed, e) pair.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskId {
+    pub seed: u64,
+    pub e_index: usize,
+    pub e: f64,
+}
+
+impl TaskId {
+    /// Directory name under `tasks/`, e.g. `seed0003_e0.850`.
+    pub fn dir_name(&self) -> String {
+        format!("seed{:04}_e{:.3}", self.seed, self.e)
+    }
+
+    /// Philox key of this task's kicks: the seed mixed with the e index (a Weyl step), so the
+    /// runs of one seed at different e draw independent noise.
+    pub fn kick_seed(&self) -> u64 {
+        self.seed
+            .wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(1 + self.e_index as u64))
+    }
+}
+
+/// One sample of the observables, taken at a step boundary before that step's kick.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    pub step: u64,
+    /// Time since the switch (physical units, also across free-cooling rescales).
+    pub t: f64,
+    /// Collisions per particle since the switch.
+    pub tau: f64,
+    /// Granular temperature (physical units).
+    pub temperature: f64,
+    /// a2, a3, a4, a5.
+    pub a: [f64; 4],
+    pub collisions: u64,
+}
+
+/// What a checkpoint holds besides the particles.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub step: u64,
+    pub next_sample: u64,
+    pub samples: Vec<Sample>,
+    /// f(x), x = v_x / sqrt(T), pooled over the steady-state window.
+    pub histogram: VelocityHistogram,
+    /// Free cooling: physical velocity = unit * simulated velocity.
+    pub velocity_unit: f64,
+    /// Physical time since the switch.
+    pub time: f64,
+    /// Temperature at the switch (free-cooling rescale reference).
+    pub t_switch: f64,
+    /// Wall seconds spent so far (across resumes).
+    pub wall_s: f64,
+}
+
+/// Steady-state averages of one task.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Steady {
+    pub samples: usize,
+    pub temperature: f64,
+    pub temperature_err: f64,
+    pub a: [f64; 4],
+    pub a_err: [f64; 4],
+    pub collisions_per_particle_per_time: f64,
+}
+
+/// What happened to a task.
+#[derive(Debug, PartialEq)]
+pub enum Outcome {
+    Finished,
+    AlreadyDone,
+    Interrupted,
+}
+
+/// The relaxed state of `seed`, from `relaxed/` if an earlier task left it, else computed
+/// (elastic, unheated, to `relaxation.tau`) and stored there.
+pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
+    let path = ctx.out.join("relaxed").join(format!("seed{seed:04}.ckpt"));
+    if path.exists() {
+        let (state, ()) = checkpoint::load::<()>(&path, &ctx.scene_text)?;
+        return Ok(state);
+    }
+    let mut state =
+        initial_state(&ctx.scene.init_config(seed)).with_context(|| format!("seed {seed}"))?;
+    let mut engine = Engine::new(EngineConfig::default());
+    let density = state.density();
+    while state.tau() < ctx.scene.relaxation.tau {
+        let h = 0.5 / omega_maxwell(density, state.temperature());
+        let before = state.tau();
+        engine
+            .advance(&mut state, h)
+            .with_context(|| format!("relaxing seed {seed}"))?;
+        ctx.add_progress(state.tau() - before);
+    }
+    state.time = 0.0;
+    state.collisions = 0;
+    state.energy_dissipated = 0.0;
+    checkpoint::save(&path, &ctx.scene_text, &state, &())?;
+    Ok(state)
+}
+
+fn task_dir(ctx: &RunContext, task: &TaskId) -> PathBuf {
+    ctx.out.join("tasks").join(task.dir_name())
+}
+
+/// Run (or resume, or skip if finished) one task.
+pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
+    let dir = task_dir(ctx, task);
+    if dir.join("run.json").exists() {
+        ctx.add_progress(ctx.scene.run.tau);
+        return Ok(Outcome::AlreadyDone);
+    }
+    let ckpt = dir.join("checkpoint.ckpt");
+    let scene = ctx.scene;
+    let (mut state, mut p) = if ckpt.exists() {
+        let (state, p): (State, Progress) = checkpoint::load(&ckpt, &ctx.scene_text)?;
+        ctx.add_progress(state.tau());
+        (state, p)
+    } else {
+        let state = relaxed_state(ctx, task.seed)?;
+        let bins = scene.sampling.histogram_bins;
+        let p = Progress {
+            step: 0,
+            next_sample: 0,
+            samples: Vec::new(),
+            histogram: VelocityHistogram::new(scene.sampling.histogram_range, bins),
+            velocity_unit: 1.0,
+            time: 0.0,
+            t_switch: state.temperature(),
+            wall_s: 0.0,
+        };
+        (state, p)
+    };
+    let (mut stages, _) = ctx.make_stages(state.len())?;
+    let mut engine = Engine::new(EngineConfig {
+        restitution: task.e,
+        ..Default::default()
+    });
+    let heated = scene.heated();
+    let th = &scene.thermostat;
+    let amplitude = KickParams::amplitude_for(th.r, th.dt);
+    let interval = scene.sampling.interval_tau;
+    let density = state.density();
+    let started = Instant::now();
+    let wall_before = p.wall_s;
+    let mut last_checkpoint = Instant::now();
+    let mut epoch_seen = ctx.control.checkpoint_epoch.load(Ordering::Relaxed);
+    loop {
+        let tau = state.tau();
+        let done = tau >= scene.run.tau;
+        let want = done || tau >= p.next_sample as f64 * interval;
+        if want {
+            let t_sim = state.temperature();
+            if tau >= scene.sampling.steady_from_tau && t_sim > 0.0 {
+                p.histogram.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
+            }
+        }
+        let kick = heated.then(|| KickParams {
+            seed: task.kick_seed(),
+            step: p.step,
+            amplitude,
+            noise: th.noise,
+        });
+        let kick = if done { None } else { kick };
+        if want || kick.is_some() {
+            let moments = stages.step(&mut state.vel, &state.id, kick.as_ref(), want)?;
+            if let Some(m) = moments {
+                let s = m.sonine();
+                let u2 = p.velocity_unit * p.velocity_unit;
+                p.samples.push(Sample {
+                    step: p.step,
+                    t: p.time,
+                    tau,
+                    temperature: m.temperature() * u2,
+                    a: [s.a2, s.a3, s.a4, s.a5],
+                    collisions: state.collisions,
+                });
+                p.next_sample = (tau / interval).floor() as u64 + 1;
+            }
+        }
+        if done {
+            break;
+        }
+        let h = if heated {
+            th.dt
+        } else {
+            0.25 * interval / omega_maxwell(density, state.temperature())
+        };
+        engine
+            .advance(&mut state, h)
+            .with_context(|| format!("task seed {} e {}", task.seed, task.e))?;
+        p.time += h / p.velocity_unit;
+        p.step += 1;
+        ctx.add_progress(state.tau() - tau);
+        if !heated && state.temperature() < 1e-4 * p.t_switch {
+            // Hard spheres have no time scale: rescale, COM first (physics.md pitfall).
+            state.remove_mean_velocity();
+            let s = (p.t_switch / state.temperature()).sqrt();
+            state.scale_velocities(s);
+            p.velocity_unit /= s;
+        }
+        let epoch = ctx.control.checkpoint_epoch.load(Ordering::Relaxed);
+        let stop = ctx.control.stop.load(Ordering::Relaxed);
+        let due = last_checkpoint.elapsed().as_secs_f64() >= scene.execution.checkpoint_interval_s;
+        if stop || due || epoch != epoch_seen {
+            p.wall_s = wall_before + started.elapsed().as_secs_f64();
+            checkpoint::save(&ckpt, &ctx.scene_text, &state, &p)?;
+            last_checkpoint = Instant::now();
+            epoch_seen = epoch;
+            if stop {
+                return Ok(Outcome::Interrupted);
+            }
+        }
+    }
+    p.wall_s = wall_before + started.elapsed().as_secs_f64();
+    write_outputs(ctx, task, &dir, &state, &p, &engine, &stages.describe())?;
+    if ckpt.exists() {
+        std::fs::remove_file(&ckpt).ok();
+    }
+    Ok(Outcome::Finished)
+}
+
+/// Mean and batch-means standard error (10 batches) of a time series; 0 error if too short.
+pub fn mean_and_error(x: &[f64]) -> (f64, f64) {
+    let n = x.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let batches = 10;
+    if n < 2 * batches {
+        return (mean, 0.0);
+    }
+    let size = n / batches;
+    let means: Vec<f64> = (0..batches)
+        .map(|b| x[b * size..(b + 1) * size].iter().sum::<f64>() / size as f64)
+        .collect();
+    let bm = means.iter().sum::<f64>() / batches as f64;
+    let var = means.iter().map(|m| (m - bm) * (m - bm)).sum::<f64>() / (batches - 1) as f64;
+    (mean, (var / batches as f64).sqrt())
+}
+
+/// Steady-state averages over the samples with tau >= `from`.
+pub fn steady(samples: &[Sample], from: f64) -> Steady {
+    let w: Vec<&Sample> = samples.iter().filter(|s| s.tau >= from).collect();
+    let (temperature, temperature_err) =
+        mean_and_error(&w.iter().map(|s| s.temperature).collect::<Vec<_>>());
+    let mut a = [0.0; 4];
+    let mut a_err = [0.0; 4];
+    for k in 0..4 {
+        (a[k], a_err[k]) = mean_and_error(&w.iter().map(|s| s.a[k]).collect::<Vec<_>>());
+    }
+    let rate = match (w.first(), w.last()) {
+        (Some(f), Some(l)) if l.t > f.t => (l.tau - f.tau) / (l.t - f.t),
+        _ => f64::NAN,
+    };
+    Steady {
+        samples: w.len(),
+        temperature,
+        temperature_err,
+        a,
+        a_err,
+        collisions_per_particle_per_time: rate,
+    }
+}
+
+fn write_outputs(
+    ctx: &RunContext,
+    task: &TaskId,
+    dir: &Path,
+    state: &State,
+    p: &Progress,
+    engine: &Engine,
+    backend: &str,
+) -> Result<()> {
+    let rows = p.samples.iter().map(|s| {
+        let mut row = vec![s.step.to_string(), num(s.t), num(s.tau), num(s.temperature)];
+        row.extend(s.a.iter().map(|x| num(*x)));
+        row.push(s.collisions.to_string());
+        row
+    });
+    let header = [
+        "step",
+        "t",
+        "tau",
+        "T",
+        "a2",
+        "a3",
+        "a4",
+        "a5",
+        "collisions",
+    ];
+    write_atomic(&dir.join("timeseries.csv"), &csv_text(&header, rows)?)?;
+    let h = &p.histogram;
+    let vdf_rows = (0..h.counts.len()).map(|i| {
+        let x = h.bin_center(i);
+        let (f, err) = if h.total > 0 {
+            (h.density(i), h.density_error(i))
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        vec![num(x), num(f), num(err), num(maxwellian_vx(x, 1.0))]
+    });
+    write_atomic(
+        &dir.join("vdf.csv"),
+        &csv_text(&["x", "f", "f_err", "maxwell"], vdf_rows)?,
+    )?;
+    let summary = serde_json::json!({
+        "program_version": env!("CARGO_PKG_VERSION"),
+        "scene": ctx.scene,
+        "seed": task.seed,
+        "e": task.e,
+        "e_index": task.e_index,
+        "kick_seed": task.kick_seed(),
+        "backend": backend,
+        "n": state.len(),
+        "box_length": state.bbox.length,
+        "steps": p.step,
+        "collisions": state.collisions,
+        "tau": state.tau(),
+        "time": p.time,
+        "temperature_at_switch": p.t_switch,
+        "steady": steady(&p.samples, ctx.scene.sampling.steady_from_tau),
+        "engine": {
+            "substeps": engine.stats.substeps,
+            "escapes": engine.stats.escapes,
+            "pair_tests": engine.stats.pair_tests,
+        },
+        "wall_s": p.wall_s,
+    });
+    write_atomic(
+        &dir.join("run.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )
+}
