@@ -24,12 +24,25 @@ use crate::stages::{self, Backend, CpuStages, Stages};
 use task::{Outcome, TaskId};
 
 /// Flags set by signal handlers (or tests) and read by tasks at step boundaries.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Control {
     /// SIGTERM / SIGINT: checkpoint and stop.
     pub stop: AtomicBool,
     /// Incremented by SIGUSR1: every task checkpoints once and goes on.
     pub checkpoint_epoch: AtomicU64,
+    /// Every task checkpoints and stops when its step counter reaches this (tests of resume;
+    /// `u64::MAX`, the default, never).
+    pub stop_at_step: AtomicU64,
+}
+
+impl Default for Control {
+    fn default() -> Self {
+        Self {
+            stop: AtomicBool::new(false),
+            checkpoint_epoch: AtomicU64::new(0),
+            stop_at_step: AtomicU64::new(u64::MAX),
+        }
+    }
 }
 
 impl Control {

@@ -227,7 +227,8 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             p.velocity_unit /= s;
         }
         let epoch = ctx.control.checkpoint_epoch.load(Ordering::Relaxed);
-        let stop = ctx.control.stop.load(Ordering::Relaxed);
+        let stop = ctx.control.stop.load(Ordering::Relaxed)
+            || p.step >= ctx.control.stop_at_step.load(Ordering::Relaxed);
         let due = last_checkpoint.elapsed().as_secs_f64() >= scene.execution.checkpoint_interval_s;
         if stop || due || epoch != epoch_seen {
             p.wall_s = wall_before + started.elapsed().as_secs_f64();

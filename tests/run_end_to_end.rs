@@ -1,0 +1,175 @@
+//! A tiny scene end to end: outputs, job-array merge equal to the all-in-one run, resume equal
+//! to an uninterrupted run (bit for bit), task indexing, refusals.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use granular::run::{Control, RunOptions, merge::merge_dir, run_scene, task_list};
+use granular::scene::Scene;
+
+fn tiny() -> Scene {
+    Scene::preset("quick")
+        .unwrap()
+        .with_overrides(&[
+            "name=tiny".into(),
+            "system.n=600".into(),
+            "relaxation.tau=4".into(),
+            "run.restitution=[0.8,0.9]".into(),
+            "run.tau=12".into(),
+            "sampling.steady_from_tau=6".into(),
+            "sampling.histogram_bins=20".into(),
+            "seeds.count=2".into(),
+            "execution.backend=\"cpu\"".into(),
+            "execution.threads=2".into(),
+        ])
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("granular-test-{}-{name}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    dir
+}
+
+fn quiet() -> RunOptions {
+    RunOptions {
+        quiet: true,
+        ..Default::default()
+    }
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The merged files that must agree between two ways of running the same scene.
+const MERGED: [&str; 4] = ["timeseries.csv", "vdf.csv", "summary.json", "summary.md"];
+
+#[test]
+fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
+    let scene = tiny();
+    let all = scratch("all");
+    let summary = run_scene(&scene, &all, &quiet(), Arc::new(Control::default())).unwrap().unwrap();
+    assert!(summary.ends_with("summary.json"));
+    for f in ["scene.toml", "timeseries.csv", "vdf.csv", "summary.json", "summary.md"] {
+        assert!(all.join(f).is_file(), "{f} missing");
+    }
+    let ts = read(&all.join("timeseries.csv"));
+    assert_eq!(
+        ts.lines().next().unwrap(),
+        "e,tau,T_mean,T_err,a2_mean,a2_err,a3_mean,a3_err,a4_mean,a4_err,a5_mean,a5_err,seeds"
+    );
+    assert!(ts.lines().count() > 20);
+    let tasks = task_list(&scene);
+    for t in &tasks {
+        let d = all.join("tasks").join(t.dir_name());
+        let head = read(&d.join("timeseries.csv"));
+        assert_eq!(head.lines().next().unwrap(), "step,t,tau,T,a2,a3,a4,a5,collisions");
+        assert!(d.join("run.json").is_file() && d.join("vdf.csv").is_file());
+        assert!(!d.join("checkpoint.ckpt").exists(), "finished task keeps its checkpoint");
+    }
+    let json: serde_json::Value = serde_json::from_str(&read(&all.join("summary.json"))).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for r in runs {
+        assert!(r["T_ss"].as_f64().unwrap() > 0.0);
+        assert_eq!(r["a"].as_array().unwrap().len(), 4);
+        assert!(r["theory"]["T_ss"].as_f64().unwrap() > 0.0);
+    }
+
+    // The same scene as a job array, one task at a time, then merged.
+    let array = scratch("array");
+    for k in 0..tasks.len() {
+        let opts = RunOptions {
+            task: Some(k),
+            ..quiet()
+        };
+        assert!(run_scene(&scene, &array, &opts, Arc::new(Control::default())).unwrap().is_none());
+    }
+    merge_dir(&array).unwrap();
+    for f in MERGED {
+        assert_eq!(read(&all.join(f)), read(&array.join(f)), "{f} differs between job array and all-in-one run");
+    }
+
+    // A finished run is not overwritten without --force.
+    let err = run_scene(&scene, &all, &quiet(), Arc::new(Control::default())).unwrap_err();
+    assert!(err.to_string().contains("holds a finished run (summary.json); use --force"), "{err}");
+    let err = run_scene(&scene, &scratch("range"), &RunOptions { task: Some(4), ..quiet() }, Arc::new(Control::default()))
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "--task 4 is out of range: this scene has 4 tasks (0 to 3: 2 seeds x 2 values of e)"
+    );
+    for d in [all, array] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn resumed_run_equals_uninterrupted_bit_for_bit() {
+    let scene = tiny();
+    let whole = scratch("whole");
+    run_scene(&scene, &whole, &quiet(), Arc::new(Control::default())).unwrap().unwrap();
+    let split = scratch("split");
+    let stop = Control::default();
+    stop.stop_at_step.store(150, Ordering::Relaxed);
+    assert!(run_scene(&scene, &split, &quiet(), Arc::new(stop)).unwrap().is_none(), "should be interrupted");
+    let ckpts = task_list(&scene)
+        .iter()
+        .filter(|t| split.join("tasks").join(t.dir_name()).join("checkpoint.ckpt").exists())
+        .count();
+    assert_eq!(ckpts, 4, "every task should have stopped at step 150 with a checkpoint");
+    run_scene(&scene, &split, &quiet(), Arc::new(Control::default())).unwrap().unwrap();
+    for f in MERGED {
+        assert_eq!(read(&whole.join(f)), read(&split.join(f)), "{f} differs after resume");
+    }
+    for t in task_list(&scene) {
+        let a = read(&whole.join("tasks").join(t.dir_name()).join("timeseries.csv"));
+        let b = read(&split.join("tasks").join(t.dir_name()).join("timeseries.csv"));
+        assert_eq!(a, b, "task {} differs after resume", t.dir_name());
+    }
+    for d in [whole, split] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn task_indexing_covers_every_seed_and_e_once() {
+    let scene = Scene::preset("study").unwrap();
+    let tasks = scene.tasks();
+    assert_eq!(tasks.len(), 50 * 4);
+    let mut seen = std::collections::BTreeSet::new();
+    for t in &tasks {
+        assert!(seen.insert(*t), "task {t:?} twice");
+    }
+    for s in 1..=50 {
+        for e in 0..4 {
+            assert!(seen.contains(&(s, e)));
+        }
+    }
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused_and_nothing_is_lost() {
+    let scene = tiny();
+    let dir = scratch("damaged");
+    let stop = Control::default();
+    stop.stop_at_step.store(60, Ordering::Relaxed);
+    run_scene(&scene, &dir, &quiet(), Arc::new(stop)).unwrap();
+    let t = &task_list(&scene)[0];
+    let ckpt = dir.join("tasks").join(t.dir_name()).join("checkpoint.ckpt");
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    std::fs::write(&ckpt, &bytes).unwrap();
+    let err = run_scene(&scene, &dir, &quiet(), Arc::new(Control::default())).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("checksum mismatch (truncated or edited)"), "{msg}");
+    assert!(ckpt.exists(), "the damaged checkpoint must be left for inspection");
+    assert!(dir.join("scene.toml").exists());
+    std::fs::write(&ckpt, &bytes[..100]).unwrap();
+    let err = run_scene(&scene, &dir, &quiet(), Arc::new(Control::default())).unwrap_err();
+    assert!(format!("{err:#}").contains("is unusable"), "{err:#}");
+    std::fs::remove_dir_all(dir).ok();
+}
