@@ -50,9 +50,17 @@ const MERGED: [&str; 4] = ["timeseries.csv", "vdf.csv", "summary.json", "summary
 fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
     let scene = tiny();
     let all = scratch("all");
-    let summary = run_scene(&scene, &all, &quiet(), Arc::new(Control::default())).unwrap().unwrap();
+    let summary = run_scene(&scene, &all, &quiet(), Arc::new(Control::default()))
+        .unwrap()
+        .unwrap();
     assert!(summary.ends_with("summary.json"));
-    for f in ["scene.toml", "timeseries.csv", "vdf.csv", "summary.json", "summary.md"] {
+    for f in [
+        "scene.toml",
+        "timeseries.csv",
+        "vdf.csv",
+        "summary.json",
+        "summary.md",
+    ] {
         assert!(all.join(f).is_file(), "{f} missing");
     }
     let ts = read(&all.join("timeseries.csv"));
@@ -65,9 +73,15 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
     for t in &tasks {
         let d = all.join("tasks").join(t.dir_name());
         let head = read(&d.join("timeseries.csv"));
-        assert_eq!(head.lines().next().unwrap(), "step,t,tau,T,a2,a3,a4,a5,collisions");
+        assert_eq!(
+            head.lines().next().unwrap(),
+            "step,t,tau,T,a2,a3,a4,a5,collisions"
+        );
         assert!(d.join("run.json").is_file() && d.join("vdf.csv").is_file());
-        assert!(!d.join("checkpoint.ckpt").exists(), "finished task keeps its checkpoint");
+        assert!(
+            !d.join("checkpoint.ckpt").exists(),
+            "finished task keeps its checkpoint"
+        );
     }
     let json: serde_json::Value = serde_json::from_str(&read(&all.join("summary.json"))).unwrap();
     let runs = json["runs"].as_array().unwrap();
@@ -85,18 +99,38 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
             task: Some(k),
             ..quiet()
         };
-        assert!(run_scene(&scene, &array, &opts, Arc::new(Control::default())).unwrap().is_none());
+        assert!(
+            run_scene(&scene, &array, &opts, Arc::new(Control::default()))
+                .unwrap()
+                .is_none()
+        );
     }
     merge_dir(&array).unwrap();
     for f in MERGED {
-        assert_eq!(read(&all.join(f)), read(&array.join(f)), "{f} differs between job array and all-in-one run");
+        assert_eq!(
+            read(&all.join(f)),
+            read(&array.join(f)),
+            "{f} differs between job array and all-in-one run"
+        );
     }
 
     // A finished run is not overwritten without --force.
     let err = run_scene(&scene, &all, &quiet(), Arc::new(Control::default())).unwrap_err();
-    assert!(err.to_string().contains("holds a finished run (summary.json); use --force"), "{err}");
-    let err = run_scene(&scene, &scratch("range"), &RunOptions { task: Some(4), ..quiet() }, Arc::new(Control::default()))
-        .unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("holds a finished run (summary.json); use --force"),
+        "{err}"
+    );
+    let err = run_scene(
+        &scene,
+        &scratch("range"),
+        &RunOptions {
+            task: Some(4),
+            ..quiet()
+        },
+        Arc::new(Control::default()),
+    )
+    .unwrap_err();
     assert_eq!(
         err.to_string(),
         "--task 4 is out of range: this scene has 4 tasks (0 to 3: 2 seeds x 2 values of e)"
@@ -110,23 +144,55 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
 fn resumed_run_equals_uninterrupted_bit_for_bit() {
     let scene = tiny();
     let whole = scratch("whole");
-    run_scene(&scene, &whole, &quiet(), Arc::new(Control::default())).unwrap().unwrap();
+    run_scene(&scene, &whole, &quiet(), Arc::new(Control::default()))
+        .unwrap()
+        .unwrap();
     let split = scratch("split");
     let stop = Control::default();
     stop.stop_at_step.store(150, Ordering::Relaxed);
-    assert!(run_scene(&scene, &split, &quiet(), Arc::new(stop)).unwrap().is_none(), "should be interrupted");
+    assert!(
+        run_scene(&scene, &split, &quiet(), Arc::new(stop))
+            .unwrap()
+            .is_none(),
+        "should be interrupted"
+    );
     let ckpts = task_list(&scene)
         .iter()
-        .filter(|t| split.join("tasks").join(t.dir_name()).join("checkpoint.ckpt").exists())
+        .filter(|t| {
+            split
+                .join("tasks")
+                .join(t.dir_name())
+                .join("checkpoint.ckpt")
+                .exists()
+        })
         .count();
-    assert_eq!(ckpts, 4, "every task should have stopped at step 150 with a checkpoint");
-    run_scene(&scene, &split, &quiet(), Arc::new(Control::default())).unwrap().unwrap();
+    assert_eq!(
+        ckpts, 4,
+        "every task should have stopped at step 150 with a checkpoint"
+    );
+    run_scene(&scene, &split, &quiet(), Arc::new(Control::default()))
+        .unwrap()
+        .unwrap();
     for f in MERGED {
-        assert_eq!(read(&whole.join(f)), read(&split.join(f)), "{f} differs after resume");
+        assert_eq!(
+            read(&whole.join(f)),
+            read(&split.join(f)),
+            "{f} differs after resume"
+        );
     }
     for t in task_list(&scene) {
-        let a = read(&whole.join("tasks").join(t.dir_name()).join("timeseries.csv"));
-        let b = read(&split.join("tasks").join(t.dir_name()).join("timeseries.csv"));
+        let a = read(
+            &whole
+                .join("tasks")
+                .join(t.dir_name())
+                .join("timeseries.csv"),
+        );
+        let b = read(
+            &split
+                .join("tasks")
+                .join(t.dir_name())
+                .join("timeseries.csv"),
+        );
         assert_eq!(a, b, "task {} differs after resume", t.dir_name());
     }
     for d in [whole, split] {
@@ -165,8 +231,14 @@ fn a_damaged_checkpoint_is_refused_and_nothing_is_lost() {
     std::fs::write(&ckpt, &bytes).unwrap();
     let err = run_scene(&scene, &dir, &quiet(), Arc::new(Control::default())).unwrap_err();
     let msg = format!("{err:#}");
-    assert!(msg.contains("checksum mismatch (truncated or edited)"), "{msg}");
-    assert!(ckpt.exists(), "the damaged checkpoint must be left for inspection");
+    assert!(
+        msg.contains("checksum mismatch (truncated or edited)"),
+        "{msg}"
+    );
+    assert!(
+        ckpt.exists(),
+        "the damaged checkpoint must be left for inspection"
+    );
     assert!(dir.join("scene.toml").exists());
     std::fs::write(&ckpt, &bytes[..100]).unwrap();
     let err = run_scene(&scene, &dir, &quiet(), Arc::new(Control::default())).unwrap_err();

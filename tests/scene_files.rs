@@ -1,0 +1,106 @@
+//! Good and bad scene files (lumol style): every good file loads; every bad file is refused
+//! with exactly the error text stored beside it in `<name>.err`, which names the field, the
+//! value and what is allowed. `GRANULAR_BLESS=1 cargo test --release --test scene_files`
+//! rewrites the .err files after a deliberate change of wording (review the diff).
+
+use std::path::Path;
+
+use granular::scene::Scene;
+
+fn files(dir: &str) -> Vec<std::path::PathBuf> {
+    let mut v: Vec<_> = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(dir))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn good_scenes_load() {
+    let good = files("tests/scenes/good");
+    assert!(good.len() >= 4);
+    for p in good {
+        let text = std::fs::read_to_string(&p).unwrap();
+        let scene =
+            Scene::from_toml(&text, "good").unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        // What we write, we read back to the same scene.
+        assert_eq!(Scene::from_toml(&scene.to_toml(), "again").unwrap(), scene);
+    }
+}
+
+#[test]
+fn presets_are_the_files_in_scenes() {
+    for (name, _) in granular::scene::PRESETS {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/scenes/good")
+            .join(format!("{name}.toml"));
+        let text = std::fs::read_to_string(file).unwrap();
+        assert_eq!(
+            Scene::preset(name).unwrap(),
+            Scene::from_toml(&text, name).unwrap()
+        );
+    }
+}
+
+#[test]
+fn bad_scenes_are_refused_with_their_exact_error() {
+    let bad = files("tests/scenes/bad");
+    assert!(bad.len() >= 20, "only {} bad scene files", bad.len());
+    let bless = std::env::var("GRANULAR_BLESS").is_ok();
+    let mut failures = Vec::new();
+    for p in bad {
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        let text = std::fs::read_to_string(&p).unwrap();
+        let err = match Scene::from_toml(&text, &name) {
+            Ok(_) => {
+                failures.push(format!("{name}: accepted"));
+                continue;
+            }
+            Err(e) => e.to_string(),
+        };
+        let expected_path = p.with_extension("err");
+        if bless {
+            std::fs::write(&expected_path, format!("{err}\n")).unwrap();
+            continue;
+        }
+        let expected = std::fs::read_to_string(&expected_path).unwrap_or_default();
+        if expected.trim_end() != err {
+            failures.push(format!(
+                "{name}:\n  expected: {}\n  got:      {err}",
+                expected.trim_end()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn overrides_are_validated_and_name_the_field() {
+    let quick = Scene::preset("quick").unwrap();
+    let s = quick
+        .with_overrides(&["system.n=20000".into(), "run.restitution=[0.7]".into()])
+        .unwrap();
+    assert_eq!(s.system.n, 20000);
+    assert_eq!(s.run.restitution, vec![0.7]);
+    let err = quick
+        .with_overrides(&["thermostat.dt=-1".into()])
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "scene field `thermostat.dt` = -1 is out of range: a positive finite kick interval (default 1.0)"
+    );
+    let err = quick.with_overrides(&["system.nn=5".into()]).unwrap_err();
+    assert!(err.to_string().starts_with("--set: "), "{err}");
+    assert!(err.to_string().contains("unknown field `nn`"), "{err}");
+    let err = quick.with_overrides(&["oops".into()]).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "--set oops: expected key=value, e.g. --set system.n=20000"
+    );
+    assert_eq!(
+        Scene::preset("fast").unwrap_err().to_string(),
+        "unknown preset `fast`: the presets are quick, study and cooling (or give a path to a .toml file)"
+    );
+}
