@@ -168,6 +168,10 @@ pub struct Sampling {
     pub histogram_bins: usize,
     /// Half-width of the histogram in units of sqrt(T).
     pub histogram_range: f64,
+    /// Extra f(v_x) snapshots: one histogram at the first sample with tau >= each value
+    /// (e.g. during the transient), written to `vdf_tau.csv`.
+    #[serde(default)]
+    pub vdf_at_tau: Vec<f64>,
 }
 
 impl Default for Sampling {
@@ -177,6 +181,7 @@ impl Default for Sampling {
             steady_from_tau: 200.0,
             histogram_bins: 120,
             histogram_range: 6.0,
+            vdf_at_tau: Vec::new(),
         }
     }
 }
@@ -438,6 +443,22 @@ impl Scene {
                 sm.histogram_range.to_string(),
                 "above 0, at most 50 (units of sqrt(T))",
             );
+        }
+        if sm.vdf_at_tau.len() > 32 {
+            return range(
+                "sampling.vdf_at_tau",
+                format!("{:?}", sm.vdf_at_tau),
+                "at most 32 values",
+            );
+        }
+        for t in &sm.vdf_at_tau {
+            if !(*t >= 0.0 && *t <= r.tau) {
+                return range(
+                    "sampling.vdf_at_tau",
+                    t.to_string(),
+                    "each between 0 and run.tau",
+                );
+            }
         }
         if !(1..=100_000).contains(&self.seeds.count) {
             return range(

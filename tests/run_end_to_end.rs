@@ -19,6 +19,7 @@ fn tiny() -> Scene {
             "run.tau=12".into(),
             "sampling.steady_from_tau=6".into(),
             "sampling.histogram_bins=20".into(),
+            "sampling.vdf_at_tau=[1.0,5.0]".into(),
             "seeds.count=2".into(),
             "execution.backend=\"cpu\"".into(),
             "execution.threads=2".into(),
@@ -44,7 +45,13 @@ fn read(p: &Path) -> String {
 }
 
 /// The merged files that must agree between two ways of running the same scene.
-const MERGED: [&str; 4] = ["timeseries.csv", "vdf.csv", "summary.json", "summary.md"];
+const MERGED: [&str; 5] = [
+    "timeseries.csv",
+    "vdf.csv",
+    "vdf_tau.csv",
+    "summary.json",
+    "summary.md",
+];
 
 #[test]
 fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
@@ -83,6 +90,13 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
             "finished task keeps its checkpoint"
         );
     }
+    let snaps = read(&all.join("vdf_tau.csv"));
+    assert_eq!(snaps.lines().next().unwrap(), "e,tau,x,f_mean,f_err");
+    assert_eq!(
+        snaps.lines().count(),
+        1 + 2 * 2 * 20,
+        "2 e x 2 snapshots x 20 bins"
+    );
     let json: serde_json::Value = serde_json::from_str(&read(&all.join("summary.json"))).unwrap();
     let runs = json["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);

@@ -53,56 +53,48 @@ pub struct Theory {
 struct TaskData {
     samples: Vec<Sample>,
     vdf: Vec<[f64; 4]>,
+    /// Rows (tau, x, f, f_err) of the snapshots at `sampling.vdf_at_tau`.
+    vdf_tau: Vec<[f64; 4]>,
     steady: Steady,
 }
 
-fn read_task(dir: &Path) -> Result<TaskData> {
-    let ts = dir.join("timeseries.csv");
+/// Rows of a CSV file of numbers (after the header), each with `N` columns.
+fn read_numbers<const N: usize>(path: &Path) -> Result<Vec<[f64; N]>> {
     let mut rdr =
-        csv::Reader::from_path(&ts).with_context(|| format!("reading {}", ts.display()))?;
-    let mut samples = Vec::new();
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut rows = Vec::new();
     for (line, rec) in rdr.records().enumerate() {
-        let rec = rec.with_context(|| format!("{} line {}", ts.display(), line + 2))?;
-        let f = |k: usize| -> Result<f64> {
-            rec.get(k)
-                .and_then(|x| x.parse::<f64>().ok())
-                .with_context(|| {
-                    format!(
-                        "{} line {}: column {} is not a number",
-                        ts.display(),
-                        line + 2,
-                        k + 1
-                    )
-                })
-        };
-        samples.push(Sample {
-            step: f(0)? as u64,
-            t: f(1)?,
-            tau: f(2)?,
-            temperature: f(3)?,
-            a: [f(4)?, f(5)?, f(6)?, f(7)?],
-            collisions: f(8)? as u64,
-        });
-    }
-    let vp = dir.join("vdf.csv");
-    let mut rdr =
-        csv::Reader::from_path(&vp).with_context(|| format!("reading {}", vp.display()))?;
-    let mut vdf = Vec::new();
-    for (line, rec) in rdr.records().enumerate() {
-        let rec = rec.with_context(|| format!("{} line {}", vp.display(), line + 2))?;
-        let mut row = [0.0; 4];
+        let rec = rec.with_context(|| format!("{} line {}", path.display(), line + 2))?;
+        let mut row = [0.0; N];
         for (k, x) in row.iter_mut().enumerate() {
             *x = rec.get(k).and_then(|x| x.parse().ok()).with_context(|| {
                 format!(
                     "{} line {}: column {} is not a number",
-                    vp.display(),
+                    path.display(),
                     line + 2,
                     k + 1
                 )
             })?;
         }
-        vdf.push(row);
+        rows.push(row);
     }
+    Ok(rows)
+}
+
+fn read_task(dir: &Path) -> Result<TaskData> {
+    let samples = read_numbers::<9>(&dir.join("timeseries.csv"))?
+        .into_iter()
+        .map(|r| Sample {
+            step: r[0] as u64,
+            t: r[1],
+            tau: r[2],
+            temperature: r[3],
+            a: [r[4], r[5], r[6], r[7]],
+            collisions: r[8] as u64,
+        })
+        .collect();
+    let vdf = read_numbers::<4>(&dir.join("vdf.csv"))?;
+    let vdf_tau = read_numbers::<4>(&dir.join("vdf_tau.csv"))?;
     let rp = dir.join("run.json");
     let run: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(&rp).with_context(|| format!("reading {}", rp.display()))?,
@@ -113,6 +105,7 @@ fn read_task(dir: &Path) -> Result<TaskData> {
     Ok(TaskData {
         samples,
         vdf,
+        vdf_tau,
         steady,
     })
 }
@@ -167,6 +160,7 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
     }
     let mut ts_rows = Vec::new();
     let mut vdf_rows = Vec::new();
+    let mut snap_rows = Vec::new();
     let mut runs = Vec::new();
     for (e_index, &e) in scene.run.restitution.iter().enumerate() {
         let group: Vec<&TaskId> = tasks.iter().filter(|t| t.e_index == e_index).collect();
@@ -208,6 +202,15 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
                 num(data[0].vdf[b][3]),
             ]);
         }
+        let snaps = data.iter().map(|d| d.vdf_tau.len()).min().unwrap_or(0);
+        for b in 0..snaps {
+            let (f, f_err) = over_seeds(
+                &data.iter().map(|d| d.vdf_tau[b][2]).collect::<Vec<_>>(),
+                data[0].vdf_tau[b][3],
+            );
+            let r = data[0].vdf_tau[b];
+            snap_rows.push(vec![num(e), num(r[0]), num(r[1]), num(f), num(f_err)]);
+        }
         runs.push(summarise(&scene, e, &data));
     }
     let header = [
@@ -218,6 +221,10 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
     write_atomic(
         &out.join("vdf.csv"),
         &csv_text(&["e", "x", "f_mean", "f_err", "maxwell"], vdf_rows)?,
+    )?;
+    write_atomic(
+        &out.join("vdf_tau.csv"),
+        &csv_text(&["e", "tau", "x", "f_mean", "f_err"], snap_rows)?,
     )?;
     let summary = serde_json::json!({ "scene": scene, "runs": runs });
     let path = out.join("summary.json");

@@ -70,6 +70,9 @@ pub struct Progress {
     pub samples: Vec<Sample>,
     /// f(x), x = v_x / sqrt(T), pooled over the steady-state window.
     pub histogram: VelocityHistogram,
+    /// Snapshots of f(x) at the first sample past each `sampling.vdf_at_tau` (tau, histogram).
+    #[serde(default)]
+    pub snapshots: Vec<(f64, VelocityHistogram)>,
     /// Free cooling: physical velocity = unit * simulated velocity.
     pub velocity_unit: f64,
     /// Physical time since the switch.
@@ -151,6 +154,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             next_sample: 0,
             samples: Vec::new(),
             histogram: VelocityHistogram::new(scene.sampling.histogram_range, bins),
+            snapshots: Vec::new(),
             velocity_unit: 1.0,
             time: 0.0,
             t_switch: state.temperature(),
@@ -180,6 +184,19 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             let t_sim = state.temperature();
             if tau >= scene.sampling.steady_from_tau && t_sim > 0.0 {
                 p.histogram.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
+            }
+            // Snapshots are taken in the order of vdf_at_tau sorted; one per requested tau.
+            let mut wanted: Vec<f64> = scene.sampling.vdf_at_tau.clone();
+            wanted.sort_by(f64::total_cmp);
+            if let Some(&at) = wanted.get(p.snapshots.len()) {
+                if tau >= at && t_sim > 0.0 {
+                    let mut h = VelocityHistogram::new(
+                        scene.sampling.histogram_range,
+                        scene.sampling.histogram_bins,
+                    );
+                    h.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
+                    p.snapshots.push((at, h));
+                }
             }
         }
         let kick = heated.then(|| KickParams {
@@ -333,6 +350,20 @@ fn write_outputs(
         &dir.join("vdf.csv"),
         &csv_text(&["x", "f", "f_err", "maxwell"], vdf_rows)?,
     )?;
+    let snap_rows = p.snapshots.iter().flat_map(|(at, h)| {
+        (0..h.counts.len()).map(move |i| {
+            vec![
+                num(*at),
+                num(h.bin_center(i)),
+                num(h.density(i)),
+                num(h.density_error(i)),
+            ]
+        })
+    });
+    write_atomic(
+        &dir.join("vdf_tau.csv"),
+        &csv_text(&["tau", "x", "f", "f_err"], snap_rows)?,
+    )?;
     let summary = serde_json::json!({
         "program_version": env!("CARGO_PKG_VERSION"),
         "scene": ctx.scene,
@@ -341,6 +372,7 @@ fn write_outputs(
         "e_index": task.e_index,
         "kick_seed": task.kick_seed(),
         "backend": backend,
+        "backend_choice": ctx.backend_note,
         "n": state.len(),
         "box_length": state.bbox.length,
         "steps": p.step,
