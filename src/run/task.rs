@@ -176,6 +176,9 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     let wall_before = p.wall_s;
     let mut last_checkpoint = Instant::now();
     let mut epoch_seen = ctx.control.checkpoint_epoch.load(Ordering::Relaxed);
+    // One snapshot per requested tau, in increasing order.
+    let mut snapshot_taus = scene.sampling.vdf_at_tau.clone();
+    snapshot_taus.sort_by(f64::total_cmp);
     loop {
         let tau = state.tau();
         let done = tau >= scene.run.tau;
@@ -185,18 +188,16 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             if tau >= scene.sampling.steady_from_tau && t_sim > 0.0 {
                 p.histogram.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
             }
-            // Snapshots are taken in the order of vdf_at_tau sorted; one per requested tau.
-            let mut wanted: Vec<f64> = scene.sampling.vdf_at_tau.clone();
-            wanted.sort_by(f64::total_cmp);
-            if let Some(&at) = wanted.get(p.snapshots.len()) {
-                if tau >= at && t_sim > 0.0 {
-                    let mut h = VelocityHistogram::new(
-                        scene.sampling.histogram_range,
-                        scene.sampling.histogram_bins,
-                    );
-                    h.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
-                    p.snapshots.push((at, h));
-                }
+            if let Some(&at) = snapshot_taus.get(p.snapshots.len())
+                && tau >= at
+                && t_sim > 0.0
+            {
+                let mut h = VelocityHistogram::new(
+                    scene.sampling.histogram_range,
+                    scene.sampling.histogram_bins,
+                );
+                h.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
+                p.snapshots.push((at, h));
             }
         }
         let kick = heated.then(|| KickParams {
