@@ -33,6 +33,9 @@ pub struct CellGrid {
     extra_nodes: Vec<(u32, u32)>,
     /// Cells whose `extra_head` must be cleared at the next rebuild.
     touched: Vec<u32>,
+    /// One bit per cell: set when the cell has arrivals. 1/32 of `extra_head`'s size, so a
+    /// prediction checks its 27 cells in cache and loads a list head only where there is one.
+    extra_bits: Vec<u64>,
     /// Scratch for the counting sort: the cell of each slot before the permutation.
     cell_before: Vec<u32>,
 }
@@ -86,10 +89,13 @@ impl CellGrid {
         if self.extra_head.len() != nc {
             self.extra_head.clear();
             self.extra_head.resize(nc, NONE);
+            self.extra_bits.clear();
+            self.extra_bits.resize(nc.div_ceil(64), 0);
             self.touched.clear();
         } else {
             for &c in &self.touched {
                 self.extra_head[c as usize] = NONE;
+                self.extra_bits[c as usize / 64] = 0;
             }
             self.touched.clear();
         }
@@ -134,6 +140,7 @@ impl CellGrid {
         let head = self.extra_head[cell as usize];
         if head == NONE {
             self.touched.push(cell);
+            self.extra_bits[cell as usize / 64] |= 1 << (cell % 64);
         }
         self.extra_nodes.push((slot, head));
         self.extra_head[cell as usize] = (self.extra_nodes.len() - 1) as u32;
@@ -176,6 +183,9 @@ impl CellGrid {
         }
         let (cells, count) = self.neighbours_at(xyz);
         for &cc in &cells[..count] {
+            if self.extra_bits[cc as usize / 64] & (1 << (cc % 64)) == 0 {
+                continue;
+            }
             let mut node = self.extra_head[cc as usize];
             while node != NONE {
                 let (slot, next) = self.extra_nodes[node as usize];
