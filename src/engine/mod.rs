@@ -120,6 +120,8 @@ pub struct Engine {
     scratch_t: Vec<f64>,
     heap: BinaryHeap<Event>,
     skin: f64,
+    /// Every slot's local time equals the substep start (the first substep of a step).
+    synced: bool,
     pool: Option<rayon::ThreadPool>,
 }
 
@@ -239,17 +241,26 @@ impl Engine {
     fn rebuild(&mut self, state: &mut State, now: f64, win: Window) {
         let n = state.len();
         self.skin = win.skin;
-        self.anchor.clear();
-        self.anchor
-            .extend((0..n).map(|k| axpy(state.pos[k], state.vel[k], now - self.t_loc[k])));
         let dims = self.grid.dims;
-        self.grid
-            .rebuild(&state.bbox, dims, &self.anchor, &mut self.order);
-        permute(&mut state.pos, &self.order, &mut self.scratch_v);
+        self.synced = self.t_loc.iter().all(|&t| t == now);
+        if self.synced {
+            // Every particle is at its position now: the anchors are the positions, and the
+            // local times need no permutation.
+            self.grid.rebuild(&state.bbox, dims, &state.pos, &mut self.order);
+            permute(&mut state.pos, &self.order, &mut self.scratch_v);
+            self.anchor.clear();
+            self.anchor.extend_from_slice(&state.pos);
+        } else {
+            self.anchor.clear();
+            self.anchor
+                .extend((0..n).map(|k| axpy(state.pos[k], state.vel[k], now - self.t_loc[k])));
+            self.grid.rebuild(&state.bbox, dims, &self.anchor, &mut self.order);
+            permute(&mut state.pos, &self.order, &mut self.scratch_v);
+            permute(&mut self.anchor, &self.order, &mut self.scratch_v);
+            permute(&mut self.t_loc, &self.order, &mut self.scratch_t);
+        }
         permute(&mut state.vel, &self.order, &mut self.scratch_v);
-        permute(&mut self.anchor, &self.order, &mut self.scratch_v);
         permute(&mut state.id, &self.order, &mut self.scratch_u);
-        permute(&mut self.t_loc, &self.order, &mut self.scratch_t);
         self.counter.clear();
         self.counter.resize(n, 0);
         self.heap.clear();
@@ -274,7 +285,7 @@ impl Engine {
         if self.pool.is_some() {
             self.sweep_parallel(state, now);
         } else {
-            if self.t_loc.iter().all(|&t| t == now) {
+            if self.synced {
                 self.sweep_half_shell::<true>(state, now);
             } else {
                 self.sweep_half_shell::<false>(state, now);
