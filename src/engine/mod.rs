@@ -169,17 +169,27 @@ impl Engine {
             let win = self.plan_substep(state, now, t_final)?;
             self.rebuild(state, now, win);
             self.sweep(state, now, win);
-            self.run_events(state, now, win)?;
+            if let Err(e) = self.run_events(state, now, win) {
+                // Leave a consistent state behind: everyone at the moment of failure.
+                if let EngineError::InelasticCollapse { time, .. } = e {
+                    self.synchronise(state, time);
+                }
+                return Err(e);
+            }
             self.stats.substeps += 1;
             now = win.end;
         }
-        for (k, p) in state.pos.iter_mut().enumerate() {
-            *p = state
-                .bbox
-                .wrap(axpy(*p, state.vel[k], t_final - self.t_loc[k]));
-        }
-        state.time = t_final;
+        self.synchronise(state, t_final);
         Ok(())
+    }
+
+    /// Stream every particle to time `t`, wrap it into the box, and set the state's clock.
+    fn synchronise(&mut self, state: &mut State, t: f64) {
+        for (k, p) in state.pos.iter_mut().enumerate() {
+            *p = state.bbox.wrap(axpy(*p, state.vel[k], t - self.t_loc[k]));
+            self.t_loc[k] = t;
+        }
+        state.time = t;
     }
 
     /// Choose the substep's end and skin from the rms speed.
@@ -246,7 +256,8 @@ impl Engine {
         if self.synced {
             // Every particle is at its position now: the anchors are the positions, and the
             // local times need no permutation.
-            self.grid.rebuild(&state.bbox, dims, &state.pos, &mut self.order);
+            self.grid
+                .rebuild(&state.bbox, dims, &state.pos, &mut self.order);
             permute(&mut state.pos, &self.order, &mut self.scratch_v);
             self.anchor.clear();
             self.anchor.extend_from_slice(&state.pos);
@@ -254,7 +265,8 @@ impl Engine {
             self.anchor.clear();
             self.anchor
                 .extend((0..n).map(|k| axpy(state.pos[k], state.vel[k], now - self.t_loc[k])));
-            self.grid.rebuild(&state.bbox, dims, &self.anchor, &mut self.order);
+            self.grid
+                .rebuild(&state.bbox, dims, &self.anchor, &mut self.order);
             permute(&mut state.pos, &self.order, &mut self.scratch_v);
             permute(&mut self.anchor, &self.order, &mut self.scratch_v);
             permute(&mut self.t_loc, &self.order, &mut self.scratch_t);
