@@ -9,6 +9,7 @@ pub mod geometry;
 pub mod init;
 pub mod observables;
 pub mod philox;
+pub mod plot;
 pub mod reference;
 pub mod stages;
 pub mod state;

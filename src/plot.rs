@@ -1,0 +1,208 @@
+//! Figures of a run directory, drawn from its aggregated files.
+//!
+//! [`plot_run_dir`] reads `timeseries.csv` (required), `vdf.csv` and `summary.json` (optional)
+//! and writes into `dir/figures/`, each figure as PNG and SVG:
+//!
+//! | name | content |
+//! |---|---|
+//! | `temperature_semilog` | T(τ)/T(0) against τ, log y, with Haff's law (the study's fig. 1) |
+//! | `temperature_loglog` | the same on log-log axes with the steady state T_ss/T(0) (fig. 2) |
+//! | `vdf_e{E}` | f(v_x) against the Maxwellian, linear and log y, one file per e (fig. 3) |
+//! | `sonine_vs_tau` | a2..a5 against τ, one panel per e (fig. 4) |
+//! | `sonine_vs_e` | steady-state a2..a5 against e with white-noise and HCS theory |
+//! | `tss_vs_e` | steady-state T against e with the energy balance, and the relative deviation |
+//!
+//! A free-cooling run (every `T_ss` in `summary.json` null) gets only the two temperature figures;
+//! without `vdf.csv` or `summary.json` the figures that need them are left out. Text is drawn with
+//! the bundled DejaVu Sans (`assets/DejaVuSans.ttf`), so no system font library is needed; SVG
+//! files name the `sans-serif` family and leave the font to the viewer.
+
+mod data;
+mod figures;
+mod sonine;
+mod style;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use anyhow::{Context, Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use data::RunData;
+
+/// A plotters backend whose errors can travel in an [`anyhow::Error`].
+trait Backend: DrawingBackend<ErrorType: 'static> {}
+impl<T: DrawingBackend<ErrorType: 'static>> Backend for T {}
+
+/// The bundled font, DejaVu Sans (licence: `assets/README.md`).
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+fn register_font() -> Result<()> {
+    static ONCE: Once = Once::new();
+    let mut result = Ok(());
+    ONCE.call_once(|| {
+        result = plotters::style::register_font(style::FONT, FontStyle::Normal, FONT_BYTES)
+            .map_err(|_| anyhow!("the bundled font assets/DejaVuSans.ttf does not parse"));
+    });
+    result
+}
+
+/// One figure and what it is drawn from.
+enum Figure<'a> {
+    Temperature { run: &'a RunData, log_tau: bool },
+    Vdf { run: &'a RunData, index: usize },
+    SonineTau(&'a RunData),
+    SonineE(&'a data::Summary),
+    Tss(&'a data::Summary),
+}
+
+impl Figure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let (w, h) = style::PANEL;
+        match self {
+            Figure::Temperature { .. } => (w, h),
+            Figure::Vdf { .. } | Figure::Tss(_) => (2 * w, h + 40),
+            Figure::SonineTau(run) => {
+                let (rows, cols) = sonine::grid(sonine::tau_panels(run).len());
+                (cols as u32 * w, rows as u32 * h + 90)
+            }
+            Figure::SonineE(_) => (2 * w, 2 * h + 90),
+        }
+    }
+
+    fn draw<DB: Backend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        match self {
+            Figure::Temperature { run, log_tau } => figures::temperature(root, run, *log_tau),
+            Figure::Vdf { run, index } => figures::vdf(root, run, *index),
+            Figure::SonineTau(run) => sonine::vs_tau(root, run),
+            Figure::SonineE(summary) => sonine::vs_e(root, summary),
+            Figure::Tss(summary) => sonine::tss_vs_e(root, summary),
+        }
+    }
+}
+
+/// Draws every figure that the files of the run directory `dir` support into `dir/figures/`
+/// (created if needed), each as `NAME.png` and `NAME.svg`, and returns the paths written.
+///
+/// Each file is written to a temporary file in `dir/figures/` and renamed into place, so a reader
+/// never sees a partial figure. Errors name the file (and, for parse errors, the line).
+pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    register_font()?;
+    let run = data::load(dir)?;
+    let out = dir.join("figures");
+    fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let mut written = Vec::new();
+    for (name, figure) in figure_list(&run) {
+        written.extend(write_figure(&out, &name, &figure)?);
+    }
+    Ok(written)
+}
+
+/// The figures that the data support, with their file names (without extension).
+fn figure_list(run: &RunData) -> Vec<(String, Figure<'_>)> {
+    let mut list = vec![(
+        "temperature_semilog".to_string(),
+        Figure::Temperature {
+            run,
+            log_tau: false,
+        },
+    )];
+    if figures::has_positive_tau(run) {
+        list.push((
+            "temperature_loglog".into(),
+            Figure::Temperature { run, log_tau: true },
+        ));
+    }
+    if run.summary.as_ref().is_some_and(|s| s.free_cooling()) {
+        return list;
+    }
+    for (index, vdf) in run.vdf.iter().enumerate() {
+        if vdf.rows.iter().any(|r| r.f.is_finite()) {
+            list.push((
+                format!("vdf_e{}", style::fmt_e(vdf.e)),
+                Figure::Vdf { run, index },
+            ));
+        }
+    }
+    if !sonine::tau_panels(run).is_empty() {
+        list.push(("sonine_vs_tau".into(), Figure::SonineTau(run)));
+    }
+    if let Some(summary) = &run.summary {
+        if summary
+            .runs
+            .iter()
+            .any(|r| (2..=5).any(|k| r.a_k(k).is_some()))
+        {
+            list.push(("sonine_vs_e".into(), Figure::SonineE(summary)));
+        }
+        if summary
+            .runs
+            .iter()
+            .any(|r| r.t_ss.is_some_and(f64::is_finite))
+        {
+            list.push(("tss_vs_e".into(), Figure::Tss(summary)));
+        }
+    }
+    list
+}
+
+/// Renders `figure` as PNG and SVG into `out`, returning both paths.
+fn write_figure(out: &Path, name: &str, figure: &Figure) -> Result<[PathBuf; 2]> {
+    let context = || format!("drawing figure {name}");
+    let (w, h) = figure.size();
+    let mut rgb = vec![255u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        figure.draw(&root).with_context(context)?;
+        root.present()?;
+    }
+    let png_path = out.join(format!("{name}.png"));
+    write_atomic(&png_path, &encode_png(&rgb, w, h)?)?;
+
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        figure.draw(&root).with_context(context)?;
+        root.present()?;
+    }
+    let svg_path = out.join(format!("{name}.svg"));
+    write_atomic(&svg_path, svg.as_bytes())?;
+    Ok([png_path, svg_path])
+}
+
+fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
+    Ok(bytes)
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it to `path`.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("figure");
+    let tmp = path.with_file_name(format!(
+        ".{name}.{}.{}.tmp",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let result = fs::write(&tmp, bytes)
+        .and_then(|()| fs::rename(&tmp, path))
+        .with_context(|| format!("cannot write {}", path.display()));
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}

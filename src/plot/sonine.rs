@@ -1,0 +1,402 @@
+//! Sonine coefficients against tau (study fig. 4) and against e, and T_ss against e.
+
+use anyhow::Result;
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::Backend;
+use super::data::{RunData, RunSummary, Summary};
+use super::style::{self, A_COLORS, Bounds, FONT, HCS, Key, Marker, SIM, WHITE_NOISE};
+use crate::theory::{
+    a2_white_noise_first_sonine, hcs_brilliantov_poschel, hcs_sonine, heating_rate,
+    steady_temperature, white_noise_sonine,
+};
+
+/// The e values at which `white_noise_sonine` and `hcs_sonine` are tabulated.
+const TABLE_E: [f64; 4] = [0.80, 0.85, 0.90, 0.95];
+/// Height of the legend strip above multi-panel figures.
+const LEGEND_STRIP: u32 = 50;
+
+/// Indices of the series of `timeseries.csv` that have some finite a_k.
+pub fn tau_panels(run: &RunData) -> Vec<usize> {
+    (0..run.series.len())
+        .filter(|&i| {
+            run.series[i]
+                .rows
+                .iter()
+                .any(|r| r.a.iter().any(|a| a.is_finite()))
+        })
+        .collect()
+}
+
+/// (rows, columns) of a grid of `n` panels: two columns from two panels on.
+pub fn grid(n: usize) -> (usize, usize) {
+    let cols = if n <= 1 { 1 } else { 2 };
+    (n.div_ceil(cols).max(1), cols)
+}
+
+fn mesh_and_zero<DB: Backend, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, Y>>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<()>
+where
+    Y: Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .axis_desc_style((FONT, style::DESC))
+        .label_style((FONT, style::TICK))
+        .x_label_formatter(&style::tick)
+        .y_label_formatter(&style::tick)
+        .draw()?;
+    Ok(())
+}
+
+fn zero_line<DB: Backend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    x: &std::ops::Range<f64>,
+) -> Result<()> {
+    chart.draw_series(LineSeries::new(
+        [(x.start, 0.0), (x.end, 0.0)],
+        BLACK.mix(0.6).stroke_width(1),
+    ))?;
+    Ok(())
+}
+
+/// a2..a5 against tau, one panel per e, with the converged white-noise values as dashed lines.
+pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Result<()> {
+    let root = root.titled("Sonine coefficients against τ", (FONT, style::CAPTION))?;
+    let (legend, body) = root.split_vertically(LEGEND_STRIP);
+    let panels = tau_panels(run);
+    let mut keys: Vec<(Key, String)> = (0..4)
+        .map(|k| {
+            (
+                Key::Line(A_COLORS[k], false),
+                style::a_name(k + 2).to_string(),
+            )
+        })
+        .collect();
+    if panels
+        .iter()
+        .any(|&i| white_noise_sonine(run.series[i].e).is_some())
+    {
+        keys.push((
+            Key::Line(style::GREY, true),
+            "white-noise theory (converged Sonine hierarchy)".into(),
+        ));
+    }
+    style::legend_strip(&legend, &keys)?;
+    for (area, &i) in body.split_evenly(grid(panels.len())).iter().zip(&panels) {
+        let s = &run.series[i];
+        let theory = white_noise_sonine(s.e);
+        let mut y = Bounds::default();
+        let mut tau = Bounds::default();
+        y.add(0.0);
+        for r in &s.rows {
+            tau.add(r.tau);
+            for k in 0..4 {
+                y.add_err(r.a[k], r.a_err[k]);
+            }
+        }
+        theory.iter().flatten().for_each(|&v| y.add(v));
+        let x = 0.0..(tau.linear(0.0).end * 1.02).max(1e-9);
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("e = {}", style::fmt_e(s.e)), (FONT, style::DESC))
+            .margin(14)
+            .x_label_area_size(52)
+            .y_label_area_size(96)
+            .build_cartesian_2d(x.clone(), y.linear(0.08))?;
+        mesh_and_zero(&mut chart, "τ (collisions per particle)", "a_k")?;
+        zero_line(&mut chart, &x)?;
+        for k in 0..4 {
+            let c = A_COLORS[k];
+            let pts: Vec<(f64, f64, f64)> = s
+                .rows
+                .iter()
+                .filter(|r| r.a[k].is_finite())
+                .map(|r| {
+                    let err = if r.a_err[k].is_finite() {
+                        r.a_err[k]
+                    } else {
+                        0.0
+                    };
+                    (r.tau, r.a[k] - err, r.a[k] + err)
+                })
+                .collect();
+            if pts.iter().any(|p| p.2 > p.1) {
+                chart.draw_series(std::iter::once(Polygon::new(
+                    style::band(&pts, f64::NEG_INFINITY),
+                    c.mix(0.2).filled(),
+                )))?;
+            }
+            let line = pts.iter().map(|p| (p.0, (p.1 + p.2) / 2.0));
+            chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
+            if let Some(t) = theory {
+                chart.draw_series(DashedLineSeries::new(
+                    [(x.start, t[k]), (x.end, t[k])],
+                    10,
+                    6,
+                    c.stroke_width(2),
+                ))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The runs of `summary.json` sorted by e.
+fn sorted_runs(summary: &Summary) -> Vec<&RunSummary> {
+    let mut runs: Vec<&RunSummary> = summary.runs.iter().filter(|r| r.e.is_finite()).collect();
+    runs.sort_by(|a, b| a.e.total_cmp(&b.e));
+    runs
+}
+
+/// Steady-state a2..a5 against e: simulation against white-noise and HCS theory.
+pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Result<()> {
+    let runs = sorted_runs(summary);
+    let e_lo = runs.iter().map(|r| r.e).fold(TABLE_E[0], f64::min) - 0.03;
+    let e_hi = (runs.iter().map(|r| r.e).fold(TABLE_E[3], f64::max) + 0.03).min(1.0);
+    let x = e_lo..e_hi;
+    let grid = style::linspace(e_lo, e_hi, 200);
+    let tables = |k: usize, f: fn(f64) -> Option<[f64; 4]>| -> Vec<(f64, f64)> {
+        TABLE_E
+            .iter()
+            .filter(|e| x.contains(e))
+            .filter_map(|&e| f(e).map(|a| (e, a[k - 2])))
+            .collect()
+    };
+    let root = root.titled(
+        "Steady-state Sonine coefficients against e",
+        (FONT, style::CAPTION),
+    )?;
+    let (legend, body) = root.split_vertically(LEGEND_STRIP);
+    style::legend_strip(
+        &legend,
+        &[
+            (Key::ErrorMarker(SIM), "simulation".into()),
+            (
+                Key::Marker(WHITE_NOISE, Marker::Triangle),
+                "white noise, converged hierarchy".into(),
+            ),
+            (
+                Key::Line(WHITE_NOISE, false),
+                "white noise, first Sonine (van Noije–Ernst)".into(),
+            ),
+            (Key::Marker(HCS, Marker::Cross), "HCS, converged".into()),
+            (Key::Line(HCS, true), "HCS, Brilliantov–Pöschel".into()),
+        ],
+    )?;
+    for (area, k) in body.split_evenly((2, 2)).iter().zip(2..=5) {
+        let sim: Vec<(f64, f64, f64)> = runs
+            .iter()
+            .filter_map(|r| r.a_k(k).map(|(v, err)| (r.e, v, err)))
+            .collect();
+        let wn = tables(k, white_noise_sonine);
+        let hcs = tables(k, hcs_sonine);
+        let first_sonine: Vec<(f64, f64)> = match k {
+            2 => grid
+                .iter()
+                .map(|&e| (e, a2_white_noise_first_sonine(e)))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let bp: Vec<(f64, f64)> = match k {
+            2 => grid
+                .iter()
+                .map(|&e| (e, hcs_brilliantov_poschel(e).0))
+                .collect(),
+            3 => grid
+                .iter()
+                .map(|&e| (e, hcs_brilliantov_poschel(e).1))
+                .collect(),
+            _ => Vec::new(),
+        };
+        let mut y = Bounds::default();
+        y.add(0.0);
+        sim.iter().for_each(|p| y.add_err(p.1, p.2));
+        for p in wn.iter().chain(&hcs).chain(&first_sonine).chain(&bp) {
+            y.add(p.1);
+        }
+        let mut chart = ChartBuilder::on(area)
+            .caption(style::a_name(k), (FONT, style::DESC))
+            .margin(14)
+            .x_label_area_size(52)
+            .y_label_area_size(96)
+            .build_cartesian_2d(x.clone(), y.linear(0.08))?;
+        mesh_and_zero(
+            &mut chart,
+            "e (coefficient of restitution)",
+            style::a_name(k),
+        )?;
+        zero_line(&mut chart, &x)?;
+        chart.draw_series(LineSeries::new(first_sonine, WHITE_NOISE.stroke_width(2)))?;
+        chart.draw_series(DashedLineSeries::new(bp, 10, 6, HCS.stroke_width(2)))?;
+        chart.draw_series(
+            wn.iter()
+                .map(|&p| TriangleMarker::new(p, 8, WHITE_NOISE.filled())),
+        )?;
+        chart.draw_series(hcs.iter().map(|&p| Cross::new(p, 7, HCS.stroke_width(2))))?;
+        chart.draw_series(sim.iter().map(|&(e, v, err)| {
+            ErrorBar::new_vertical(e, v - err, v, v + err, SIM.stroke_width(2), 10)
+        }))?;
+        chart.draw_series(
+            sim.iter()
+                .map(|&(e, v, _)| Circle::new((e, v), 5, SIM.filled())),
+        )?;
+    }
+    Ok(())
+}
+
+/// The thermostat of the runs: (r, density, N, Gaussian kicks), from the first run naming all.
+fn thermostat(runs: &[&RunSummary]) -> Option<(f64, f64, usize, bool)> {
+    runs.iter().find_map(|r| {
+        let gaussian = r
+            .noise
+            .as_deref()
+            .is_some_and(|s| s.eq_ignore_ascii_case("gaussian"));
+        Some((r.r?, r.density?, r.n?.round() as usize, gaussian))
+    })
+}
+
+/// Measured T_ss against e with the energy balance (first-Sonine a2, a3 = 0), and the relative
+/// deviation from it.
+pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Result<()> {
+    let runs: Vec<&RunSummary> = sorted_runs(summary)
+        .into_iter()
+        .filter(|r| r.t_ss.is_some_and(|t| t > 0.0 && t.is_finite()))
+        .collect();
+    let sim: Vec<(f64, f64, f64)> = runs
+        .iter()
+        .map(|r| {
+            let err = r.t_ss_err.filter(|v| v.is_finite()).unwrap_or(0.0);
+            (r.e, r.t_ss.unwrap_or(f64::NAN), err)
+        })
+        .collect();
+    let e_min = sim.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let e_max = sim.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let x = e_min - 0.05..(e_max + 0.01).max(0.99).min(1.0);
+    let params = thermostat(&runs);
+    let balance = |e: f64, a2: f64| {
+        params.map(|(r, density, n, gaussian)| {
+            steady_temperature(density, e, heating_rate(r, n, gaussian), a2, 0.0)
+        })
+    };
+    let first = |e: f64| balance(e, a2_white_noise_first_sonine(e));
+    let curve: Vec<(f64, f64)> = style::linspace(x.start, x.end.min(0.99), 200)
+        .into_iter()
+        .filter_map(|e| first(e).map(|t| (e, t)))
+        .collect();
+    let converged: Vec<(f64, f64)> = TABLE_E
+        .iter()
+        .filter(|e| x.contains(e))
+        .filter_map(|&e| balance(e, white_noise_sonine(e)?[0]).map(|t| (e, t)))
+        .collect();
+    let root = root.titled("Steady-state temperature against e", (FONT, style::CAPTION))?;
+    let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
+
+    let mut y = Bounds::default();
+    sim.iter().for_each(|p| y.add_err(p.1, p.2));
+    curve.iter().chain(&converged).for_each(|p| y.add(p.1));
+    let y_range = y.log(1.15);
+    let mut chart = ChartBuilder::on(&left)
+        .caption("T_ss (log scale)", (FONT, style::DESC))
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x.clone(), (y_range.start..y_range.end).log_scale())?;
+    mesh_and_zero(&mut chart, "e (coefficient of restitution)", "T_ss")?;
+    if !curve.is_empty() {
+        chart
+            .draw_series(LineSeries::new(curve, WHITE_NOISE.stroke_width(2)))?
+            .label("energy balance, first-Sonine a₂")
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], WHITE_NOISE.stroke_width(2))
+            });
+    }
+    if !converged.is_empty() {
+        chart
+            .draw_series(
+                converged
+                    .iter()
+                    .map(|&p| TriangleMarker::new(p, 8, WHITE_NOISE.filled())),
+            )?
+            .label("energy balance, converged a₂")
+            .legend(|(x, y)| TriangleMarker::new((x + 12, y), 8, WHITE_NOISE.filled()));
+    }
+    chart.draw_series(sim.iter().map(|&(e, t, err)| {
+        let lo = (t - err).max(y_range.start);
+        ErrorBar::new_vertical(e, lo, t, t + err, SIM.stroke_width(2), 10)
+    }))?;
+    chart
+        .draw_series(
+            sim.iter()
+                .map(|&(e, t, _)| Circle::new((e, t), 5, SIM.filled())),
+        )?
+        .label("simulation")
+        .legend(|(x, y)| Circle::new((x + 12, y), 5, SIM.filled()));
+    chart
+        .configure_series_labels()
+        .label_font((FONT, style::LEGEND))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()?;
+
+    if params.is_none() {
+        right.draw(&Text::new(
+            "summary.json names no r, density and n: no theory to compare with",
+            (
+                right.dim_in_pixel().0 as i32 / 2,
+                right.dim_in_pixel().1 as i32 / 2,
+            ),
+            (FONT, style::DESC)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Center, VPos::Center)),
+        ))?;
+        return Ok(());
+    }
+    let rel = |e: f64, v: f64| first(e).map_or(f64::NAN, |t| 100.0 * (v / t - 1.0));
+    let dev: Vec<(f64, f64, f64)> = sim
+        .iter()
+        .map(|&(e, t, err)| (e, rel(e, t), rel(e, t + err) - rel(e, t)))
+        .collect();
+    let conv_dev: Vec<(f64, f64)> = converged.iter().map(|&(e, t)| (e, rel(e, t))).collect();
+    let mut y = Bounds::default();
+    y.add(0.0);
+    dev.iter().for_each(|p| y.add_err(p.1, p.2));
+    conv_dev.iter().for_each(|p| y.add(p.1));
+    let mut chart = ChartBuilder::on(&right)
+        .caption(
+            "relative to the energy balance with first-Sonine a₂",
+            (FONT, style::DESC),
+        )
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(90)
+        .build_cartesian_2d(x.clone(), y.linear(0.1))?;
+    mesh_and_zero(
+        &mut chart,
+        "e (coefficient of restitution)",
+        "T_ss / theory - 1 (%)",
+    )?;
+    zero_line(&mut chart, &x)?;
+    chart.draw_series(
+        conv_dev
+            .iter()
+            .map(|&p| TriangleMarker::new(p, 8, WHITE_NOISE.filled())),
+    )?;
+    chart.draw_series(dev.iter().map(|&(e, v, err)| {
+        ErrorBar::new_vertical(e, v - err, v, v + err, SIM.stroke_width(2), 10)
+    }))?;
+    chart.draw_series(
+        dev.iter()
+            .map(|&(e, v, _)| Circle::new((e, v), 5, SIM.filled())),
+    )?;
+    Ok(())
+}

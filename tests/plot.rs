@@ -1,0 +1,264 @@
+//! Figures of a run directory: fixtures written here, every figure checked as PNG and SVG.
+
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use granular::plot::plot_run_dir;
+use granular::theory::{omega_maxwell, white_noise_sonine};
+
+/// A fresh directory under cargo's per-target scratch space (kept after the test for a look).
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("plot")
+        .join(name);
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Deterministic noise in [-1, 1].
+struct Noise(u64);
+impl Noise {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+/// Steady-state a2..a5 used by the fixtures (the converged table where it has e).
+fn a_ss(e: f64) -> [f64; 4] {
+    white_noise_sonine(e).unwrap_or([-0.01, -0.003, -0.0008, -0.0002])
+}
+
+/// Writes a run directory resembling a real one: T(tau) from the energy balance (`heated`) or
+/// Haff's law, a_k relaxing to their steady values, a Sonine-corrected f(x).
+fn write_run(dir: &Path, es: &[f64], samples: usize, tau_max: f64, bins: usize, heated: bool) {
+    let mut noise = Noise(7);
+    let (r, density, seeds) = (0.001, 0.02, 50);
+    let mut ts = String::from(
+        "e,tau,T_mean,T_err,a2_mean,a2_err,a3_mean,a3_err,a4_mean,a4_err,a5_mean,a5_err,seeds\n",
+    );
+    let mut vdf = String::from("e,x,f_mean,f_err,maxwell\n");
+    let mut runs = Vec::new();
+    for &e in es {
+        let a = a_ss(e);
+        let (mut t, mut tau) = (1.0 / 3.0, 0.0);
+        let dtau = 0.01;
+        for i in 0..samples {
+            let target = tau_max * i as f64 / (samples - 1) as f64;
+            while tau < target - 1e-12 {
+                let heat = if heated {
+                    r / 12.0 / omega_maxwell(density, t)
+                } else {
+                    0.0
+                };
+                t += dtau * (heat - (1.0 - e * e) / 3.0 * t);
+                tau += dtau;
+            }
+            write!(ts, "{e},{target},{t:.6e},{:.3e}", t * 0.004).unwrap();
+            for ak in a {
+                let v = ak * (1.0 - (-target / 2.0).exp()) + 3e-4 * noise.next();
+                write!(ts, ",{v:.6e},3e-4").unwrap();
+            }
+            writeln!(ts, ",{seeds}").unwrap();
+        }
+        for j in 0..bins {
+            let x = -4.5 + 9.0 * (j as f64 + 0.5) / bins as f64;
+            let m = (-x * x / 2.0).exp() / (2.0 * std::f64::consts::PI).sqrt();
+            let f = m * (1.0 + a[0] * (x.powi(4) - 6.0 * x * x + 3.0) / 8.0);
+            let err = 0.01 * f + 1e-6;
+            writeln!(
+                vdf,
+                "{e},{x},{:.6e},{err:.3e},{m:.6e}",
+                f + err * noise.next()
+            )
+            .unwrap();
+        }
+        let t_ss = heated.then_some(t);
+        runs.push(serde_json::json!({
+            "e": e, "T_ss": t_ss, "T_ss_err": heated.then_some(t * 0.002),
+            "a": if heated { a.map(|v| v * 1.05).to_vec() } else { vec![] },
+            "a_err": [4e-4, 3e-4, 2e-4, 2e-4],
+            "collisions_per_particle_per_time": 0.025,
+            "theory": {"T_ss": t_ss, "a": [a[0], null, null, null]},
+            "r": r, "density": density, "n": 500000, "noise": "uniform", "extra": [1, 2]
+        }));
+    }
+    fs::write(dir.join("timeseries.csv"), ts).unwrap();
+    if heated {
+        fs::write(dir.join("vdf.csv"), vdf).unwrap();
+    }
+    let summary = serde_json::json!({"scene": {"n": 500000, "x": {"y": 1}}, "runs": runs});
+    fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+}
+
+/// Decodes a PNG: (width, height, distinct colours, pixels unlike the top-left one).
+fn png_stats(path: &Path) -> (u32, u32, usize, usize) {
+    let file = std::io::BufReader::new(fs::File::open(path).unwrap());
+    let mut reader = png::Decoder::new(file).read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let px = info.color_type.samples();
+    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(px).collect();
+    let background = pixels[0];
+    let differ = pixels.iter().filter(|p| **p != background).count();
+    let colours: HashSet<&[u8]> = pixels.iter().copied().collect();
+    (info.width, info.height, colours.len(), differ)
+}
+
+/// Runs the plotter and checks the files: exactly `expected` (name, width, height) as PNG + SVG.
+fn check(dir: &Path, expected: &[(&str, u32, u32)]) {
+    let written = plot_run_dir(dir).unwrap();
+    assert_eq!(written.len(), 2 * expected.len(), "{written:?}");
+    let figures = dir.join("figures");
+    let mut on_disk: Vec<String> = fs::read_dir(&figures)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    on_disk.sort();
+    let mut want: Vec<String> = expected
+        .iter()
+        .flat_map(|(n, _, _)| [format!("{n}.png"), format!("{n}.svg")])
+        .collect();
+    want.sort();
+    assert_eq!(on_disk, want, "no temporary files left, nothing missing");
+    for &(name, w, h) in expected {
+        let png = figures.join(format!("{name}.png"));
+        assert!(written.contains(&png));
+        let (pw, ph, colours, differ) = png_stats(&png);
+        assert_eq!((pw, ph), (w, h), "{name}");
+        assert!(colours > 2, "{name}: {colours} colours");
+        assert!(differ > 2000, "{name}: only {differ} non-background pixels");
+        let svg = fs::read_to_string(figures.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{name}"
+        );
+        assert!(
+            svg.matches("<text").count() > 5,
+            "{name}: too few text labels"
+        );
+        assert!(svg.contains(&format!(r#"width="{w}""#)), "{name}");
+    }
+}
+
+#[test]
+fn tiny_heated_run_draws_every_figure() {
+    let dir = fresh_dir("tiny");
+    write_run(&dir, &[0.9, 0.8], 4, 30.0, 7, true);
+    check(
+        &dir,
+        &[
+            ("temperature_semilog", 900, 600),
+            ("temperature_loglog", 900, 600),
+            ("vdf_e0.80", 1800, 640),
+            ("vdf_e0.90", 1800, 640),
+            ("sonine_vs_tau", 1800, 690),
+            ("sonine_vs_e", 1800, 1290),
+            ("tss_vs_e", 1800, 640),
+        ],
+    );
+    let svg = fs::read_to_string(dir.join("figures/temperature_semilog.svg")).unwrap();
+    assert!(svg.contains("T(τ)/T(0)") && svg.contains("e = 0.80"));
+    // Drawing again replaces the files.
+    assert_eq!(plot_run_dir(&dir).unwrap().len(), 14);
+}
+
+#[test]
+fn study_like_run() {
+    let dir = fresh_dir("study");
+    write_run(&dir, &[0.95, 0.9, 0.85, 0.8], 400, 1000.0, 61, true);
+    let mut expected = vec![
+        ("temperature_semilog", 900, 600),
+        ("temperature_loglog", 900, 600),
+        ("sonine_vs_tau", 1800, 1290),
+        ("sonine_vs_e", 1800, 1290),
+        ("tss_vs_e", 1800, 640),
+    ];
+    let vdf: Vec<String> = ["0.80", "0.85", "0.90", "0.95"]
+        .iter()
+        .map(|e| format!("vdf_e{e}"))
+        .collect();
+    expected.extend(vdf.iter().map(|n| (n.as_str(), 1800, 640)));
+    check(&dir, &expected);
+}
+
+#[test]
+fn free_cooling_run_draws_temperature_only() {
+    let dir = fresh_dir("free_cooling");
+    write_run(&dir, &[0.8], 50, 200.0, 0, false);
+    check(
+        &dir,
+        &[
+            ("temperature_semilog", 900, 600),
+            ("temperature_loglog", 900, 600),
+        ],
+    );
+}
+
+#[test]
+fn timeseries_alone_is_enough() {
+    let dir = fresh_dir("alone");
+    write_run(&dir, &[0.85], 5, 10.0, 5, true);
+    fs::remove_file(dir.join("summary.json")).unwrap();
+    fs::remove_file(dir.join("vdf.csv")).unwrap();
+    check(
+        &dir,
+        &[
+            ("temperature_semilog", 900, 600),
+            ("temperature_loglog", 900, 600),
+            ("sonine_vs_tau", 900, 690),
+        ],
+    );
+}
+
+fn error_of(dir: &Path) -> String {
+    format!("{:#}", plot_run_dir(dir).unwrap_err())
+}
+
+#[test]
+fn bad_input_names_file_and_line() {
+    let dir = fresh_dir("bad");
+    let msg = error_of(&dir);
+    assert!(msg.contains("timeseries.csv"), "{msg}");
+
+    write_run(&dir, &[0.9], 3, 10.0, 5, true);
+    let ts = dir.join("timeseries.csv");
+    let good = fs::read_to_string(&ts).unwrap();
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    lines[2] = lines[2].replacen(",", ",zz", 2);
+    fs::write(&ts, lines.join("\n")).unwrap();
+    let msg = error_of(&dir);
+    assert!(
+        msg.contains("timeseries.csv:3") && msg.contains("zz"),
+        "{msg}"
+    );
+
+    lines[2] = "0.9,1,2".into();
+    fs::write(&ts, lines.join("\n")).unwrap();
+    let msg = error_of(&dir);
+    assert!(
+        msg.contains("timeseries.csv:3") && msg.contains("fields"),
+        "{msg}"
+    );
+
+    fs::write(&ts, good.replace("T_mean", "T")).unwrap();
+    assert!(error_of(&dir).contains("timeseries.csv:1: missing column `T_mean`"));
+
+    fs::write(&ts, &good).unwrap();
+    let vdf = dir.join("vdf.csv");
+    let v = fs::read_to_string(&vdf).unwrap();
+    fs::write(&vdf, v.replacen("\n0.9,", "\n0.9,x", 2)).unwrap();
+    let msg = error_of(&dir);
+    assert!(msg.contains("vdf.csv:2"), "{msg}");
+
+    fs::write(&vdf, &v).unwrap();
+    fs::write(dir.join("summary.json"), "{\"runs\": [\n{\"e\": oops}]}").unwrap();
+    let msg = error_of(&dir);
+    assert!(msg.contains("summary.json:2"), "{msg}");
+}
