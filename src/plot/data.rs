@@ -262,6 +262,7 @@ fn group_by_e<T>(mut tagged: Vec<(f64, T)>) -> Vec<(f64, Vec<T>)> {
 
 /// A numeric CSV file reduced to the wanted columns: the required ones, then the optional ones
 /// (NaN where the column is absent).
+#[derive(Debug)]
 struct Table {
     /// (1-based line number, values in the order asked for).
     rows: Vec<(usize, Vec<f64>)>,

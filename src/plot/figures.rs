@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
@@ -87,15 +88,7 @@ where
         .x_label_area_size(56)
         .y_label_area_size(90)
         .build_cartesian_2d(x_spec, (y.start..y.end).log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc("τ (collisions per particle)")
-        .y_desc("T(τ)/T(0)")
-        .axis_desc_style((FONT, style::DESC))
-        .label_style((FONT, style::TICK))
-        .x_label_formatter(&style::tick)
-        .y_label_formatter(&style::tick)
-        .draw()?;
+    style::mesh(&mut chart, "τ (collisions per particle)", "T(τ)/T(0)")?;
     for (i, s) in run.series.iter().enumerate() {
         let c = style::e_color(i);
         let pts: Vec<(f64, f64, f64)> = s
@@ -168,13 +161,7 @@ where
                 DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, style::GREY.stroke_width(2))
             });
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, style::LEGEND))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    style::legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 
@@ -196,121 +183,122 @@ pub fn vdf<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData, index: usi
         title += &format!("   (measured a₂ = {})", style::fmt_pm(a2, err));
     }
     let root = root.titled(&title, (FONT, style::CAPTION))?;
-    let (theory_a2, theory_name) = match white_noise_sonine(e) {
+    let (a2, source) = match white_noise_sonine(e) {
         Some(a) => (a[0], "converged"),
         None => (a2_white_noise_first_sonine(e), "first Sonine"),
     };
-    let pts: Vec<(f64, f64, f64)> = vdf
-        .rows
-        .iter()
-        .filter(|r| r.f.is_finite())
-        .map(|r| (r.x, r.f, if r.f_err.is_finite() { r.f_err } else { 0.0 }))
-        .collect();
-    let xmax = pts.iter().map(|p| p.0.abs()).fold(1.0, f64::max) * 1.05;
-    let maxwell = |x: f64| (-x * x / 2.0).exp() / (2.0 * PI).sqrt();
-    let sonine = |x: f64| maxwell(x) * (1.0 + theory_a2 * (x.powi(4) - 6.0 * x * x + 3.0) / 8.0);
+    let panel = VdfPanel {
+        color,
+        points: vdf
+            .rows
+            .iter()
+            .filter(|r| r.f.is_finite())
+            .map(|r| (r.x, r.f, if r.f_err.is_finite() { r.f_err } else { 0.0 }))
+            .collect(),
+        a2,
+        sonine_label: format!("first Sonine correction, a₂ = {a2:.5} ({source} theory)"),
+    };
+    let xmax = panel.points.iter().map(|p| p.0.abs()).fold(1.0, f64::max) * 1.05;
     let grid = style::linspace(-xmax, xmax, 400);
     let mut y = Bounds::default();
-    for p in &pts {
+    for p in &panel.points {
         y.add_err(p.1, p.2);
     }
     for &x in &grid {
         y.add(maxwell(x));
-        y.add(sonine(x).max(0.0));
+        y.add(panel.sonine(x).max(0.0));
     }
     let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
-    for (area, log_y) in [(left, false), (right, true)] {
-        let mut builder = ChartBuilder::on(&area);
-        builder
-            .caption(
-                if log_y { "log scale" } else { "linear scale" },
-                (FONT, style::DESC),
-            )
-            .margin(16)
-            .x_label_area_size(56)
-            .y_label_area_size(90);
-        let lin = 0.0..y.linear(0.0).end * 1.08;
-        let log = y.log(1.5);
-        let floor = if log_y { log.start } else { 0.0 };
-        let top = if log_y { log.end } else { lin.end };
-        let clamp = |v: f64| v.clamp(floor, top);
-        macro_rules! body {
-            ($chart:expr) => {{
-                let mut chart = $chart;
-                chart
-                    .configure_mesh()
-                    .x_desc("x = v_x / √T")
-                    .y_desc("f(v_x)")
-                    .axis_desc_style((FONT, style::DESC))
-                    .label_style((FONT, style::TICK))
-                    .y_label_formatter(&style::tick)
-                    .draw()?;
-                chart
-                    .draw_series(LineSeries::new(
-                        grid.iter().map(|&x| (x, clamp(maxwell(x)))),
-                        BLACK.stroke_width(2),
-                    ))?
-                    .label("Maxwellian exp(-x²/2)/√(2π)")
-                    .legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2))
-                    });
-                let curve: Vec<(f64, f64)> = grid
-                    .iter()
-                    .map(|&x| (x, sonine(x)))
-                    .filter(|p| p.1 >= floor && p.1 <= top)
-                    .collect();
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        curve,
-                        9,
-                        5,
-                        style::GREY.stroke_width(2),
-                    ))?
-                    .label(format!(
-                        "first Sonine correction, a₂ = {theory_a2:.5} ({theory_name} theory)"
-                    ))
-                    .legend(|(x, y)| {
-                        DashedPathElement::new(
-                            vec![(x, y), (x + 24, y)],
-                            7,
-                            4,
-                            style::GREY.stroke_width(2),
-                        )
-                    });
-                chart.draw_series(pts.iter().filter(|p| p.1 >= floor).map(|&(x, f, err)| {
-                    ErrorBar::new_vertical(
-                        x,
-                        clamp(f - err),
-                        f,
-                        clamp(f + err),
-                        color.stroke_width(1),
-                        6,
-                    )
-                }))?;
-                chart
-                    .draw_series(
-                        pts.iter()
-                            .filter(|p| p.1 >= floor)
-                            .map(|&(x, f, _)| Circle::new((x, f), 4, color.filled())),
-                    )?
-                    .label("simulation (mean ± s.e.)")
-                    .legend(move |(x, y)| Circle::new((x + 12, y), 4, color.filled()));
-                if log_y {
-                    chart
-                        .configure_series_labels()
-                        .label_font((FONT, style::LEGEND))
-                        .background_style(WHITE.mix(0.85))
-                        .border_style(BLACK.mix(0.4))
-                        .position(SeriesLabelPosition::LowerMiddle)
-                        .draw()?;
-                }
-            }};
-        }
-        if log_y {
-            body!(builder.build_cartesian_2d(-xmax..xmax, (log.start..log.end).log_scale())?);
-        } else {
-            body!(builder.build_cartesian_2d(-xmax..xmax, lin.clone())?);
-        }
+    let lin = 0.0..y.linear(0.0).end * 1.08;
+    let chart = panel_chart(&left, "linear scale").build_cartesian_2d(-xmax..xmax, lin.clone())?;
+    panel.draw(chart, &grid, lin, false)?;
+    let log = y.log(1.5);
+    let chart = panel_chart(&right, "log scale")
+        .build_cartesian_2d(-xmax..xmax, (log.start..log.end).log_scale())?;
+    panel.draw(chart, &grid, log, true)
+}
+
+/// exp(-x^2/2) / sqrt(2 pi).
+fn maxwell(x: f64) -> f64 {
+    (-x * x / 2.0).exp() / (2.0 * PI).sqrt()
+}
+
+fn panel_chart<'a, 'b, DB: Backend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut builder = ChartBuilder::on(area);
+    builder
+        .caption(caption, (FONT, style::DESC))
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(90);
+    builder
+}
+
+/// What one panel of a velocity-distribution figure shows.
+struct VdfPanel {
+    color: RGBColor,
+    /// (x, f, error of f).
+    points: Vec<(f64, f64, f64)>,
+    a2: f64,
+    sonine_label: String,
+}
+
+impl VdfPanel {
+    /// The Maxwellian with the first Sonine correction: the marginal of the three-dimensional
+    /// a2 term keeps a2, f(x) = M(x) (1 + a2 (x^4 - 6 x^2 + 3) / 8).
+    fn sonine(&self, x: f64) -> f64 {
+        maxwell(x) * (1.0 + self.a2 * (x.powi(4) - 6.0 * x * x + 3.0) / 8.0)
     }
-    Ok(())
+
+    fn draw<'a, DB: Backend + 'a, Y>(
+        &self,
+        mut chart: ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,
+        grid: &[f64],
+        y: std::ops::Range<f64>,
+        with_legend: bool,
+    ) -> Result<()>
+    where
+        Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        style::mesh(&mut chart, "x = v_x / √T", "f(v_x)")?;
+        let clamp = |v: f64| v.clamp(y.start, y.end);
+        chart
+            .draw_series(LineSeries::new(
+                grid.iter().map(|&x| (x, clamp(maxwell(x)))),
+                BLACK.stroke_width(2),
+            ))?
+            .label("Maxwellian exp(-x²/2)/√(2π)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+        let curve: Vec<(f64, f64)> = grid
+            .iter()
+            .map(|&x| (x, self.sonine(x)))
+            .filter(|p| y.contains(&p.1))
+            .collect();
+        chart
+            .draw_series(DashedLineSeries::new(
+                curve,
+                9,
+                5,
+                style::GREY.stroke_width(2),
+            ))?
+            .label(self.sonine_label.clone())
+            .legend(|(x, y)| {
+                DashedPathElement::new(vec![(x, y), (x + 24, y)], 7, 4, style::GREY.stroke_width(2))
+            });
+        let shown = || self.points.iter().filter(|p| y.contains(&p.1));
+        let c = self.color;
+        chart.draw_series(shown().map(|&(x, f, err)| {
+            ErrorBar::new_vertical(x, clamp(f - err), f, clamp(f + err), c.stroke_width(1), 6)
+        }))?;
+        chart
+            .draw_series(shown().map(|&(x, f, _)| Circle::new((x, f), 4, c.filled())))?
+            .label("simulation (mean ± s.e.)")
+            .legend(move |(x, y)| Circle::new((x + 12, y), 4, c.filled()));
+        if with_legend {
+            style::legend(&mut chart, SeriesLabelPosition::LowerMiddle)?;
+        }
+        Ok(())
+    }
 }

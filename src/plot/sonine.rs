@@ -37,26 +37,6 @@ pub fn grid(n: usize) -> (usize, usize) {
     (n.div_ceil(cols).max(1), cols)
 }
 
-fn mesh_and_zero<DB: Backend, Y>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, Y>>,
-    x_desc: &str,
-    y_desc: &str,
-) -> Result<()>
-where
-    Y: Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>,
-{
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .axis_desc_style((FONT, style::DESC))
-        .label_style((FONT, style::TICK))
-        .x_label_formatter(&style::tick)
-        .y_label_formatter(&style::tick)
-        .draw()?;
-    Ok(())
-}
-
 fn zero_line<DB: Backend>(
     chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     x: &std::ops::Range<f64>,
@@ -111,7 +91,7 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
             .x_label_area_size(52)
             .y_label_area_size(96)
             .build_cartesian_2d(x.clone(), y.linear(0.08))?;
-        mesh_and_zero(&mut chart, "τ (collisions per particle)", "a_k")?;
+        style::mesh(&mut chart, "τ (collisions per particle)", "a₂, a₃, a₄, a₅")?;
         zero_line(&mut chart, &x)?;
         for k in 0..4 {
             let c = A_COLORS[k];
@@ -228,7 +208,7 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
             .x_label_area_size(52)
             .y_label_area_size(96)
             .build_cartesian_2d(x.clone(), y.linear(0.08))?;
-        mesh_and_zero(
+        style::mesh(
             &mut chart,
             "e (coefficient of restitution)",
             style::a_name(k),
@@ -279,7 +259,7 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
         .collect();
     let e_min = sim.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
     let e_max = sim.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
-    let x = e_min - 0.05..(e_max + 0.01).max(0.99).min(1.0);
+    let x = e_min - 0.05..(e_max + 0.01).clamp(0.99, 1.0);
     let params = thermostat(&runs);
     let balance = |e: f64, a2: f64| {
         params.map(|(r, density, n, gaussian)| {
@@ -309,7 +289,7 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
         .x_label_area_size(56)
         .y_label_area_size(90)
         .build_cartesian_2d(x.clone(), (y_range.start..y_range.end).log_scale())?;
-    mesh_and_zero(&mut chart, "e (coefficient of restitution)", "T_ss")?;
+    style::mesh(&mut chart, "e (coefficient of restitution)", "T_ss")?;
     if !curve.is_empty() {
         chart
             .draw_series(LineSeries::new(curve, WHITE_NOISE.stroke_width(2)))?
@@ -339,13 +319,7 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
         )?
         .label("simulation")
         .legend(|(x, y)| Circle::new((x + 12, y), 5, SIM.filled()));
-    chart
-        .configure_series_labels()
-        .label_font((FONT, style::LEGEND))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()?;
+    style::legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
 
     if params.is_none() {
         right.draw(&Text::new(
@@ -380,7 +354,7 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
         .x_label_area_size(56)
         .y_label_area_size(90)
         .build_cartesian_2d(x.clone(), y.linear(0.1))?;
-    mesh_and_zero(
+    style::mesh(
         &mut chart,
         "e (coefficient of restitution)",
         "T_ss / theory - 1 (%)",

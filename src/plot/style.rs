@@ -3,6 +3,7 @@
 use std::ops::Range;
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -64,7 +65,8 @@ pub fn fmt_e(e: f64) -> String {
 pub fn tick(v: &f64) -> String {
     let v = *v;
     let a = v.abs();
-    if a == 0.0 {
+    // Linear axes put "zero" at round-off distance from 0.
+    if a < 1e-12 {
         return "0".into();
     }
     if (1e-3..1e5).contains(&a) {
@@ -88,6 +90,51 @@ pub fn fmt_pm(v: f64, err: f64) -> String {
     } else {
         format!("{v:.5}")
     }
+}
+
+/// Draws the axes, grid and labels of `chart`.
+pub fn mesh<DB: super::Backend, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    x_desc: &str,
+    y_desc: &str,
+) -> anyhow::Result<()>
+where
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_labels(10)
+        .y_labels(12)
+        .axis_desc_style((FONT, DESC))
+        .label_style((FONT, TICK))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .bold_line_style(BLACK.mix(0.15))
+        .light_line_style(BLACK.mix(0.04))
+        .draw()?;
+    Ok(())
+}
+
+/// Draws the series labels of `chart` in a box at `position`.
+pub fn legend<'a, DB: super::Backend + 'a, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    position: SeriesLabelPosition,
+) -> anyhow::Result<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    chart
+        .configure_series_labels()
+        .label_font((FONT, LEGEND))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .position(position)
+        .draw()?;
+    Ok(())
 }
 
 /// Running bounds of the finite values (and, separately, the positive ones) added.
@@ -292,6 +339,7 @@ mod tests {
         assert_eq!(fmt_e(0.8), "0.80");
         assert_eq!(fmt_e(0.875), "0.875");
         assert_eq!(tick(&0.0), "0");
+        assert_eq!(tick(&2.2e-19), "0");
         assert_eq!(tick(&200.0), "200");
         assert_eq!(tick(&0.05), "0.05");
         assert_eq!(tick(&1e-5), "1e-5");
