@@ -137,7 +137,8 @@ where
                 style::linspace(x.start, end, 200)
             };
             let haff = taus.into_iter().map(|t| (t, (rate * t).exp().min(y.end)));
-            chart.draw_series(LineSeries::new(haff, c.mix(0.8).stroke_width(1)))?;
+            let dark = RGBColor(c.0 / 2, c.1 / 2, c.2 / 2);
+            chart.draw_series(LineSeries::new(haff, dark.stroke_width(1)))?;
         }
         if log_tau && let Some(t_ss) = steady_t(run, s.e) {
             let level = t_ss / s.t0;

@@ -282,13 +282,14 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
     let mut y = Bounds::default();
     sim.iter().for_each(|p| y.add_err(p.1, p.2));
     curve.iter().chain(&converged).for_each(|p| y.add(p.1));
-    let y_range = y.log(1.15);
+    y.add(0.0);
+    let y_range = 0.0..y.linear(0.06).end;
     let mut chart = ChartBuilder::on(&left)
-        .caption("T_ss (log scale)", (FONT, style::DESC))
+        .caption("measured and theory", (FONT, style::DESC))
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(90)
-        .build_cartesian_2d(x.clone(), (y_range.start..y_range.end).log_scale())?;
+        .build_cartesian_2d(x.clone(), y_range.clone())?;
     style::mesh(&mut chart, "e (coefficient of restitution)", "T_ss")?;
     if !curve.is_empty() {
         chart
