@@ -217,6 +217,36 @@ fn timeseries_alone_is_enough() {
     );
 }
 
+#[test]
+fn odd_but_valid_input() {
+    let dir = fresh_dir("odd");
+    // Rows before the switch-on (tau < 0), a series of one row, missing values, CRLF, blank
+    // lines, columns in another order, no summary.
+    let ts = "tau,e,T_mean,T_err,a2_mean,a2_err,a3_mean,a3_err,a4_mean,a4_err,a5_mean,a5_err,seeds\r\n\
+              -5,0.9,0.4,,0,0,0,0,0,0,0,0,1\r\n\
+              0,0.9,0.33,0,0,0,0,0,0,0,0,0,1\r\n\
+              \r\n\
+              10,0.9,0.2,0,-0.01,nan,-0.003,0,0,0,0,0,1\r\n\
+              0,0.7,0.33,0,,,,,,,,,1\r\n";
+    fs::write(dir.join("timeseries.csv"), ts).unwrap();
+    fs::write(dir.join("vdf.csv"), "e,x,f_mean,f_err,maxwell\n").unwrap();
+    check(
+        &dir,
+        &[
+            ("temperature_semilog", 900, 600),
+            ("temperature_loglog", 900, 600),
+            ("sonine_vs_tau", 900, 690),
+        ],
+    );
+    // Without a tau = 0 row T(0) is unknown.
+    fs::write(dir.join("timeseries.csv"), ts.replace("\n0,0.7", "\n1,0.7")).unwrap();
+    let msg = error_of(&dir);
+    assert!(
+        msg.contains("timeseries.csv") && msg.contains("e = 0.7"),
+        "{msg}"
+    );
+}
+
 fn error_of(dir: &Path) -> String {
     format!("{:#}", plot_run_dir(dir).unwrap_err())
 }

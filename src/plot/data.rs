@@ -34,7 +34,7 @@ pub struct TimeSeries {
     pub e: f64,
     /// Samples, tau ascending.
     pub rows: Vec<TimeRow>,
-    /// T(0): `T_mean` of the tau = 0 row.
+    /// T(0): `T_mean` of the tau = 0 row (rows before it, tau < 0, are drawn too).
     pub t0: f64,
     /// Number of seeds averaged (NaN when the column is absent).
     pub seeds: f64,
@@ -200,17 +200,16 @@ pub fn read_timeseries(path: &Path) -> Result<Vec<TimeSeries>> {
         .into_iter()
         .map(|(e, mut rows)| {
             rows.sort_by(|a, b| a.0.tau.total_cmp(&b.0.tau));
-            let (first, seeds) = rows[0];
-            if first.tau.abs() > 1e-9 {
+            let Some(&(zero, seeds)) = rows.iter().find(|(r, _)| r.tau.abs() < 1e-9) else {
                 bail!(
                     "{}: e = {e}: no tau = 0 row (smallest tau is {}), so T(0) is unknown",
                     path.display(),
-                    first.tau
+                    rows[0].0.tau
                 );
-            }
+            };
             Ok(TimeSeries {
                 e,
-                t0: first.t,
+                t0: zero.t,
                 seeds,
                 rows: rows.into_iter().map(|(r, _)| r).collect(),
             })

@@ -52,14 +52,11 @@ pub fn temperature<DB: Backend>(
     if log_tau {
         let x = tau.log(1.0);
         let x = x.start..x.end * 1.1;
-        temperature_chart(root, run, (x.start..x.end).log_scale(), x, y_range, caption)
+        temperature_chart(root, run, style::log_axis(x.clone()), x, y_range, caption)
     } else {
-        let hi = if tau.is_empty() {
-            1.0
-        } else {
-            tau.linear(0.0).end
-        };
-        let x = 0.0..(hi * 1.02).max(1e-9);
+        let r = tau.linear(0.0);
+        let end = if r.end > 0.0 { r.end * 1.02 } else { 1.0 };
+        let x = r.start.min(0.0)..end;
         temperature_chart(root, run, x.clone(), x, y_range, caption)
     }
 }
@@ -87,7 +84,7 @@ where
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(90)
-        .build_cartesian_2d(x_spec, (y.start..y.end).log_scale())?;
+        .build_cartesian_2d(x_spec, style::log_axis(y.clone()))?;
     style::mesh(&mut chart, "τ (collisions per particle)", "T(τ)/T(0)")?;
     for (i, s) in run.series.iter().enumerate() {
         let c = style::e_color(i);
@@ -130,11 +127,12 @@ where
         } else {
             x.end
         };
-        if end > x.start {
+        let start = x.start.max(0.0);
+        if end > start {
             let taus = if log_tau {
-                style::logspace(x.start, end, 200)
+                style::logspace(start, end, 200)
             } else {
-                style::linspace(x.start, end, 200)
+                style::linspace(start, end, 200)
             };
             let haff = taus.into_iter().map(|t| (t, (rate * t).exp().min(y.end)));
             let dark = RGBColor(c.0 / 2, c.1 / 2, c.2 / 2);
@@ -215,7 +213,7 @@ pub fn vdf<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData, index: usi
     panel.draw(chart, &grid, lin, false)?;
     let log = y.log(1.5);
     let chart = panel_chart(&right, "log scale")
-        .build_cartesian_2d(-xmax..xmax, (log.start..log.end).log_scale())?;
+        .build_cartesian_2d(-xmax..xmax, style::log_axis(log.clone()))?;
     panel.draw(chart, &grid, log, true)
 }
 

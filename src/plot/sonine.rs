@@ -84,7 +84,8 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
             }
         }
         theory.iter().flatten().for_each(|&v| y.add(v));
-        let x = 0.0..(tau.linear(0.0).end * 1.02).max(1e-9);
+        let r = tau.linear(0.0);
+        let x = r.start.min(0.0)..if r.end > 0.0 { r.end * 1.02 } else { 1.0 };
         let mut chart = ChartBuilder::on(area)
             .caption(format!("e = {}", style::fmt_e(s.e)), (FONT, style::DESC))
             .margin(14)

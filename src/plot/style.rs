@@ -3,6 +3,7 @@
 use std::ops::Range;
 
 use plotters::coord::Shift;
+use plotters::coord::combinators::{BindKeyPoints, LogCoord, WithKeyPoints};
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -212,6 +213,37 @@ impl Bounds {
     }
 }
 
+/// A log axis over `range` with labelled ticks at powers of ten (at most 12), or at 1, 2, 5 or
+/// every digit times a power of ten when the range spans too few decades for four labels.
+pub fn log_axis(range: Range<f64>) -> WithKeyPoints<LogCoord<f64>> {
+    let (lo, hi) = (range.start, range.end);
+    let ticks = |mantissas: &[f64]| -> Vec<f64> {
+        let (d0, d1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        (d0..=d1)
+            .flat_map(|d| mantissas.iter().map(move |m| m * 10f64.powi(d)))
+            .filter(|v| *v >= lo * (1.0 - 1e-9) && *v <= hi * (1.0 + 1e-9))
+            .collect()
+    };
+    let digits = ticks(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    let powers = ticks(&[1.0]);
+    let bold = if powers.len() >= 4 {
+        let step = powers.len().div_ceil(12);
+        powers.iter().copied().step_by(step).collect()
+    } else {
+        let some = ticks(&[1.0, 2.0, 5.0]);
+        if some.len() >= 4 {
+            some
+        } else {
+            digits.clone()
+        }
+    };
+    let light = if digits.len() <= 120 { digits } else { powers };
+    range
+        .log_scale()
+        .with_key_points(bold)
+        .with_light_points(light)
+}
+
 /// `n` points evenly spaced from `a` to `b`.
 pub fn linspace(a: f64, b: f64, n: usize) -> Vec<f64> {
     (0..n)
@@ -345,6 +377,15 @@ mod tests {
         assert_eq!(tick(&1e-5), "1e-5");
         assert_eq!(tick(&-0.0125), "-0.0125");
         assert_eq!(a_name(3), "a₃");
+    }
+
+    #[test]
+    fn log_ticks() {
+        let ticks = |a: f64, b: f64| log_axis(a..b).bold_points().to_vec();
+        assert_eq!(ticks(1e-11, 2.0).len(), 12);
+        assert_eq!(ticks(1e-40, 2.0).len(), 11);
+        assert_eq!(ticks(0.05, 2.0), vec![0.05, 0.1, 0.2, 0.5, 1.0, 2.0]);
+        assert_eq!(ticks(0.55, 1.3).len(), 5);
     }
 
     #[test]
