@@ -24,10 +24,10 @@ mod style;
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::Once;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, ensure};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -41,13 +41,12 @@ impl<T: DrawingBackend<ErrorType: 'static>> Backend for T {}
 static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 fn register_font() -> Result<()> {
-    static ONCE: Once = Once::new();
-    let mut result = Ok(());
-    ONCE.call_once(|| {
-        result = plotters::style::register_font(style::FONT, FontStyle::Normal, FONT_BYTES)
-            .map_err(|_| anyhow!("the bundled font assets/DejaVuSans.ttf does not parse"));
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(style::FONT, FontStyle::Normal, FONT_BYTES).is_ok()
     });
-    result
+    ensure!(ok, "the bundled font assets/DejaVuSans.ttf does not parse");
+    Ok(())
 }
 
 /// One figure and what it is drawn from.

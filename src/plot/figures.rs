@@ -47,7 +47,8 @@ pub fn temperature<DB: Backend>(
         "Granular temperature, semilog".to_string()
     };
     if seeds.is_finite() {
-        caption += &format!(" (mean of {seeds} seeds)");
+        let plural = if seeds == 1.0 { "" } else { "s" };
+        caption += &format!(" (mean of {seeds} seed{plural})");
     }
     if log_tau {
         let x = tau.log(1.0);
