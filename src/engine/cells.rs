@@ -39,7 +39,7 @@ pub struct CellGrid {
 
 impl CellGrid {
     /// Cell side and count for the skin `skin` (D) in `bbox`: the largest `dims` with
-    /// `L / dims >= sigma + 2 D`, or 1 if that is below [`MIN_DIMS`].
+    /// `L / dims >= sigma + 2 D`, or 1 if that is below `MIN_DIMS` (4).
     pub fn layout(bbox: &PeriodicBox, skin: f64) -> (usize, f64) {
         let dims = (bbox.length / (1.0 + 2.0 * skin)).floor() as usize;
         let dims = if dims < MIN_DIMS {
