@@ -31,6 +31,11 @@ enum Command {
         /// The run directory.
         dir: PathBuf,
     },
+    /// Redraw the figures of a merged run directory from its CSV and JSON files.
+    Plot {
+        /// The run directory.
+        dir: PathBuf,
+    },
     /// Scenes.
     #[command(subcommand)]
     Scene(SceneCommand),
@@ -133,6 +138,11 @@ fn main() -> ExitCode {
         }),
         Some(Command::Run(args)) => run(args),
         Some(Command::Merge { dir }) => merge(&dir),
+        Some(Command::Plot { dir }) => granular::plot::plot_run_dir(&dir).map(|files| {
+            for f in files {
+                println!("{}", f.display());
+            }
+        }),
         Some(Command::Scene(SceneCommand::Show { name })) => Scene::preset(&name)
             .map(|s| print!("{}", s.to_toml()))
             .map_err(Into::into),

@@ -90,6 +90,26 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
             "finished task keeps its checkpoint"
         );
     }
+    for fig in [
+        "temperature_semilog",
+        "temperature_loglog",
+        "vdf_e0.80",
+        "vdf_e0.90",
+        "sonine_vs_tau",
+        "sonine_vs_e",
+        "tss_vs_e",
+    ] {
+        for ext in ["png", "svg"] {
+            let f = all.join("figures").join(format!("{fig}.{ext}"));
+            assert!(
+                std::fs::metadata(&f)
+                    .map(|m| m.len() > 1000)
+                    .unwrap_or(false),
+                "{} missing or empty",
+                f.display()
+            );
+        }
+    }
     let snaps = read(&all.join("vdf_tau.csv"));
     assert_eq!(snaps.lines().next().unwrap(), "e,tau,x,f_mean,f_err");
     assert_eq!(

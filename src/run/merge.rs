@@ -94,7 +94,13 @@ fn read_task(dir: &Path) -> Result<TaskData> {
         })
         .collect();
     let vdf = read_numbers::<4>(&dir.join("vdf.csv"))?;
-    let vdf_tau = read_numbers::<4>(&dir.join("vdf_tau.csv"))?;
+    // Optional: runs of scenes without snapshots may predate the file.
+    let snap = dir.join("vdf_tau.csv");
+    let vdf_tau = if snap.exists() {
+        read_numbers::<4>(&snap)?
+    } else {
+        Vec::new()
+    };
     let rp = dir.join("run.json");
     let run: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(&rp).with_context(|| format!("reading {}", rp.display()))?,
@@ -233,6 +239,8 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
         summary_markdown(&scene, &runs).as_bytes(),
     )?;
     write_atomic(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    crate::plot::plot_run_dir(out)
+        .with_context(|| format!("drawing the figures of {}", out.display()))?;
     Ok(path)
 }
 
