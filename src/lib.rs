@@ -16,3 +16,4 @@ pub mod scene;
 pub mod stages;
 pub mod state;
 pub mod theory;
+pub mod accuracy;

@@ -89,6 +89,33 @@ enum BenchCommand {
     Engine(EngineBenchArgs),
     /// Cost of the per-step stages, CPU against GPU (JSON lines).
     Stages(StagesBenchArgs),
+    /// Run time against error as the kick interval dt varies (CSV).
+    Accuracy(AccuracyArgs),
+}
+
+#[derive(Args)]
+struct AccuracyArgs {
+    /// The base scene (N, density, r, noise, seeds, backend come from it).
+    #[arg(default_value = "quick")]
+    scene: String,
+    /// Override a field of the base scene, e.g. --set system.n=2000.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Values of e (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.8, 0.95])]
+    e: Vec<f64>,
+    /// Kicks per mean free time (comma-separated), dt = 1 / (K omega(T_ss)).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![300.0, 100.0, 40.0, 10.0, 3.0, 1.0])]
+    kpft: Vec<f64>,
+    /// Collisions per particle discarded before the window.
+    #[arg(long, default_value_t = 10.0)]
+    settle: f64,
+    /// Collisions per particle in the averaging window.
+    #[arg(long, default_value_t = 100.0)]
+    window: f64,
+    /// Output directory.
+    #[arg(long, default_value = "runs/accuracy")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -152,6 +179,7 @@ fn main() -> ExitCode {
         }
         Some(Command::Bench(BenchCommand::Engine(args))) => bench_engine(&args),
         Some(Command::Bench(BenchCommand::Stages(args))) => bench_stages(&args),
+        Some(Command::Bench(BenchCommand::Accuracy(args))) => bench_accuracy(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -240,6 +268,26 @@ fn merge(dir: &Path) -> anyhow::Result<()> {
 fn print_summary(summary: &Path) -> anyhow::Result<()> {
     let md = summary.with_file_name("summary.md");
     print!("{}", std::fs::read_to_string(&md)?);
+    Ok(())
+}
+
+fn bench_accuracy(args: AccuracyArgs) -> anyhow::Result<()> {
+    let (base, _) = resolve_scene(&RunArgs {
+        scene: args.scene.clone(),
+        sets: args.sets.clone(),
+        ..Default::default()
+    })?;
+    let opts = granular::accuracy::AccuracyOptions {
+        restitution: args.e.clone(),
+        kicks_per_free_time: args.kpft.clone(),
+        settle_tau: args.settle,
+        window_tau: args.window,
+    };
+    let rows = granular::accuracy::run(&base, &opts, &args.out)?;
+    for r in &rows {
+        println!("{}", serde_json::to_string(r)?);
+    }
+    eprintln!("wrote {}", args.out.join("accuracy.csv").display());
     Ok(())
 }
 
