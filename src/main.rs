@@ -251,10 +251,11 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(summary) = run_scene(&scene, &out, &opts, control)? {
         print_summary(&summary)?;
         eprintln!(
-            "run {} finished in {:.1} s: {}",
+            "run {} finished in {:.1} s: {} (figures in {})",
             scene.name,
             started.elapsed().as_secs_f64(),
-            out.display()
+            out.display(),
+            out.join("figures").display()
         );
     }
     Ok(())

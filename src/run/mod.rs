@@ -88,6 +88,7 @@ pub struct RunContext<'a> {
 }
 
 struct Progress {
+    quiet: bool,
     done: f64,
     total: f64,
     bar: Option<indicatif::ProgressBar>,
@@ -132,6 +133,7 @@ impl<'a> RunContext<'a> {
             stage_kind,
             backend_note: note,
             progress: Mutex::new(Progress {
+                quiet,
                 done: 0.0,
                 total,
                 bar,
@@ -161,7 +163,7 @@ impl<'a> RunContext<'a> {
                 "{:.0} tau/s",
                 p.done / p.started.elapsed().as_secs_f64().max(1e-9)
             ));
-        } else if p.last_line.elapsed().as_secs_f64() >= 30.0 {
+        } else if !p.quiet && p.last_line.elapsed().as_secs_f64() >= 30.0 {
             let el = p.started.elapsed().as_secs_f64();
             let eta = if frac > 0.0 {
                 el * (1.0 - frac) / frac
