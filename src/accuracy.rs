@@ -69,8 +69,17 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
     let gaussian = th.noise == crate::stages::NoiseLaw::Gaussian;
     let mut rows = Vec::new();
     for &e in &opts.restitution {
-        let (a2_th, a3_th) = theory::white_noise_sonine(e).map_or((theory::a2_white_noise_first_sonine(e), 0.0), |a| (a[0], a[1]));
-        let t_th = theory::steady_temperature(density, e, theory::heating_rate(th.r, n, gaussian), a2_th, a3_th);
+        let (a2_th, a3_th) = theory::white_noise_sonine(e)
+            .map_or((theory::a2_white_noise_first_sonine(e), 0.0), |a| {
+                (a[0], a[1])
+            });
+        let t_th = theory::steady_temperature(
+            density,
+            e,
+            theory::heating_rate(th.r, n, gaussian),
+            a2_th,
+            a3_th,
+        );
         let omega = theory::collision_frequency(density, t_th, a2_th);
         let mut fine: Option<(f64, f64)> = None;
         let mut ks = opts.kicks_per_free_time.clone();
@@ -101,7 +110,8 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
             let summary = run_scene(&scene, &dir, &opts_run, Arc::new(Control::default()))?
                 .context("accuracy run interrupted")?;
             let wall = started.elapsed().as_secs_f64();
-            let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary)?)?;
+            let json: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&summary)?)?;
             let r = &json["runs"][0];
             let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
             let (t, a2) = (f(&r["T_ss"]), f(&r["a"][0]));
@@ -134,8 +144,23 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
         }
     }
     let header = [
-        "e", "kicks_per_free_time", "dt", "n", "seeds", "T_ss", "T_ss_err", "T_theory", "a2", "a2_err", "a3", "a3_err",
-        "a2_theory", "a3_theory", "T_bias_vs_fine", "a2_bias_vs_fine", "wall_s",
+        "e",
+        "kicks_per_free_time",
+        "dt",
+        "n",
+        "seeds",
+        "T_ss",
+        "T_ss_err",
+        "T_theory",
+        "a2",
+        "a2_err",
+        "a3",
+        "a3_err",
+        "a2_theory",
+        "a3_theory",
+        "T_bias_vs_fine",
+        "a2_bias_vs_fine",
+        "wall_s",
     ];
     let csv_rows = rows.iter().map(|r| {
         vec![

@@ -2,6 +2,7 @@
 //!
 //! See `README.md` for the physics, the commands and the design.
 
+pub mod accuracy;
 pub mod bench;
 pub mod collision;
 pub mod engine;
@@ -16,4 +17,3 @@ pub mod scene;
 pub mod stages;
 pub mod state;
 pub mod theory;
-pub mod accuracy;

@@ -22,6 +22,18 @@ fn state_of(length: f64, pos: Vec<Vec3>, vel: Vec<Vec3>) -> State {
     }
 }
 
+/// A Maxwellian gas of temperature `t` (Philox seed `seed`).
+fn gas(n: usize, density: f64, t: f64, placement: Placement, seed: u64) -> State {
+    initial_state(&InitConfig {
+        n,
+        density,
+        velocities: VelocityLaw::Gaussian { temperature: t },
+        placement,
+        seed,
+    })
+    .unwrap()
+}
+
 fn engine(e: f64) -> Engine {
     Engine::new(EngineConfig {
         restitution: e,
@@ -149,14 +161,7 @@ fn pairs_started_at_contact() {
 /// the same tau trajectory, because scaling by a power of two is exact in floating point.
 #[test]
 fn temperature_scale_invariance_is_exact() {
-    let base = initial_state(&InitConfig {
-        n: 1500,
-        density: 0.05,
-        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-        placement: Placement::Random,
-        seed: 5,
-    })
-    .unwrap();
+    let base = gas(1500, 0.05, 1.0, Placement::Random, 5);
     let run = |scale: f64| {
         let mut s = base.clone();
         s.scale_velocities(scale);
@@ -251,14 +256,7 @@ fn three_body_collapse_ends_in_contact() {
 /// one substep. The engine stops with its error, leaving a synchronised state without overlap.
 #[test]
 fn inelastic_collapse_is_detected() {
-    let mut s = initial_state(&InitConfig {
-        n: 1000,
-        density: 0.6,
-        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-        placement: Placement::Lattice,
-        seed: 9,
-    })
-    .unwrap();
+    let mut s = gas(1000, 0.6, 1.0, Placement::Lattice, 9);
     let mut eng = Engine::new(EngineConfig {
         restitution: 0.1,
         ..Default::default()
@@ -296,14 +294,7 @@ fn inelastic_collapse_is_detected() {
 #[test]
 fn low_restitution_free_cooling_never_hangs() {
     for e in [0.1, 0.3, 0.5] {
-        let mut s = initial_state(&InitConfig {
-            n: 1000,
-            density: 0.6,
-            velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-            placement: Placement::Lattice,
-            seed: 9,
-        })
-        .unwrap();
+        let mut s = gas(1000, 0.6, 1.0, Placement::Lattice, 9);
         let mut eng = Engine::new(EngineConfig {
             restitution: e,
             ..Default::default()
@@ -335,14 +326,7 @@ fn low_restitution_free_cooling_never_hangs() {
 /// collision per particle (1e-8), not bit for bit.
 #[test]
 fn extreme_steps_agree() {
-    let base = initial_state(&InitConfig {
-        n: 400,
-        density: 0.05,
-        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-        placement: Placement::Random,
-        seed: 21,
-    })
-    .unwrap();
+    let base = gas(400, 0.05, 1.0, Placement::Random, 21);
     let free = 1.0 / omega_maxwell(0.05, 1.0);
     let run = |h: f64, steps: usize| {
         let mut s = base.clone();
@@ -406,14 +390,7 @@ fn tiny_particle_numbers() {
 #[test]
 #[ignore]
 fn two_million_particles() {
-    let mut s = initial_state(&InitConfig {
-        n: 2_000_000,
-        density: 0.02,
-        velocities: VelocityLaw::Gaussian { temperature: 0.03 },
-        placement: Placement::Random,
-        seed: 1,
-    })
-    .unwrap();
+    let mut s = gas(2_000_000, 0.02, 0.03, Placement::Random, 1);
     let mut eng = engine(0.9);
     eng.config.record_collisions = false;
     for _ in 0..5 {
@@ -427,14 +404,7 @@ fn two_million_particles() {
 #[test]
 #[ignore]
 fn hundred_million_elastic_collisions() {
-    let mut s = initial_state(&InitConfig {
-        n: 100_000,
-        density: 0.02,
-        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-        placement: Placement::Random,
-        seed: 4,
-    })
-    .unwrap();
+    let mut s = gas(100_000, 0.02, 1.0, Placement::Random, 4);
     let e0 = s.kinetic_energy();
     let mut eng = Engine::new(EngineConfig::default());
     let mut closest = f64::INFINITY;
