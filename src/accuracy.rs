@@ -12,9 +12,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use crate::run::files::{csv_text, num, write_atomic};
+use crate::run::files::write_atomic;
 use crate::run::{Control, RunOptions, run_scene};
 use crate::scene::Scene;
 use crate::theory;
@@ -33,7 +33,7 @@ pub struct AccuracyOptions {
 }
 
 /// One point of the sweep.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AccuracyRow {
     pub e: f64,
     pub kicks_per_free_time: f64,
@@ -143,46 +143,22 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
             rows.push(row);
         }
     }
-    let header = [
-        "e",
-        "kicks_per_free_time",
-        "dt",
-        "n",
-        "seeds",
-        "T_ss",
-        "T_ss_err",
-        "T_theory",
-        "a2",
-        "a2_err",
-        "a3",
-        "a3_err",
-        "a2_theory",
-        "a3_theory",
-        "T_bias_vs_fine",
-        "a2_bias_vs_fine",
-        "wall_s",
-    ];
-    let csv_rows = rows.iter().map(|r| {
-        vec![
-            num(r.e),
-            num(r.kicks_per_free_time),
-            num(r.dt),
-            r.n.to_string(),
-            r.seeds.to_string(),
-            num(r.t_ss),
-            num(r.t_ss_err),
-            num(r.t_theory),
-            num(r.a2),
-            num(r.a2_err),
-            num(r.a3),
-            num(r.a3_err),
-            num(r.a2_theory),
-            num(r.a3_theory),
-            num(r.t_bias_vs_fine),
-            num(r.a2_bias_vs_fine),
-            num(r.wall_s),
-        ]
-    });
-    write_atomic(&out.join("accuracy.csv"), &csv_text(&header, csv_rows)?)?;
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in &rows {
+        w.serialize(r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(&out.join("accuracy.csv"), &bytes)?;
+    crate::plot::plot_accuracy(out, &rows)?;
     Ok(rows)
+}
+
+/// The rows of an `accuracy.csv` written by [`run`].
+pub fn read_csv(path: &Path) -> Result<Vec<AccuracyRow>> {
+    let mut rdr =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    rdr.deserialize()
+        .enumerate()
+        .map(|(k, r)| r.with_context(|| format!("{} line {}", path.display(), k + 2)))
+        .collect()
 }

@@ -31,7 +31,8 @@ enum Command {
         /// The run directory.
         dir: PathBuf,
     },
-    /// Redraw the figures of a merged run directory from its CSV and JSON files.
+    /// Redraw the figures of a merged run directory (or of a `bench accuracy` directory) from
+    /// its CSV and JSON files.
     Plot {
         /// The run directory.
         dir: PathBuf,
@@ -165,11 +166,7 @@ fn main() -> ExitCode {
         }),
         Some(Command::Run(args)) => run(args),
         Some(Command::Merge { dir }) => merge(&dir),
-        Some(Command::Plot { dir }) => granular::plot::plot_run_dir(&dir).map(|files| {
-            for f in files {
-                println!("{}", f.display());
-            }
-        }),
+        Some(Command::Plot { dir }) => plot(&dir),
         Some(Command::Scene(SceneCommand::Show { name })) => Scene::preset(&name)
             .map(|s| print!("{}", s.to_toml()))
             .map_err(Into::into),
@@ -257,6 +254,19 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
             out.display(),
             out.join("figures").display()
         );
+    }
+    Ok(())
+}
+
+fn plot(dir: &Path) -> anyhow::Result<()> {
+    let files = if dir.join("accuracy.csv").is_file() && !dir.join("timeseries.csv").is_file() {
+        let rows = granular::accuracy::read_csv(&dir.join("accuracy.csv"))?;
+        granular::plot::plot_accuracy(dir, &rows)?.to_vec()
+    } else {
+        granular::plot::plot_run_dir(dir)?
+    };
+    for f in files {
+        println!("{}", f.display());
     }
     Ok(())
 }

@@ -17,6 +17,7 @@
 //! the bundled DejaVu Sans (`assets/DejaVuSans.ttf`), so no system font library is needed; SVG
 //! files name the `sans-serif` family and leave the font to the viewer.
 
+mod accuracy;
 mod data;
 mod figures;
 mod sonine;
@@ -25,7 +26,6 @@ mod style;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, Result, ensure};
 use plotters::coord::Shift;
@@ -56,6 +56,7 @@ enum Figure<'a> {
     SonineTau(&'a RunData),
     SonineE(&'a data::Summary),
     Tss(&'a data::Summary),
+    Accuracy(&'a [crate::accuracy::AccuracyRow]),
 }
 
 impl Figure<'_> {
@@ -63,7 +64,7 @@ impl Figure<'_> {
         let (w, h) = style::PANEL;
         match self {
             Figure::Temperature { .. } => (w, h),
-            Figure::Vdf { .. } | Figure::Tss(_) => (2 * w, h + 40),
+            Figure::Vdf { .. } | Figure::Tss(_) | Figure::Accuracy(_) => (2 * w, h + 40),
             Figure::SonineTau(run) => {
                 let (rows, cols) = sonine::grid(sonine::tau_panels(run).len());
                 (cols as u32 * w, rows as u32 * h + 90)
@@ -79,6 +80,7 @@ impl Figure<'_> {
             Figure::SonineTau(run) => sonine::vs_tau(root, run),
             Figure::SonineE(summary) => sonine::vs_e(root, summary),
             Figure::Tss(summary) => sonine::tss_vs_e(root, summary),
+            Figure::Accuracy(rows) => accuracy::draw(root, rows),
         }
     }
 }
@@ -98,6 +100,12 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>> {
         written.extend(write_figure(&out, &name, &figure)?);
     }
     Ok(written)
+}
+
+/// The accuracy-against-cost figure of `granular bench accuracy` into `dir/accuracy.{png,svg}`.
+pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Result<[PathBuf; 2]> {
+    register_font()?;
+    write_figure(dir, "accuracy", &Figure::Accuracy(rows))
 }
 
 /// The figures that the data support, with their file names (without extension).
@@ -185,23 +193,4 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it to `path`.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let name = path
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("figure");
-    let tmp = path.with_file_name(format!(
-        ".{name}.{}.{}.tmp",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let result = fs::write(&tmp, bytes)
-        .and_then(|()| fs::rename(&tmp, path))
-        .with_context(|| format!("cannot write {}", path.display()));
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
-}
+use crate::run::files::write_atomic;
