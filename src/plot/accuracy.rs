@@ -55,7 +55,7 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
         let (wlo, whi) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
             (a.min(p.2), b.max(p.2))
         });
-        if points.is_empty() || !(hi > 0.0) {
+        if points.is_empty() || hi.is_nan() || hi <= 0.0 {
             continue;
         }
         let mut chart = ChartBuilder::on(area)
