@@ -279,3 +279,24 @@ fn a_damaged_checkpoint_is_refused_and_nothing_is_lost() {
     assert!(format!("{err:#}").contains("is unusable"), "{err:#}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn accuracy_sweep_writes_its_table_and_figure() {
+    let base = tiny().with_overrides(&["seeds.count=1".into()]).unwrap();
+    let dir = scratch("accuracy");
+    let opts = granular::accuracy::AccuracyOptions {
+        restitution: vec![0.8],
+        kicks_per_free_time: vec![10.0, 1.0],
+        settle_tau: 2.0,
+        window_tau: 6.0,
+    };
+    let rows = granular::accuracy::run(&base, &opts, &dir).unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0].kicks_per_free_time, 10.0, "finest first");
+    assert_eq!(rows[0].t_bias_vs_fine, 0.0);
+    let back = granular::accuracy::read_csv(&dir.join("accuracy.csv")).unwrap();
+    assert_eq!(back.len(), 2);
+    assert_eq!(back[1].t_ss, rows[1].t_ss, "CSV round-trips the numbers");
+    assert!(std::fs::metadata(dir.join("accuracy.png")).unwrap().len() > 1000);
+    std::fs::remove_dir_all(dir).ok();
+}
