@@ -16,7 +16,10 @@
 
 pub mod cells;
 mod events;
+mod free_flight;
 pub mod predict;
+
+pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 
 use std::collections::BinaryHeap;
 

@@ -1,0 +1,626 @@
+//! The classic asynchronous event-driven engine, for runs whose velocities change only by
+//! collisions between two calls (the elastic relaxation, free cooling): no substeps, no sweeps.
+//!
+//! Design (Rapaport; Smallenburg's cell-list EDMD):
+//! - A fixed grid of `dims^3` cells of side `width >= cell_width >= 1` (so two particles in
+//!   contact are in neighbouring cells), one doubly linked list per cell (O(1) moves).
+//! - Each particle keeps its own time `t` and is streamed lazily: only collisions and the end of
+//!   a call move positions (cell crossings do not), so the arithmetic is the brute-force
+//!   reference's and the collision sequence is the same bit for bit ([`super::predict`]).
+//! - Each particle stores its best collision candidate (partner, partner's collision counter at
+//!   prediction) and its next cell crossing; its one pending event, the earlier of the two, sits
+//!   in a binary heap and is invalidated lazily by a per-particle sequence number.
+//! - On a crossing only the 9 cells of the newly entered layer are scanned and compared with the
+//!   stored candidate, after checking that the candidate's partner has not collided since (if it
+//!   has, a full 27-cell prediction). After a collision both particles get a full prediction.
+//! - Cells are tracked by integer indices per axis, unwrapped (a particle's position is not
+//!   wrapped within a call): the faces of cell `k` are at `k w` and `(k + 1) w` in the frame of
+//!   its position, the wrapped cell is `k mod dims`, so crossing out of the last cell enters
+//!   cell 0. The next face in the direction of motion is a whole `w` further, so a particle never
+//!   crosses the same face twice at one instant; round-off that leaves it a hair outside its
+//!   cell makes the crossing happen at once (times are clamped to the present).
+//!
+//! Everything is rebuilt at the start of each [`FreeFlightEngine::advance`] (the caller may
+//! change any velocity between calls), so long calls (several mean free times) are the cheap
+//! ones. Boxes too small for [`MIN_DIMS`] cells of side `cell_width` fall back to [`Engine`].
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use super::predict::{pair_time, stream};
+use super::{CollisionRecord, Engine, EngineConfig, EngineError};
+use crate::collision::collide;
+use crate::geometry::{PeriodicBox, Vec3, axpy, sub};
+use crate::state::State;
+use crate::theory::omega_maxwell;
+
+/// Marks "no particle" in the cell lists and candidates.
+const NONE: u32 = u32::MAX;
+
+/// Default cell side (diameters). Measured with `granular bench engine` at n = 0.02: see README.
+pub const DEFAULT_CELL_WIDTH: f64 = 1.2;
+
+/// Fewest cells per side. With 4 a neighbour pair may sit exactly L/2 apart per axis, where the
+/// nearest image that [`pair_time`] picks is a tie; from 5 on it is unique.
+pub const MIN_DIMS: usize = 5;
+
+/// Cells per particle at most (memory of the list heads at low density: 4 bytes a cell).
+const MAX_CELLS_PER_PARTICLE: usize = 64;
+
+/// The part of a particle every pair test reads: one cache line.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct Particle {
+    /// Position at time `t` (not wrapped within a call).
+    pos: Vec3,
+    vel: Vec3,
+    /// Local time: the particle is at `pos + vel (t' - t)` at time t'.
+    t: f64,
+    /// Collisions of this particle in this call: a candidate is valid while it is unchanged.
+    count: u32,
+    /// Next particle of the same cell, or [`NONE`].
+    next: u32,
+}
+
+/// Event bookkeeping of a particle.
+#[derive(Clone, Copy, Debug)]
+struct Book {
+    /// Best collision candidate: time (infinite if none before the call's end), partner and the
+    /// partner's `count` at prediction.
+    cand_t: f64,
+    cand_p: u32,
+    cand_c: u32,
+    /// Next cell crossing: time and code `2 axis + (1 if towards +)`.
+    cross_t: f64,
+    cross: u8,
+    /// Bumped whenever a new event is scheduled: heap entries with an older value are stale.
+    seq: u32,
+    /// Previous particle of the same cell, or [`NONE`].
+    prev: u32,
+    /// Unwrapped cell indices (faces at `k w`, `(k + 1) w` in the frame of `pos`).
+    k: [i32; 3],
+    /// Wrapped cell indices, `k mod dims`.
+    c: [u32; 3],
+}
+
+impl Default for Book {
+    fn default() -> Self {
+        Self {
+            cand_t: f64::INFINITY,
+            cand_p: NONE,
+            cand_c: 0,
+            cross_t: f64::INFINITY,
+            cross: 0,
+            seq: 0,
+            prev: NONE,
+            k: [0; 3],
+            c: [0; 3],
+        }
+    }
+}
+
+/// A heap entry: the pending event of `owner` at `time`, valid while `seq` matches.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    time: f64,
+    owner: u32,
+    seq: u32,
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Entry {
+    /// Reversed, so that `BinaryHeap` pops the earliest; ties by owner, then sequence.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .time
+            .total_cmp(&self.time)
+            .then_with(|| other.owner.cmp(&self.owner))
+            .then_with(|| other.seq.cmp(&self.seq))
+    }
+}
+
+/// Counters of the work done, cumulative over the engine's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FreeFlightStats {
+    /// Calls of `advance`, and those of them handed to [`Engine`] (box too small).
+    pub calls: u64,
+    pub fallback_calls: u64,
+    pub collisions: u64,
+    pub crossings: u64,
+    /// Popped events that were out of date, or whose partner had collided since (re-predicted).
+    pub stale_events: u64,
+    pub pair_tests: u64,
+    /// 27-cell predictions (after collisions, stale partners, and at the start of each call).
+    pub full_predictions: u64,
+}
+
+/// The free-flight engine: configuration and scratch space, no physical state of its own.
+#[derive(Debug)]
+pub struct FreeFlightEngine {
+    /// Restitution, collapse limit and recording are used; the substep fields are ignored.
+    pub config: EngineConfig,
+    /// Smallest cell side in diameters (> 1); [`DEFAULT_CELL_WIDTH`] by default.
+    pub cell_width: f64,
+    pub stats: FreeFlightStats,
+    /// Every collision (time, ids) when `config.record_collisions`.
+    pub log: Vec<CollisionRecord>,
+    parts: Vec<Particle>,
+    books: Vec<Book>,
+    ids: Vec<u32>,
+    head: Vec<u32>,
+    heap: BinaryHeap<Entry>,
+    keys: Vec<u64>,
+    dims: usize,
+    width: f64,
+    t_final: f64,
+    fallback: Option<Engine>,
+}
+
+impl FreeFlightEngine {
+    /// An engine with cells of side at least [`DEFAULT_CELL_WIDTH`].
+    pub fn new(config: EngineConfig) -> Self {
+        Self::with_cell_width(config, DEFAULT_CELL_WIDTH)
+    }
+
+    /// An engine with cells of side at least `cell_width` diameters (must exceed 1).
+    pub fn with_cell_width(config: EngineConfig, cell_width: f64) -> Self {
+        assert!(
+            cell_width > 1.0 + 1e-9 && cell_width.is_finite(),
+            "cells must be wider than a diameter"
+        );
+        Self {
+            config,
+            cell_width,
+            stats: FreeFlightStats::default(),
+            log: Vec::new(),
+            parts: Vec::new(),
+            books: Vec::new(),
+            ids: Vec::new(),
+            head: Vec::new(),
+            heap: BinaryHeap::new(),
+            keys: Vec::new(),
+            dims: 0,
+            width: 0.0,
+            t_final: 0.0,
+            fallback: None,
+        }
+    }
+
+    /// Advance `state` exactly from `state.time` to `state.time + h`, processing every collision
+    /// in time order; on return every particle is synchronised at the new time and wrapped (the
+    /// contract of [`Engine::advance`]). Slots are reordered by cell.
+    ///
+    /// Inelastic-collapse guard: more than `collapse_limit * N * max(1, omega_M h)` collisions
+    /// in one call (omega_M h: the Maxwellian collisions per particle expected in h at the
+    /// temperature on entry; 2 * collapse_limit times the expected total, so a normal run is
+    /// never stopped), which stops with [`EngineError::InelasticCollapse`] and leaves the state
+    /// synchronised at the last collision.
+    pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        assert!(
+            h >= 0.0 && h.is_finite(),
+            "step length must be finite and >= 0"
+        );
+        let n = state.len();
+        let bbox = state.bbox;
+        if bbox.length <= 2.0 {
+            return Err(EngineError::BoxTooSmall {
+                length: bbox.length,
+            });
+        }
+        self.stats.calls += 1;
+        let mut sum_v2 = 0.0;
+        for (slot, v) in state.vel.iter().enumerate() {
+            let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            if !v2.is_finite() {
+                return Err(EngineError::NonFiniteVelocity { slot });
+            }
+            sum_v2 += v2;
+        }
+        let cap = ((MAX_CELLS_PER_PARTICLE * n.max(1)) as f64).cbrt().floor() as usize;
+        let dims = ((bbox.length / self.cell_width).floor() as usize).min(cap.max(MIN_DIMS));
+        let width = bbox.length / dims as f64;
+        if n < 2 || dims < MIN_DIMS || width < self.cell_width {
+            return self.advance_fallback(state, h);
+        }
+        self.dims = dims;
+        self.width = width;
+        let t0 = state.time;
+        self.t_final = t0 + h;
+        self.setup(state);
+        let temperature = sum_v2 / (3.0 * n as f64);
+        let expected = omega_maxwell(state.density(), temperature) * h;
+        let limit = (self.config.collapse_limit * n as f64 * expected.max(1.0)) as u64;
+        let result = self.run(state, limit);
+        let end = match result {
+            Err(EngineError::InelasticCollapse { time, .. }) => time,
+            _ => self.t_final,
+        };
+        self.write_back(state, end);
+        result
+    }
+
+    /// Delegate to the synchronised engine (boxes with fewer than [`MIN_DIMS`] cells a side).
+    fn advance_fallback(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        self.stats.fallback_calls += 1;
+        let config = self.config.clone();
+        let eng = self.fallback.get_or_insert_with(|| Engine::new(config));
+        let before = eng.stats;
+        let result = eng.advance(state, h);
+        self.stats.collisions += eng.stats.collisions - before.collisions;
+        self.stats.pair_tests += eng.stats.pair_tests - before.pair_tests;
+        self.stats.stale_events += eng.stats.stale_events - before.stale_events;
+        self.log.append(&mut eng.log);
+        result
+    }
+
+    /// Unwrapped cell index of a coordinate, consistent with the face positions `k w`.
+    #[inline(always)]
+    fn cell_coord(&self, x: f64) -> i32 {
+        let w = self.width;
+        let mut k = (x / w).floor() as i32;
+        if k as f64 * w > x {
+            k -= 1;
+        }
+        if (k + 1) as f64 * w <= x {
+            k += 1;
+        }
+        k
+    }
+
+    #[inline(always)]
+    fn flat(&self, c: [u32; 3]) -> usize {
+        let d = self.dims;
+        (c[2] as usize * d + c[1] as usize) * d + c[0] as usize
+    }
+
+    /// Sort the slots by cell, fill the particle records and cell lists, predict everything.
+    fn setup(&mut self, state: &State) {
+        let n = state.len();
+        let d = self.dims as i32;
+        let ncells = self.dims * self.dims * self.dims;
+        if self.head.len() != ncells {
+            self.head.clear();
+            self.head.resize(ncells, NONE);
+        }
+        self.keys.clear();
+        for (o, p) in state.pos.iter().enumerate() {
+            let k = [0, 1, 2].map(|a| self.cell_coord(p[a]).rem_euclid(d) as u32);
+            self.keys.push(((self.flat(k) as u64) << 32) | o as u64);
+        }
+        self.keys.sort_unstable();
+        let t0 = state.time;
+        self.parts.clear();
+        self.books.clear();
+        self.ids.clear();
+        for &key in &self.keys {
+            let o = (key & 0xffff_ffff) as usize;
+            let pos = state.pos[o];
+            self.parts.push(Particle {
+                pos,
+                vel: state.vel[o],
+                t: t0,
+                count: 0,
+                next: NONE,
+            });
+            let k = pos.map(|x| self.cell_coord(x));
+            self.books.push(Book {
+                k,
+                c: k.map(|x| x.rem_euclid(d) as u32),
+                ..Default::default()
+            });
+            self.ids.push(state.id[o]);
+        }
+        for s in (0..n).rev() {
+            self.insert(s, self.flat(self.books[s].c));
+        }
+        let mut entries = std::mem::take(&mut self.heap).into_vec();
+        entries.clear();
+        for s in 0..n {
+            self.predict_full(&state.bbox, s, t0);
+            self.crossing(s, t0);
+            let b = &self.books[s];
+            let t = b.cand_t.min(b.cross_t);
+            if t < self.t_final {
+                entries.push(Entry {
+                    time: t,
+                    owner: s as u32,
+                    seq: 0,
+                });
+            }
+        }
+        self.heap = BinaryHeap::from(entries);
+    }
+
+    /// Put slot `s` at the head of cell `cell`'s list.
+    #[inline(always)]
+    fn insert(&mut self, s: usize, cell: usize) {
+        let h = self.head[cell];
+        self.parts[s].next = h;
+        self.books[s].prev = NONE;
+        if h != NONE {
+            self.books[h as usize].prev = s as u32;
+        }
+        self.head[cell] = s as u32;
+    }
+
+    /// Take slot `s` out of cell `cell`'s list.
+    #[inline(always)]
+    fn remove(&mut self, s: usize, cell: usize) {
+        let (prev, next) = (self.books[s].prev, self.parts[s].next);
+        if prev == NONE {
+            self.head[cell] = next;
+        } else {
+            self.parts[prev as usize].next = next;
+        }
+        if next != NONE {
+            self.books[next as usize].prev = prev;
+        }
+    }
+
+    /// Earliest contact of `i` with the particles of the cells `xs x ys x zs` (wrapped
+    /// coordinates) strictly before `*best_t`, from the moment `now`; returns the pair tests.
+    #[inline(always)]
+    fn scan(
+        &self,
+        bbox: &PeriodicBox,
+        i: usize,
+        now: f64,
+        [xs, ys, zs]: [&[u32]; 3],
+        best: &mut (f64, u32),
+    ) -> u64 {
+        let d = self.dims;
+        let pi = self.parts[i];
+        let mut tests = 0;
+        for &z in zs {
+            for &y in ys {
+                let row = (z as usize * d + y as usize) * d;
+                for &x in xs {
+                    let mut k = self.head[row + x as usize];
+                    while k != NONE {
+                        let pk = &self.parts[k as usize];
+                        if k as usize != i {
+                            tests += 1;
+                            if let Some(tc) = pair_time(
+                                bbox, pi.pos, pi.vel, pi.t, pk.pos, pk.vel, pk.t, now, best.0,
+                            ) {
+                                let tc = tc.max(now);
+                                if tc < best.0 {
+                                    *best = (tc, k);
+                                }
+                            }
+                        }
+                        k = pk.next;
+                    }
+                }
+            }
+        }
+        tests
+    }
+
+    /// The wrapped coordinates `c - 1, c, c + 1` along one axis.
+    #[inline(always)]
+    fn around(&self, c: u32) -> [u32; 3] {
+        let d = self.dims as u32;
+        [
+            if c == 0 { d - 1 } else { c - 1 },
+            c,
+            if c + 1 == d { 0 } else { c + 1 },
+        ]
+    }
+
+    /// Store a candidate found by a scan (`NONE` partner: no contact before the call's end).
+    #[inline(always)]
+    fn set_candidate(&mut self, i: usize, (t, p): (f64, u32)) {
+        let b = &mut self.books[i];
+        if p == NONE {
+            b.cand_t = f64::INFINITY;
+            b.cand_p = NONE;
+        } else {
+            b.cand_t = t;
+            b.cand_p = p;
+            b.cand_c = self.parts[p as usize].count;
+        }
+    }
+
+    /// Full 27-cell prediction of `i`'s collision candidate from `now`.
+    fn predict_full(&mut self, bbox: &PeriodicBox, i: usize, now: f64) {
+        let c = self.books[i].c;
+        let (xs, ys, zs) = (self.around(c[0]), self.around(c[1]), self.around(c[2]));
+        let mut best = (self.t_final, NONE);
+        self.stats.pair_tests += self.scan(bbox, i, now, [&xs, &ys, &zs], &mut best);
+        self.stats.full_predictions += 1;
+        self.set_candidate(i, best);
+    }
+
+    /// `i`'s next cell crossing from its present trajectory, not before `now`.
+    #[inline(always)]
+    fn crossing(&mut self, i: usize, now: f64) {
+        let p = &self.parts[i];
+        let b = &mut self.books[i];
+        let w = self.width;
+        let (mut best, mut code) = (f64::INFINITY, 0u8);
+        for a in 0..3 {
+            let v = p.vel[a];
+            let (face, c) = if v > 0.0 {
+                ((b.k[a] + 1) as f64 * w, 2 * a as u8 + 1)
+            } else if v < 0.0 {
+                (b.k[a] as f64 * w, 2 * a as u8)
+            } else {
+                continue;
+            };
+            let t = p.t + (face - p.pos[a]) / v;
+            if t < best {
+                best = t;
+                code = c;
+            }
+        }
+        b.cross_t = best.max(now);
+        b.cross = code;
+    }
+
+    /// Schedule `i`'s pending event (the earlier of candidate and crossing) if it falls
+    /// before the call's end; older heap entries of `i` become stale either way.
+    #[inline(always)]
+    fn schedule(&mut self, i: usize) {
+        let b = &mut self.books[i];
+        b.seq = b.seq.wrapping_add(1);
+        let time = b.cand_t.min(b.cross_t);
+        if time < self.t_final {
+            self.heap.push(Entry {
+                time,
+                owner: i as u32,
+                seq: b.seq,
+            });
+        }
+    }
+
+    /// Move `i` across the face of its pending crossing at `now` and update its candidate: the
+    /// 9 cells of the newly entered layer if the stored candidate is still valid, else all 27.
+    fn cross(&mut self, bbox: &PeriodicBox, i: usize, now: f64) {
+        self.stats.crossings += 1;
+        let b = self.books[i];
+        let (axis, up) = ((b.cross >> 1) as usize, b.cross & 1 == 1);
+        self.remove(i, self.flat(b.c));
+        let d = self.dims as u32;
+        let mut nb = b;
+        if up {
+            nb.k[axis] += 1;
+            nb.c[axis] = if b.c[axis] + 1 == d { 0 } else { b.c[axis] + 1 };
+        } else {
+            nb.k[axis] -= 1;
+            nb.c[axis] = if b.c[axis] == 0 { d - 1 } else { b.c[axis] - 1 };
+        }
+        self.books[i].k = nb.k;
+        self.books[i].c = nb.c;
+        self.insert(i, self.flat(nb.c));
+        let valid = b.cand_p == NONE || self.parts[b.cand_p as usize].count == b.cand_c;
+        if valid {
+            let mut layer = [
+                self.around(nb.c[0]),
+                self.around(nb.c[1]),
+                self.around(nb.c[2]),
+            ];
+            let ahead = if up { 2 } else { 0 };
+            layer[axis] = [layer[axis][ahead]; 3];
+            let mut best = if b.cand_p == NONE {
+                (self.t_final, NONE)
+            } else {
+                (b.cand_t, b.cand_p)
+            };
+            let cells = [0, 1, 2].map(|a| {
+                if a == axis {
+                    &layer[a][..1]
+                } else {
+                    &layer[a][..]
+                }
+            });
+            self.stats.pair_tests += self.scan(bbox, i, now, cells, &mut best);
+            if best.1 != b.cand_p {
+                self.set_candidate(i, best);
+            }
+        } else {
+            self.stats.stale_events += 1;
+            self.predict_full(bbox, i, now);
+        }
+        self.crossing(i, now);
+        self.schedule(i);
+    }
+
+    /// Process the events in time order up to the call's end.
+    fn run(&mut self, state: &mut State, limit: u64) -> Result<(), EngineError> {
+        let bbox = state.bbox;
+        let e = self.config.restitution;
+        let mut collisions = 0u64;
+        while let Some(ev) = self.heap.pop() {
+            let i = ev.owner as usize;
+            let b = self.books[i];
+            if b.seq != ev.seq {
+                self.stats.stale_events += 1;
+                continue;
+            }
+            let now = ev.time;
+            if b.cand_t > b.cross_t {
+                self.cross(&bbox, i, now);
+                continue;
+            }
+            let j = b.cand_p as usize;
+            if self.parts[j].count != b.cand_c {
+                self.stats.stale_events += 1;
+                self.predict_full(&bbox, i, now);
+                self.schedule(i);
+                continue;
+            }
+            let (pi, pj) = pair_mut(&mut self.parts, i, j);
+            stream(&mut pi.pos, pi.vel, &mut pi.t, now);
+            stream(&mut pj.pos, pj.vel, &mut pj.t, now);
+            let dr = bbox.min_image(sub(pi.pos, pj.pos));
+            state.energy_dissipated += collide(&mut pi.vel, &mut pj.vel, dr, e);
+            pi.count = pi.count.wrapping_add(1);
+            pj.count = pj.count.wrapping_add(1);
+            state.collisions += 1;
+            collisions += 1;
+            self.stats.collisions += 1;
+            if self.config.record_collisions {
+                let (a, c) = (self.ids[i], self.ids[j]);
+                self.log.push(CollisionRecord {
+                    time: now,
+                    ids: (a.min(c), a.max(c)),
+                });
+            }
+            if collisions > limit {
+                return Err(EngineError::InelasticCollapse {
+                    time: now,
+                    collisions,
+                    n: state.len(),
+                    substep: self.t_final - state.time,
+                    limit: self.config.collapse_limit,
+                });
+            }
+            for s in [i, j] {
+                self.predict_full(&bbox, s, now);
+                self.crossing(s, now);
+                self.schedule(s);
+            }
+        }
+        Ok(())
+    }
+
+    /// Stream every particle to `t`, wrap, copy back into the state (slots in cell order),
+    /// and clear the cell heads for the next call.
+    fn write_back(&mut self, state: &mut State, t: f64) {
+        let bbox = state.bbox;
+        for (s, p) in self.parts.iter().enumerate() {
+            state.pos[s] = bbox.wrap(axpy(p.pos, p.vel, t - p.t));
+            state.vel[s] = p.vel;
+            state.id[s] = self.ids[s];
+        }
+        for b in &self.books {
+            let c = self.flat(b.c);
+            self.head[c] = NONE;
+        }
+        self.heap.clear();
+        state.time = t;
+    }
+}
+
+/// Two distinct mutable elements of a slice.
+fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    assert_ne!(i, j);
+    if i < j {
+        let (a, b) = v.split_at_mut(j);
+        (&mut a[i], &mut b[0])
+    } else {
+        let (a, b) = v.split_at_mut(i);
+        (&mut b[0], &mut a[j])
+    }
+}
