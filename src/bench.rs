@@ -7,12 +7,16 @@
 //!   time, with the thermostat amplitude r that holds that temperature steady (energy balance),
 //!   every velocity kicked (uniform Philox noise, then the COM reset) every dt and everything
 //!   re-predicted; cost per particle-step, engine alone and with the kick.
+//!
+//! Either mode runs on either engine (`--engine synced,free-flight` measures both in one run):
+//! the synchronised [`Engine`] or the asynchronous [`FreeFlightEngine`] (built for unheated
+//! runs; in the kicked mode it rebuilds everything at every kick).
 
 use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::engine::{Engine, EngineConfig};
+use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use crate::philox::{Stream, centered_uniform, draw};
 use crate::state::State;
@@ -21,11 +25,83 @@ use crate::theory::omega_maxwell;
 /// Number density of both modes (the study's).
 pub const DENSITY: f64 = 0.02;
 
+/// Which engine a benchmark runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum EngineKind {
+    /// [`Engine`]: synchronised substeps, no cell crossings.
+    Synced,
+    /// [`FreeFlightEngine`]: asynchronous, fixed cells, crossing events.
+    FreeFlight,
+}
+
+/// Steps of the elastic mode, in mean free times: the synchronised engine cuts them into its
+/// own substeps whatever their length (0.4 is its historical value); the free-flight engine
+/// rebuilds at every call, so it gets the long steps its callers pass (4 mean free times).
+fn elastic_chunk(kind: EngineKind) -> f64 {
+    match kind {
+        EngineKind::Synced => 0.4,
+        EngineKind::FreeFlight => 4.0,
+    }
+}
+
+/// Either engine behind one `advance`, with the work counters the rows report.
+enum AnyEngine {
+    Synced(Box<Engine>),
+    Free(Box<FreeFlightEngine>),
+}
+
+/// Work counters common to both engines.
+#[derive(Clone, Copy, Default)]
+struct Work {
+    substeps: u64,
+    /// Escapes (synchronised engine) or cell crossings (free flight).
+    escapes: u64,
+    pair_tests: u64,
+}
+
+impl AnyEngine {
+    fn new(opts: &EngineBenchOptions, config: EngineConfig) -> Self {
+        match opts.engine {
+            EngineKind::Synced => Self::Synced(Box::new(Engine::new(config))),
+            EngineKind::FreeFlight => Self::Free(Box::new(match opts.cell_width {
+                Some(w) => FreeFlightEngine::with_cell_width(config, w),
+                None => FreeFlightEngine::new(config),
+            })),
+        }
+    }
+
+    fn advance(&mut self, s: &mut State, h: f64) -> Result<(), EngineError> {
+        match self {
+            Self::Synced(e) => e.advance(s, h),
+            Self::Free(e) => e.advance(s, h),
+        }
+    }
+
+    fn work(&self) -> Work {
+        match self {
+            Self::Synced(e) => Work {
+                substeps: e.stats.substeps,
+                escapes: e.stats.escapes,
+                pair_tests: e.stats.pair_tests,
+            },
+            Self::Free(e) => Work {
+                substeps: e.stats.calls,
+                escapes: e.stats.crossings,
+                pair_tests: e.stats.pair_tests,
+            },
+        }
+    }
+}
+
 /// One benchmark measurement.
 #[derive(Clone, Debug, Serialize)]
 pub struct EngineBenchRow {
     pub n: usize,
     pub mode: &'static str,
+    pub engine: EngineKind,
+    /// Cell side of the free-flight engine (diameters).
+    pub cell_width: Option<f64>,
     pub threads: usize,
     pub collisions: u64,
     pub us_per_collision: f64,
@@ -34,7 +110,9 @@ pub struct EngineBenchRow {
     /// Engine plus the CPU kick and COM reset (kicked mode).
     pub ns_per_particle_step_with_kick: Option<f64>,
     pub steps: u64,
+    /// Substeps (synchronised engine) or calls (free flight).
     pub substeps: u64,
+    /// Escapes (synchronised engine) or cell crossings (free flight).
     pub escapes: u64,
     pub pair_tests_per_collision: f64,
     pub temperature: f64,
@@ -52,6 +130,9 @@ pub struct EngineBenchOptions {
     /// Work to do: collisions (elastic) or particle-steps (kicked).
     pub work: f64,
     pub seed: u64,
+    pub engine: EngineKind,
+    /// Cell side of the free-flight engine; `None`: its default.
+    pub cell_width: Option<f64>,
 }
 
 fn start(n: usize, temperature: f64, seed: u64) -> State {
@@ -86,16 +167,16 @@ pub fn run_engine(opts: &EngineBenchOptions) -> EngineBenchRow {
 
 fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     let mut s = start(opts.n, 1.0, opts.seed);
-    let mut eng = Engine::new(EngineConfig {
+    let config = EngineConfig {
         threads: opts.threads,
         ..Default::default()
-    });
+    };
+    let mut eng = AnyEngine::new(opts, config);
     eng.advance(&mut s, 2.0).expect("warm-up");
-    let before = eng.stats;
+    let before = eng.work();
     let c0 = s.collisions;
     let target = opts.work as u64;
-    // Steps of ~0.2 collisions per particle; the engine cuts them into its own substeps.
-    let chunk = 0.4 / omega_maxwell(DENSITY, 1.0);
+    let chunk = elastic_chunk(opts.engine) / omega_maxwell(DENSITY, 1.0);
     let t = Instant::now();
     while s.collisions - c0 < target {
         eng.advance(&mut s, chunk).expect("elastic run");
@@ -105,20 +186,27 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     EngineBenchRow {
         n: opts.n,
         mode: "elastic",
+        engine: opts.engine,
+        cell_width: cell_width(opts),
         threads: opts.threads,
         collisions,
         us_per_collision: wall * 1e6 / collisions as f64,
         ns_per_particle_step: None,
         ns_per_particle_step_with_kick: None,
         steps: 0,
-        substeps: eng.stats.substeps - before.substeps,
-        escapes: eng.stats.escapes - before.escapes,
-        pair_tests_per_collision: (eng.stats.pair_tests - before.pair_tests) as f64
+        substeps: eng.work().substeps - before.substeps,
+        escapes: eng.work().escapes - before.escapes,
+        pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions as f64,
         temperature: s.temperature(),
         kick_dt: None,
         wall_s: wall,
     }
+}
+
+fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
+    (opts.engine == EngineKind::FreeFlight)
+        .then(|| opts.cell_width.unwrap_or(crate::engine::DEFAULT_CELL_WIDTH))
 }
 
 fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
@@ -130,20 +218,21 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let r = 12.0 * (1.0 - e * e) / 3.0 * omega_maxwell(DENSITY, temperature) * temperature;
     let amplitude = (r * dt).sqrt();
     let mut s = start(opts.n, temperature, opts.seed);
-    let mut eng = Engine::new(EngineConfig {
+    let config = EngineConfig {
         restitution: e,
         threads: opts.threads,
         min_cell_width: std::env::var("MCW")
             .map(|x| x.parse().unwrap())
             .unwrap_or(2.0),
         ..Default::default()
-    });
+    };
+    let mut eng = AnyEngine::new(opts, config);
     for step in 0..10 {
         kick_uniform(&mut s, opts.seed, step, amplitude);
         eng.advance(&mut s, dt).expect("warm-up");
     }
     let steps = ((opts.work / opts.n as f64).ceil() as u64).max(5);
-    let before = eng.stats;
+    let before = eng.work();
     let c0 = s.collisions;
     let (mut t_engine, mut t_kick) = (0.0, 0.0);
     for step in 10..10 + steps {
@@ -159,15 +248,17 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     EngineBenchRow {
         n: opts.n,
         mode: "kicked",
+        engine: opts.engine,
+        cell_width: cell_width(opts),
         threads: opts.threads,
         collisions,
         us_per_collision: t_engine * 1e6 / collisions.max(1) as f64,
         ns_per_particle_step: Some(t_engine * 1e9 / particle_steps),
         ns_per_particle_step_with_kick: Some((t_engine + t_kick) * 1e9 / particle_steps),
         steps,
-        substeps: eng.stats.substeps - before.substeps,
-        escapes: eng.stats.escapes - before.escapes,
-        pair_tests_per_collision: (eng.stats.pair_tests - before.pair_tests) as f64
+        substeps: eng.work().substeps - before.substeps,
+        escapes: eng.work().escapes - before.escapes,
+        pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions.max(1) as f64,
         temperature: s.temperature(),
         kick_dt: Some(dt),

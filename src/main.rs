@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use granular::bench::{EngineBenchOptions, run_engine};
+use granular::bench::{EngineBenchOptions, EngineKind, run_engine};
 use granular::run::{Control, RunOptions, run_scene};
 use granular::scene::Scene;
 use granular::stages::Backend;
@@ -114,6 +114,14 @@ struct EngineBenchArgs {
     /// Work per measurement: collisions (elastic) or particle-steps (kicked).
     #[arg(long, default_value_t = 2e6)]
     work: f64,
+    /// Engines (comma-separated): `synced` (substeps, the thermostat's engine) and/or
+    /// `free-flight` (asynchronous cell crossings, for unheated runs). Default: the one each
+    /// mode uses in the study (free-flight for elastic, synced for kicked).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    engine: Vec<EngineKind>,
+    /// Cell sides of the free-flight engine in diameters (comma-separated); default its own.
+    #[arg(long, value_delimiter = ',')]
+    cell_width: Vec<f64>,
     /// Print JSON lines only.
     #[arg(long)]
     json: bool,
@@ -257,27 +265,56 @@ fn bench_stages(args: &StagesBenchArgs) -> anyhow::Result<()> {
 }
 
 fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
+    let engines = if args.engine.is_empty() {
+        vec![if args.kick_dt.is_some() {
+            EngineKind::Synced
+        } else {
+            EngineKind::FreeFlight
+        }]
+    } else {
+        args.engine.clone()
+    };
+    let widths: Vec<Option<f64>> = if args.cell_width.is_empty() {
+        vec![None]
+    } else {
+        args.cell_width.iter().map(|&w| Some(w)).collect()
+    };
     for &n in &args.n {
-        for &threads in &args.threads {
-            let row = run_engine(&EngineBenchOptions {
-                n,
-                threads,
-                kick_dt: args.kick_dt,
-                work: args.work,
-                seed: 1,
-            });
-            println!("{}", serde_json::to_string(&row)?);
-            if !args.json {
-                eprintln!(
-                    "n={} mode={} threads={}: {:.2} us/collision{}",
-                    row.n,
-                    row.mode,
-                    row.threads,
-                    row.us_per_collision,
-                    row.ns_per_particle_step
-                        .map(|x| format!(", {x:.1} ns/particle-step"))
-                        .unwrap_or_default()
-                );
+        for &engine in &engines {
+            let (threads, widths) = match engine {
+                // The free-flight engine is sequential and the synced one has no cell width.
+                EngineKind::FreeFlight => (&[1][..], &widths[..]),
+                EngineKind::Synced => (&args.threads[..], &[None][..]),
+            };
+            for &threads in threads {
+                for &cell_width in widths {
+                    let row = run_engine(&EngineBenchOptions {
+                        n,
+                        threads,
+                        kick_dt: args.kick_dt,
+                        work: args.work,
+                        seed: 1,
+                        engine,
+                        cell_width,
+                    });
+                    println!("{}", serde_json::to_string(&row)?);
+                    if !args.json {
+                        eprintln!(
+                            "n={} mode={} engine={:?} threads={}{}: {:.2} us/collision{}",
+                            row.n,
+                            row.mode,
+                            row.engine,
+                            row.threads,
+                            row.cell_width
+                                .map(|w| format!(" cell={w}"))
+                                .unwrap_or_default(),
+                            row.us_per_collision,
+                            row.ns_per_particle_step
+                                .map(|x| format!(", {x:.1} ns/particle-step"))
+                                .unwrap_or_default()
+                        );
+                    }
+                }
             }
         }
     }

@@ -9,7 +9,7 @@
 //!   reference's and the collision sequence is the same bit for bit ([`super::predict`]).
 //! - Each particle stores its best collision candidate (partner, partner's collision counter at
 //!   prediction) and its next cell crossing; its one pending event, the earlier of the two, sits
-//!   in a binary heap and is invalidated lazily by a per-particle sequence number.
+//!   in a calendar queue ([`super::calendar`]) and is invalidated lazily by a per-particle sequence number.
 //! - On a crossing only the 9 cells of the newly entered layer are scanned and compared with the
 //!   stored candidate, after checking that the candidate's partner has not collided since (if it
 //!   has, a full 27-cell prediction). After a collision both particles get a full prediction.
@@ -25,8 +25,8 @@
 //! ones. Boxes too small for [`MIN_DIMS`] cells of side `cell_width` fall back to [`Engine`].
 
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
+use super::calendar::{Calendar, Timed};
 use super::predict::{pair_time, stream};
 use super::{CollisionRecord, Engine, EngineConfig, EngineError};
 use crate::collision::collide;
@@ -44,6 +44,9 @@ pub const DEFAULT_CELL_WIDTH: f64 = 1.2;
 /// nearest image that [`pair_time`] picks is a tie; from 5 on it is unique.
 pub const MIN_DIMS: usize = 5;
 
+/// Mean events per calendar bucket (the queue's width is this over the expected event rate).
+const QUEUE_EVENTS_PER_BUCKET: f64 = 2.0;
+
 /// Cells per particle at most (memory of the list heads at low density: 4 bytes a cell).
 const MAX_CELLS_PER_PARTICLE: usize = 64;
 
@@ -56,14 +59,13 @@ struct Particle {
     vel: Vec3,
     /// Local time: the particle is at `pos + vel (t' - t)` at time t'.
     t: f64,
-    /// Collisions of this particle in this call: a candidate is valid while it is unchanged.
-    count: u32,
     /// Next particle of the same cell, or [`NONE`].
     next: u32,
 }
 
 /// Event bookkeeping of a particle.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 struct Book {
     /// Best collision candidate: time (infinite if none before the call's end), partner and the
     /// partner's `count` at prediction.
@@ -73,7 +75,7 @@ struct Book {
     /// Next cell crossing: time and code `2 axis + (1 if towards +)`.
     cross_t: f64,
     cross: u8,
-    /// Bumped whenever a new event is scheduled: heap entries with an older value are stale.
+    /// Bumped whenever a new event is scheduled: queue entries with an older value are stale.
     seq: u32,
     /// Previous particle of the same cell, or [`NONE`].
     prev: u32,
@@ -99,12 +101,27 @@ impl Default for Book {
     }
 }
 
-/// A heap entry: the pending event of `owner` at `time`, valid while `seq` matches.
-#[derive(Clone, Copy, Debug)]
+/// A particle and its bookkeeping: two adjacent cache lines (fetched as a pair).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(128))]
+struct Slot {
+    p: Particle,
+    b: Book,
+}
+
+/// A queue entry: the pending event of `owner` at `time`, valid while `seq` matches.
+#[derive(Clone, Copy, Debug, Default)]
 struct Entry {
     time: f64,
     owner: u32,
     seq: u32,
+}
+
+impl Timed for Entry {
+    #[inline(always)]
+    fn time(&self) -> f64 {
+        self.time
+    }
 }
 
 impl PartialEq for Entry {
@@ -154,11 +171,13 @@ pub struct FreeFlightEngine {
     pub stats: FreeFlightStats,
     /// Every collision (time, ids) when `config.record_collisions`.
     pub log: Vec<CollisionRecord>,
-    parts: Vec<Particle>,
-    books: Vec<Book>,
+    slots: Vec<Slot>,
+    /// Collisions of each slot in this call: a candidate is valid while its partner's is
+    /// unchanged. Apart from the slots (4 bytes a particle), so the checks hit the cache.
+    count: Vec<u32>,
     ids: Vec<u32>,
     head: Vec<u32>,
-    heap: BinaryHeap<Entry>,
+    queue: Calendar<Entry>,
     keys: Vec<u64>,
     dims: usize,
     width: f64,
@@ -183,11 +202,11 @@ impl FreeFlightEngine {
             cell_width,
             stats: FreeFlightStats::default(),
             log: Vec::new(),
-            parts: Vec::new(),
-            books: Vec::new(),
+            slots: Vec::new(),
+            count: Vec::new(),
             ids: Vec::new(),
             head: Vec::new(),
-            heap: BinaryHeap::new(),
+            queue: Calendar::default(),
             keys: Vec::new(),
             dims: 0,
             width: 0.0,
@@ -299,56 +318,59 @@ impl FreeFlightEngine {
         }
         self.keys.sort_unstable();
         let t0 = state.time;
-        self.parts.clear();
-        self.books.clear();
+        self.slots.clear();
         self.ids.clear();
+        self.count.clear();
+        self.count.resize(n, 0);
         for &key in &self.keys {
             let o = (key & 0xffff_ffff) as usize;
             let pos = state.pos[o];
-            self.parts.push(Particle {
-                pos,
-                vel: state.vel[o],
-                t: t0,
-                count: 0,
-                next: NONE,
-            });
             let k = pos.map(|x| self.cell_coord(x));
-            self.books.push(Book {
-                k,
-                c: k.map(|x| x.rem_euclid(d) as u32),
-                ..Default::default()
+            self.slots.push(Slot {
+                p: Particle {
+                    pos,
+                    vel: state.vel[o],
+                    t: t0,
+                    next: NONE,
+                },
+                b: Book {
+                    k,
+                    c: k.map(|x| x.rem_euclid(d) as u32),
+                    ..Default::default()
+                },
             });
             self.ids.push(state.id[o]);
         }
         for s in (0..n).rev() {
-            self.insert(s, self.flat(self.books[s].c));
+            self.insert(s, self.flat(self.slots[s].b.c));
         }
-        let mut entries = std::mem::take(&mut self.heap).into_vec();
-        entries.clear();
+        // Buckets of about QUEUE_EVENTS_PER_BUCKET events: the event rate is N times the
+        // crossing rate 3 <|v_x|> / w plus the collision rate, with <|v_x|> = sqrt(2 T / pi).
+        let temperature = state.temperature();
+        let rate = n as f64
+            * (3.0 * (2.0 * temperature / std::f64::consts::PI).sqrt() / self.width
+                + omega_maxwell(state.density(), temperature));
+        let width = if rate > 0.0 {
+            QUEUE_EVENTS_PER_BUCKET / rate
+        } else {
+            1.0
+        };
+        self.queue.reset(t0, width, n);
         for s in 0..n {
             self.predict_full(&state.bbox, s, t0);
             self.crossing(s, t0);
-            let b = &self.books[s];
-            let t = b.cand_t.min(b.cross_t);
-            if t < self.t_final {
-                entries.push(Entry {
-                    time: t,
-                    owner: s as u32,
-                    seq: 0,
-                });
-            }
+            self.schedule(s);
         }
-        self.heap = BinaryHeap::from(entries);
     }
 
     /// Put slot `s` at the head of cell `cell`'s list.
     #[inline(always)]
     fn insert(&mut self, s: usize, cell: usize) {
         let h = self.head[cell];
-        self.parts[s].next = h;
-        self.books[s].prev = NONE;
+        self.slots[s].p.next = h;
+        self.slots[s].b.prev = NONE;
         if h != NONE {
-            self.books[h as usize].prev = s as u32;
+            self.slots[h as usize].b.prev = s as u32;
         }
         self.head[cell] = s as u32;
     }
@@ -356,14 +378,14 @@ impl FreeFlightEngine {
     /// Take slot `s` out of cell `cell`'s list.
     #[inline(always)]
     fn remove(&mut self, s: usize, cell: usize) {
-        let (prev, next) = (self.books[s].prev, self.parts[s].next);
+        let (prev, next) = (self.slots[s].b.prev, self.slots[s].p.next);
         if prev == NONE {
             self.head[cell] = next;
         } else {
-            self.parts[prev as usize].next = next;
+            self.slots[prev as usize].p.next = next;
         }
         if next != NONE {
-            self.books[next as usize].prev = prev;
+            self.slots[next as usize].b.prev = prev;
         }
     }
 
@@ -379,7 +401,7 @@ impl FreeFlightEngine {
         best: &mut (f64, u32),
     ) -> u64 {
         let d = self.dims;
-        let pi = self.parts[i];
+        let pi = self.slots[i].p;
         let mut tests = 0;
         for &z in zs {
             for &y in ys {
@@ -387,7 +409,7 @@ impl FreeFlightEngine {
                 for &x in xs {
                     let mut k = self.head[row + x as usize];
                     while k != NONE {
-                        let pk = &self.parts[k as usize];
+                        let pk = &self.slots[k as usize].p;
                         if k as usize != i {
                             tests += 1;
                             if let Some(tc) = pair_time(
@@ -421,20 +443,21 @@ impl FreeFlightEngine {
     /// Store a candidate found by a scan (`NONE` partner: no contact before the call's end).
     #[inline(always)]
     fn set_candidate(&mut self, i: usize, (t, p): (f64, u32)) {
-        let b = &mut self.books[i];
+        let count = if p == NONE { 0 } else { self.count[p as usize] };
+        let b = &mut self.slots[i].b;
         if p == NONE {
             b.cand_t = f64::INFINITY;
             b.cand_p = NONE;
         } else {
             b.cand_t = t;
             b.cand_p = p;
-            b.cand_c = self.parts[p as usize].count;
+            b.cand_c = count;
         }
     }
 
     /// Full 27-cell prediction of `i`'s collision candidate from `now`.
     fn predict_full(&mut self, bbox: &PeriodicBox, i: usize, now: f64) {
-        let c = self.books[i].c;
+        let c = self.slots[i].b.c;
         let (xs, ys, zs) = (self.around(c[0]), self.around(c[1]), self.around(c[2]));
         let mut best = (self.t_final, NONE);
         self.stats.pair_tests += self.scan(bbox, i, now, [&xs, &ys, &zs], &mut best);
@@ -445,8 +468,7 @@ impl FreeFlightEngine {
     /// `i`'s next cell crossing from its present trajectory, not before `now`.
     #[inline(always)]
     fn crossing(&mut self, i: usize, now: f64) {
-        let p = &self.parts[i];
-        let b = &mut self.books[i];
+        let Slot { p, b } = &mut self.slots[i];
         let w = self.width;
         let (mut best, mut code) = (f64::INFINITY, 0u8);
         for a in 0..3 {
@@ -469,14 +491,14 @@ impl FreeFlightEngine {
     }
 
     /// Schedule `i`'s pending event (the earlier of candidate and crossing) if it falls
-    /// before the call's end; older heap entries of `i` become stale either way.
+    /// before the call's end; older queue entries of `i` become stale either way.
     #[inline(always)]
     fn schedule(&mut self, i: usize) {
-        let b = &mut self.books[i];
+        let b = &mut self.slots[i].b;
         b.seq = b.seq.wrapping_add(1);
         let time = b.cand_t.min(b.cross_t);
         if time < self.t_final {
-            self.heap.push(Entry {
+            self.queue.push(Entry {
                 time,
                 owner: i as u32,
                 seq: b.seq,
@@ -488,7 +510,7 @@ impl FreeFlightEngine {
     /// 9 cells of the newly entered layer if the stored candidate is still valid, else all 27.
     fn cross(&mut self, bbox: &PeriodicBox, i: usize, now: f64) {
         self.stats.crossings += 1;
-        let b = self.books[i];
+        let b = self.slots[i].b;
         let (axis, up) = ((b.cross >> 1) as usize, b.cross & 1 == 1);
         self.remove(i, self.flat(b.c));
         let d = self.dims as u32;
@@ -500,10 +522,10 @@ impl FreeFlightEngine {
             nb.k[axis] -= 1;
             nb.c[axis] = if b.c[axis] == 0 { d - 1 } else { b.c[axis] - 1 };
         }
-        self.books[i].k = nb.k;
-        self.books[i].c = nb.c;
+        self.slots[i].b.k = nb.k;
+        self.slots[i].b.c = nb.c;
         self.insert(i, self.flat(nb.c));
-        let valid = b.cand_p == NONE || self.parts[b.cand_p as usize].count == b.cand_c;
+        let valid = b.cand_p == NONE || self.count[b.cand_p as usize] == b.cand_c;
         if valid {
             let mut layer = [
                 self.around(nb.c[0]),
@@ -541,9 +563,9 @@ impl FreeFlightEngine {
         let bbox = state.bbox;
         let e = self.config.restitution;
         let mut collisions = 0u64;
-        while let Some(ev) = self.heap.pop() {
+        while let Some(ev) = self.queue.pop() {
             let i = ev.owner as usize;
-            let b = self.books[i];
+            let b = self.slots[i].b;
             if b.seq != ev.seq {
                 self.stats.stale_events += 1;
                 continue;
@@ -554,19 +576,20 @@ impl FreeFlightEngine {
                 continue;
             }
             let j = b.cand_p as usize;
-            if self.parts[j].count != b.cand_c {
+            if self.count[j] != b.cand_c {
                 self.stats.stale_events += 1;
                 self.predict_full(&bbox, i, now);
                 self.schedule(i);
                 continue;
             }
-            let (pi, pj) = pair_mut(&mut self.parts, i, j);
+            let (si, sj) = pair_mut(&mut self.slots, i, j);
+            let (pi, pj) = (&mut si.p, &mut sj.p);
             stream(&mut pi.pos, pi.vel, &mut pi.t, now);
             stream(&mut pj.pos, pj.vel, &mut pj.t, now);
             let dr = bbox.min_image(sub(pi.pos, pj.pos));
             state.energy_dissipated += collide(&mut pi.vel, &mut pj.vel, dr, e);
-            pi.count = pi.count.wrapping_add(1);
-            pj.count = pj.count.wrapping_add(1);
+            self.count[i] = self.count[i].wrapping_add(1);
+            self.count[j] = self.count[j].wrapping_add(1);
             state.collisions += 1;
             collisions += 1;
             self.stats.collisions += 1;
@@ -599,16 +622,15 @@ impl FreeFlightEngine {
     /// and clear the cell heads for the next call.
     fn write_back(&mut self, state: &mut State, t: f64) {
         let bbox = state.bbox;
-        for (s, p) in self.parts.iter().enumerate() {
+        for (s, Slot { p, .. }) in self.slots.iter().enumerate() {
             state.pos[s] = bbox.wrap(axpy(p.pos, p.vel, t - p.t));
             state.vel[s] = p.vel;
             state.id[s] = self.ids[s];
         }
-        for b in &self.books {
-            let c = self.flat(b.c);
+        for k in 0..self.slots.len() {
+            let c = self.flat(self.slots[k].b.c);
             self.head[c] = NONE;
         }
-        self.heap.clear();
         state.time = t;
     }
 }

@@ -14,6 +14,7 @@
 //!
 //! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
 
+mod calendar;
 pub mod cells;
 mod events;
 mod free_flight;
