@@ -64,7 +64,7 @@ impl<E: Timed> Calendar<E> {
     pub fn reset(&mut self, origin: f64, width: f64, buckets: usize) {
         let nb = buckets.next_power_of_two().max(16);
         if self.ring.len() != nb {
-            self.ring.clear();
+            super::huge::reserve_huge(&mut self.ring, nb);
             self.ring.resize(nb, RingSlot::default());
         }
         self.counts.clear();
@@ -100,6 +100,28 @@ impl<E: Timed> Calendar<E> {
         } else {
             self.spill.push(e);
         }
+    }
+
+    /// Calls `f` on a few of the entries due soonest (for prefetching): the top of the bucket
+    /// being served and the entries of the next bucket's slot. No order is promised.
+    #[inline(always)]
+    pub fn for_each_upcoming(&self, mut f: impl FnMut(&E)) {
+        let near = self.near.as_slice();
+        for e in &near[..near.len().min(3)] {
+            f(e);
+        }
+        let slot = ((self.cur + 1) & self.mask) as usize;
+        if let Some(&c) = self.counts.get(slot) {
+            for e in &self.ring[slot].e[..c as usize] {
+                f(e);
+            }
+        }
+    }
+
+    /// The earliest entry of the bucket being served, if any (for prefetching).
+    #[inline(always)]
+    pub fn peek_near(&self) -> Option<&E> {
+        self.near.peek()
     }
 
     /// The earliest entry, removed.

@@ -18,6 +18,7 @@ mod calendar;
 pub mod cells;
 mod events;
 mod free_flight;
+mod huge;
 pub mod predict;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};

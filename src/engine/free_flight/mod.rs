@@ -26,19 +26,23 @@
 
 use std::cmp::Ordering;
 
+mod dynamics;
+
 use super::calendar::{Calendar, Timed};
-use super::predict::{pair_time, stream};
+use super::huge::reserve_huge;
 use super::{CollisionRecord, Engine, EngineConfig, EngineError};
-use crate::collision::collide;
-use crate::geometry::{PeriodicBox, Vec3, axpy, sub};
+use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use crate::theory::omega_maxwell;
 
 /// Marks "no particle" in the cell lists and candidates.
 const NONE: u32 = u32::MAX;
 
-/// Default cell side (diameters). Measured with `granular bench engine` at n = 0.02: see README.
-pub const DEFAULT_CELL_WIDTH: f64 = 1.2;
+/// Default cell side (diameters). Measured at N = 1e5, n = 0.02, T = 1 (`granular bench engine
+/// --engine free-flight --cell-width ...`, us per collision): 1.2: 16.8, 1.5: 12.5, 1.6: 10.3,
+/// 2.0: 9.4, 2.4: 9.4, 2.8: 9.9, 3.0: 11.2. Narrow cells mean more crossings (32.9 / w per
+/// collision), wide ones more candidates per layer (9 n w^3); 2 is the flat minimum's start.
+pub const DEFAULT_CELL_WIDTH: f64 = 2.0;
 
 /// Fewest cells per side. With 4 a neighbour pair may sit exactly L/2 apart per axis, where the
 /// nearest image that [`pair_time`] picks is a tie; from 5 on it is unique.
@@ -308,7 +312,7 @@ impl FreeFlightEngine {
         let d = self.dims as i32;
         let ncells = self.dims * self.dims * self.dims;
         if self.head.len() != ncells {
-            self.head.clear();
+            reserve_huge(&mut self.head, ncells);
             self.head.resize(ncells, NONE);
         }
         self.keys.clear();
@@ -318,7 +322,7 @@ impl FreeFlightEngine {
         }
         self.keys.sort_unstable();
         let t0 = state.time;
-        self.slots.clear();
+        reserve_huge(&mut self.slots, n);
         self.ids.clear();
         self.count.clear();
         self.count.resize(n, 0);
@@ -389,235 +393,6 @@ impl FreeFlightEngine {
         }
     }
 
-    /// Earliest contact of `i` with the particles of the cells `xs x ys x zs` (wrapped
-    /// coordinates) strictly before `*best_t`, from the moment `now`; returns the pair tests.
-    #[inline(always)]
-    fn scan(
-        &self,
-        bbox: &PeriodicBox,
-        i: usize,
-        now: f64,
-        [xs, ys, zs]: [&[u32]; 3],
-        best: &mut (f64, u32),
-    ) -> u64 {
-        let d = self.dims;
-        let pi = self.slots[i].p;
-        let mut tests = 0;
-        for &z in zs {
-            for &y in ys {
-                let row = (z as usize * d + y as usize) * d;
-                for &x in xs {
-                    let mut k = self.head[row + x as usize];
-                    while k != NONE {
-                        let pk = &self.slots[k as usize].p;
-                        if k as usize != i {
-                            tests += 1;
-                            if let Some(tc) = pair_time(
-                                bbox, pi.pos, pi.vel, pi.t, pk.pos, pk.vel, pk.t, now, best.0,
-                            ) {
-                                let tc = tc.max(now);
-                                if tc < best.0 {
-                                    *best = (tc, k);
-                                }
-                            }
-                        }
-                        k = pk.next;
-                    }
-                }
-            }
-        }
-        tests
-    }
-
-    /// The wrapped coordinates `c - 1, c, c + 1` along one axis.
-    #[inline(always)]
-    fn around(&self, c: u32) -> [u32; 3] {
-        let d = self.dims as u32;
-        [
-            if c == 0 { d - 1 } else { c - 1 },
-            c,
-            if c + 1 == d { 0 } else { c + 1 },
-        ]
-    }
-
-    /// Store a candidate found by a scan (`NONE` partner: no contact before the call's end).
-    #[inline(always)]
-    fn set_candidate(&mut self, i: usize, (t, p): (f64, u32)) {
-        let count = if p == NONE { 0 } else { self.count[p as usize] };
-        let b = &mut self.slots[i].b;
-        if p == NONE {
-            b.cand_t = f64::INFINITY;
-            b.cand_p = NONE;
-        } else {
-            b.cand_t = t;
-            b.cand_p = p;
-            b.cand_c = count;
-        }
-    }
-
-    /// Full 27-cell prediction of `i`'s collision candidate from `now`.
-    fn predict_full(&mut self, bbox: &PeriodicBox, i: usize, now: f64) {
-        let c = self.slots[i].b.c;
-        let (xs, ys, zs) = (self.around(c[0]), self.around(c[1]), self.around(c[2]));
-        let mut best = (self.t_final, NONE);
-        self.stats.pair_tests += self.scan(bbox, i, now, [&xs, &ys, &zs], &mut best);
-        self.stats.full_predictions += 1;
-        self.set_candidate(i, best);
-    }
-
-    /// `i`'s next cell crossing from its present trajectory, not before `now`.
-    #[inline(always)]
-    fn crossing(&mut self, i: usize, now: f64) {
-        let Slot { p, b } = &mut self.slots[i];
-        let w = self.width;
-        let (mut best, mut code) = (f64::INFINITY, 0u8);
-        for a in 0..3 {
-            let v = p.vel[a];
-            let (face, c) = if v > 0.0 {
-                ((b.k[a] + 1) as f64 * w, 2 * a as u8 + 1)
-            } else if v < 0.0 {
-                (b.k[a] as f64 * w, 2 * a as u8)
-            } else {
-                continue;
-            };
-            let t = p.t + (face - p.pos[a]) / v;
-            if t < best {
-                best = t;
-                code = c;
-            }
-        }
-        b.cross_t = best.max(now);
-        b.cross = code;
-    }
-
-    /// Schedule `i`'s pending event (the earlier of candidate and crossing) if it falls
-    /// before the call's end; older queue entries of `i` become stale either way.
-    #[inline(always)]
-    fn schedule(&mut self, i: usize) {
-        let b = &mut self.slots[i].b;
-        b.seq = b.seq.wrapping_add(1);
-        let time = b.cand_t.min(b.cross_t);
-        if time < self.t_final {
-            self.queue.push(Entry {
-                time,
-                owner: i as u32,
-                seq: b.seq,
-            });
-        }
-    }
-
-    /// Move `i` across the face of its pending crossing at `now` and update its candidate: the
-    /// 9 cells of the newly entered layer if the stored candidate is still valid, else all 27.
-    fn cross(&mut self, bbox: &PeriodicBox, i: usize, now: f64) {
-        self.stats.crossings += 1;
-        let b = self.slots[i].b;
-        let (axis, up) = ((b.cross >> 1) as usize, b.cross & 1 == 1);
-        self.remove(i, self.flat(b.c));
-        let d = self.dims as u32;
-        let mut nb = b;
-        if up {
-            nb.k[axis] += 1;
-            nb.c[axis] = if b.c[axis] + 1 == d { 0 } else { b.c[axis] + 1 };
-        } else {
-            nb.k[axis] -= 1;
-            nb.c[axis] = if b.c[axis] == 0 { d - 1 } else { b.c[axis] - 1 };
-        }
-        self.slots[i].b.k = nb.k;
-        self.slots[i].b.c = nb.c;
-        self.insert(i, self.flat(nb.c));
-        let valid = b.cand_p == NONE || self.count[b.cand_p as usize] == b.cand_c;
-        if valid {
-            let mut layer = [
-                self.around(nb.c[0]),
-                self.around(nb.c[1]),
-                self.around(nb.c[2]),
-            ];
-            let ahead = if up { 2 } else { 0 };
-            layer[axis] = [layer[axis][ahead]; 3];
-            let mut best = if b.cand_p == NONE {
-                (self.t_final, NONE)
-            } else {
-                (b.cand_t, b.cand_p)
-            };
-            let cells = [0, 1, 2].map(|a| {
-                if a == axis {
-                    &layer[a][..1]
-                } else {
-                    &layer[a][..]
-                }
-            });
-            self.stats.pair_tests += self.scan(bbox, i, now, cells, &mut best);
-            if best.1 != b.cand_p {
-                self.set_candidate(i, best);
-            }
-        } else {
-            self.stats.stale_events += 1;
-            self.predict_full(bbox, i, now);
-        }
-        self.crossing(i, now);
-        self.schedule(i);
-    }
-
-    /// Process the events in time order up to the call's end.
-    fn run(&mut self, state: &mut State, limit: u64) -> Result<(), EngineError> {
-        let bbox = state.bbox;
-        let e = self.config.restitution;
-        let mut collisions = 0u64;
-        while let Some(ev) = self.queue.pop() {
-            let i = ev.owner as usize;
-            let b = self.slots[i].b;
-            if b.seq != ev.seq {
-                self.stats.stale_events += 1;
-                continue;
-            }
-            let now = ev.time;
-            if b.cand_t > b.cross_t {
-                self.cross(&bbox, i, now);
-                continue;
-            }
-            let j = b.cand_p as usize;
-            if self.count[j] != b.cand_c {
-                self.stats.stale_events += 1;
-                self.predict_full(&bbox, i, now);
-                self.schedule(i);
-                continue;
-            }
-            let (si, sj) = pair_mut(&mut self.slots, i, j);
-            let (pi, pj) = (&mut si.p, &mut sj.p);
-            stream(&mut pi.pos, pi.vel, &mut pi.t, now);
-            stream(&mut pj.pos, pj.vel, &mut pj.t, now);
-            let dr = bbox.min_image(sub(pi.pos, pj.pos));
-            state.energy_dissipated += collide(&mut pi.vel, &mut pj.vel, dr, e);
-            self.count[i] = self.count[i].wrapping_add(1);
-            self.count[j] = self.count[j].wrapping_add(1);
-            state.collisions += 1;
-            collisions += 1;
-            self.stats.collisions += 1;
-            if self.config.record_collisions {
-                let (a, c) = (self.ids[i], self.ids[j]);
-                self.log.push(CollisionRecord {
-                    time: now,
-                    ids: (a.min(c), a.max(c)),
-                });
-            }
-            if collisions > limit {
-                return Err(EngineError::InelasticCollapse {
-                    time: now,
-                    collisions,
-                    n: state.len(),
-                    substep: self.t_final - state.time,
-                    limit: self.config.collapse_limit,
-                });
-            }
-            for s in [i, j] {
-                self.predict_full(&bbox, s, now);
-                self.crossing(s, now);
-                self.schedule(s);
-            }
-        }
-        Ok(())
-    }
-
     /// Stream every particle to `t`, wrap, copy back into the state (slots in cell order),
     /// and clear the cell heads for the next call.
     fn write_back(&mut self, state: &mut State, t: f64) {
@@ -645,4 +420,34 @@ fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
         let (a, b) = v.split_at_mut(i);
         (&mut b[0], &mut a[j])
     }
+}
+
+/// Hint the CPU to load the cache line holding `x` (no effect on the result).
+#[inline(always)]
+fn prefetch_line<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults.
+    unsafe {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        _mm_prefetch::<_MM_HINT_T0>(x as *const T as *const i8);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
+/// Hint the CPU to load both cache lines of a slot (no effect on the result).
+#[inline(always)]
+fn prefetch(slot: &Slot) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = slot as *const Slot as *const i8;
+        // SAFETY: a prefetch never faults and both addresses lie inside `slot`.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.add(64));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = slot;
 }
