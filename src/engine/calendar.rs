@@ -1,7 +1,7 @@
 //! A calendar queue (Brown 1988) for the free-flight engine: O(1) push and pop on average.
 //!
 //! Time from `origin` is cut into buckets of width `width`; bucket number `q = floor((t -
-//! origin) / width)` lives in slot `q mod nb` of a ring of slots, each one cache line holding
+//! origin) / width)` lives in slot `q mod nb` of a ring of slots, each a few cache lines holding
 //! up to [`SLOT_ENTRIES`] entries (a push touches one line and a byte of the counts, which stay
 //! in cache; entries that find their slot full go to a binary heap, `spill`). The bucket being
 //! served, `cur`, is a small binary heap, `near`: a push with `q <= cur` goes there, and when it
@@ -12,15 +12,17 @@
 
 use std::collections::BinaryHeap;
 
-/// Entries per ring slot: 4 entries of 16 bytes fill one cache line.
-pub const SLOT_ENTRIES: usize = 4;
+/// Entries per ring slot (16 bytes each: 4 cache lines). The free-flight engine sizes buckets
+/// for 8 events on average, so a full slot (Poisson tail) is rare. Measured at N = 1e4..5e5:
+/// 4 entries / 2 per bucket, 8 / 4 and 16 / 8 are within 5% of each other (16 / 8 was best).
+pub const SLOT_ENTRIES: usize = 16;
 
 /// What the queue holds: anything ordered like a reversed-time heap entry with a time.
 pub trait Timed: Ord + Copy + Default {
     fn time(&self) -> f64;
 }
 
-/// One ring slot: one cache line for 16-byte entries.
+/// One ring slot, cache-line aligned.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(64))]
 struct RingSlot<E> {

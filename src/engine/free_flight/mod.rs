@@ -48,8 +48,10 @@ pub const DEFAULT_CELL_WIDTH: f64 = 2.0;
 /// nearest image that [`pair_time`] picks is a tie; from 5 on it is unique.
 pub const MIN_DIMS: usize = 5;
 
-/// Mean events per calendar bucket (the queue's width is this over the expected event rate).
-const QUEUE_EVENTS_PER_BUCKET: f64 = 2.0;
+/// Mean events per calendar bucket (the queue's width is this over the expected event rate;
+/// the ring has N / this buckets, so it spans about one event per particle). See
+/// [`super::calendar::SLOT_ENTRIES`].
+const QUEUE_EVENTS_PER_BUCKET: f64 = 8.0;
 
 /// Cells per particle at most (memory of the list heads at low density: 4 bytes a cell).
 const MAX_CELLS_PER_PARTICLE: usize = 64;
@@ -359,7 +361,8 @@ impl FreeFlightEngine {
         } else {
             1.0
         };
-        self.queue.reset(t0, width, n);
+        self.queue
+            .reset(t0, width, n / QUEUE_EVENTS_PER_BUCKET as usize);
         for s in 0..n {
             self.predict_full(&state.bbox, s, t0);
             self.crossing(s, t0);
