@@ -99,6 +99,7 @@ impl AnyEngine {
 pub struct EngineBenchRow {
     pub n: usize,
     pub mode: &'static str,
+    /// The engine measured.
     pub engine: EngineKind,
     /// Cell side of the free-flight engine (diameters).
     pub cell_width: Option<f64>,
@@ -130,6 +131,7 @@ pub struct EngineBenchOptions {
     /// Work to do: collisions (elastic) or particle-steps (kicked).
     pub work: f64,
     pub seed: u64,
+    /// The engine to measure.
     pub engine: EngineKind,
     /// Cell side of the free-flight engine; `None`: its default.
     pub cell_width: Option<f64>,

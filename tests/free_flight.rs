@@ -270,3 +270,50 @@ fn small_box_falls_back() {
     assert!(fast.log.len() > 50);
     assert_same_log("fallback", &fast.log, &reference.log);
 }
+
+/// A dense gas (packing 0.31) at e = 0.1 collapses: the guard stops the call with its error,
+/// leaving a synchronised state without overlap (the same scene as tests/stress.rs).
+#[test]
+fn inelastic_collapse_is_detected() {
+    use granular::engine::EngineError;
+    let mut s = initial_state(&InitConfig {
+        n: 1000,
+        density: 0.6,
+        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+        placement: Placement::Lattice,
+        seed: 9,
+    })
+    .unwrap();
+    let mut eng = FreeFlightEngine::new(EngineConfig {
+        restitution: 0.1,
+        ..Default::default()
+    });
+    let err = loop {
+        let h = 0.2 / omega_maxwell(0.6, s.temperature());
+        if let Err(e) = eng.advance(&mut s, h) {
+            break e;
+        }
+        assert!(s.tau() < 100.0, "no collapse by tau = 100");
+        if s.temperature() < 1e-6 {
+            s.remove_mean_velocity();
+            s.scale_velocities((1.0 / s.temperature()).sqrt());
+        }
+    };
+    assert_eq!(eng.stats.fallback_calls, 0, "the box must use cells");
+    assert!(
+        matches!(err, EngineError::InelasticCollapse { n: 1000, .. }),
+        "{err:?}"
+    );
+    let EngineError::InelasticCollapse { time, .. } = err else {
+        unreachable!()
+    };
+    assert_eq!(s.time, time, "state synchronised at the failure");
+    assert!(
+        s.min_pair_distance() > 1.0 - 1e-6,
+        "{}",
+        s.min_pair_distance()
+    );
+    for p in &s.pos {
+        assert!(p.iter().all(|&x| (0.0..s.bbox.length).contains(&x)));
+    }
+}

@@ -19,6 +19,7 @@ pub const SLOT_ENTRIES: usize = 16;
 
 /// What the queue holds: anything ordered like a reversed-time heap entry with a time.
 pub trait Timed: Ord + Copy + Default {
+    /// Absolute time of the entry (the bucket key).
     fn time(&self) -> f64;
 }
 
@@ -86,6 +87,7 @@ impl<E: Timed> Calendar<E> {
         ((t - self.origin) * self.inv_width).max(0.0) as u64
     }
 
+    /// Add an entry; its time must not precede the last one popped.
     #[inline(always)]
     pub fn push(&mut self, e: E) {
         let q = self.bucket(e.time());

@@ -155,13 +155,17 @@ impl Ord for Entry {
 /// Counters of the work done, cumulative over the engine's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FreeFlightStats {
-    /// Calls of `advance`, and those of them handed to [`Engine`] (box too small).
+    /// Calls of `advance`.
     pub calls: u64,
+    /// Calls handed to [`Engine`] (box with fewer than [`MIN_DIMS`] cells a side, or N < 2).
     pub fallback_calls: u64,
+    /// Collisions processed (fallback calls included).
     pub collisions: u64,
+    /// Cell crossings processed (about 32.9 / `cell_width` per collision at any density).
     pub crossings: u64,
     /// Popped events that were out of date, or whose partner had collided since (re-predicted).
     pub stale_events: u64,
+    /// Pair-time evaluations ([`pair_time`](super::predict::pair_time) calls).
     pub pair_tests: u64,
     /// 27-cell predictions (after collisions, stale partners, and at the start of each call).
     pub full_predictions: u64,
@@ -174,6 +178,7 @@ pub struct FreeFlightEngine {
     pub config: EngineConfig,
     /// Smallest cell side in diameters (> 1); [`DEFAULT_CELL_WIDTH`] by default.
     pub cell_width: f64,
+    /// Work counters, cumulative over the engine's life.
     pub stats: FreeFlightStats,
     /// Every collision (time, ids) when `config.record_collisions`.
     pub log: Vec<CollisionRecord>,
@@ -181,9 +186,12 @@ pub struct FreeFlightEngine {
     /// Collisions of each slot in this call: a candidate is valid while its partner's is
     /// unchanged. Apart from the slots (4 bytes a particle), so the checks hit the cache.
     count: Vec<u32>,
+    /// Permanent ids of the slots (cell order).
     ids: Vec<u32>,
+    /// First slot of each cell's list, or [`NONE`].
     head: Vec<u32>,
     queue: Calendar<Entry>,
+    /// Sort keys (cell, old slot) of the setup.
     keys: Vec<u64>,
     dims: usize,
     width: f64,
