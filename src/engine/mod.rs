@@ -14,9 +14,14 @@
 //!
 //! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
 
+mod calendar;
 pub mod cells;
 mod events;
+mod free_flight;
+mod huge;
 pub mod predict;
+
+pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 
 use std::collections::BinaryHeap;
 
