@@ -5,7 +5,7 @@
 //! 2. The switch: e < 1 and the thermostat on, counters reset (tau and t count from here).
 //! 3. Steps of dt: moments of the velocities (on sampling steps), kick, COM reset (the stages),
 //!    then the exact event-driven advance over dt. Free cooling has no kicks and takes steps of
-//!    a quarter sampling interval, rescaling velocities (after a COM reset) when T falls by 1e4.
+//!    half a sampling interval, rescaling velocities (after a COM reset) when T falls by 1e4.
 //! 4. Outputs in the task directory, each written atomically; a checkpoint at intervals and on
 //!    request, from which a resumed task continues bit for bit.
 
@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use super::files::{csv_text, num, write_atomic};
 use super::{RunContext, checkpoint};
-use crate::engine::{Engine, EngineConfig};
+use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine};
 use crate::init::initial_state;
 use crate::observables::{VelocityHistogram, maxwellian_vx};
 use crate::stages::KickParams;
@@ -102,6 +102,52 @@ pub enum Outcome {
     Interrupted,
 }
 
+/// The engine of a task: the synchronised [`Engine`] when kicks change every velocity each dt,
+/// the cell-crossing [`FreeFlightEngine`] for unheated runs (relaxation, free cooling), where
+/// predictions stay valid for many collisions. Both give the same collision sequence.
+enum Dynamics {
+    Kicked(Engine),
+    Free(FreeFlightEngine),
+}
+
+impl Dynamics {
+    fn new(heated: bool, e: f64) -> Self {
+        let config = EngineConfig {
+            restitution: e,
+            ..Default::default()
+        };
+        if heated {
+            Dynamics::Kicked(Engine::new(config))
+        } else {
+            Dynamics::Free(FreeFlightEngine::new(config))
+        }
+    }
+
+    fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        match self {
+            Dynamics::Kicked(e) => e.advance(state, h),
+            Dynamics::Free(e) => e.advance(state, h),
+        }
+    }
+
+    fn stats(&self) -> serde_json::Value {
+        match self {
+            Dynamics::Kicked(e) => serde_json::json!({
+                "engine": "synchronised",
+                "substeps": e.stats.substeps,
+                "escapes": e.stats.escapes,
+                "pair_tests": e.stats.pair_tests,
+            }),
+            Dynamics::Free(e) => serde_json::json!({
+                "engine": "free-flight",
+                "calls": e.stats.calls,
+                "crossings": e.stats.crossings,
+                "pair_tests": e.stats.pair_tests,
+            }),
+        }
+    }
+}
+
 /// The relaxed state of `seed`, from `relaxed/` if an earlier task left it, else computed
 /// (elastic, unheated, to `relaxation.tau`) and stored there.
 pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
@@ -112,10 +158,11 @@ pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
     }
     let mut state =
         initial_state(&ctx.scene.init_config(seed)).with_context(|| format!("seed {seed}"))?;
-    let mut engine = Engine::new(EngineConfig::default());
+    let mut engine = Dynamics::new(false, 1.0);
     let density = state.density();
     while state.tau() < ctx.scene.relaxation.tau {
-        let h = 0.5 / omega_maxwell(density, state.temperature());
+        // A few collisions per particle per call: the free-flight engine's set-up is then small.
+        let h = 4.0 / omega_maxwell(density, state.temperature());
         let before = state.tau();
         engine
             .advance(&mut state, h)
@@ -163,11 +210,8 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         (state, p)
     };
     let (mut stages, _) = ctx.make_stages(state.len())?;
-    let mut engine = Engine::new(EngineConfig {
-        restitution: task.e,
-        ..Default::default()
-    });
     let heated = scene.heated();
+    let mut engine = Dynamics::new(heated, task.e);
     let th = &scene.thermostat;
     let amplitude = KickParams::amplitude_for(th.r, th.dt);
     let interval = scene.sampling.interval_tau;
@@ -229,7 +273,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         let h = if heated {
             th.dt
         } else {
-            0.25 * interval / omega_maxwell(density, state.temperature())
+            0.5 * interval / omega_maxwell(density, state.temperature())
         };
         engine
             .advance(&mut state, h)
@@ -316,7 +360,7 @@ fn write_outputs(
     dir: &Path,
     state: &State,
     p: &Progress,
-    engine: &Engine,
+    engine: &Dynamics,
     backend: &str,
 ) -> Result<()> {
     let rows = p.samples.iter().map(|s| {
@@ -382,11 +426,7 @@ fn write_outputs(
         "time": p.time,
         "temperature_at_switch": p.t_switch,
         "steady": steady(&p.samples, ctx.scene.sampling.steady_from_tau),
-        "engine": {
-            "substeps": engine.stats.substeps,
-            "escapes": engine.stats.escapes,
-            "pair_tests": engine.stats.pair_tests,
-        },
+        "engine": engine.stats(),
         "wall_s": p.wall_s,
     });
     write_atomic(
