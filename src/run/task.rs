@@ -106,8 +106,8 @@ pub enum Outcome {
 /// the cell-crossing [`FreeFlightEngine`] for unheated runs (relaxation, free cooling), where
 /// predictions stay valid for many collisions. Both give the same collision sequence.
 enum Dynamics {
-    Kicked(Engine),
-    Free(FreeFlightEngine),
+    Kicked(Box<Engine>),
+    Free(Box<FreeFlightEngine>),
 }
 
 impl Dynamics {
@@ -117,9 +117,9 @@ impl Dynamics {
             ..Default::default()
         };
         if heated {
-            Dynamics::Kicked(Engine::new(config))
+            Dynamics::Kicked(Box::new(Engine::new(config)))
         } else {
-            Dynamics::Free(FreeFlightEngine::new(config))
+            Dynamics::Free(Box::new(FreeFlightEngine::new(config)))
         }
     }
 
