@@ -45,7 +45,7 @@ const NONE: u32 = u32::MAX;
 pub const DEFAULT_CELL_WIDTH: f64 = 2.0;
 
 /// Fewest cells per side. With 4 a neighbour pair may sit exactly L/2 apart per axis, where the
-/// nearest image that [`pair_time`] picks is a tie; from 5 on it is unique.
+/// nearest image that [`pair_time`](crate::engine::predict::pair_time) picks is a tie; from 5 on it is unique.
 pub const MIN_DIMS: usize = 5;
 
 /// Mean events per calendar bucket (the queue's width is this over the expected event rate;
