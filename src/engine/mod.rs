@@ -564,8 +564,8 @@ impl PairSweep<'_> {
     }
 }
 
-/// Two distinct mutable elements of a slice.
-fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+/// Two distinct mutable elements of a slice (shared with the free-flight engine).
+pub(crate) fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
     assert_ne!(i, j);
     if i < j {
         let (a, b) = v.split_at_mut(j);

@@ -30,7 +30,7 @@ mod dynamics;
 
 use super::calendar::{Calendar, Timed};
 use super::huge::reserve_huge;
-use super::{CollisionRecord, Engine, EngineConfig, EngineError};
+use super::{CollisionRecord, Engine, EngineConfig, EngineError, pair_mut};
 use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use crate::theory::omega_maxwell;
@@ -418,18 +418,6 @@ impl FreeFlightEngine {
             self.head[c] = NONE;
         }
         state.time = t;
-    }
-}
-
-/// Two distinct mutable elements of a slice.
-fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
-    assert_ne!(i, j);
-    if i < j {
-        let (a, b) = v.split_at_mut(j);
-        (&mut a[i], &mut b[0])
-    } else {
-        let (a, b) = v.split_at_mut(i);
-        (&mut b[0], &mut a[j])
     }
 }
 
