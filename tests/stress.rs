@@ -385,28 +385,48 @@ fn tiny_particle_numbers() {
     }
 }
 
-/// Heavy: N = 2e6 at n = 0.02, a few kicked-like steps; the engine's memory stays below
-/// ~200 bytes per particle plus the cell grid (about 0.6 GB here).
+/// Heavy: N = 2e6 at n = 0.02, five kicked-like steps. Memory: state (52 bytes per particle),
+/// engine scratch and the cell grid come to ~240 bytes per particle (478 MB peak measured);
+/// the bound asserted is 1 GB for the whole test process (Linux: VmHWM).
 #[test]
 #[ignore]
 fn two_million_particles() {
     let mut s = gas(2_000_000, 0.02, 0.03, Placement::Random, 1);
     let mut eng = engine(0.9);
     eng.config.record_collisions = false;
+    let started = std::time::Instant::now();
     for _ in 0..5 {
         eng.advance(&mut s, 1.0).unwrap();
     }
+    eprintln!(
+        "N = 2e6: {} collisions in 5 steps, {:.2} s per step",
+        s.collisions,
+        started.elapsed().as_secs_f64() / 5.0
+    );
     assert!(s.collisions > 10_000);
     assert!(s.min_pair_distance() > 1.0 - 1e-9);
+    if let Ok(status) = std::fs::read_to_string("/proc/self/status") {
+        let hwm_kb: u64 = status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmHWM:"))
+            .and_then(|v| v.trim().trim_end_matches(" kB").trim().parse().ok())
+            .unwrap_or(0);
+        eprintln!("peak resident memory {} MB", hwm_kb / 1024);
+        assert!(
+            hwm_kb < 1 << 20,
+            "peak memory {hwm_kb} kB above the 1 GB bound"
+        );
+    }
 }
 
-/// Heavy: 1e8 elastic collisions; energy drift, momentum and the closest pair reported.
+/// Heavy: 1e8 elastic collisions (free-flight engine, the one unheated runs use); energy drift,
+/// momentum and the closest pair reported.
 #[test]
 #[ignore]
 fn hundred_million_elastic_collisions() {
     let mut s = gas(100_000, 0.02, 1.0, Placement::Random, 4);
     let e0 = s.kinetic_energy();
-    let mut eng = Engine::new(EngineConfig::default());
+    let mut eng = granular::engine::FreeFlightEngine::new(EngineConfig::default());
     let mut closest = f64::INFINITY;
     while s.collisions < 100_000_000 {
         eng.advance(&mut s, 50.0).unwrap();
