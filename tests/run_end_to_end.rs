@@ -300,3 +300,54 @@ fn accuracy_sweep_writes_its_table_and_figure() {
     assert!(std::fs::metadata(dir.join("accuracy.png")).unwrap().len() > 1000);
     std::fs::remove_dir_all(dir).ok();
 }
+
+#[test]
+fn checkpoints_of_another_scene_or_format_are_refused() {
+    use granular::run::checkpoint;
+    let scene = tiny();
+    let state = granular::init::initial_state(&scene.init_config(1)).unwrap();
+    let dir = scratch("ckpt-kinds");
+    let path = dir.join("c.ckpt");
+    checkpoint::save(&path, &scene.to_toml(), &state, &7u32).unwrap();
+    let (back, p): (_, u32) = checkpoint::load(&path, &scene.to_toml()).unwrap();
+    assert_eq!(
+        (back, p),
+        (state.clone(), 7),
+        "a checkpoint round-trips exactly"
+    );
+    // Another scene.
+    let other = scene.with_overrides(&["run.tau=13".into()]).unwrap();
+    let err = checkpoint::load::<u32>(&path, &other.to_toml())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("was written by a different scene than the one given"),
+        "{err}"
+    );
+    // Another format version, with a valid checksum.
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let n = bytes.len();
+    let crc = crc32fast::hash(&bytes[..n - 4]);
+    bytes[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let err = checkpoint::load::<u32>(&path, &scene.to_toml())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("format version 2, this build reads 1"),
+        "{err}"
+    );
+    // A resume of a run directory under another scene is refused before anything is touched.
+    let run_dir = scratch("ckpt-scene");
+    let stop = Control::default();
+    stop.stop_at_step.store(30, Ordering::Relaxed);
+    run_scene(&scene, &run_dir, &quiet(), Arc::new(stop)).unwrap();
+    let err = run_scene(&other, &run_dir, &quiet(), Arc::new(Control::default()))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("holds a run of a different scene"), "{err}");
+    for d in [dir, run_dir] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
