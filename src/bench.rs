@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use crate::philox::{Stream, centered_uniform, draw};
+use crate::stages::{KickParams, NoiseLaw};
 use crate::state::State;
 use crate::theory::omega_maxwell;
 
@@ -148,12 +148,19 @@ fn start(n: usize, temperature: f64, seed: u64) -> State {
     .expect("benchmark initial state")
 }
 
-/// The cheap CPU kick of the benchmark: uniform xi of the study from Philox, then COM reset.
+/// The cheap CPU kick of the benchmark: the study's uniform xi (the stages' own
+/// [`crate::stages::kick::xi`]), on one thread, then the COM reset.
 pub fn kick_uniform(state: &mut State, seed: u64, step: u64, amplitude: f64) {
+    let p = KickParams {
+        seed,
+        step,
+        amplitude,
+        noise: NoiseLaw::Uniform,
+    };
     for (v, &id) in state.vel.iter_mut().zip(&state.id) {
-        let w = draw(seed, Stream::Kick, step, id);
+        let xi = crate::stages::kick::xi(&p, id);
         for k in 0..3 {
-            v[k] += amplitude * centered_uniform(w[k]);
+            v[k] += amplitude * xi[k];
         }
     }
     state.remove_mean_velocity();

@@ -205,14 +205,7 @@ impl Engine {
         t_final: f64,
     ) -> Result<Window, EngineError> {
         let bbox = state.bbox;
-        let mut sum_v2 = 0.0;
-        for (slot, v) in state.vel.iter().enumerate() {
-            let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            if !v2.is_finite() {
-                return Err(EngineError::NonFiniteVelocity { slot });
-            }
-            sum_v2 += v2;
-        }
+        let sum_v2 = checked_sum_speed2(state)?;
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
         let (dims_max, _) = CellGrid::layout(&bbox, self.config.max_skin);
         let skin_cap = if dims_max == 1 {
@@ -562,6 +555,19 @@ impl PairSweep<'_> {
             }
         }
     }
+}
+
+/// Sum of v^2 over all particles, refusing a non-finite velocity (both engines check at entry).
+pub(crate) fn checked_sum_speed2(state: &State) -> Result<f64, EngineError> {
+    let mut sum_v2 = 0.0;
+    for (slot, v) in state.vel.iter().enumerate() {
+        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        if !v2.is_finite() {
+            return Err(EngineError::NonFiniteVelocity { slot });
+        }
+        sum_v2 += v2;
+    }
+    Ok(sum_v2)
 }
 
 /// Two distinct mutable elements of a slice (shared with the free-flight engine).

@@ -30,7 +30,7 @@ mod dynamics;
 
 use super::calendar::{Calendar, Timed};
 use super::huge::reserve_huge;
-use super::{CollisionRecord, Engine, EngineConfig, EngineError, pair_mut};
+use super::{CollisionRecord, Engine, EngineConfig, EngineError, checked_sum_speed2, pair_mut};
 use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use crate::theory::omega_maxwell;
@@ -251,14 +251,7 @@ impl FreeFlightEngine {
             });
         }
         self.stats.calls += 1;
-        let mut sum_v2 = 0.0;
-        for (slot, v) in state.vel.iter().enumerate() {
-            let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            if !v2.is_finite() {
-                return Err(EngineError::NonFiniteVelocity { slot });
-            }
-            sum_v2 += v2;
-        }
+        let sum_v2 = checked_sum_speed2(state)?;
         let cap = ((MAX_CELLS_PER_PARTICLE * n.max(1)) as f64).cbrt().floor() as usize;
         let dims = ((bbox.length / self.cell_width).floor() as usize).min(cap.max(MIN_DIMS));
         let width = bbox.length / dims as f64;
