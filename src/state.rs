@@ -94,6 +94,6 @@ impl State {
 
     /// Smallest pair distance in units of sigma, by cells (tests and diagnostics; O(N)).
     pub fn min_pair_distance(&self) -> f64 {
-        crate::engine::cells::min_pair_distance(self)
+        crate::engine::columns::min_pair_distance(self)
     }
 }

@@ -3,11 +3,12 @@
 //! Design (performance.md; DynamO's split of prediction and execution):
 //! - A step `[t, t + h]` is cut into substeps short enough that a particle at `skin_speeds`
 //!   times the rms speed moves at most the skin D (`max_skin`) in one.
-//! - At each substep start the cell grid is rebuilt with cells of side `>= sigma + 2 D`, the slots
-//!   are reordered by cell, and every particle's earliest event *before the substep's end* is
-//!   found by one half-shell sweep. No cell-crossing events exist: the only bookkeeping event is
-//!   the rare *escape* of a particle that reaches the edge of its skin (faster than assumed, or
-//!   sped up by a collision), which re-anchors it into its new cell.
+//! - At each substep start the column grid is rebuilt (columns along x of side `>= sigma + 2 D`,
+//!   sorted by x; see [`columns`]), the slots are reordered by column and x, and every particle's
+//!   earliest event *before the substep's end* is found by one half-shell sweep. No
+//!   cell-crossing events exist: the only bookkeeping event is the rare *escape* of a particle
+//!   that reaches the edge of its skin (faster than assumed, or sped up by a collision), which
+//!   re-anchors it into its new column.
 //! - One pending event per particle in a binary heap with lazy invalidation by counters.
 //! - Positions are streamed lazily; only collisions and the step end move them (escapes and
 //!   substep boundaries do not), so the arithmetic is the same as the brute-force reference's.
@@ -15,11 +16,12 @@
 //! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
 
 mod calendar;
-pub mod cells;
+pub mod columns;
 mod events;
 mod free_flight;
 mod huge;
 pub mod predict;
+mod sweep;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 
@@ -28,9 +30,9 @@ use std::collections::BinaryHeap;
 use crate::collision::{collide, escape_time};
 use crate::geometry::{Vec3, axpy, sub};
 use crate::state::State;
-use cells::{CellGrid, NONE};
+use columns::{ColumnGrid, NONE};
 use events::{ESCAPE, Event};
-use predict::{pair_time, pair_time_synchronised, stream};
+use predict::{pair_time, stream};
 
 /// Parameters of the engine.
 #[derive(Clone, Debug, PartialEq)]
@@ -113,7 +115,7 @@ pub struct Engine {
     pub config: EngineConfig,
     pub stats: EngineStats,
     pub log: Vec<CollisionRecord>,
-    grid: CellGrid,
+    grid: ColumnGrid,
     t_loc: Vec<f64>,
     anchor: Vec<Vec3>,
     counter: Vec<u32>,
@@ -128,6 +130,7 @@ pub struct Engine {
     /// Every slot's local time equals the substep start (the first substep of a step).
     synced: bool,
     pool: Option<rayon::ThreadPool>,
+    sweep_scratch: sweep::Scratch,
 }
 
 /// What one substep sees: the end of its window and the live skin.
@@ -207,11 +210,11 @@ impl Engine {
         let bbox = state.bbox;
         let sum_v2 = checked_sum_speed2(state)?;
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
-        let (dims_max, _) = CellGrid::layout(&bbox, self.config.max_skin);
+        let (dims_max, _) = ColumnGrid::layout(&bbox, self.config.max_skin);
         let skin_cap = if dims_max == 1 {
             self.config
                 .max_skin
-                .min(CellGrid::single_cell_max_skin(&bbox))
+                .min(ColumnGrid::single_cell_max_skin(&bbox))
         } else {
             self.config.max_skin
         };
@@ -234,10 +237,10 @@ impl Engine {
         let wanted = (speed * (end - now))
             .max(0.5 * (self.config.min_cell_width - 1.0))
             .min(skin_cap);
-        let (dims, width) = CellGrid::layout(&bbox, wanted);
+        let (dims, width) = ColumnGrid::layout(&bbox, wanted);
         // Use all the room the integer cell count leaves, less a hair for round-off.
         let skin = if dims == 1 {
-            CellGrid::single_cell_max_skin(&bbox)
+            ColumnGrid::single_cell_max_skin(&bbox)
         } else {
             0.5 * (width - 1.0) - 1e-9
         };
@@ -295,11 +298,15 @@ impl Engine {
         if self.pool.is_some() {
             self.sweep_parallel(state, now);
         } else {
-            if self.synced {
-                self.sweep_half_shell::<true>(state, now);
-            } else {
-                self.sweep_half_shell::<false>(state, now);
-            }
+            self.stats.pair_tests += sweep::half_shell(
+                &self.grid,
+                state,
+                &self.t_loc,
+                now,
+                self.synced,
+                (&mut self.best_t, &mut self.best_p),
+                &mut self.sweep_scratch,
+            );
         }
         let mut events = std::mem::take(&mut self.heap).into_vec();
         events.clear();
@@ -317,47 +324,6 @@ impl Engine {
         self.heap = BinaryHeap::from(events);
     }
 
-    /// Each unordered pair of neighbouring slots once (cell, then the 13 forward cells).
-    /// `SYNCED`: every slot's local time is `now` (the first substep of a step).
-    fn sweep_half_shell<const SYNCED: bool>(&mut self, state: &State, now: f64) {
-        let grid = &self.grid;
-        let mut pairs = PairSweep {
-            bbox: state.bbox,
-            now,
-            pos: &state.pos,
-            vel: &state.vel,
-            t_loc: &self.t_loc,
-            best_t: &mut self.best_t,
-            best_p: &mut self.best_p,
-            tests: 0,
-        };
-        let d = grid.dims;
-        let mut c = 0usize;
-        for z in 0..d {
-            for y in 0..d {
-                for x in 0..d {
-                    let (s, e) = (grid.start[c] as usize, grid.start[c + 1] as usize);
-                    c += 1;
-                    if s == e {
-                        continue;
-                    }
-                    let forward = grid.forward_ranges([x, y, z]);
-                    for a in s..e {
-                        for b in a + 1..e {
-                            pairs.test::<SYNCED>(a, b);
-                        }
-                        for &(s2, e2) in forward.as_slice() {
-                            for b in s2 as usize..e2 as usize {
-                                pairs.test::<SYNCED>(a, b);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        self.stats.pair_tests += pairs.tests;
-    }
-
     /// Every slot against its full neighbourhood, slots split among the pool's threads.
     fn sweep_parallel(&mut self, state: &State, now: f64) {
         use rayon::prelude::*;
@@ -373,32 +339,28 @@ impl Engine {
                 .for_each(|(ci, (bt, bp))| {
                     for (off, (bt, bp)) in bt.iter_mut().zip(bp.iter_mut()).enumerate() {
                         let a = ci * chunk + off;
-                        for &(s, e) in grid
-                            .neighbour_ranges(grid.coords(grid.cell_of[a]))
-                            .as_slice()
-                        {
-                            for b in s as usize..e as usize {
-                                if b == a {
-                                    continue;
-                                }
-                                let hit = pair_time(
-                                    &state.bbox,
-                                    state.pos[a],
-                                    state.vel[a],
-                                    t_loc[a],
-                                    state.pos[b],
-                                    state.vel[b],
-                                    t_loc[b],
-                                    now,
-                                    *bt,
-                                );
-                                // pair_time only reports times before the horizon *bt.
-                                if let Some(tc) = hit {
-                                    *bt = tc;
-                                    *bp = b as u32;
-                                }
+                        grid.for_each_candidate(grid.col_of[a], grid.key[a], |b| {
+                            let b = b as usize;
+                            if b == a {
+                                return;
                             }
-                        }
+                            let hit = pair_time(
+                                &state.bbox,
+                                state.pos[a],
+                                state.vel[a],
+                                t_loc[a],
+                                state.pos[b],
+                                state.vel[b],
+                                t_loc[b],
+                                now,
+                                *bt,
+                            );
+                            // pair_time only reports times before the horizon *bt.
+                            if let Some(tc) = hit {
+                                *bt = tc;
+                                *bp = b as u32;
+                            }
+                        });
                     }
                 })
         });
@@ -420,8 +382,8 @@ impl Engine {
                 self.stats.escapes += 1;
                 let a = axpy(state.pos[i], state.vel[i], ev.time - self.t_loc[i]);
                 self.anchor[i] = a;
-                let cell = self.grid.cell_index(&state.bbox, a);
-                self.grid.move_to(i as u32, cell);
+                let col = self.grid.column_of(&state.bbox, a);
+                self.grid.arrive(i as u32, col);
                 self.predict(state, i, ev.time, win);
                 continue;
             }
@@ -477,7 +439,8 @@ impl Engine {
         }
         let mut tests = 0u64;
         let (pi, vi, ti) = (pos[i], vel[i], t_loc[i]);
-        self.grid.for_each_candidate(self.grid.cell_of[i], |k| {
+        let x = state.bbox.wrap_coord(self.anchor[i][0]);
+        self.grid.for_each_candidate(self.grid.col_of[i], x, |k| {
             let k = k as usize;
             if k == i {
                 return;
@@ -515,44 +478,6 @@ impl Engine {
                 owner_count: self.counter[i],
                 partner_count,
             });
-        }
-    }
-}
-
-/// The half-shell sweep's view of the slots: each test updates both slots' earliest event.
-struct PairSweep<'a> {
-    bbox: crate::geometry::PeriodicBox,
-    now: f64,
-    pos: &'a [Vec3],
-    vel: &'a [Vec3],
-    t_loc: &'a [f64],
-    best_t: &'a mut [f64],
-    best_p: &'a mut [u32],
-    tests: u64,
-}
-
-impl PairSweep<'_> {
-    #[inline(always)]
-    fn test<const SYNCED: bool>(&mut self, a: usize, b: usize) {
-        self.tests += 1;
-        let horizon = self.best_t[a].max(self.best_t[b]);
-        let (p, v, t) = (self.pos, self.vel, self.t_loc);
-        let hit = if SYNCED {
-            pair_time_synchronised(&self.bbox, p[a], v[a], p[b], v[b], self.now, horizon)
-        } else {
-            pair_time(
-                &self.bbox, p[a], v[a], t[a], p[b], v[b], t[b], self.now, horizon,
-            )
-        };
-        if let Some(tc) = hit {
-            if tc < self.best_t[a] {
-                self.best_t[a] = tc;
-                self.best_p[a] = b as u32;
-            }
-            if tc < self.best_t[b] {
-                self.best_t[b] = tc;
-                self.best_p[b] = a as u32;
-            }
         }
     }
 }

@@ -1,0 +1,311 @@
+//! The neighbour structure of the synchronised engine: `dims^2` columns along x, each a list of
+//! slots sorted by the x of their anchors, rebuilt at every (sub)step.
+//!
+//! The guarantee it gives: every particle stays within the skin D of its *anchor* (the position
+//! it was binned at), so two particles can touch within the substep only if their anchors are
+//! within `reach >= sigma + 2 D` of each other. Columns have side `width = reach` in y and z, so
+//! a partner's anchor lies in one of the 9 columns around a particle's own, and within `reach`
+//! in x: a window of the column's sorted list, found by a moving pointer in the sweep and by a
+//! binary search in a prediction. Against cubic cells of the same side this tests ~1.9 instead
+//! of ~2.8 candidate pairs per particle (the window is exact in x, the cells' is 3 cells wide)
+//! and keeps ~30 particles per column instead of 0.2 per cell, so the counting sort works on an
+//! array that stays in cache.
+//!
+//! A particle about to leave its skin is re-anchored and joins the per-column `arrival` list of
+//! its new column; its old entry stays in the sorted list with the old key (visiting it again is
+//! harmless: a pair time is exact for any pair, and callers only take minima).
+
+use crate::geometry::{PeriodicBox, Vec3};
+use crate::state::State;
+
+/// Marks "no slot" in the linked lists.
+pub const NONE: u32 = u32::MAX;
+
+/// Columns per side must be 1 (everything is a neighbour of everything) or at least 4: with 3
+/// the minimum image of a neighbour pair can be ambiguous, and the 4 forward columns alias.
+const MIN_DIMS: usize = 4;
+
+/// Offsets (dy, dz) of the 4 "forward" columns (half shell): every unordered pair of
+/// neighbouring columns is (c, forward neighbour of c) for exactly one c.
+const FORWARD: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
+
+/// x-bins per column width in the sweep's bin tables. A slot's window `x +- reach` is covered
+/// by the `2 BINS_PER_WIDTH + 1` bins around its own, found by two table loads and no search;
+/// it is `1 + 1 / (2 BINS_PER_WIDTH)` times wider than the exact window (more bins: fewer
+/// candidates, larger tables).
+pub const BINS_PER_WIDTH: usize = 2;
+
+#[derive(Clone, Debug, Default)]
+pub struct ColumnGrid {
+    /// Columns per side (in y and in z).
+    pub dims: usize,
+    /// Column side (diameters), `L / dims`; also the x-window `reach`.
+    pub width: f64,
+    inv_width: f64,
+    /// x-bins per box length over their length, `BINS_PER_WIDTH dims / L`.
+    inv_bin: f64,
+    length: f64,
+    /// `start[c]..start[c + 1]` are the slots binned into column c at the last rebuild.
+    pub start: Vec<u32>,
+    /// Anchor x of each slot at the last rebuild, wrapped into `[0, L)`; ascending within a
+    /// column.
+    pub key: Vec<f64>,
+    /// Column of each slot now (changes when a particle is re-anchored).
+    pub col_of: Vec<u32>,
+    /// Head of each column's list of re-anchored arrivals, into `arrivals`.
+    arrival_head: Vec<u32>,
+    /// (slot, next) nodes of the arrival lists; append-only within a substep.
+    arrivals: Vec<(u32, u32)>,
+    /// Columns whose `arrival_head` must be cleared at the next rebuild.
+    touched: Vec<u32>,
+    /// Scratch for the counting sort: (key, old slot) in column order, and old columns.
+    sorted: Vec<(f64, u32)>,
+    col_before: Vec<u32>,
+}
+
+impl ColumnGrid {
+    /// Column side and count for the skin `skin` (D) in `bbox`: the largest `dims` with
+    /// `L / dims >= sigma + 2 D`, or 1 if that is below `MIN_DIMS` (4).
+    pub fn layout(bbox: &PeriodicBox, skin: f64) -> (usize, f64) {
+        let dims = (bbox.length / (1.0 + 2.0 * skin)).floor() as usize;
+        let dims = if dims < MIN_DIMS {
+            1
+        } else {
+            dims.min(1 << 15)
+        };
+        (dims, bbox.length / dims as f64)
+    }
+
+    /// The largest skin a box allows when everything is one column: the minimum image stays
+    /// unambiguous while `L / 2 > sigma + 4 D`.
+    pub fn single_cell_max_skin(bbox: &PeriodicBox) -> f64 {
+        ((0.5 * bbox.length - 1.0) / 4.0).max(0.0) * 0.999
+    }
+
+    /// Column of a position (any image).
+    #[inline(always)]
+    pub fn column_of(&self, bbox: &PeriodicBox, r: Vec3) -> u32 {
+        let d = self.dims;
+        let c = |x: f64| ((bbox.wrap_coord(x) * self.inv_width) as usize).min(d - 1);
+        (c(r[2]) * d + c(r[1])) as u32
+    }
+
+    /// Set up for `anchors.len()` slots with the given layout: the permutation `order` (new slot
+    /// -> old slot) that sorts slots by column and, within a column, by anchor x (stable, so
+    /// ties keep the previous order and the result depends only on the history), and the keys
+    /// and columns of the new slots.
+    pub fn rebuild(
+        &mut self,
+        bbox: &PeriodicBox,
+        dims: usize,
+        anchors: &[Vec3],
+        order: &mut Vec<u32>,
+    ) {
+        self.dims = dims;
+        self.length = bbox.length;
+        self.width = bbox.length / dims as f64;
+        self.inv_width = 1.0 / self.width;
+        self.inv_bin = (BINS_PER_WIDTH * dims) as f64 / bbox.length;
+        let nc = dims * dims;
+        let n = anchors.len();
+        if self.arrival_head.len() != nc {
+            self.arrival_head.clear();
+            self.arrival_head.resize(nc, NONE);
+        } else {
+            for &c in &self.touched {
+                self.arrival_head[c as usize] = NONE;
+            }
+        }
+        self.touched.clear();
+        self.arrivals.clear();
+        // Counting sort by column: count into start[c], prefix-sum to column ends, then place
+        // slots from the last to the first at --start[c]; that leaves start[c] at the column's
+        // first slot and keeps the order stable.
+        self.start.clear();
+        self.start.resize(nc + 1, 0);
+        let mut cols = std::mem::take(&mut self.col_before);
+        cols.clear();
+        cols.extend(anchors.iter().map(|a| self.column_of(bbox, *a)));
+        for &c in &cols {
+            self.start[c as usize] += 1;
+        }
+        let mut sum = 0;
+        for x in self.start.iter_mut() {
+            sum += *x;
+            *x = sum;
+        }
+        self.sorted.clear();
+        self.sorted.resize(n, (0.0, 0));
+        for (k, &c) in cols.iter().enumerate().rev() {
+            let end = &mut self.start[c as usize];
+            *end -= 1;
+            self.sorted[*end as usize] = (bbox.wrap_coord(anchors[k][0]), k as u32);
+        }
+        debug_assert_eq!(self.start[nc], n as u32);
+        // Within a column by x. The previous order was sorted by the previous keys, which moved
+        // by at most a skin, so this is nearly sorted and the (adaptive, stable) sort is cheap.
+        // One column holds everything when dims == 1, and then every pair is a candidate
+        // anyway: no sort.
+        if dims > 1 {
+            for c in 0..nc {
+                let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
+                self.sorted[s..e].sort_by(|a, b| a.0.total_cmp(&b.0));
+            }
+        }
+        order.clear();
+        order.extend(self.sorted.iter().map(|&(_, o)| o));
+        self.key.clear();
+        self.key.extend(self.sorted.iter().map(|&(x, _)| x));
+        self.col_of.clear();
+        self.col_of.extend(order.iter().map(|&o| cols[o as usize]));
+        self.col_before = cols;
+    }
+
+    /// Slot range of column c as binned at the last rebuild.
+    #[inline(always)]
+    pub fn range(&self, c: usize) -> (usize, usize) {
+        (self.start[c] as usize, self.start[c + 1] as usize)
+    }
+
+    /// Number of x-bins along the box, `BINS_PER_WIDTH dims`.
+    #[inline(always)]
+    pub fn bins(&self) -> usize {
+        BINS_PER_WIDTH * self.dims
+    }
+
+    /// x-bin of a key.
+    #[inline(always)]
+    pub fn bin_of(&self, x: f64) -> usize {
+        ((x * self.inv_bin) as usize).min(self.bins() - 1)
+    }
+
+    /// Bin tables of the columns of plane z: `table[y * (bins + 1) + k]` is the first slot of
+    /// column (y, z) whose key's bin is >= k (so bin k is `table[k]..table[k + 1]`). Built by
+    /// counting, without a data-dependent branch.
+    pub fn plane_bin_table(&self, z: usize, table: &mut Vec<u32>) {
+        let stride = self.bins() + 1;
+        table.clear();
+        table.resize(self.dims * stride, 0);
+        for (y, row) in table.chunks_exact_mut(stride).enumerate() {
+            let (s, e) = self.range(z * self.dims + y);
+            for &x in &self.key[s..e] {
+                row[self.bin_of(x) + 1] += 1;
+            }
+            let mut sum = s as u32;
+            for t in row.iter_mut() {
+                sum += *t;
+                *t = sum;
+            }
+        }
+    }
+
+    /// Record that `slot` was re-anchored into column `col`.
+    pub fn arrive(&mut self, slot: u32, col: u32) {
+        self.col_of[slot as usize] = col;
+        let head = self.arrival_head[col as usize];
+        if head == NONE {
+            self.touched.push(col);
+        }
+        self.arrivals.push((slot, head));
+        self.arrival_head[col as usize] = (self.arrivals.len() - 1) as u32;
+    }
+
+    /// The column at (y, z) + (dy, dz), periodic.
+    #[inline(always)]
+    fn offset(&self, y: usize, z: usize, dy: isize, dz: isize) -> usize {
+        let d = self.dims as isize;
+        let w = |a: usize, o: isize| (a as isize + o).rem_euclid(d) as usize;
+        w(z, dz) * self.dims + w(y, dy)
+    }
+
+    /// The 4 forward columns of column (y, z) (see `FORWARD`).
+    #[inline(always)]
+    pub fn forward_columns(&self, y: usize, z: usize) -> [usize; 4] {
+        FORWARD.map(|(dy, dz)| self.offset(y, z, dy, dz))
+    }
+
+    /// The 9 columns around column c (just c when dims == 1).
+    #[inline(always)]
+    pub fn neighbour_columns(&self, c: u32) -> ([usize; 9], usize) {
+        let mut out = [0; 9];
+        if self.dims == 1 {
+            return (out, 1);
+        }
+        let (y, z) = (c as usize % self.dims, c as usize / self.dims);
+        let mut k = 0;
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                out[k] = self.offset(y, z, dy, dz);
+                k += 1;
+            }
+        }
+        (out, 9)
+    }
+
+    /// Calls `f(slot)` for every slot whose anchor may be within `reach` of an anchor at x in
+    /// the 9 columns around column c: the window `[x - reach, x + reach]` (periodic) of each
+    /// sorted list, plus the arrivals of the 9 columns. A slot that has since left is visited
+    /// too (and an arrival may be visited twice); harmless, see the module docs.
+    #[inline(always)]
+    pub fn for_each_candidate(&self, c: u32, x: f64, mut f: impl FnMut(u32)) {
+        let (cols, count) = self.neighbour_columns(c);
+        for &cc in &cols[..count] {
+            let (s, e) = self.range(cc);
+            if self.dims == 1 {
+                (s as u32..e as u32).for_each(&mut f);
+            } else {
+                for (a, b) in self.window(s, e, x) {
+                    (a as u32..b as u32).for_each(&mut f);
+                }
+            }
+            let mut node = self.arrival_head[cc];
+            while node != NONE {
+                let (slot, next) = self.arrivals[node as usize];
+                if self.col_of[slot as usize] == cc as u32 {
+                    f(slot);
+                }
+                node = next;
+            }
+        }
+    }
+
+    /// The slots of `s..e` (one sorted column) with key within `reach` of x, periodic: up to
+    /// two ranges (the second where the window wraps round the box).
+    #[inline(always)]
+    fn window(&self, s: usize, e: usize, x: f64) -> [(usize, usize); 2] {
+        let keys = &self.key[s..e];
+        let (lo, hi) = (x - self.width, x + self.width);
+        let first = |limit: f64| s + keys.partition_point(|&k| k < limit);
+        let after = |limit: f64| s + keys.partition_point(|&k| k <= limit);
+        let main = (first(lo), after(hi));
+        let wrapped = if lo < 0.0 {
+            (first(lo + self.length), e)
+        } else if hi >= self.length {
+            (s, after(hi - self.length))
+        } else {
+            (s, s)
+        };
+        [main, wrapped]
+    }
+}
+
+/// Smallest pair distance of a synchronised state, by a fresh column grid of side >= 2.
+pub fn min_pair_distance(state: &State) -> f64 {
+    let bbox = state.bbox;
+    let mut grid = ColumnGrid::default();
+    let (dims, _) = ColumnGrid::layout(&bbox, 0.5);
+    let mut order = Vec::new();
+    grid.rebuild(&bbox, dims, &state.pos, &mut order);
+    let mut best = f64::INFINITY;
+    for s in 0..state.len() {
+        let i = order[s] as usize;
+        grid.for_each_candidate(grid.col_of[s], grid.key[s], |t| {
+            let j = order[t as usize] as usize;
+            if j != i {
+                let d = bbox.min_image(crate::geometry::sub(state.pos[i], state.pos[j]));
+                best = best.min(crate::geometry::norm2(d));
+            }
+        });
+    }
+    best.sqrt()
+}
