@@ -149,7 +149,7 @@ impl ColumnGrid {
         if dims > 1 {
             for c in 0..nc {
                 let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
-                self.sorted[s..e].sort_by(|a, b| a.0.total_cmp(&b.0));
+                insertion_sort(&mut self.sorted[s..e]);
             }
         }
         order.clear();
@@ -286,6 +286,26 @@ impl ColumnGrid {
             (s, s)
         };
         [main, wrapped]
+    }
+}
+
+/// Stable sort by key of a short, nearly sorted slice: one comparison per element that is
+/// already in place. A first rebuild from a random order costs O(m^2) per column of m slots,
+/// which is fine at the ~30 slots per column the layout gives; past 64 the library's adaptive
+/// merge sort takes over.
+fn insertion_sort(v: &mut [(f64, u32)]) {
+    if v.len() > 64 {
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        return;
+    }
+    for i in 1..v.len() {
+        let item = v[i];
+        let mut j = i;
+        while j > 0 && v[j - 1].0 > item.0 {
+            v[j] = v[j - 1];
+            j -= 1;
+        }
+        v[j] = item;
     }
 }
 

@@ -301,9 +301,8 @@ impl Engine {
             self.stats.pair_tests += sweep::half_shell(
                 &self.grid,
                 state,
-                &self.t_loc,
-                now,
-                self.synced,
+                (!self.synced).then_some(&self.t_loc[..]),
+                (now, win.end),
                 (&mut self.best_t, &mut self.best_p),
                 &mut self.sweep_scratch,
             );

@@ -15,8 +15,9 @@ use crate::state::State;
 
 /// Pairs listed before they are tested (a few kB: stays in L1).
 const BATCH: usize = 512;
-/// Ranges up to this long are copied without a loop.
-const UNROLL: usize = 4;
+/// Ranges up to this long are copied without a loop (a window holds ~0.5 slots; measured
+/// at N = 5e5: 2 is 6% faster than 4, and 1 no faster than 2).
+const UNROLL: usize = 2;
 /// Room past a batch for one slot's unrolled copies (at most 9 ranges).
 const SLACK: usize = 10 * UNROLL;
 
@@ -28,6 +29,66 @@ pub struct Scratch {
     here: Vec<u32>,
     next: Vec<u32>,
     pairs: Vec<(u32, u32)>,
+    filter: Filter,
+}
+
+/// Structure-of-arrays copies of one batch's relative positions and velocities, for the
+/// vectorised prefilter of the synchronised pair tests.
+#[derive(Debug, Default)]
+struct Filter {
+    d: [Vec<f64>; 3],
+    w: [Vec<f64>; 3],
+    keep: Vec<bool>,
+}
+
+impl Filter {
+    /// Mark the pairs of `batch` that may touch before `now + horizon`: the very arithmetic of
+    /// `contact_time_before` (after the same minimum image) with a horizon larger than any the
+    /// exact test uses, so it never drops a pair the exact test would keep. Rounding aside,
+    /// the test `q <= 0 or q^2 < h^2 disc` only gets weaker as h grows (b < 0). Written as
+    /// plain loops over arrays so that the compiler vectorises them.
+    fn mark(
+        &mut self,
+        bbox: &PeriodicBox,
+        pos: &[Vec3],
+        vel: &[Vec3],
+        batch: &[(u32, u32)],
+        horizon: f64,
+    ) {
+        let n = batch.len();
+        for v in self.d.iter_mut().chain(self.w.iter_mut()) {
+            v.resize(n, 0.0);
+        }
+        self.keep.resize(n, false);
+        for (k, &(a, b)) in batch.iter().enumerate() {
+            let (pa, pb, va, vb) = (
+                pos[a as usize],
+                pos[b as usize],
+                vel[a as usize],
+                vel[b as usize],
+            );
+            for c in 0..3 {
+                self.d[c][k] = pa[c] - pb[c];
+                self.w[c][k] = va[c] - vb[c];
+            }
+        }
+        let (l, il) = (bbox.length, 1.0 / bbox.length);
+        let hl = horizon * (1.0 + 1e-6);
+        // Slices of exactly n elements: no bounds checks in the loop, so it vectorises.
+        let [dx, dy, dz] = [&self.d[0][..n], &self.d[1][..n], &self.d[2][..n]];
+        let [wx, wy, wz] = [&self.w[0][..n], &self.w[1][..n], &self.w[2][..n]];
+        let keep = &mut self.keep[..n];
+        for k in 0..n {
+            let x = dx[k] - l * (dx[k] * il).round_ties_even();
+            let y = dy[k] - l * (dy[k] * il).round_ties_even();
+            let z = dz[k] - l * (dz[k] * il).round_ties_even();
+            let b = x * wx[k] + y * wy[k] + z * wz[k];
+            let gap = x * x + y * y + z * z - 1.0;
+            let disc = b * b - (wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k]) * gap;
+            let q = gap + hl * b;
+            keep[k] = (b < 0.0) & (disc >= 0.0) & ((q <= 0.0) | (q * q < hl * hl * disc));
+        }
+    }
 }
 
 /// The sweep's view of the slots: each test updates both slots' earliest event.
@@ -39,13 +100,13 @@ struct PairTests<'a> {
     t_loc: &'a [f64],
     best_t: &'a mut [f64],
     best_p: &'a mut [u32],
+    /// Pairs tested (the prefilter's count as tests).
     tests: u64,
 }
 
 impl PairTests<'_> {
     #[inline(always)]
     fn test<const SYNCED: bool>(&mut self, a: usize, b: usize) {
-        self.tests += 1;
         let horizon = self.best_t[a].max(self.best_t[b]);
         let (p, v, t) = (self.pos, self.vel, self.t_loc);
         let hit = if SYNCED {
@@ -100,14 +161,14 @@ impl PairList<'_> {
 }
 
 /// Fold into `best_t`/`best_p` the earliest collision of every slot with a candidate before
-/// the horizon already there; returns the number of pair tests. `synced`: every slot's local
-/// time is `now` (the first substep of a step), so the cheaper synchronised pair time applies.
+/// the horizon already there (at most `end`); returns the number of pair tests. `t_loc`: the
+/// slots' local times, or `None` when every slot is at `now` (the first substep of a step), so
+/// that the cheaper synchronised pair time applies.
 pub fn half_shell(
     grid: &ColumnGrid,
     state: &State,
-    t_loc: &[f64],
-    now: f64,
-    synced: bool,
+    t_loc: Option<&[f64]>,
+    (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
     scratch: &mut Scratch,
 ) -> u64 {
@@ -116,19 +177,26 @@ pub fn half_shell(
         now,
         pos: &state.pos,
         vel: &state.vel,
-        t_loc,
+        t_loc: t_loc.unwrap_or(&[]),
         best_t,
         best_p,
         tests: 0,
     };
-    if synced {
+    if t_loc.is_none() {
+        let mut filter = std::mem::take(&mut scratch.filter);
         list_pairs(grid, scratch, |batch| {
-            for &(a, b) in batch {
-                tests.test::<true>(a as usize, b as usize);
+            filter.mark(&state.bbox, &state.pos, &state.vel, batch, end - now);
+            tests.tests += batch.len() as u64;
+            for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
+                if keep {
+                    tests.test::<true>(a as usize, b as usize);
+                }
             }
         });
+        scratch.filter = filter;
     } else {
         list_pairs(grid, scratch, |batch| {
+            tests.tests += batch.len() as u64;
             for &(a, b) in batch {
                 tests.test::<false>(a as usize, b as usize);
             }
@@ -156,6 +224,7 @@ pub fn list_pairs(grid: &ColumnGrid, scratch: &mut Scratch, mut sink: impl FnMut
         here,
         next,
         pairs,
+        ..
     } = scratch;
     if pairs.len() < BATCH + SLACK {
         pairs.resize(BATCH + SLACK, (0, 0));
