@@ -52,7 +52,9 @@ pub struct EngineConfig {
     /// Inelastic-collapse guard: more than this many collisions per particle in one substep
     /// (where ~0.1 are expected) stops the run with [`EngineError::InelasticCollapse`].
     pub collapse_limit: f64,
-    /// Threads for the prediction sweep (1 = the sequential half-shell sweep).
+    /// Threads for the prediction sweep of synchronised substeps (planes split among them;
+    /// bit for bit the one-thread result). 1 = sequential. Default 1: a run fills the cores
+    /// with tasks, which scales better.
     pub threads: usize,
     /// Record every collision (time, ids) for tests.
     pub record_collisions: bool,
@@ -130,7 +132,8 @@ pub struct Engine {
     /// Every slot's local time equals the substep start (the first substep of a step).
     synced: bool,
     pool: Option<rayon::ThreadPool>,
-    sweep_scratch: sweep::Scratch,
+    /// One sweep scratch per thread.
+    sweep_scratch: Vec<sweep::Scratch>,
 }
 
 /// What one substep sees: the end of its window and the live skin.
@@ -295,17 +298,36 @@ impl Engine {
                 self.best_p.push(NONE);
             }
         }
-        if self.pool.is_some() {
-            self.sweep_parallel(state, now);
-        } else {
-            self.stats.pair_tests += sweep::half_shell(
-                &self.grid,
-                state,
-                (!self.synced).then_some(&self.t_loc[..]),
-                (now, win.end),
-                (&mut self.best_t, &mut self.best_p),
-                &mut self.sweep_scratch,
-            );
+        let threads = self.config.threads.max(1);
+        self.sweep_scratch.resize_with(threads, Default::default);
+        let best = (&mut self.best_t[..], &mut self.best_p[..]);
+        match &self.pool {
+            Some(pool) if self.synced => {
+                self.stats.pair_tests += sweep::half_shell_parallel(
+                    &self.grid,
+                    state,
+                    (now, win.end),
+                    best,
+                    &mut self.sweep_scratch,
+                    pool,
+                );
+                sweep::merge_spills(
+                    &self.grid,
+                    &mut self.best_t,
+                    &mut self.best_p,
+                    &self.sweep_scratch,
+                );
+            }
+            _ => {
+                self.stats.pair_tests += sweep::half_shell(
+                    &self.grid,
+                    state,
+                    (!self.synced).then_some(&self.t_loc[..]),
+                    (now, win.end),
+                    best,
+                    &mut self.sweep_scratch[0],
+                );
+            }
         }
         let mut events = std::mem::take(&mut self.heap).into_vec();
         events.clear();
@@ -321,48 +343,6 @@ impl Engine {
             }
         }
         self.heap = BinaryHeap::from(events);
-    }
-
-    /// Every slot against its full neighbourhood, slots split among the pool's threads.
-    fn sweep_parallel(&mut self, state: &State, now: f64) {
-        use rayon::prelude::*;
-        let grid = &self.grid;
-        let t_loc = &self.t_loc;
-        let pool = self.pool.as_ref().expect("pool");
-        let chunk = 4096;
-        pool.install(|| {
-            self.best_t
-                .par_chunks_mut(chunk)
-                .zip(self.best_p.par_chunks_mut(chunk))
-                .enumerate()
-                .for_each(|(ci, (bt, bp))| {
-                    for (off, (bt, bp)) in bt.iter_mut().zip(bp.iter_mut()).enumerate() {
-                        let a = ci * chunk + off;
-                        grid.for_each_candidate(grid.col_of[a], grid.key[a], |b| {
-                            let b = b as usize;
-                            if b == a {
-                                return;
-                            }
-                            let hit = pair_time(
-                                &state.bbox,
-                                state.pos[a],
-                                state.vel[a],
-                                t_loc[a],
-                                state.pos[b],
-                                state.vel[b],
-                                t_loc[b],
-                                now,
-                                *bt,
-                            );
-                            // pair_time only reports times before the horizon *bt.
-                            if let Some(tc) = hit {
-                                *bt = tc;
-                                *bp = b as u32;
-                            }
-                        });
-                    }
-                })
-        });
     }
 
     /// Pop and execute events until the window's end.

@@ -1,0 +1,298 @@
+//! The half-shell sweep: every slot's earliest collision before the substep's end, each
+//! unordered candidate pair tested once.
+//!
+//! Two passes per column, so that the pair tests run in a long loop without data-dependent
+//! branches (a window holds ~0.5 slots on average, and a loop over it would mispredict its exit
+//! every time): first the candidate pairs are listed, as slot ranges found in the x-bin tables
+//! (`ColumnGrid::plane_bin_table`) and copied 4 at a time; then they are tested. A slot's
+//! candidates are those after it in its own column within the window, and the windows of the 4
+//! forward columns (`ColumnGrid::forward_columns`).
+
+use super::columns::{BINS_PER_WIDTH, ColumnGrid};
+use super::predict::{pair_time, pair_time_synchronised};
+use crate::geometry::{PeriodicBox, Vec3};
+use crate::state::State;
+
+/// Pairs listed before they are tested (a few kB: stays in L1).
+const BATCH: usize = 512;
+/// Ranges up to this long are copied without a loop (a window holds ~0.5 slots; measured
+/// at N = 5e5: 2 is 6% faster than 4, and 1 no faster than 2).
+const UNROLL: usize = 2;
+/// Room past a batch for one slot's unrolled copies (at most 9 ranges).
+const SLACK: usize = 10 * UNROLL;
+
+mod parallel;
+mod prefilter;
+#[cfg(test)]
+mod tests;
+
+pub use parallel::{half_shell_parallel, merge_spills};
+use prefilter::Filter;
+
+/// Reusable buffers of the sweep.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    /// Bin tables of planes z and z + 1.
+    pub(super) here: Vec<u32>,
+    pub(super) next: Vec<u32>,
+    pub(super) pairs: Vec<(u32, u32)>,
+    pub(super) filter: Filter,
+    /// A parallel sweep's results for the plane after its own (see [`half_shell_parallel`]).
+    pub(super) spill_t: Vec<f64>,
+    pub(super) spill_p: Vec<u32>,
+}
+
+/// The earliest events a sweep may update: its own slots `own_lo..` and, in a parallel sweep,
+/// a private copy (the spill) of the slots of the next thread's first plane, `spill_lo..`.
+pub(super) struct Best<'a> {
+    pub(super) own_lo: usize,
+    pub(super) own_t: &'a mut [f64],
+    pub(super) own_p: &'a mut [u32],
+    pub(super) spill_lo: usize,
+    pub(super) spill_t: &'a mut [f64],
+    pub(super) spill_p: &'a mut [u32],
+}
+
+impl Best<'_> {
+    #[inline(always)]
+    fn get(&self, slot: usize) -> f64 {
+        let k = slot.wrapping_sub(self.own_lo);
+        if k < self.own_t.len() {
+            self.own_t[k]
+        } else {
+            self.spill_t[slot - self.spill_lo]
+        }
+    }
+
+    /// Keep (t, partner) if it is earlier, or as early with a smaller partner slot: the result
+    /// does not depend on the order of the offers, hence not on the number of threads.
+    #[inline(always)]
+    fn offer(&mut self, slot: usize, t: f64, partner: u32) {
+        let k = slot.wrapping_sub(self.own_lo);
+        let (bt, bp) = if k < self.own_t.len() {
+            (&mut self.own_t[k], &mut self.own_p[k])
+        } else {
+            let k = slot - self.spill_lo;
+            (&mut self.spill_t[k], &mut self.spill_p[k])
+        };
+        if earlier(t, partner, *bt, *bp) {
+            *bt = t;
+            *bp = partner;
+        }
+    }
+}
+
+/// The order of offers: time, then partner slot.
+#[inline(always)]
+pub(super) fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
+    t < best_t || (t == best_t && p < best_p)
+}
+
+/// The sweep's view of the slots: each test updates both slots' earliest event.
+pub(super) struct PairTests<'a> {
+    pub(super) bbox: PeriodicBox,
+    pub(super) now: f64,
+    pub(super) pos: &'a [Vec3],
+    pub(super) vel: &'a [Vec3],
+    pub(super) t_loc: &'a [f64],
+    pub(super) best: Best<'a>,
+    /// Pairs tested (the prefilter's count as tests).
+    pub(super) tests: u64,
+}
+
+impl PairTests<'_> {
+    #[inline(always)]
+    fn test<const SYNCED: bool>(&mut self, a: usize, b: usize) {
+        let horizon = self.best.get(a).max(self.best.get(b));
+        let (p, v, t) = (self.pos, self.vel, self.t_loc);
+        let hit = if SYNCED {
+            pair_time_synchronised(&self.bbox, p[a], v[a], p[b], v[b], self.now, horizon)
+        } else {
+            pair_time(
+                &self.bbox, p[a], v[a], t[a], p[b], v[b], t[b], self.now, horizon,
+            )
+        };
+        if let Some(tc) = hit {
+            self.best.offer(a, tc, b as u32);
+            self.best.offer(b, tc, a as u32);
+        }
+    }
+
+    /// Test the pairs of a batch (the synchronised ones after the prefilter).
+    pub(super) fn batch<const SYNCED: bool>(
+        &mut self,
+        filter: &mut Filter,
+        batch: &[(u32, u32)],
+        end: f64,
+    ) {
+        self.tests += batch.len() as u64;
+        if SYNCED {
+            filter.mark(&self.bbox, self.pos, self.vel, batch, end - self.now);
+            for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
+                if keep {
+                    self.test::<true>(a as usize, b as usize);
+                }
+            }
+        } else {
+            for &(a, b) in batch {
+                self.test::<false>(a as usize, b as usize);
+            }
+        }
+    }
+}
+
+/// The listed pairs of one batch.
+struct PairList<'a> {
+    items: &'a mut Vec<(u32, u32)>,
+    len: usize,
+}
+
+impl PairList<'_> {
+    /// Append (a, b) for b in lo..hi.
+    #[inline(always)]
+    fn push_range(&mut self, a: usize, lo: usize, hi: usize) {
+        let count = hi - lo;
+        if count <= UNROLL {
+            // Copy UNROLL pairs whatever the count and keep `count` of them: no branch on it.
+            for k in 0..UNROLL {
+                self.items[self.len + k] = (a as u32, (lo + k) as u32);
+            }
+            self.len += count;
+        } else {
+            // Keep the room the unrolled copies of this slot's other ranges need.
+            let need = self.len + count + SLACK;
+            if need > self.items.len() {
+                self.items.resize(need, (0, 0));
+            }
+            for (k, b) in (lo..hi).enumerate() {
+                self.items[self.len + k] = (a as u32, b as u32);
+            }
+            self.len += count;
+        }
+    }
+}
+
+/// Fold into `best_t`/`best_p` the earliest collision of every slot with a candidate before
+/// the horizon already there (at most `end`); returns the number of pair tests. `t_loc`: the
+/// slots' local times, or `None` when every slot is at `now` (the first substep of a step), so
+/// that the cheaper synchronised pair time applies.
+pub fn half_shell(
+    grid: &ColumnGrid,
+    state: &State,
+    t_loc: Option<&[f64]>,
+    (now, end): (f64, f64),
+    (best_t, best_p): (&mut [f64], &mut [u32]),
+    scratch: &mut Scratch,
+) -> u64 {
+    let best = Best {
+        own_lo: 0,
+        own_t: best_t,
+        own_p: best_p,
+        spill_lo: 0,
+        spill_t: &mut [],
+        spill_p: &mut [],
+    };
+    let mut tests = PairTests {
+        bbox: state.bbox,
+        now,
+        pos: &state.pos,
+        vel: &state.vel,
+        t_loc: t_loc.unwrap_or(&[]),
+        best,
+        tests: 0,
+    };
+    let mut filter = std::mem::take(&mut scratch.filter);
+    let planes = 0..grid.dims.max(1);
+    if t_loc.is_none() {
+        list_pairs(grid, planes, scratch, |b| {
+            tests.batch::<true>(&mut filter, b, end)
+        });
+    } else {
+        list_pairs(grid, planes, scratch, |b| {
+            tests.batch::<false>(&mut filter, b, end)
+        });
+    }
+    scratch.filter = filter;
+    tests.tests
+}
+
+/// Every unordered pair of slots whose anchors may be within `reach` (the column width) and the
+/// first of which lies in the given planes, each once, handed to `sink` in batches.
+pub fn list_pairs(
+    grid: &ColumnGrid,
+    planes: std::ops::Range<usize>,
+    scratch: &mut Scratch,
+    mut sink: impl FnMut(&[(u32, u32)]),
+) {
+    let d = grid.dims;
+    let n = grid.key.len();
+    if d == 1 {
+        let mut batch = Vec::with_capacity(n);
+        for a in 0..n as u32 {
+            batch.clear();
+            batch.extend((a + 1..n as u32).map(|b| (a, b)));
+            sink(&batch);
+        }
+        return;
+    }
+    let Scratch {
+        here, next, pairs, ..
+    } = scratch;
+    if pairs.len() < BATCH + SLACK {
+        pairs.resize(BATCH + SLACK, (0, 0));
+    }
+    let mut list = PairList {
+        items: pairs,
+        len: 0,
+    };
+    let (nb, w) = (grid.bins(), BINS_PER_WIDTH);
+    let stride = nb + 1;
+    grid.plane_bin_table(planes.start, here);
+    for z in planes {
+        let zp = if z + 1 == d { 0 } else { z + 1 };
+        grid.plane_bin_table(zp, next);
+        for y in 0..d {
+            let (s, e) = grid.range(z * d + y);
+            if s == e {
+                continue;
+            }
+            let own = &here[y * stride..(y + 1) * stride];
+            // Forward columns (see ColumnGrid::forward_columns): (y+1, z), then plane z + 1.
+            let f = grid.forward_columns(y, z);
+            let tables = [
+                &here[(f[0] % d) * stride..][..stride],
+                &next[(f[1] % d) * stride..][..stride],
+                &next[(f[2] % d) * stride..][..stride],
+                &next[(f[3] % d) * stride..][..stride],
+            ];
+            for a in s..e {
+                let ix = grid.bin_of(grid.key[a]);
+                // Own column: the slots after a up to bin ix + w, then past L from the start.
+                if ix + w < nb {
+                    list.push_range(a, a + 1, own[ix + w + 1] as usize);
+                } else {
+                    list.push_range(a, a + 1, e);
+                    list.push_range(a, s, own[ix + w + 1 - nb] as usize);
+                }
+                // Forward columns: bins ix - w ..= ix + w, periodic.
+                for t in tables {
+                    if ix >= w && ix + w < nb {
+                        list.push_range(a, t[ix - w] as usize, t[ix + w + 1] as usize);
+                    } else if ix < w {
+                        list.push_range(a, t[0] as usize, t[ix + w + 1] as usize);
+                        list.push_range(a, t[ix + nb - w] as usize, t[nb] as usize);
+                    } else {
+                        list.push_range(a, t[ix - w] as usize, t[nb] as usize);
+                        list.push_range(a, t[0] as usize, t[ix + w + 1 - nb] as usize);
+                    }
+                }
+                if list.len >= BATCH {
+                    sink(&list.items[..list.len]);
+                    list.len = 0;
+                }
+            }
+        }
+        std::mem::swap(here, next);
+    }
+    sink(&list.items[..list.len]);
+}
