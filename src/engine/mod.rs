@@ -39,14 +39,14 @@ use predict::{pair_time, stream};
 pub struct EngineConfig {
     /// Normal coefficient of restitution e, in (0, 1]. Default 1 (elastic).
     pub restitution: f64,
-    /// Skin D bound in diameters. Larger skins mean wider cells (more candidates per
-    /// prediction) but longer substeps; 1.0 (cells of ~3 diameters) is where the elastic
+    /// Skin D bound in diameters. Larger skins mean wider columns (more candidates per
+    /// prediction) but longer substeps; 1.0 (columns of ~3 diameters) is where the elastic
     /// benchmark is fastest at n = 0.02.
     pub max_skin: f64,
     /// The speed, in units of the rms speed, that may cross the skin in one substep without an
     /// escape event. 2 leaves ~0.7% of a Maxwellian gas escaping per full-length substep.
     pub skin_speeds: f64,
-    /// Smallest cell side (diameters). Cells narrower than the skin needs cost more in cell
+    /// Smallest column side (diameters). Columns narrower than the skin needs cost more in
     /// bookkeeping than they save in pair tests; see `granular bench engine`.
     pub min_cell_width: f64,
     /// Inelastic-collapse guard: more than this many collisions per particle in one substep
@@ -241,7 +241,7 @@ impl Engine {
             .max(0.5 * (self.config.min_cell_width - 1.0))
             .min(skin_cap);
         let (dims, width) = ColumnGrid::layout(&bbox, wanted);
-        // Use all the room the integer cell count leaves, less a hair for round-off.
+        // Use all the room the integer column count leaves, less a hair for round-off.
         let skin = if dims == 1 {
             ColumnGrid::single_cell_max_skin(&bbox)
         } else {
@@ -251,7 +251,7 @@ impl Engine {
         Ok(Window { end, skin })
     }
 
-    /// Anchor every particle where it is now, bin, and reorder all slots by cell.
+    /// Anchor every particle where it is now, bin, and reorder all slots by column and x.
     fn rebuild(&mut self, state: &mut State, now: f64, win: Window) {
         let n = state.len();
         self.skin = win.skin;
