@@ -114,6 +114,15 @@ struct AccuracyArgs {
     /// Collisions per particle in the averaging window.
     #[arg(long, default_value_t = 100.0)]
     window: f64,
+    /// Particle numbers (comma-separated; default: the scene's N).
+    #[arg(long, value_delimiter = ',')]
+    n: Vec<usize>,
+    /// Samples N x window x seeds per point: sets seeds (>= 1) and then the window for each N.
+    #[arg(long)]
+    samples: Option<f64>,
+    /// Stage backends (comma-separated: cpu, gpu, gpu-f32; default: the scene's).
+    #[arg(long, value_delimiter = ',')]
+    backend: Vec<Backend>,
     /// Output directory.
     #[arg(long, default_value = "runs/accuracy")]
     out: PathBuf,
@@ -269,6 +278,9 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
 fn plot(dir: &Path) -> anyhow::Result<()> {
     let files = if dir.join("accuracy.csv").is_file() && !dir.join("timeseries.csv").is_file() {
         let rows = granular::accuracy::read_csv(&dir.join("accuracy.csv"))?;
+        for f in granular::accuracy::write_fits(dir, &rows)? {
+            println!("{}", serde_json::to_string(&f)?);
+        }
         granular::plot::plot_accuracy(dir, &rows)?.to_vec()
     } else {
         granular::plot::plot_run_dir(dir)?
@@ -301,10 +313,16 @@ fn bench_accuracy(args: AccuracyArgs) -> anyhow::Result<()> {
         kicks_per_free_time: args.kpft.clone(),
         settle_tau: args.settle,
         window_tau: args.window,
+        ns: args.n.clone(),
+        samples: args.samples,
+        backends: args.backend.clone(),
     };
     let rows = granular::accuracy::run(&base, &opts, &args.out)?;
     for r in &rows {
         println!("{}", serde_json::to_string(r)?);
+    }
+    for f in granular::accuracy::fit_groups(&rows) {
+        println!("{}", serde_json::to_string(&f)?);
     }
     eprintln!("wrote {}", args.out.join("accuracy.csv").display());
     Ok(())

@@ -206,7 +206,8 @@ impl Default for Seeds {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Execution {
-    /// Stage backend: "cpu", "gpu" or "auto" (GPU only where a hardware GPU is faster).
+    /// Stage backend: "cpu", "gpu", "gpu-f32" (the GPU in f32 even with SHADER_F64) or "auto"
+    /// (GPU only where a hardware GPU is faster).
     pub backend: Backend,
     /// Worker threads for the task pool (0: all cores).
     pub threads: usize,

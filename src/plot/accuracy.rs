@@ -24,14 +24,32 @@ fn biases(r: &AccuracyRow, fine: &AccuracyRow) -> [(f64, f64); 2] {
 
 /// Two panels: |T_ss / T_ss(finest) - 1| and |a2 - a2(finest)| against wall seconds, log-log.
 pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) -> Result<()> {
-    let mut es: Vec<f64> = rows.iter().map(|r| r.e).collect();
-    es.dedup();
+    // One series per (backend, N, e), labelled by what varies.
+    let key = |r: &AccuracyRow| (r.backend.clone(), r.n, r.e);
+    let mut es: Vec<(String, usize, f64)> = Vec::new();
+    for r in rows {
+        if !es.contains(&key(r)) {
+            es.push(key(r));
+        }
+    }
+    let many_backends = es.iter().any(|k| k.0 != es[0].0);
+    let many_ns = es.iter().any(|k| k.1 != es[0].1);
+    let label = |k: &(String, usize, f64)| {
+        let mut s = format!("e = {}", style::fmt_e(k.2));
+        if many_ns {
+            s += &format!(", N = {}", k.1);
+        }
+        if many_backends {
+            s += &format!(", {}", k.0);
+        }
+        s
+    };
     let panels = root.split_evenly((1, 2));
     let titles = ["|T_ss / T_ss(finest dt) - 1|  (%)", "|a₂ - a₂(finest dt)|"];
     for (p, (area, title)) in panels.iter().zip(titles).enumerate() {
         let mut points = Vec::new();
-        for (i, &e) in es.iter().enumerate() {
-            let group: Vec<&AccuracyRow> = rows.iter().filter(|r| r.e == e).collect();
+        for (i, k) in es.iter().enumerate() {
+            let group: Vec<&AccuracyRow> = rows.iter().filter(|r| key(r) == *k).collect();
             let Some(fine) = group
                 .iter()
                 .max_by(|a, b| a.kicks_per_free_time.total_cmp(&b.kicks_per_free_time))
@@ -76,7 +94,7 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
                 "bias of a₂"
             },
         )?;
-        for (i, &e) in es.iter().enumerate() {
+        for (i, k) in es.iter().enumerate() {
             let color = style::e_color(i);
             // Joined in order of K, the knob, not of the (noisy) wall time.
             let mut mine: Vec<_> = points.iter().filter(|q| q.0 == i).collect();
@@ -84,7 +102,7 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
             let line: Vec<(f64, f64)> = mine.iter().map(|q| (q.2, floor(q.3))).collect();
             chart
                 .draw_series(LineSeries::new(line, color.stroke_width(2)))?
-                .label(format!("e = {}", style::fmt_e(e)))
+                .label(label(k))
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
                 });

@@ -148,7 +148,13 @@ impl<'a> RunContext<'a> {
     pub fn make_stages(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
         match self.stage_kind {
             StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
-            StageKind::Gpu => stages::create(Backend::Gpu, n, Some(1)),
+            StageKind::Gpu => {
+                let b = match self.scene.execution.backend {
+                    Backend::GpuF32 => Backend::GpuF32,
+                    _ => Backend::Gpu,
+                };
+                stages::create(b, n, Some(1))
+            }
         }
     }
 

@@ -3,8 +3,8 @@
 //! 1. The relaxed state of the seed: an elastic, unheated run to `relaxation.tau` from the
 //!    seed's initial state, computed once and shared (in `relaxed/`) by every e of the seed.
 //! 2. The switch: e < 1 and the thermostat on, counters reset (tau and t count from here).
-//! 3. Steps of dt: moments of the velocities (on sampling steps), kick, COM reset (the stages),
-//!    then the exact event-driven advance over dt. Free cooling has no kicks and takes steps of
+//! 3. Steps of dt: kick and COM reset (the stages), then the exact event-driven advance over dt;
+//!    on sampling steps the advance is cut in two halves and the moments are taken between them. Free cooling has no kicks and takes steps of
 //!    half a sampling interval, rescaling velocities (after a COM reset) when T falls by 1e4.
 //! 4. Outputs in the task directory, each written atomically; a checkpoint at intervals and on
 //!    request, from which a resumed task continues bit for bit.
@@ -47,7 +47,8 @@ impl TaskId {
     }
 }
 
-/// One sample of the observables, taken at a step boundary before that step's kick.
+/// One sample of the observables: heated runs take it in the middle of a step, after its kick
+/// (the time average of the kick sawtooth); unheated runs at a step boundary.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     pub step: u64,
@@ -227,57 +228,50 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         let tau = state.tau();
         let done = tau >= scene.run.tau;
         let want = done || tau >= p.next_sample as f64 * interval;
-        if want {
-            let t_sim = state.temperature();
-            if tau >= scene.sampling.steady_from_tau && t_sim > 0.0 {
-                p.histogram.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
-            }
-            if let Some(&at) = snapshot_taus.get(p.snapshots.len())
-                && tau >= at
-                && t_sim > 0.0
-            {
-                let mut h = VelocityHistogram::new(
-                    scene.sampling.histogram_range,
-                    scene.sampling.histogram_bins,
-                );
-                h.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
-                p.snapshots.push((at, h));
-            }
-        }
-        let kick = heated.then(|| KickParams {
-            seed: task.kick_seed(),
-            step: p.step,
-            amplitude,
-            noise: th.noise,
-        });
-        let kick = if done { None } else { kick };
-        if want || kick.is_some() {
-            let moments = stages.step(&mut state.vel, &state.id, kick.as_ref(), want)?;
-            if let Some(m) = moments {
-                let s = m.sonine();
-                let u2 = p.velocity_unit * p.velocity_unit;
-                p.samples.push(Sample {
-                    step: p.step,
-                    t: p.time,
-                    tau,
-                    temperature: m.temperature() * u2,
-                    a: [s.a2, s.a3, s.a4, s.a5],
-                    collisions: state.collisions,
-                });
-                p.next_sample = (tau / interval).floor() as u64 + 1;
-            }
-        }
-        if done {
-            break;
-        }
         let h = if heated {
             th.dt
         } else {
             0.5 * interval / omega_maxwell(density, state.temperature())
         };
-        engine
-            .advance(&mut state, h)
-            .with_context(|| format!("task seed {} e {}", task.seed, task.e))?;
+        if heated {
+            // Kick, then sample in the middle of the step: T rises by r dt / 12 at each kick
+            // and decays between kicks, so a sample just before the kick would sit at the
+            // bottom of that sawtooth, r dt / 24 below its time average (first order in dt);
+            // the midpoint is the time average to second order (README, "Accuracy"). The
+            // first sample, T(0), is the state at the switch, before any kick.
+            if p.step == 0 && p.samples.is_empty() {
+                let m = stages.moments(&state.vel)?;
+                observe(&mut p, scene, &snapshot_taus, &state, &m, 0.0);
+            }
+            let want = want && tau >= p.next_sample as f64 * interval;
+            let kick = KickParams {
+                seed: task.kick_seed(),
+                step: p.step,
+                amplitude,
+                noise: th.noise,
+            };
+            stages.step(&mut state.vel, &state.id, Some(&kick), false)?;
+            let half = if want { 0.5 * h } else { h };
+            advance(&mut engine, &mut state, half, task)?;
+            if want {
+                let m = stages.moments(&state.vel)?;
+                let t = p.time + half / p.velocity_unit;
+                observe(&mut p, scene, &snapshot_taus, &state, &m, t);
+                if done {
+                    break;
+                }
+                advance(&mut engine, &mut state, h - half, task)?;
+            }
+        } else {
+            if want {
+                let (m, t) = (stages.moments(&state.vel)?, p.time);
+                observe(&mut p, scene, &snapshot_taus, &state, &m, t);
+            }
+            if done {
+                break;
+            }
+            advance(&mut engine, &mut state, h, task)?;
+        }
         p.time += h / p.velocity_unit;
         p.step += 1;
         ctx.add_progress(state.tau() - tau);
@@ -308,6 +302,53 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         std::fs::remove_file(&ckpt).ok();
     }
     Ok(Outcome::Finished)
+}
+
+/// The exact event-driven advance over `h`, with the task named in the error.
+fn advance(engine: &mut Dynamics, state: &mut State, h: f64, task: &TaskId) -> Result<()> {
+    engine
+        .advance(state, h)
+        .with_context(|| format!("task seed {} e {}", task.seed, task.e))
+}
+
+/// Record one sample of the current velocities (moments `m`, physical time `t`): the time
+/// series, the pooled f(x) in the steady window and the next pending `vdf_at_tau` snapshot
+/// (`snapshot_taus` sorted ascending; consumed in order).
+fn observe(
+    p: &mut Progress,
+    scene: &crate::scene::Scene,
+    snapshot_taus: &[f64],
+    state: &State,
+    m: &crate::observables::Moments,
+    t: f64,
+) {
+    let tau = state.tau();
+    let t_sim = state.temperature();
+    if tau >= scene.sampling.steady_from_tau && t_sim > 0.0 {
+        p.histogram.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
+    }
+    if let Some(&at) = snapshot_taus.get(p.snapshots.len())
+        && tau >= at
+        && t_sim > 0.0
+    {
+        let mut h = VelocityHistogram::new(
+            scene.sampling.histogram_range,
+            scene.sampling.histogram_bins,
+        );
+        h.add_scaled(&state.vel, 1.0 / t_sim.sqrt());
+        p.snapshots.push((at, h));
+    }
+    let s = m.sonine();
+    let u2 = p.velocity_unit * p.velocity_unit;
+    p.samples.push(Sample {
+        step: p.step,
+        t,
+        tau,
+        temperature: m.temperature() * u2,
+        a: [s.a2, s.a3, s.a4, s.a5],
+        collisions: state.collisions,
+    });
+    p.next_sample = (tau / scene.sampling.interval_tau).floor() as u64 + 1;
 }
 
 /// Mean and batch-means standard error (10 batches) of a time series; 0 error if too short.

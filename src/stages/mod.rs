@@ -142,8 +142,12 @@ pub trait Stages: Send {
 pub enum Backend {
     /// The f64 rayon reference, always available.
     Cpu,
-    /// wgpu compute shaders; an error if no adapter can run them.
+    /// wgpu compute shaders; an error if no adapter can run them. f64 where the adapter has
+    /// SHADER_F64, else f32.
     Gpu,
+    /// The GPU stages in f32 even where the adapter has SHADER_F64 (to measure the f32 path).
+    #[serde(rename = "gpu-f32")]
+    GpuF32,
     /// The GPU only on a hardware adapter where one measured fused step is faster than the CPU
     /// at this N; otherwise the CPU. Default because it is never slower than the CPU by more
     /// than the one-off measurement.
@@ -237,9 +241,14 @@ pub fn create(
             let why = format!("{}: requested with --backend cpu", s.describe());
             Ok((Box::new(s), why))
         }
-        Backend::Gpu => {
-            let g = gpu::GpuStages::new(gpu::GpuOptions::default())?;
-            let why = format!("{}: requested with --backend gpu", g.describe());
+        Backend::Gpu | Backend::GpuF32 => {
+            let force_f32 = backend == Backend::GpuF32;
+            let g = gpu::GpuStages::new(gpu::GpuOptions {
+                force_f32,
+                ..Default::default()
+            })?;
+            let name = if force_f32 { "gpu-f32" } else { "gpu" };
+            let why = format!("{}: requested with --backend {name}", g.describe());
             Ok((Box::new(g), why))
         }
         Backend::Auto => auto(n, threads),

@@ -1,0 +1,378 @@
+//! `granular bench accuracy`: run time against error as the kick interval dt varies.
+//!
+//! For each e and each number of kicks per mean free time K, the scene's gas is started as a
+//! Maxwellian at the kinetic-theory T_ss (so no transient has to be waited out), run with
+//! dt = 1 / (K omega(T_ss)) for `settle + window` collisions per particle, and the steady-state
+//! T and a2, a3 are measured over the window with standard errors over seeds. The bias of each
+//! point is reported against theory (physics.md) and against the smallest dt of the sweep (the
+//! dt -> 0 reference), beside its wall time: the Pareto curve of error against cost.
+//!
+//! Two more axes: the particle number N (`ns`, at a fixed number of samples N x window x seeds
+//! per point when `samples` is set, so that the error bars stay comparable) and the stage
+//! backend (`backends`: the CPU f64 reference, the GPU in f64 and in f32). For every (backend,
+//! N, e) with enough values of K, [`fit`] extrapolates T_ss and a2 to dt -> 0 and finds the
+//! largest dt whose bias stays below the statistical error of the `study` scene (the measured
+//! errors scaled to its N, window and seeds): `accuracy_fit.json`.
+
+pub mod fit;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+
+use crate::run::files::write_atomic;
+use crate::run::{Control, RunOptions, run_scene};
+use crate::scene::Scene;
+use crate::stages::Backend;
+use crate::theory;
+
+/// The sweep.
+#[derive(Clone, Debug)]
+pub struct AccuracyOptions {
+    /// Values of e (study extremes by default: 0.8 and 0.95).
+    pub restitution: Vec<f64>,
+    /// Kicks per mean free time K (dt = 1 / (K omega)), from fine to coarse.
+    pub kicks_per_free_time: Vec<f64>,
+    /// Collisions per particle discarded before the window (a2 relaxes within ~2).
+    pub settle_tau: f64,
+    /// Collisions per particle averaged over.
+    pub window_tau: f64,
+    /// Particle numbers (empty: the base scene's N).
+    pub ns: Vec<usize>,
+    /// Samples N x window x seeds per point: the seeds (at least 1) and then the window are
+    /// set from it for each N. None: the base scene's seeds and `window_tau` for every N.
+    pub samples: Option<f64>,
+    /// Stage backends (empty: the base scene's).
+    pub backends: Vec<Backend>,
+}
+
+impl AccuracyOptions {
+    /// (seeds, window) for `n` particles, `seeds` being the base scene's.
+    pub fn seeds_and_window(&self, n: usize, seeds: u64) -> (u64, f64) {
+        match self.samples {
+            None => (seeds, self.window_tau),
+            Some(s) => {
+                let per_seed = n as f64 * self.window_tau;
+                let seeds = ((s / per_seed).round() as u64).max(1);
+                (seeds, s / (n as f64 * seeds as f64))
+            }
+        }
+    }
+}
+
+/// One point of the sweep.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AccuracyRow {
+    /// Stage backend as requested (`cpu`, `gpu`, `gpu-f32`) and as described by the stages.
+    pub backend: String,
+    pub e: f64,
+    pub kicks_per_free_time: f64,
+    pub dt: f64,
+    pub n: usize,
+    pub seeds: u64,
+    /// Collisions per particle averaged over (per seed).
+    pub window: f64,
+    #[serde(rename = "T_ss")]
+    pub t_ss: f64,
+    #[serde(rename = "T_ss_err")]
+    pub t_ss_err: f64,
+    #[serde(rename = "T_theory")]
+    pub t_theory: f64,
+    pub a2: f64,
+    pub a2_err: f64,
+    pub a3: f64,
+    pub a3_err: f64,
+    pub a2_theory: f64,
+    pub a3_theory: f64,
+    /// T_ss / T_ss(smallest dt) - 1.
+    pub t_bias_vs_fine: f64,
+    /// a2 - a2(smallest dt).
+    pub a2_bias_vs_fine: f64,
+    /// The standard errors this point's per-sample statistics give at the `study` scene's N,
+    /// window and seeds: of T_ss relative, of a2, of a3.
+    #[serde(rename = "T_rel_err_at_study")]
+    pub t_rel_err_at_study: f64,
+    pub a2_err_at_study: f64,
+    pub a3_err_at_study: f64,
+    pub wall_s: f64,
+    /// Engine plus stage seconds per particle per collision, the cost of one sample.
+    pub us_per_particle_tau: f64,
+}
+
+/// Run the sweep on `base` (N, density, r, noise, seeds and backend are taken from it) into
+/// `out`; returns the rows and writes `out/accuracy.csv`.
+pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<AccuracyRow>> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let study = Scene::preset("study")?;
+    let study_shape = (
+        study.system.n,
+        study.run.tau - study.sampling.steady_from_tau,
+        study.seeds.count,
+    );
+    let backends = if opts.backends.is_empty() {
+        vec![base.execution.backend]
+    } else {
+        opts.backends.clone()
+    };
+    let ns = if opts.ns.is_empty() {
+        vec![base.system.n]
+    } else {
+        opts.ns.clone()
+    };
+    let mut ks = opts.kicks_per_free_time.clone();
+    ks.sort_by(|a, b| b.total_cmp(a));
+    let mut rows = Vec::new();
+    for &backend in &backends {
+        for &n in &ns {
+            for &e in &opts.restitution {
+                let mut fine: Option<(f64, f64)> = None;
+                for &k in &ks {
+                    let point = Point { backend, n, e, k };
+                    let row = run_point(base, opts, &point, out, study_shape, &mut fine)?;
+                    rows.push(row);
+                    write_csv(out, &rows)?;
+                }
+            }
+        }
+    }
+    crate::plot::plot_accuracy(out, &rows)?;
+    write_fits(out, &rows)?;
+    Ok(rows)
+}
+
+/// Fit every group of `rows` and write `out/accuracy_fit.json` (also done by `granular plot`).
+pub fn write_fits(out: &Path, rows: &[AccuracyRow]) -> Result<Vec<GroupFit>> {
+    let fits = fit_groups(rows);
+    write_atomic(
+        &out.join("accuracy_fit.json"),
+        serde_json::to_string_pretty(&fits)?.as_bytes(),
+    )?;
+    Ok(fits)
+}
+
+/// One point of the sweep.
+struct Point {
+    backend: Backend,
+    n: usize,
+    e: f64,
+    k: f64,
+}
+
+fn backend_name(b: Backend) -> &'static str {
+    match b {
+        Backend::Cpu => "cpu",
+        Backend::Gpu => "gpu",
+        Backend::GpuF32 => "gpu-f32",
+        Backend::Auto => "auto",
+    }
+}
+
+fn run_point(
+    base: &Scene,
+    opts: &AccuracyOptions,
+    pt: &Point,
+    out: &Path,
+    study_shape: (usize, f64, u64),
+    fine: &mut Option<(f64, f64)>,
+) -> Result<AccuracyRow> {
+    let Point { backend, n, e, k } = *pt;
+    let density = base.system.density;
+    let th = &base.thermostat;
+    let gaussian = th.noise == crate::stages::NoiseLaw::Gaussian;
+    let (a2_th, a3_th) = theory::white_noise_sonine(e)
+        .map_or((theory::a2_white_noise_first_sonine(e), 0.0), |a| {
+            (a[0], a[1])
+        });
+    let t_th = theory::steady_temperature(
+        density,
+        e,
+        theory::heating_rate(th.r, n, gaussian),
+        a2_th,
+        a3_th,
+    );
+    let omega = theory::collision_frequency(density, t_th, a2_th);
+    let dt = 1.0 / (k * omega);
+    let (seeds, window) = opts.seeds_and_window(n, base.seeds.count);
+    let total = opts.settle_tau + window;
+    let scene = base.with_overrides(&[
+        format!("name=accuracy-e{e}-k{k}"),
+        format!("system.n={n}"),
+        format!("seeds.count={seeds}"),
+        format!("execution.backend=\"{}\"", backend_name(backend)),
+        "initial.velocities=\"gaussian\"".into(),
+        format!("initial.scale={t_th}"),
+        "relaxation.tau=0".into(),
+        format!("run.restitution=[{e}]"),
+        format!("run.tau={total}"),
+        "thermostat.kind=\"white-noise\"".into(),
+        format!("thermostat.dt={dt}"),
+        format!("sampling.steady_from_tau={}", opts.settle_tau),
+        "sampling.interval_tau=1.0".into(),
+        "sampling.vdf_at_tau=[]".into(),
+    ])?;
+    let dir: PathBuf = out.join(format!("{}_n{n}_e{e:.3}_k{k}", backend_name(backend)));
+    let started = Instant::now();
+    let opts_run = RunOptions {
+        force: true,
+        task: None,
+        quiet: true,
+    };
+    let summary = run_scene(&scene, &dir, &opts_run, Arc::new(Control::default()))?
+        .context("accuracy run interrupted")?;
+    let wall = started.elapsed().as_secs_f64();
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary)?)?;
+    let r = &json["runs"][0];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let (t, a2) = (f(&r["T_ss"]), f(&r["a"][0]));
+    let (t_ref, a2_ref) = *fine.get_or_insert((t, a2));
+    let scale = |err: f64| fit::scale_error(err, n, window, seeds, study_shape);
+    let (t_err, a2_err, a3_err) = (f(&r["T_ss_err"]), f(&r["a_err"][0]), f(&r["a_err"][1]));
+    let row = AccuracyRow {
+        backend: backend_name(backend).into(),
+        e,
+        kicks_per_free_time: k,
+        dt,
+        n,
+        seeds,
+        window,
+        t_ss: t,
+        t_ss_err: t_err,
+        t_theory: t_th,
+        a2,
+        a2_err,
+        a3: f(&r["a"][1]),
+        a3_err,
+        a2_theory: a2_th,
+        a3_theory: a3_th,
+        t_bias_vs_fine: t / t_ref - 1.0,
+        a2_bias_vs_fine: a2 - a2_ref,
+        t_rel_err_at_study: scale(t_err / t),
+        a2_err_at_study: scale(a2_err),
+        a3_err_at_study: scale(a3_err),
+        wall_s: wall,
+        us_per_particle_tau: 1e6 * wall / (n as f64 * total * seeds as f64),
+    };
+    eprintln!(
+        "{} N = {n} e = {e}, K = {k}: dt = {dt:.4}, {seeds} seeds x {window:.0}, T_ss = {t:.6} +- {t_err:.6} ({:+.3}% vs theory), a2 = {a2:.5} +- {a2_err:.5}, a3 = {:.5} +- {a3_err:.5}, {wall:.1} s",
+        row.backend,
+        100.0 * (t / t_th - 1.0),
+        row.a3,
+    );
+    Ok(row)
+}
+
+fn write_csv(out: &Path, rows: &[AccuracyRow]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(&out.join("accuracy.csv"), &bytes)
+}
+
+/// The dt -> 0 extrapolation of one (backend, N, e) group and the largest dt whose bias stays
+/// below the study scene's statistical error.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct GroupFit {
+    pub backend: String,
+    pub n: usize,
+    pub e: f64,
+    /// Points fitted and the degree in dt (1 with 3 points, 2 with more).
+    pub points: usize,
+    pub degree: usize,
+    /// T_ss / T_theory at dt -> 0, and the coefficients of dt, dt^2 (relative), with errors.
+    pub t_rel_0: [f64; 2],
+    pub t_rel_c1: [f64; 2],
+    pub t_rel_c2: [f64; 2],
+    pub a2_0: [f64; 2],
+    pub a2_c1: [f64; 2],
+    pub a2_c2: [f64; 2],
+    /// The study's standard errors (mean over the group's points, scaled).
+    pub study_t_rel_err: f64,
+    pub study_a2_err: f64,
+    /// The largest dt at which the fitted bias, each coefficient taken at |c| + 2 sigma, stays
+    /// below the study's error, for T and for a2 (the largest dt of the sweep if it never
+    /// reaches it).
+    pub dt_max_t: f64,
+    pub dt_max_a2: f64,
+}
+
+/// [`GroupFit`] of every group with at least 3 values of K.
+pub fn fit_groups(rows: &[AccuracyRow]) -> Vec<GroupFit> {
+    let mut keys: Vec<(String, usize, f64)> = Vec::new();
+    for r in rows {
+        let key = (r.backend.clone(), r.n, r.e);
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    let mut fits = Vec::new();
+    for (backend, n, e) in keys {
+        let g: Vec<&AccuracyRow> = rows
+            .iter()
+            .filter(|r| r.backend == backend && r.n == n && r.e == e)
+            .collect();
+        if g.len() < 3 {
+            continue;
+        }
+        let degree = if g.len() >= 4 { 2 } else { 1 };
+        let x: Vec<f64> = g.iter().map(|r| r.dt).collect();
+        let ty: Vec<f64> = g.iter().map(|r| r.t_ss / r.t_theory).collect();
+        let te: Vec<f64> = g.iter().map(|r| r.t_ss_err / r.t_theory).collect();
+        let ay: Vec<f64> = g.iter().map(|r| r.a2).collect();
+        let ae: Vec<f64> = g.iter().map(|r| r.a2_err).collect();
+        let (Some(tf), Some(af)) = (
+            fit::polyfit(&x, &ty, &te, degree),
+            fit::polyfit(&x, &ay, &ae, degree),
+        ) else {
+            continue;
+        };
+        let coef = |f: &(Vec<f64>, Vec<f64>), i: usize| {
+            [
+                f.0.get(i).copied().unwrap_or(0.0),
+                f.1.get(i).copied().unwrap_or(0.0),
+            ]
+        };
+        let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
+        let study_t = mean(g.iter().map(|r| r.t_rel_err_at_study).collect());
+        let study_a2 = mean(g.iter().map(|r| r.a2_err_at_study).collect());
+        let dt_hi = x.iter().copied().fold(0.0, f64::max);
+        // Conservative: each coefficient at |c| + 2 sigma, so the bound holds at ~95%.
+        let up = |c: [f64; 2]| c[0].abs() + 2.0 * c[1];
+        let t0 = coef(&tf, 0)[0];
+        let (t1, t2) = (up(coef(&tf, 1)) / t0, up(coef(&tf, 2)) / t0);
+        let (a1, a2c) = (up(coef(&af, 1)), up(coef(&af, 2)));
+        let fit = GroupFit {
+            backend,
+            n,
+            e,
+            points: g.len(),
+            degree,
+            t_rel_0: coef(&tf, 0),
+            t_rel_c1: coef(&tf, 1),
+            t_rel_c2: coef(&tf, 2),
+            a2_0: coef(&af, 0),
+            a2_c1: coef(&af, 1),
+            a2_c2: coef(&af, 2),
+            study_t_rel_err: study_t,
+            study_a2_err: study_a2,
+            dt_max_t: fit::largest_dt(t1, t2, study_t, dt_hi),
+            dt_max_a2: fit::largest_dt(a1, a2c, study_a2, dt_hi),
+        };
+        fits.push(fit);
+    }
+    fits
+}
+
+/// The rows of an `accuracy.csv` written by [`run`].
+pub fn read_csv(path: &Path) -> Result<Vec<AccuracyRow>> {
+    let mut rdr =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    rdr.deserialize()
+        .enumerate()
+        .map(|(k, r)| r.with_context(|| format!("{} line {}", path.display(), k + 2)))
+        .collect()
+}
