@@ -1,13 +1,15 @@
 //! The thermostat in the full loop: heating rate of the kicks through the engine, and CPU and
 //! GPU stage backends giving statistically the same heated steady state.
 
+mod common;
+
 use std::sync::Arc;
 
 use granular::engine::{Engine, EngineConfig};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::run::{Control, RunOptions, run_scene};
 use granular::scene::Scene;
-use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages, gpu};
+use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 use granular::theory::heating_rate;
 
 /// An elastic gas started (nearly) at rest and kicked K times: dT/dt = (r/12)(1 - 1/N).
@@ -72,12 +74,7 @@ fn kicks_heat_an_elastic_gas_at_r_over_12() {
 /// window, 2 seeds). Skipped without a GPU adapter unless GRANULAR_REQUIRE_GPU=1.
 #[test]
 fn cpu_and_gpu_backends_give_the_same_heated_state() {
-    if let Err(e) = gpu::GpuStages::new(gpu::GpuOptions::default()) {
-        assert!(
-            std::env::var("GRANULAR_REQUIRE_GPU").as_deref() != Ok("1"),
-            "GRANULAR_REQUIRE_GPU=1 but no GPU: {e:#}"
-        );
-        eprintln!("skipping GPU test: {e:#}");
+    if !common::gpu_available() {
         return;
     }
     let base = Scene::preset("quick").unwrap();
