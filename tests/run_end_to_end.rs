@@ -289,6 +289,7 @@ fn accuracy_sweep_writes_its_table_and_figure() {
         kicks_per_free_time: vec![10.0, 1.0],
         settle_tau: 2.0,
         window_tau: 6.0,
+        ..Default::default()
     };
     let rows = granular::accuracy::run(&base, &opts, &dir).unwrap();
     assert_eq!(rows.len(), 2);
@@ -298,7 +299,27 @@ fn accuracy_sweep_writes_its_table_and_figure() {
     assert_eq!(back.len(), 2);
     assert_eq!(back[1].t_ss, rows[1].t_ss, "CSV round-trips the numbers");
     assert!(std::fs::metadata(dir.join("accuracy.png")).unwrap().len() > 1000);
+    assert!(dir.join("accuracy_fit.json").exists());
     std::fs::remove_dir_all(dir).ok();
+}
+
+/// The N axis at fixed samples: N x window x seeds is the same for every N.
+#[test]
+fn accuracy_n_sweep_keeps_the_samples_fixed() {
+    let opts = granular::accuracy::AccuracyOptions {
+        window_tau: 20.0,
+        samples: Some(1e6),
+        ..Default::default()
+    };
+    for (n, seeds) in [(1000, 50), (10_000, 5), (100_000, 1), (500_000, 1)] {
+        let (s, w) = opts.seeds_and_window(n, 3);
+        assert_eq!(s, seeds, "N = {n}");
+        assert!((n as f64 * w * s as f64 - 1e6).abs() < 1e-6, "N = {n}");
+    }
+    assert_eq!(
+        granular::accuracy::AccuracyOptions::default().seeds_and_window(10, 3),
+        (3, 0.0)
+    );
 }
 
 #[test]
@@ -326,7 +347,8 @@ fn checkpoints_of_another_scene_or_format_are_refused() {
     );
     // Another format version, with a valid checksum.
     let mut bytes = std::fs::read(&path).unwrap();
-    bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let other_format = checkpoint::FORMAT + 1;
+    bytes[8..12].copy_from_slice(&other_format.to_le_bytes());
     let n = bytes.len();
     let crc = crc32fast::hash(&bytes[..n - 4]);
     bytes[n - 4..].copy_from_slice(&crc.to_le_bytes());
@@ -335,7 +357,10 @@ fn checkpoints_of_another_scene_or_format_are_refused() {
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("format version 2, this build reads 1"),
+        err.contains(&format!(
+            "format version {other_format}, this build reads {}",
+            checkpoint::FORMAT
+        )),
         "{err}"
     );
     // A resume of a run directory under another scene is refused before anything is touched.

@@ -1,11 +1,11 @@
 //! The dt -> 0 extrapolation of `granular bench accuracy` and the statistical error of the study
 //! scene, from which the largest admissible dt follows.
 
-/// Weighted least squares of y = c0 + c1 x + ... + c_deg x^deg (weights 1 / err^2).
+/// Weighted least squares of y = sum_i c_i x^powers[i] (weights 1 / err^2).
 /// Returns the coefficients and their standard errors, or None if the system is singular or
 /// there are not more points than coefficients.
-pub fn polyfit(x: &[f64], y: &[f64], err: &[f64], deg: usize) -> Option<(Vec<f64>, Vec<f64>)> {
-    let m = deg + 1;
+pub fn polyfit(x: &[f64], y: &[f64], err: &[f64], powers: &[i32]) -> Option<(Vec<f64>, Vec<f64>)> {
+    let m = powers.len();
     if x.len() <= m {
         return None;
     }
@@ -16,9 +16,9 @@ pub fn polyfit(x: &[f64], y: &[f64], err: &[f64], deg: usize) -> Option<(Vec<f64
     for ((&xi, &yi), &ei) in x.iter().zip(y).zip(err) {
         let w = 1.0 / (ei * ei);
         for r in 0..m {
-            b[r] += w * yi * xi.powi(r as i32);
+            b[r] += w * yi * xi.powi(powers[r]);
             for c in 0..m {
-                a[r][c] += w * xi.powi((r + c) as i32);
+                a[r][c] += w * xi.powi(powers[r] + powers[c]);
             }
         }
     }
@@ -67,8 +67,9 @@ pub fn scale_error(
     err * ((n0 as f64 * window0 * seeds0 as f64) / (n as f64 * window * seeds as f64)).sqrt()
 }
 
-/// The largest dt at which |c1 dt + c2 dt^2| stays below `tol` (c from [`polyfit`] without
-/// the constant), found by bisection on [0, dt_max]; `dt_max` if the bias never reaches `tol`.
+/// The largest dt at which |c1 dt + c2 dt^2| stays below `tol`, found by bisection on
+/// [0, dt_max]; `dt_max` if the bias never reaches `tol`. Use it with c1, c2 >= 0 (bounds on
+/// the coefficients' magnitudes), so that the bias grows with dt.
 pub fn largest_dt(c1: f64, c2: f64, tol: f64, dt_max: f64) -> f64 {
     let bias = |dt: f64| (c1 * dt + c2 * dt * dt).abs();
     if bias(dt_max) < tol {
@@ -90,14 +91,18 @@ mod tests {
     fn polyfit_recovers_a_quadratic_and_its_errors_scale() {
         let x: Vec<f64> = (0..6).map(|i| i as f64).collect();
         let y: Vec<f64> = x.iter().map(|x| 1.0 - 0.5 * x + 0.25 * x * x).collect();
-        let (c, e) = polyfit(&x, &y, &[0.1; 6], 2).unwrap();
+        let (c, e) = polyfit(&x, &y, &[0.1; 6], &[0, 1, 2]).unwrap();
         for (got, want) in c.iter().zip([1.0, -0.5, 0.25]) {
             assert!((got - want).abs() < 1e-12, "{c:?}");
         }
-        let (_, e2) = polyfit(&x, &y, &[0.2; 6], 2).unwrap();
+        let (_, e2) = polyfit(&x, &y, &[0.2; 6], &[0, 1, 2]).unwrap();
         assert!((e2[0] / e[0] - 2.0).abs() < 1e-12);
         // A straight line through two points is exact, so one more point is needed.
-        assert!(polyfit(&x[..2], &y[..2], &[0.1; 2], 1).is_none());
+        assert!(polyfit(&x[..2], &y[..2], &[0.1; 2], &[0, 1]).is_none());
+        // Only even powers: y = 2 + 3 x^2.
+        let y2: Vec<f64> = x.iter().map(|x| 2.0 + 3.0 * x * x).collect();
+        let (c2, _) = polyfit(&x, &y2, &[1.0; 6], &[0, 2]).unwrap();
+        assert!((c2[0] - 2.0).abs() < 1e-12 && (c2[1] - 3.0).abs() < 1e-12);
     }
 
     #[test]

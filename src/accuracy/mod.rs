@@ -30,7 +30,7 @@ use crate::stages::Backend;
 use crate::theory;
 
 /// The sweep.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct AccuracyOptions {
     /// Values of e (study extremes by default: 0.8 and 0.95).
     pub restitution: Vec<f64>,
@@ -230,8 +230,20 @@ fn run_point(
     let (t_ref, a2_ref) = *fine.get_or_insert((t, a2));
     let scale = |err: f64| fit::scale_error(err, n, window, seeds, study_shape);
     let (t_err, a2_err, a3_err) = (f(&r["T_ss_err"]), f(&r["a_err"][0]), f(&r["a_err"][1]));
+    let label = match backend {
+        // What auto chose, from a task's run.json ("cpu (f64 ...)" or the adapter's name).
+        Backend::Auto => {
+            let task = crate::run::task_list(&scene)[0].dir_name();
+            let run_json = dir.join("tasks").join(task).join("run.json");
+            let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_json)?)?;
+            let chosen = v["backend"].as_str().unwrap_or("?");
+            let first = chosen.split_whitespace().next().unwrap_or("?");
+            format!("auto={first}")
+        }
+        b => backend_name(b).into(),
+    };
     let row = AccuracyRow {
-        backend: backend_name(backend).into(),
+        backend: label,
         e,
         kicks_per_free_time: k,
         dt,
@@ -275,29 +287,37 @@ fn write_csv(out: &Path, rows: &[AccuracyRow]) -> Result<()> {
 
 /// The dt -> 0 extrapolation of one (backend, N, e) group and the largest dt whose bias stays
 /// below the study scene's statistical error.
+///
+/// Model: X(dt) = X0 + c1 dt, weighted least squares, with chi^2 per degree of freedom as the
+/// check that no dt^2 term is needed over the sweep's range. With samples in the middle of a kicked step (run/task.rs) the splitting of kicks and
+/// collisions is symmetric, so the sawtooth's first-order bias is gone; what stays first order
+/// is the kick's own shape: a uniform xi has a negative fourth cumulant, -1.2 (r dt / 12)^2 per
+/// kick, i.e. an injection rate of non-Gaussianity proportional to dt, which makes a2 more
+/// negative in proportion to dt (and T only through a2's effect on the cooling rate).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct GroupFit {
     pub backend: String,
     pub n: usize,
     pub e: f64,
-    /// Points fitted and the degree in dt (1 with 3 points, 2 with more).
     pub points: usize,
-    pub degree: usize,
-    /// T_ss / T_theory at dt -> 0, and the coefficients of dt, dt^2 (relative), with errors.
+    /// T_ss / T_theory at dt -> 0 and the relative coefficient of dt, [value, standard
+    /// error], and the fit's chi^2 per degree of freedom.
     pub t_rel_0: [f64; 2],
     pub t_rel_c1: [f64; 2],
-    pub t_rel_c2: [f64; 2],
+    pub t_chi2_dof: f64,
+    /// a2 at dt -> 0 and the coefficient of dt, and chi^2 per degree of freedom.
     pub a2_0: [f64; 2],
     pub a2_c1: [f64; 2],
-    pub a2_c2: [f64; 2],
+    pub a2_chi2_dof: f64,
     /// The study's standard errors (mean over the group's points, scaled).
     pub study_t_rel_err: f64,
     pub study_a2_err: f64,
-    /// The largest dt at which the fitted bias, each coefficient taken at |c| + 2 sigma, stays
-    /// below the study's error, for T and for a2 (the largest dt of the sweep if it never
-    /// reaches it).
+    /// The largest dt at which the fitted bias |c1| dt stays below the study's error, for T and
+    /// for a2 (at most the largest dt of the sweep), and the same with c1 at |c1| + 2 sigma.
     pub dt_max_t: f64,
     pub dt_max_a2: f64,
+    pub dt_max_t_2sigma: f64,
+    pub dt_max_a2_2sigma: f64,
 }
 
 /// [`GroupFit`] of every group with at least 3 values of K.
@@ -318,51 +338,57 @@ pub fn fit_groups(rows: &[AccuracyRow]) -> Vec<GroupFit> {
         if g.len() < 3 {
             continue;
         }
-        let degree = if g.len() >= 4 { 2 } else { 1 };
         let x: Vec<f64> = g.iter().map(|r| r.dt).collect();
         let ty: Vec<f64> = g.iter().map(|r| r.t_ss / r.t_theory).collect();
         let te: Vec<f64> = g.iter().map(|r| r.t_ss_err / r.t_theory).collect();
         let ay: Vec<f64> = g.iter().map(|r| r.a2).collect();
         let ae: Vec<f64> = g.iter().map(|r| r.a2_err).collect();
         let (Some(tf), Some(af)) = (
-            fit::polyfit(&x, &ty, &te, degree),
-            fit::polyfit(&x, &ay, &ae, degree),
+            fit::polyfit(&x, &ty, &te, &[0, 1]),
+            fit::polyfit(&x, &ay, &ae, &[0, 1]),
         ) else {
             continue;
         };
-        let coef = |f: &(Vec<f64>, Vec<f64>), i: usize| {
+        let coef = |f: &(Vec<f64>, Vec<f64>), i: usize, scale: f64| {
             [
-                f.0.get(i).copied().unwrap_or(0.0),
-                f.1.get(i).copied().unwrap_or(0.0),
+                f.0.get(i).map_or(0.0, |c| c / scale),
+                f.1.get(i).map_or(0.0, |c| c / scale),
             ]
         };
         let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
         let study_t = mean(g.iter().map(|r| r.t_rel_err_at_study).collect());
         let study_a2 = mean(g.iter().map(|r| r.a2_err_at_study).collect());
         let dt_hi = x.iter().copied().fold(0.0, f64::max);
-        // Conservative: each coefficient at |c| + 2 sigma, so the bound holds at ~95%.
-        let up = |c: [f64; 2]| c[0].abs() + 2.0 * c[1];
-        let t0 = coef(&tf, 0)[0];
-        let (t1, t2) = (up(coef(&tf, 1)) / t0, up(coef(&tf, 2)) / t0);
-        let (a1, a2c) = (up(coef(&af, 1)), up(coef(&af, 2)));
-        let fit = GroupFit {
+        let chi2 = |f: &(Vec<f64>, Vec<f64>), y: &[f64], err: &[f64]| {
+            let s: f64 = x
+                .iter()
+                .zip(y)
+                .zip(err)
+                .map(|((x, y), e)| ((f.0[0] + f.0[1] * x - y) / e).powi(2))
+                .sum();
+            s / (x.len() - 2) as f64
+        };
+        let t0 = tf.0[0];
+        let (t1, a1) = (coef(&tf, 1, t0), coef(&af, 1, 1.0));
+        let dt_max = |c: f64, tol: f64| fit::largest_dt(c, 0.0, tol, dt_hi);
+        fits.push(GroupFit {
             backend,
             n,
             e,
             points: g.len(),
-            degree,
-            t_rel_0: coef(&tf, 0),
-            t_rel_c1: coef(&tf, 1),
-            t_rel_c2: coef(&tf, 2),
-            a2_0: coef(&af, 0),
-            a2_c1: coef(&af, 1),
-            a2_c2: coef(&af, 2),
+            t_rel_0: coef(&tf, 0, 1.0),
+            t_rel_c1: t1,
+            t_chi2_dof: chi2(&tf, &ty, &te),
+            a2_0: coef(&af, 0, 1.0),
+            a2_c1: a1,
+            a2_chi2_dof: chi2(&af, &ay, &ae),
             study_t_rel_err: study_t,
             study_a2_err: study_a2,
-            dt_max_t: fit::largest_dt(t1, t2, study_t, dt_hi),
-            dt_max_a2: fit::largest_dt(a1, a2c, study_a2, dt_hi),
-        };
-        fits.push(fit);
+            dt_max_t: dt_max(t1[0].abs(), study_t),
+            dt_max_a2: dt_max(a1[0].abs(), study_a2),
+            dt_max_t_2sigma: dt_max(t1[0].abs() + 2.0 * t1[1], study_t),
+            dt_max_a2_2sigma: dt_max(a1[0].abs() + 2.0 * a1[1], study_a2),
+        });
     }
     fits
 }

@@ -15,8 +15,9 @@ use crate::geometry::{PeriodicBox, Vec3};
 use crate::state::State;
 
 const MAGIC: &[u8; 8] = b"GRANCKPT";
-/// Checkpoint format version.
-pub const FORMAT: u32 = 1;
+/// Checkpoint format version. 2: heated runs sample in the middle of a step (a version-1
+/// checkpoint would resume with samples of the other kind).
+pub const FORMAT: u32 = 2;
 
 /// Everything but the particle arrays.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
