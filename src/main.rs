@@ -281,7 +281,7 @@ fn plot(dir: &Path) -> anyhow::Result<()> {
         for f in granular::accuracy::write_fits(dir, &rows)? {
             println!("{}", serde_json::to_string(&f)?);
         }
-        granular::plot::plot_accuracy(dir, &rows)?.to_vec()
+        granular::plot::plot_accuracy(dir, &rows)?
     } else {
         granular::plot::plot_run_dir(dir)?
     };

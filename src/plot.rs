@@ -57,6 +57,7 @@ enum Figure<'a> {
     SonineE(&'a data::Summary),
     Tss(&'a data::Summary),
     Accuracy(&'a [crate::accuracy::AccuracyRow]),
+    AccuracyN(&'a [crate::accuracy::AccuracyRow]),
 }
 
 impl Figure<'_> {
@@ -64,7 +65,9 @@ impl Figure<'_> {
         let (w, h) = style::PANEL;
         match self {
             Figure::Temperature { .. } => (w, h),
-            Figure::Vdf { .. } | Figure::Tss(_) | Figure::Accuracy(_) => (2 * w, h + 40),
+            Figure::Vdf { .. } | Figure::Tss(_) | Figure::Accuracy(_) | Figure::AccuracyN(_) => {
+                (2 * w, h + 40)
+            }
             Figure::SonineTau(run) => {
                 let (rows, cols) = sonine::grid(sonine::tau_panels(run).len());
                 (cols as u32 * w, rows as u32 * h + 90)
@@ -81,6 +84,7 @@ impl Figure<'_> {
             Figure::SonineE(summary) => sonine::vs_e(root, summary),
             Figure::Tss(summary) => sonine::tss_vs_e(root, summary),
             Figure::Accuracy(rows) => accuracy::draw(root, rows),
+            Figure::AccuracyN(rows) => accuracy::draw_n(root, rows),
         }
     }
 }
@@ -103,9 +107,15 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 /// The accuracy-against-cost figure of `granular bench accuracy` into `dir/accuracy.{png,svg}`.
-pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Result<[PathBuf; 2]> {
+/// `accuracy.png`/`.svg` (bias against wall time, over K) and, when the rows hold an N sweep,
+/// `accuracy_n.png`/`.svg` (T_ss and a2 against N).
+pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Result<Vec<PathBuf>> {
     register_font()?;
-    write_figure(dir, "accuracy", &Figure::Accuracy(rows))
+    let mut files = write_figure(dir, "accuracy", &Figure::Accuracy(rows))?.to_vec();
+    if accuracy::has_n_sweep(rows) {
+        files.extend(write_figure(dir, "accuracy_n", &Figure::AccuracyN(rows))?);
+    }
+    Ok(files)
 }
 
 /// The figures that the data support, with their file names (without extension).

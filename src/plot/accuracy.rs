@@ -124,3 +124,90 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
     }
     Ok(())
 }
+
+/// Whether `rows` hold an N sweep: some (backend, e, K) at more than one N.
+pub fn has_n_sweep(rows: &[AccuracyRow]) -> bool {
+    rows.iter().any(|a| {
+        rows.iter().any(|b| {
+            a.backend == b.backend
+                && a.e == b.e
+                && a.kicks_per_free_time == b.kicks_per_free_time
+                && a.n != b.n
+        })
+    })
+}
+
+/// The N sweep: T_ss / T_theory - 1 (%) and a2 - a2(theory) with their standard errors against
+/// N (log), one series per (backend, e, K); points labelled with the cost per particle and
+/// collision (us).
+pub fn draw_n<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) -> Result<()> {
+    let key = |r: &AccuracyRow| (r.backend.clone(), r.e, r.kicks_per_free_time);
+    let mut keys: Vec<(String, f64, f64)> = Vec::new();
+    for r in rows {
+        if !keys.contains(&key(r)) {
+            keys.push(key(r));
+        }
+    }
+    let value = |r: &AccuracyRow, p: usize| {
+        if p == 0 {
+            (
+                100.0 * (r.t_ss / r.t_theory - 1.0),
+                100.0 * r.t_ss_err / r.t_theory,
+            )
+        } else {
+            (r.a2 - r.a2_theory, r.a2_err)
+        }
+    };
+    let (nlo, nhi) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.n as f64), b.max(r.n as f64))
+    });
+    let titles = ["T_ss / T_theory - 1  (%)", "a₂ - a₂(theory)"];
+    for (p, (area, title)) in root.split_evenly((1, 2)).iter().zip(titles).enumerate() {
+        let (lo, hi) = rows.iter().fold((0.0f64, 0.0f64), |(a, b), r| {
+            let (v, e) = value(r, p);
+            (a.min(v - e), b.max(v + e))
+        });
+        let pad = 0.1 * (hi - lo).max(1e-12);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, (FONT, style::CAPTION))
+            .margin(20)
+            .x_label_area_size(60)
+            .y_label_area_size(90)
+            .build_cartesian_2d(
+                style::log_axis(nlo * 0.7..nhi * 1.4),
+                (lo - pad)..(hi + pad),
+            )?;
+        style::mesh(&mut chart, "N (fixed N × window × seeds)", title)?;
+        chart.draw_series(LineSeries::new(
+            vec![(nlo * 0.7, 0.0), (nhi * 1.4, 0.0)],
+            BLACK.stroke_width(1),
+        ))?;
+        for (i, k) in keys.iter().enumerate() {
+            let color = style::e_color(i);
+            let mut mine: Vec<&AccuracyRow> = rows.iter().filter(|r| key(r) == *k).collect();
+            mine.sort_by_key(|r| r.n);
+            let pts: Vec<(f64, f64)> = mine.iter().map(|r| (r.n as f64, value(r, p).0)).collect();
+            chart
+                .draw_series(LineSeries::new(pts, color.stroke_width(2)))?
+                .label(format!("e = {}, K = {}, {}", style::fmt_e(k.1), k.2, k.0))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                });
+            for r in mine {
+                let (x, (v, e)) = (r.n as f64, value(r, p));
+                chart.draw_series(std::iter::once(Circle::new((x, v), 5, color.filled())))?;
+                chart.draw_series(std::iter::once(PathElement::new(
+                    vec![(x, v - e), (x, v + e)],
+                    color.stroke_width(1),
+                )))?;
+                chart.draw_series(std::iter::once(Text::new(
+                    format!("{:.1} us", r.us_per_particle_tau),
+                    (x, v),
+                    (FONT, LEGEND - 4),
+                )))?;
+            }
+        }
+        style::legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    }
+    Ok(())
+}
