@@ -3,12 +3,8 @@
 
 mod common;
 
-use std::sync::Arc;
-
 use granular::engine::{Engine, EngineConfig};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use granular::run::{Control, RunOptions, run_scene};
-use granular::scene::Scene;
 use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 use granular::theory::heating_rate;
 
@@ -69,64 +65,24 @@ fn kicks_heat_an_elastic_gas_at_r_over_12() {
     assert!(rel.abs() < 0.005, "heating rate off by {:.3}%", 100.0 * rel);
 }
 
-/// A short heated run (N = 2000, e = 0.9, started near T_ss) on the CPU and on the GPU stage
-/// backend: steady T and a2 agree within 3 combined standard errors (batch means over the
-/// window, 2 seeds). Skipped without a GPU adapter unless GRANULAR_REQUIRE_GPU=1.
+/// A short heated run (N = 1000, e = 0.9, started at T_ss, 4 seeds, tau = 150) on the CPU and
+/// on the GPU stage backend (f64 where the adapter has it): T and a2 of three segments of the
+/// window, and the slope of their difference, within 3.5 standard errors derived from the pooled
+/// spread over seeds and segments (tests/common, tests/stress_gpu.rs for the statistics; the
+/// earlier version used the spread of 2 seeds, one degree of freedom, and was fragile).
+/// Skipped without a GPU adapter unless GRANULAR_REQUIRE_GPU=1.
 #[test]
 fn cpu_and_gpu_backends_give_the_same_heated_state() {
-    if !common::gpu_available() {
-        return;
-    }
-    let base = Scene::preset("quick").unwrap();
-    let run = |backend: &str| {
-        let scene = base
-            .with_overrides(&[
-                format!("name=heated-{backend}"),
-                "system.n=2000".into(),
-                "initial.velocities=\"gaussian\"".into(),
-                "initial.scale=0.0435".into(),
-                "relaxation.tau=3".into(),
-                "run.restitution=[0.9]".into(),
-                "run.tau=150".into(),
-                "sampling.steady_from_tau=30".into(),
-                format!("execution.backend=\"{backend}\""),
-                "execution.threads=2".into(),
-            ])
-            .unwrap();
-        let dir =
-            std::env::temp_dir().join(format!("granular-heated-{}-{backend}", std::process::id()));
-        std::fs::remove_dir_all(&dir).ok();
-        let opts = RunOptions {
-            quiet: true,
-            ..Default::default()
-        };
-        let summary = run_scene(&scene, &dir, &opts, Arc::new(Control::default()))
-            .unwrap()
-            .unwrap();
-        let json: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
-        std::fs::remove_dir_all(&dir).ok();
-        let r = &json["runs"][0];
-        let f = |v: &serde_json::Value| v.as_f64().unwrap();
-        (
-            f(&r["T_ss"]),
-            f(&r["T_ss_err"]),
-            f(&r["a"][0]),
-            f(&r["a_err"][0]),
-        )
-    };
-    let (t_cpu, te_cpu, a_cpu, ae_cpu) = run("cpu");
-    let (t_gpu, te_gpu, a_gpu, ae_gpu) = run("gpu");
-    eprintln!(
-        "cpu: T = {t_cpu} +- {te_cpu}, a2 = {a_cpu} +- {ae_cpu}; gpu: T = {t_gpu} +- {te_gpu}, a2 = {a_gpu} +- {ae_gpu}"
-    );
-    assert!(te_cpu > 0.0 && te_gpu > 0.0 && ae_cpu > 0.0 && ae_gpu > 0.0);
-    assert!(
-        (t_cpu - t_gpu).abs() < 3.0 * (te_cpu * te_cpu + te_gpu * te_gpu).sqrt(),
-        "T differs"
-    );
-    assert!(
-        (a_cpu - a_gpu).abs() < 3.0 * (ae_cpu * ae_cpu + ae_gpu * ae_gpu).sqrt(),
-        "a2 differs"
+    common::compare_paths(
+        &common::Case {
+            n: 1000,
+            seeds: 4,
+            tau: 150.0,
+            settle: 5.0,
+            segments: 3,
+            threads: 2,
+        },
+        "cpu",
+        "gpu",
     );
 }
