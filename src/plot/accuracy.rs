@@ -1,7 +1,6 @@
-//! The accuracy-against-cost figure of `granular bench accuracy`: the bias of T_ss and of a2
-//! against the finest kick interval, as a function of wall time, one line per e, with the
-//! statistical error of each difference as a bar. Points are labelled by K, the kicks per mean
-//! free time.
+//! The figures of `granular bench accuracy`: the bias of T_ss and of a2 against the kick interval
+//! dt, relative to the dt -> 0 extrapolation, with the study's statistical error and each
+//! point's cost (`accuracy`), and the N sweep at fixed samples (`accuracy_n`).
 
 use anyhow::Result;
 use plotters::coord::Shift;
@@ -11,116 +10,109 @@ use super::Backend;
 use super::style::{self, FONT, LEGEND};
 use crate::accuracy::AccuracyRow;
 
-/// |bias| and its error for one row: (T in percent, a2 absolute).
-fn biases(r: &AccuracyRow, fine: &AccuracyRow) -> [(f64, f64); 2] {
-    let t_err =
-        100.0 * ((r.t_ss_err / r.t_ss).powi(2) + (fine.t_ss_err / fine.t_ss).powi(2)).sqrt();
-    let a_err = (r.a2_err.powi(2) + fine.a2_err.powi(2)).sqrt();
-    [
-        (100.0 * r.t_bias_vs_fine.abs(), t_err),
-        (r.a2_bias_vs_fine.abs(), a_err),
-    ]
-}
-
-/// Two panels: |T_ss / T_ss(finest) - 1| and |a2 - a2(finest)| against wall seconds, log-log.
+/// Two panels, T_ss / T_ss(dt -> 0) - 1 (%) and a2 - a2(dt -> 0), against dt (log), one series
+/// per (backend, N, e) with at least 3 values of K: the measured points with their standard
+/// errors, the fitted bias c1 dt ([`crate::accuracy::fit_groups`]), and the study's standard
+/// error as a dashed band, so that the largest admissible dt is where the line leaves the band.
+/// Each point is labelled with its cost in us per particle and collision.
 pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) -> Result<()> {
-    // One series per (backend, N, e), labelled by what varies.
-    let key = |r: &AccuracyRow| (r.backend.clone(), r.n, r.e);
-    let mut es: Vec<(String, usize, f64)> = Vec::new();
-    for r in rows {
-        if !es.contains(&key(r)) {
-            es.push(key(r));
-        }
-    }
-    let many_backends = es.iter().any(|k| k.0 != es[0].0);
-    let many_ns = es.iter().any(|k| k.1 != es[0].1);
-    let label = |k: &(String, usize, f64)| {
-        let mut s = format!("e = {}", style::fmt_e(k.2));
-        if many_ns {
-            s += &format!(", N = {}", k.1);
-        }
-        if many_backends {
-            s += &format!(", {}", k.0);
-        }
-        s
-    };
-    let panels = root.split_evenly((1, 2));
-    let titles = ["|T_ss / T_ss(finest dt) - 1|  (%)", "|a₂ - a₂(finest dt)|"];
-    for (p, (area, title)) in panels.iter().zip(titles).enumerate() {
+    let fits = crate::accuracy::fit_groups(rows);
+    let many_ns = fits.iter().any(|f| f.n != fits[0].n);
+    let many_backends = fits.iter().any(|f| f.backend != fits[0].backend);
+    let titles = ["T_ss / T_ss(dt → 0) - 1  (%)", "a₂ - a₂(dt → 0)"];
+    for (p, (area, title)) in root.split_evenly((1, 2)).iter().zip(titles).enumerate() {
+        // (series, dt, bias, error, cost) and per series (c1, study error).
         let mut points = Vec::new();
-        for (i, k) in es.iter().enumerate() {
-            let group: Vec<&AccuracyRow> = rows.iter().filter(|r| key(r) == *k).collect();
-            let Some(fine) = group
-                .iter()
-                .max_by(|a, b| a.kicks_per_free_time.total_cmp(&b.kicks_per_free_time))
-            else {
-                continue;
+        let mut lines = Vec::new();
+        for (i, f) in fits.iter().enumerate() {
+            let (x0, c1, band) = if p == 0 {
+                (
+                    f.t_rel_0[0],
+                    100.0 * f.t_rel_c1[0],
+                    100.0 * f.study_t_rel_err,
+                )
+            } else {
+                (f.a2_0[0], f.a2_c1[0], f.study_a2_err)
             };
-            for r in &group {
-                if r.kicks_per_free_time == fine.kicks_per_free_time {
-                    continue;
-                }
-                let (b, err) = biases(r, fine)[p];
-                points.push((i, r.kicks_per_free_time, r.wall_s, b, err));
+            for r in rows
+                .iter()
+                .filter(|r| r.backend == f.backend && r.n == f.n && r.e == f.e)
+            {
+                let (v, err) = if p == 0 {
+                    (
+                        100.0 * (r.t_ss / r.t_theory / x0 - 1.0),
+                        100.0 * r.t_ss_err / r.t_theory / x0,
+                    )
+                } else {
+                    (r.a2 - x0, r.a2_err)
+                };
+                points.push((i, r.dt, v, err, r.us_per_particle_tau));
             }
+            lines.push((i, c1, band));
         }
-        let floor = |x: f64| x.max(1e-6);
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        for &(_, _, _, b, err) in &points {
-            lo = lo.min(floor(b)).min(floor(err));
-            hi = hi.max(b + err);
-        }
-        let (wlo, whi) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| {
-            (a.min(p.2), b.max(p.2))
-        });
-        if points.is_empty() || hi.is_nan() || hi <= 0.0 {
+        if points.is_empty() {
             continue;
         }
+        let (dlo, dhi) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), q| {
+            (a.min(q.1), b.max(q.1))
+        });
+        let (lo, hi) = points.iter().fold((0.0f64, 0.0f64), |(a, b), q| {
+            (a.min(q.2 - q.3), b.max(q.2 + q.3))
+        });
+        let pad = 0.1 * (hi - lo).max(1e-12);
+        let (xlo, xhi) = (dlo * 0.5, dhi * 1.6);
         let mut chart = ChartBuilder::on(area)
             .caption(title, (FONT, style::CAPTION))
             .margin(20)
             .x_label_area_size(60)
             .y_label_area_size(90)
-            .build_cartesian_2d(
-                style::log_axis(wlo * 0.8..whi * 1.25),
-                style::log_axis(lo * 0.5..hi * 2.0),
-            )?;
-        style::mesh(
-            &mut chart,
-            "wall time per point (s)",
-            if p == 0 {
-                "bias of T_ss (%)"
-            } else {
-                "bias of a₂"
-            },
-        )?;
-        for (i, k) in es.iter().enumerate() {
+            .build_cartesian_2d(style::log_axis(xlo..xhi), (lo - pad)..(hi + pad))?;
+        style::mesh(&mut chart, "kick interval dt", title)?;
+        for &(i, c1, band) in &lines {
+            let f = &fits[i];
             let color = style::e_color(i);
-            // Joined in order of K, the knob, not of the (noisy) wall time.
-            let mut mine: Vec<_> = points.iter().filter(|q| q.0 == i).collect();
-            mine.sort_by(|a, b| a.1.total_cmp(&b.1));
-            let line: Vec<(f64, f64)> = mine.iter().map(|q| (q.2, floor(q.3))).collect();
+            let mut label = format!("e = {}", style::fmt_e(f.e));
+            if many_ns {
+                label += &format!(", N = {}", f.n);
+            }
+            if many_backends {
+                label += &format!(", {}", f.backend);
+            }
+            let curve: Vec<(f64, f64)> = (0..=60)
+                .map(|k| {
+                    let x = xlo * (xhi / xlo).powf(k as f64 / 60.0);
+                    (x, c1 * x)
+                })
+                .collect();
             chart
-                .draw_series(LineSeries::new(line, color.stroke_width(2)))?
-                .label(label(k))
+                .draw_series(LineSeries::new(curve, color.stroke_width(2)))?
+                .label(label)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
                 });
-            for q in points.iter().filter(|q| q.0 == i) {
-                let (x, y) = (q.2, floor(q.3));
-                chart.draw_series(std::iter::once(Circle::new((x, y), 5, color.filled())))?;
-                chart.draw_series(std::iter::once(PathElement::new(
-                    vec![(x, floor(q.3 - q.4).max(lo * 0.5)), (x, q.3 + q.4)],
+            for y in [band, -band] {
+                chart.draw_series(DashedLineSeries::new(
+                    vec![(xlo, y), (xhi, y)],
+                    6,
+                    4,
                     color.stroke_width(1),
-                )))?;
-                chart.draw_series(std::iter::once(Text::new(
-                    format!("K={}", q.1),
-                    (x, y),
-                    (FONT, LEGEND - 4),
-                )))?;
+                ))?;
             }
         }
-        style::legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        for &(i, x, v, err, cost) in &points {
+            let color = style::e_color(i);
+            chart.draw_series(std::iter::once(Circle::new((x, v), 5, color.filled())))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x, v - err), (x, v + err)],
+                color.stroke_width(1),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{cost:.0} us"),
+                (x, v),
+                (FONT, LEGEND - 6),
+            )))?;
+        }
+        style::legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
     }
     Ok(())
 }
