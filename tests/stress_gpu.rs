@@ -54,7 +54,7 @@ fn f32_gpu_path_does_not_drift_in_a_long_run() {
             tau: 2000.0,
             settle: 5.0,
             segments: 10,
-            threads: 2,
+            threads: 1,
         },
         "cpu",
         "gpu-f32",

@@ -1,7 +1,7 @@
 //! The dt -> 0 extrapolation of `granular bench accuracy` and the statistical error of the study
 //! scene, from which the largest admissible dt follows.
 
-/// Weighted least squares of y = sum_i c_i x^powers[i] (weights 1 / err^2).
+/// Weighted least squares of y = sum_i c_i x^`powers[i]` (weights 1 / err^2).
 /// Returns the coefficients and their standard errors, or None if the system is singular or
 /// there are not more points than coefficients.
 pub fn polyfit(x: &[f64], y: &[f64], err: &[f64], powers: &[i32]) -> Option<(Vec<f64>, Vec<f64>)> {
