@@ -243,7 +243,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
                 let m = stages.moments(&state.vel)?;
                 observe(&mut p, scene, &snapshot_taus, &state, &m, 0.0);
             }
-            let want = want && tau >= p.next_sample as f64 * interval;
+            let want = done || tau >= p.next_sample as f64 * interval;
             let kick = KickParams {
                 seed: task.kick_seed(),
                 step: p.step,
