@@ -4,8 +4,9 @@
 //!    seed's initial state, computed once and shared (in `relaxed/`) by every e of the seed.
 //! 2. The switch: e < 1 and the thermostat on, counters reset (tau and t count from here).
 //! 3. Steps of dt: kick and COM reset (the stages), then the exact event-driven advance over dt;
-//!    on sampling steps the advance is cut in two halves and the moments are taken between them. Free cooling has no kicks and takes steps of
-//!    half a sampling interval, rescaling velocities (after a COM reset) when T falls by 1e4.
+//!    on sampling steps the advance is cut in two halves and the moments are taken between
+//!    them. Free cooling has no kicks and takes steps of half a sampling interval, rescaling
+//!    velocities (after a COM reset) when T falls by 1e4.
 //! 4. Outputs in the task directory, each written atomically; a checkpoint at intervals and on
 //!    request, from which a resumed task continues bit for bit.
 
