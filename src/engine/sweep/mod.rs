@@ -134,8 +134,12 @@ impl PairTests<'_> {
                 }
             }
         } else {
-            for &(a, b) in batch {
-                self.test::<false>(a as usize, b as usize);
+            let lazy = (self.pos, self.vel, self.t_loc);
+            filter.mark_streamed(&self.bbox, lazy, batch, self.now, end - self.now);
+            for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
+                if keep {
+                    self.test::<false>(a as usize, b as usize);
+                }
             }
         }
     }

@@ -1,9 +1,9 @@
-//! The vectorised prefilter of the synchronised pair tests.
+//! The vectorised prefilters of the pair tests: cheap, conservative tests over a whole batch,
+//! after which the exact test runs only on the few pairs kept.
 
 use crate::geometry::{PeriodicBox, Vec3};
 
-/// Structure-of-arrays copies of one batch's relative positions and velocities, for the
-/// vectorised prefilter of the synchronised pair tests.
+/// Structure-of-arrays copies of one batch's relative positions and velocities.
 #[derive(Debug, Default)]
 pub struct Filter {
     d: [Vec<f64>; 3],
@@ -12,6 +12,26 @@ pub struct Filter {
 }
 
 impl Filter {
+    fn resize(&mut self, n: usize) {
+        for v in self.d.iter_mut().chain(self.w.iter_mut()) {
+            v.resize(n, 0.0);
+        }
+        self.keep.resize(n, false);
+    }
+
+    /// The first n elements of every array, as slices of exactly n elements: no bounds checks
+    /// in the loops over them, so they vectorise.
+    #[allow(clippy::type_complexity)]
+    fn lanes(&mut self, n: usize) -> ([&[f64]; 3], [&[f64]; 3], &mut [bool]) {
+        let [d0, d1, d2] = &self.d;
+        let [w0, w1, w2] = &self.w;
+        (
+            [&d0[..n], &d1[..n], &d2[..n]],
+            [&w0[..n], &w1[..n], &w2[..n]],
+            &mut self.keep[..n],
+        )
+    }
+
     /// Mark the pairs of `batch` that may touch before `now + horizon`: the very arithmetic of
     /// `contact_time_before` (after the same minimum image) with a horizon larger than any the
     /// exact test uses, so it never drops a pair the exact test would keep. Rounding aside,
@@ -26,10 +46,7 @@ impl Filter {
         horizon: f64,
     ) {
         let n = batch.len();
-        for v in self.d.iter_mut().chain(self.w.iter_mut()) {
-            v.resize(n, 0.0);
-        }
-        self.keep.resize(n, false);
+        self.resize(n);
         for (k, &(a, b)) in batch.iter().enumerate() {
             let (pa, pb, va, vb) = (
                 pos[a as usize],
@@ -44,19 +61,55 @@ impl Filter {
         }
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let hl = horizon * (1.0 + 1e-6);
-        // Slices of exactly n elements: no bounds checks in the loop, so it vectorises.
-        let [dx, dy, dz] = [&self.d[0][..n], &self.d[1][..n], &self.d[2][..n]];
-        let [wx, wy, wz] = [&self.w[0][..n], &self.w[1][..n], &self.w[2][..n]];
-        let keep = &mut self.keep[..n];
+        let ([dx, dy, dz], [wx, wy, wz], keep) = self.lanes(n);
         for k in 0..n {
-            let x = dx[k] - l * (dx[k] * il).round_ties_even();
-            let y = dy[k] - l * (dy[k] * il).round_ties_even();
-            let z = dz[k] - l * (dz[k] * il).round_ties_even();
+            let [x, y, z] = [dx[k], dy[k], dz[k]].map(|d| d - l * (d * il).round_ties_even());
             let b = x * wx[k] + y * wy[k] + z * wz[k];
             let gap = x * x + y * y + z * z - 1.0;
             let disc = b * b - (wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k]) * gap;
             let q = gap + hl * b;
             keep[k] = (b < 0.0) & (disc >= 0.0) & ((q <= 0.0) | (q * q < hl * hl * disc));
+        }
+    }
+
+    /// Mark the pairs of `batch` (lazily streamed: slot i is at `pos + vel (t - t_loc)`) whose
+    /// closest approach between now and `now + horizon` is within `1 + 1e-6`: the distance
+    /// at the clamped time of closest approach of the relative trajectory streamed to now. A
+    /// pair the exact test accepts touches at some t in that window (or overlaps now), so it is
+    /// within 1 plus round-off of each other then; the margin of 1e-6 (and of the horizon) is
+    /// many orders above that round-off. Written as plain loops over arrays so that the
+    /// compiler vectorises them.
+    #[allow(clippy::too_many_arguments)]
+    pub fn mark_streamed(
+        &mut self,
+        bbox: &PeriodicBox,
+        (pos, vel, t_loc): (&[Vec3], &[Vec3], &[f64]),
+        batch: &[(u32, u32)],
+        now: f64,
+        horizon: f64,
+    ) {
+        let n = batch.len();
+        self.resize(n);
+        for (k, &(a, b)) in batch.iter().enumerate() {
+            let (a, b) = (a as usize, b as usize);
+            let (sa, sb) = (now - t_loc[a], now - t_loc[b]);
+            for c in 0..3 {
+                self.d[c][k] = (pos[a][c] + vel[a][c] * sa) - (pos[b][c] + vel[b][c] * sb);
+                self.w[c][k] = vel[a][c] - vel[b][c];
+            }
+        }
+        let (l, il) = (bbox.length, 1.0 / bbox.length);
+        let h = horizon * (1.0 + 1e-6) + 1e-9;
+        let reach2 = (1.0 + 1e-6) * (1.0 + 1e-6);
+        let ([dx, dy, dz], [wx, wy, wz], keep) = self.lanes(n);
+        for k in 0..n {
+            let [x, y, z] = [dx[k], dy[k], dz[k]].map(|d| d - l * (d * il).round_ties_even());
+            let w2 = wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k];
+            let b = x * wx[k] + y * wy[k] + z * wz[k];
+            // w2 == 0 implies b == 0: s = -0 / tiny = 0, the distance now.
+            let s = (-b / w2.max(f64::MIN_POSITIVE)).clamp(0.0, h);
+            let (cx, cy, cz) = (x + wx[k] * s, y + wy[k] * s, z + wz[k] * s);
+            keep[k] = cx * cx + cy * cy + cz * cz <= reach2;
         }
     }
 }

@@ -104,3 +104,112 @@ fn parallel_sweep_equals_sequential() {
         assert_eq!(sweep(threads), one, "{threads} threads");
     }
 }
+
+/// Both prefilters keep every pair the exact test accepts: random near pairs (some
+/// overlapping, some with old local times) and grazing ones whose closest approach is
+/// 1 - 1e-12 .. 1 - 1e-6; and they drop most of the rest (else they would filter nothing).
+#[test]
+fn prefilters_keep_every_pair_the_exact_test_accepts() {
+    use super::prefilter::Filter;
+    use crate::engine::predict::{pair_time, pair_time_synchronised};
+    let bbox = PeriodicBox::new(40.0);
+    let (now, end) = (5.0, 5.3);
+    let mut rng = PhiloxRng::new(11, Stream::Test);
+    let mut u = |a: f64, b: f64| a + (b - a) * rng.random::<f64>();
+    let (mut pos, mut vel, mut t_loc) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..20_000 {
+        let dir: Vec3 = {
+            let v: Vec3 = [u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)];
+            let r = norm2(v).sqrt();
+            [v[0] / r, v[1] / r, v[2] / r]
+        };
+        let va: Vec3 = [u(-2.0, 2.0), u(-2.0, 2.0), u(-2.0, 2.0)];
+        let (rel, w): (Vec3, Vec3) = if k % 4 == 0 {
+            // Grazing: closest approach 1 - eps at s0 in the window, velocity across `dir`.
+            let eps = 10f64.powf(u(-12.0, -6.0));
+            let t: Vec3 = [dir[1], -dir[0], 0.0];
+            let s0 = u(0.0, end - now);
+            let c = 1.0 - eps;
+            (
+                [
+                    c * dir[0] - t[0] * s0,
+                    c * dir[1] - t[1] * s0,
+                    c * dir[2] - t[2] * s0,
+                ],
+                t,
+            )
+        } else {
+            let d = u(0.999, 2.5);
+            (
+                [d * dir[0], d * dir[1], d * dir[2]],
+                [u(-2.0, 2.0), u(-2.0, 2.0), u(-2.0, 2.0)],
+            )
+        };
+        // Particle b at the box's far side sometimes, so that the minimum image matters.
+        let pa: Vec3 = [u(0.0, 40.0), u(0.0, 40.0), u(0.0, 40.0)];
+        let pb = bbox.wrap([pa[0] - rel[0], pa[1] - rel[1], pa[2] - rel[2]]);
+        let vb = [va[0] - w[0], va[1] - w[1], va[2] - w[2]];
+        // Stream back to an older local time (half the pairs) so that both stay on course.
+        let (ta, tb) = if k % 2 == 0 {
+            (now, now)
+        } else {
+            (u(4.0, now), u(4.0, now))
+        };
+        pos.push([
+            pa[0] - va[0] * (now - ta),
+            pa[1] - va[1] * (now - ta),
+            pa[2] - va[2] * (now - ta),
+        ]);
+        pos.push([
+            pb[0] - vb[0] * (now - tb),
+            pb[1] - vb[1] * (now - tb),
+            pb[2] - vb[2] * (now - tb),
+        ]);
+        vel.extend([va, vb]);
+        t_loc.extend([ta, tb]);
+    }
+    let batch: Vec<(u32, u32)> = (0..pos.len() as u32 / 2)
+        .map(|k| (2 * k, 2 * k + 1))
+        .collect();
+    let mut filter = Filter::default();
+    filter.mark_streamed(&bbox, (&pos, &vel, &t_loc), &batch, now, end - now);
+    let streamed = filter.keep.clone();
+    let (mut accepted, mut kept) = (0, 0);
+    for (k, &(a, b)) in batch.iter().enumerate() {
+        let (a, b) = (a as usize, b as usize);
+        let exact = pair_time(
+            &bbox, pos[a], vel[a], t_loc[a], pos[b], vel[b], t_loc[b], now, end,
+        );
+        // A contact between the local times and now would have been a collision then: such a
+        // history cannot occur in a run, and its pair is not a case.
+        if exact.is_some_and(|t| t < now - 1e-9) {
+            continue;
+        }
+        if exact.is_some() {
+            accepted += 1;
+            assert!(
+                streamed[k],
+                "streamed prefilter dropped pair {k}: {:?} {exact:?} {:?} {:?} {:?} {:?} {} {}",
+                bbox.min_image(sub(pos[a], pos[b])),
+                pos[a],
+                pos[b],
+                vel[a],
+                vel[b],
+                t_loc[a],
+                t_loc[b]
+            );
+        }
+        kept += streamed[k] as usize;
+    }
+    assert!(accepted > 2000, "{accepted} accepted");
+    assert!(kept < batch.len() * 3 / 4, "kept {kept} of {}", batch.len());
+    // The synchronised filter on the synchronised half.
+    let synced: Vec<(u32, u32)> = batch.iter().copied().step_by(2).collect();
+    filter.mark(&bbox, &pos, &vel, &synced, end - now);
+    for (k, &(a, b)) in synced.iter().enumerate() {
+        let (a, b) = (a as usize, b as usize);
+        if pair_time_synchronised(&bbox, pos[a], vel[a], pos[b], vel[b], now, end).is_some() {
+            assert!(filter.keep[k], "synchronised prefilter dropped pair {k}");
+        }
+    }
+}
