@@ -20,6 +20,7 @@
 mod accuracy;
 mod data;
 mod figures;
+mod pareto;
 mod sonine;
 mod style;
 
@@ -58,6 +59,7 @@ enum Figure<'a> {
     Tss(&'a data::Summary),
     Accuracy(&'a [crate::accuracy::AccuracyRow]),
     AccuracyN(&'a [crate::accuracy::AccuracyRow]),
+    Pareto(&'a [crate::accuracy::AccuracyRow]),
 }
 
 impl Figure<'_> {
@@ -65,9 +67,11 @@ impl Figure<'_> {
         let (w, h) = style::PANEL;
         match self {
             Figure::Temperature { .. } => (w, h),
-            Figure::Vdf { .. } | Figure::Tss(_) | Figure::Accuracy(_) | Figure::AccuracyN(_) => {
-                (2 * w, h + 40)
-            }
+            Figure::Vdf { .. }
+            | Figure::Tss(_)
+            | Figure::Accuracy(_)
+            | Figure::AccuracyN(_)
+            | Figure::Pareto(_) => (2 * w, h + 40),
             Figure::SonineTau(run) => {
                 let (rows, cols) = sonine::grid(sonine::tau_panels(run).len());
                 (cols as u32 * w, rows as u32 * h + 90)
@@ -85,6 +89,7 @@ impl Figure<'_> {
             Figure::Tss(summary) => sonine::tss_vs_e(root, summary),
             Figure::Accuracy(rows) => accuracy::draw(root, rows),
             Figure::AccuracyN(rows) => accuracy::draw_n(root, rows),
+            Figure::Pareto(rows) => pareto::draw(root, rows),
         }
     }
 }
@@ -106,12 +111,14 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// The accuracy-against-cost figure of `granular bench accuracy` into `dir/accuracy.{png,svg}`.
-/// `accuracy.png`/`.svg` (bias against wall time, over K) and, when the rows hold an N sweep,
-/// `accuracy_n.png`/`.svg` (T_ss and a2 against N).
+/// The figures of `granular bench accuracy` into `dir`, each as PNG and SVG: `accuracy` (bias of
+/// T_ss and a2 against dt, with the fit), `accuracy_pareto` (|bias| against the cost per particle
+/// and collision, the Pareto curve, labelled with K) and, when the rows hold an N sweep,
+/// `accuracy_n` (T_ss and a2 against N).
 pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Result<Vec<PathBuf>> {
     register_font()?;
     let mut files = write_figure(dir, "accuracy", &Figure::Accuracy(rows))?.to_vec();
+    files.extend(write_figure(dir, "accuracy_pareto", &Figure::Pareto(rows))?);
     if accuracy::has_n_sweep(rows) {
         files.extend(write_figure(dir, "accuracy_n", &Figure::AccuracyN(rows))?);
     }

@@ -292,3 +292,63 @@ fn bad_input_names_file_and_line() {
     let msg = error_of(&dir);
     assert!(msg.contains("summary.json:2"), "{msg}");
 }
+
+/// The figures of a `bench accuracy` directory from a small `accuracy.csv` (two e, four K,
+/// a2 falling linearly in dt): the dt figure and the Pareto figure of |bias| against cost,
+/// both 1800 x 640, with K labels on the Pareto one.
+#[test]
+fn accuracy_csv_draws_the_dt_and_pareto_figures() {
+    let dir = fresh_dir("accuracy");
+    let mut csv = String::from(
+        "backend,e,kicks_per_free_time,dt,n,seeds,window,T_ss,T_ss_err,T_theory,a2,a2_err,a3,\
+         a3_err,a2_theory,a3_theory,t_bias_vs_fine,a2_bias_vs_fine,T_rel_err_at_study,\
+         a2_err_at_study,a3_err_at_study,wall_s,us_per_particle_tau\n",
+    );
+    let mut noise = Noise(5);
+    for (e, t, omega) in [(0.8, 0.0284, 0.98), (0.95, 0.0678, 1.52)] {
+        for k in [300.0, 40.0, 10.0, 3.0, 1.0] {
+            let dt: f64 = 1.0 / (k * omega);
+            let a2 = -0.0092 - 8.5e-5 * dt + 1e-4 * noise.next();
+            let ts = t * (1.0 + 5e-4 * noise.next());
+            let cost = 8.0 + 0.6 * k;
+            writeln!(
+                csv,
+                "auto=cpu,{e},{k},{dt},3000,10,250,{ts},{},{t},{a2},2e-4,-0.003,3e-4,-0.00946,\
+                 -0.00345,0,0,1.6e-5,7e-6,6e-6,{},{cost}",
+                2e-5 * t,
+                cost * 7.65
+            )
+            .unwrap();
+        }
+    }
+    fs::write(dir.join("accuracy.csv"), csv).unwrap();
+    let rows = granular::accuracy::read_csv(&dir.join("accuracy.csv")).unwrap();
+    let written = granular::plot::plot_accuracy(&dir, &rows).unwrap();
+    let names: Vec<String> = written
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for name in ["accuracy", "accuracy_pareto"] {
+        for ext in ["png", "svg"] {
+            assert!(names.contains(&format!("{name}.{ext}")), "{names:?}");
+        }
+        let (w, h, colours, differ) = png_stats(&dir.join(format!("{name}.png")));
+        assert_eq!((w, h), (1800, 640), "{name}");
+        assert!(colours > 2 && differ > 2000, "{name}: {colours}, {differ}");
+    }
+    assert!(
+        !names.iter().any(|n| n.starts_with("accuracy_n")),
+        "no N sweep"
+    );
+    let svg = fs::read_to_string(dir.join("accuracy_pareto.svg")).unwrap();
+    assert!(
+        svg.contains("μs per particle and collision"),
+        "the cost axis"
+    );
+    assert!(
+        svg.contains("study error, e = 0.95"),
+        "the study's error lines"
+    );
+    let labels = svg.lines().filter(|l| l.trim() == "300").count();
+    assert_eq!(labels, 4, "each point labelled with K: 2 panels x 2 e");
+}

@@ -1,6 +1,7 @@
 //! The figures of `granular bench accuracy`: the bias of T_ss and of a2 against the kick interval
 //! dt, relative to the dt -> 0 extrapolation, with the study's statistical error and each
-//! point's cost (`accuracy`), and the N sweep at fixed samples (`accuracy_n`).
+//! point's cost (`accuracy`), and the N sweep at fixed samples (`accuracy_n`); the Pareto figure
+//! of error against cost is in [`super::pareto`].
 
 use anyhow::Result;
 use plotters::coord::Shift;
@@ -8,7 +9,7 @@ use plotters::prelude::*;
 
 use super::Backend;
 use super::style::{self, FONT, LEGEND};
-use crate::accuracy::AccuracyRow;
+use crate::accuracy::{AccuracyRow, GroupFit};
 
 /// Two panels, T_ss / T_ss(dt -> 0) - 1 (%) and a2 - a2(dt -> 0), against dt (log), one series
 /// per (backend, N, e) with at least 3 values of K: the measured points with their standard
@@ -16,37 +17,25 @@ use crate::accuracy::AccuracyRow;
 /// error as a dashed band, so that the largest admissible dt is where the line leaves the band.
 /// Each point is labelled with its cost in us per particle and collision.
 pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) -> Result<()> {
-    let fits = crate::accuracy::fit_groups(rows);
-    let many_ns = fits.iter().any(|f| f.n != fits[0].n);
-    let many_backends = fits.iter().any(|f| f.backend != fits[0].backend);
+    let (fits, label_of) = fitted_groups(rows);
     let titles = ["T_ss / T_ss(dt → 0) - 1  (%)", "a₂ - a₂(dt → 0)"];
     for (p, (area, title)) in root.split_evenly((1, 2)).iter().zip(titles).enumerate() {
         // (series, dt, bias, error, cost) and per series (c1, study error).
         let mut points = Vec::new();
         let mut lines = Vec::new();
         for (i, f) in fits.iter().enumerate() {
-            let (x0, c1, band) = if p == 0 {
-                (
-                    f.t_rel_0[0],
-                    100.0 * f.t_rel_c1[0],
-                    100.0 * f.study_t_rel_err,
-                )
+            let (c1, band) = if p == 0 {
+                (100.0 * f.t_rel_c1[0], 100.0 * f.study_t_rel_err)
             } else {
-                (f.a2_0[0], f.a2_c1[0], f.study_a2_err)
+                (f.a2_c1[0], f.study_a2_err)
             };
+            let percent = if p == 0 { 100.0 } else { 1.0 };
             for r in rows
                 .iter()
                 .filter(|r| r.backend == f.backend && r.n == f.n && r.e == f.e)
             {
-                let (v, err) = if p == 0 {
-                    (
-                        100.0 * (r.t_ss / r.t_theory / x0 - 1.0),
-                        100.0 * r.t_ss_err / r.t_theory / x0,
-                    )
-                } else {
-                    (r.a2 - x0, r.a2_err)
-                };
-                points.push((i, r.dt, v, err, r.us_per_particle_tau));
+                let (v, err) = bias(r, f, p);
+                points.push((i, r.dt, percent * v, percent * err, r.us_per_particle_tau));
             }
             lines.push((i, c1, band));
         }
@@ -71,13 +60,7 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
         for &(i, c1, band) in &lines {
             let f = &fits[i];
             let color = style::e_color(i);
-            let mut label = format!("e = {}", style::fmt_e(f.e));
-            if many_ns {
-                label += &format!(", N = {}", f.n);
-            }
-            if many_backends {
-                label += &format!(", {}", f.backend);
-            }
+            let label = label_of(f);
             let curve: Vec<(f64, f64)> = (0..=60)
                 .map(|k| {
                     let x = xlo * (xhi / xlo).powf(k as f64 / 60.0);
@@ -115,6 +98,37 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
         style::legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
     }
     Ok(())
+}
+
+/// The dt -> 0 fits of `rows` ([`crate::accuracy::fit_groups`]) and the legend label of each:
+/// its e, and its N and backend where the fits differ in them.
+pub fn fitted_groups(rows: &[AccuracyRow]) -> (Vec<GroupFit>, impl Fn(&GroupFit) -> String) {
+    let fits = crate::accuracy::fit_groups(rows);
+    let many_ns = fits.iter().any(|f| f.n != fits[0].n);
+    let many_backends = fits.iter().any(|f| f.backend != fits[0].backend);
+    let label_of = move |f: &GroupFit| {
+        let mut label = format!("e = {}", style::fmt_e(f.e));
+        if many_ns {
+            label += &format!(", N = {}", f.n);
+        }
+        if many_backends {
+            label += &format!(", {}", f.backend);
+        }
+        label
+    };
+    (fits, label_of)
+}
+
+/// The bias of the point `r` against the dt -> 0 extrapolation of its group's fit `f`, with the
+/// point's standard error: T_ss / T_ss(dt -> 0) - 1 (relative) for panel `p` = 0, a2 - a2(dt -> 0)
+/// otherwise.
+pub fn bias(r: &AccuracyRow, f: &GroupFit, p: usize) -> (f64, f64) {
+    if p == 0 {
+        let x0 = f.t_rel_0[0];
+        (r.t_ss / r.t_theory / x0 - 1.0, r.t_ss_err / r.t_theory / x0)
+    } else {
+        (r.a2 - f.a2_0[0], r.a2_err)
+    }
 }
 
 /// Whether `rows` hold an N sweep: some (backend, e, K) at more than one N.
