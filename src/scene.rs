@@ -130,7 +130,7 @@ pub struct Thermostat {
     /// Noise strength r (the study's xi_0 = 0.001): each kick adds r dt / 12 to <v_x^2>.
     pub r: f64,
     /// Kick interval dt in simulation time units, the accuracy/cost knob (README, "Accuracy
-    /// against cost"). A uniform xi biases a2 in proportion to dt (-8.5e-5 dt at e = 0.8,
+    /// against cost"). A uniform xi biases a2 in proportion to dt (-1.2e-4 dt at e = 0.8,
     /// r = 0.001; T is unbiased within 5e-5 dt), so take the largest dt whose bias is below the
     /// scene's statistical error: the `study` preset uses 0.05, `quick` and this default 1.0
     /// (~40 kicks per mean free time at e = 0.8, the knee of the cost curve).
