@@ -132,7 +132,7 @@ pub struct Thermostat {
     /// Kick interval dt in simulation time units, the accuracy/cost knob (README, "Accuracy
     /// against cost"). A uniform xi biases a2 in proportion to dt (-1.2e-4 dt at e = 0.8,
     /// r = 0.001; T is unbiased within 5e-5 dt), so take the largest dt whose bias is below the
-    /// scene's statistical error: the `study` preset uses 0.05, `quick` and this default 1.0
+    /// scene's statistical error: the `study` preset uses 0.04, `quick` and this default 1.0
     /// (~40 kicks per mean free time at e = 0.8, the knee of the cost curve).
     pub dt: f64,
     /// Law of xi: "uniform" in [-1/2, 1/2] (the study) or "gaussian" (unit variance, 12x hotter).
