@@ -311,12 +311,6 @@ impl Engine {
                     &mut self.sweep_scratch,
                     pool,
                 );
-                sweep::merge_spills(
-                    &self.grid,
-                    &mut self.best_t,
-                    &mut self.best_p,
-                    &self.sweep_scratch,
-                );
             }
             _ => {
                 self.stats.pair_tests += sweep::half_shell(

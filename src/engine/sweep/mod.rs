@@ -26,7 +26,7 @@ mod prefilter;
 #[cfg(test)]
 mod tests;
 
-pub use parallel::{half_shell_parallel, merge_spills};
+pub use parallel::half_shell_parallel;
 use prefilter::Filter;
 
 /// Reusable buffers of the sweep.

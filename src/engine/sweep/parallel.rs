@@ -8,7 +8,7 @@ use crate::state::State;
 /// [`half_shell`] for a synchronised state on `scratches.len()` threads of `pool`: thread k
 /// sweeps the planes `z_k..z_k+1` and writes the earliest events of their slots in place;
 /// those of plane `z_k+1`, which belongs to the next thread, go to a private spill that is
-/// merged afterwards. With the order-free tie rule of `Best::offer` the result equals the
+/// merged at the end. With the order-free tie rule of `Best::offer` the result equals the
 /// one-thread sweep's bit for bit. Falls back to one thread where the grid has too few planes.
 pub fn half_shell_parallel(
     grid: &ColumnGrid,
@@ -30,15 +30,15 @@ pub fn half_shell_parallel(
         );
     }
     let plane_start = |z: usize| grid.start[(z % d) * d] as usize;
-    let bounds: Vec<usize> = (0..=threads).map(|k| k * d / threads).collect();
+    let bound = |k: usize| k * d / threads;
     // Split the arrays at the chunks' first slots.
     let mut own = Vec::with_capacity(threads);
-    let (mut rest_t, mut rest_p) = (best_t, best_p);
+    let (mut rest_t, mut rest_p) = (&mut *best_t, &mut *best_p);
     for k in 0..threads {
         let len = if k + 1 == threads {
             rest_t.len()
         } else {
-            plane_start(bounds[k + 1]) - plane_start(bounds[k])
+            plane_start(bound(k + 1)) - plane_start(bound(k))
         };
         let (t, tail_t) = rest_t.split_at_mut(len);
         let (p, tail_p) = rest_p.split_at_mut(len);
@@ -51,7 +51,7 @@ pub fn half_shell_parallel(
             .zip(scratches.par_iter_mut())
             .enumerate()
             .map(|(k, ((own_t, own_p), scratch))| {
-                let next = bounds[k + 1] % d;
+                let next = bound(k + 1) % d;
                 let spill_lo = plane_start(next);
                 let spill_len = grid.start[next * d + d] as usize - spill_lo;
                 let mut spill_t = std::mem::take(&mut scratch.spill_t);
@@ -61,7 +61,7 @@ pub fn half_shell_parallel(
                 spill_p.clear();
                 spill_p.resize(spill_len, NONE);
                 let best = Best {
-                    own_lo: plane_start(bounds[k]),
+                    own_lo: plane_start(bound(k)),
                     own_t,
                     own_p,
                     spill_lo,
@@ -78,7 +78,7 @@ pub fn half_shell_parallel(
                     tests: 0,
                 };
                 let mut filter = std::mem::take(&mut scratch.filter);
-                list_pairs(grid, bounds[k]..bounds[k + 1], scratch, |b| {
+                list_pairs(grid, bound(k)..bound(k + 1), scratch, |b| {
                     tests.batch::<true>(&mut filter, b, end)
                 });
                 let count = tests.tests;
@@ -89,23 +89,9 @@ pub fn half_shell_parallel(
             })
             .sum()
     });
-    tests
-}
-
-/// Fold the spills of a parallel sweep into the earliest events.
-pub fn merge_spills(
-    grid: &ColumnGrid,
-    best_t: &mut [f64],
-    best_p: &mut [u32],
-    scratches: &[Scratch],
-) {
-    let (d, threads) = (grid.dims, scratches.len());
-    if d < 4 * threads || threads < 2 {
-        return;
-    }
+    // Fold the spills into the earliest events of the slots they cover.
     for (k, scratch) in scratches.iter().enumerate() {
-        let next = ((k + 1) * d / threads) % d;
-        let lo = grid.start[next * d] as usize;
+        let lo = plane_start(bound(k + 1));
         for (i, (&t, &p)) in scratch.spill_t.iter().zip(&scratch.spill_p).enumerate() {
             if earlier(t, p, best_t[lo + i], best_p[lo + i]) {
                 best_t[lo + i] = t;
@@ -113,4 +99,5 @@ pub fn merge_spills(
             }
         }
     }
+    tests
 }

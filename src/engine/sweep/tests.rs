@@ -94,7 +94,6 @@ fn parallel_sweep_equals_sequential() {
             &mut scratches,
             &pool,
         );
-        merge_spills(&grid, &mut bt, &mut bp, &scratches);
         (bt, bp, tests)
     };
     let one = sweep(1);
