@@ -1,6 +1,8 @@
 //! The free-flight engine against the brute-force reference and the synchronised engine (the
 //! same collision sequence, pair for pair, time for time), exact invariants and Enskog.
 
+mod common;
+
 use granular::engine::{Engine, EngineConfig, FreeFlightEngine};
 use granular::geometry::{PeriodicBox, Vec3};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
@@ -288,17 +290,7 @@ fn inelastic_collapse_is_detected() {
         restitution: 0.1,
         ..Default::default()
     });
-    let err = loop {
-        let h = 0.2 / omega_maxwell(0.6, s.temperature());
-        if let Err(e) = eng.advance(&mut s, h) {
-            break e;
-        }
-        assert!(s.tau() < 100.0, "no collapse by tau = 100");
-        if s.temperature() < 1e-6 {
-            s.remove_mean_velocity();
-            s.scale_velocities((1.0 / s.temperature()).sqrt());
-        }
-    };
+    let err = common::drive_to_collapse(&mut s, 0.6, |s, h| eng.advance(s, h));
     assert_eq!(eng.stats.fallback_calls, 0, "the box must use cells");
     assert!(
         matches!(err, EngineError::InelasticCollapse { n: 1000, .. }),

@@ -1,5 +1,6 @@
-//! Helpers shared by integration tests: the GPU skip rule and the two-path comparison of long
-//! heated runs (tests/stress_gpu.rs, tests/heated.rs).
+//! Helpers shared by integration tests: the GPU skip rule, the two-path comparison of long
+//! heated runs (tests/stress_gpu.rs, tests/heated.rs) and the drive to inelastic collapse
+//! (tests/stress.rs, tests/free_flight.rs).
 #![allow(dead_code)]
 
 use std::path::Path;
@@ -204,6 +205,30 @@ pub fn gpu_available() -> bool {
             );
             eprintln!("skipping GPU test: {e:#}");
             false
+        }
+    }
+}
+
+/// Advance a gas of number density `density` in steps of 0.2 mean free times, rescaling it to T = 1 whenever it has
+/// cooled below 1e-6, until the engine fails; returns its error (panics if it has not failed
+/// by tau = 100).
+pub fn drive_to_collapse(
+    s: &mut granular::state::State,
+    density: f64,
+    mut advance: impl FnMut(
+        &mut granular::state::State,
+        f64,
+    ) -> Result<(), granular::engine::EngineError>,
+) -> granular::engine::EngineError {
+    loop {
+        let h = 0.2 / granular::theory::omega_maxwell(density, s.temperature());
+        if let Err(e) = advance(s, h) {
+            return e;
+        }
+        assert!(s.tau() < 100.0, "no collapse by tau = 100");
+        if s.temperature() < 1e-6 {
+            s.remove_mean_velocity();
+            s.scale_velocities((1.0 / s.temperature()).sqrt());
         }
     }
 }
