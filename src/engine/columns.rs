@@ -6,10 +6,11 @@
 //! within `reach >= sigma + 2 D` of each other. Columns have side `width = reach` in y and z, so
 //! a partner's anchor lies in one of the 9 columns around a particle's own, and within `reach`
 //! in x: a window of the column's sorted list, found by a moving pointer in the sweep and by a
-//! binary search in a prediction. Against cubic cells of the same side this tests ~1.9 instead
-//! of ~2.8 candidate pairs per particle (the window is exact in x, the cells' is 3 cells wide)
-//! and keeps ~30 particles per column instead of 0.2 per cell, so the counting sort works on an
-//! array that stays in cache.
+//! binary search in a prediction. An exact window would test ~1.9 candidate pairs per particle
+//! at n = 0.02 and 2.2-diameter columns, cubic cells of the same side ~2.8 (their window is 3
+//! cells wide); the sweep's x-bins widen the exact window by a quarter, and `granular bench
+//! engine --kick-dt 1.0` counts 2.5 per particle-step against 3.0 for the cells. A column holds
+//! ~30 particles where a cell held 0.2, so the counting sort works on an array in cache.
 //!
 //! A particle about to leave its skin is re-anchored and joins the per-column `arrival` list of
 //! its new column; its old entry stays in the sorted list with the old key (visiting it again is
