@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine};
+use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use crate::stages::{KickParams, NoiseLaw};
 use crate::state::State;
@@ -54,6 +54,8 @@ enum AnyEngine {
 /// Work counters common to both engines.
 #[derive(Clone, Copy, Default)]
 struct Work {
+    /// Phase times of the synchronised engine.
+    phases: Option<PhaseTimes>,
     substeps: u64,
     /// Escapes (synchronised engine) or cell crossings (free flight).
     escapes: u64,
@@ -81,11 +83,13 @@ impl AnyEngine {
     fn work(&self) -> Work {
         match self {
             Self::Synced(e) => Work {
+                phases: Some(e.phases),
                 substeps: e.stats.substeps,
                 escapes: e.stats.escapes,
                 pair_tests: e.stats.pair_tests,
             },
             Self::Free(e) => Work {
+                phases: None,
                 substeps: e.stats.calls,
                 escapes: e.stats.crossings,
                 pair_tests: e.stats.pair_tests,
@@ -116,6 +120,10 @@ pub struct EngineBenchRow {
     /// Escapes (synchronised engine) or cell crossings (free flight).
     pub escapes: u64,
     pub pair_tests_per_collision: f64,
+    /// Where the synchronised engine's time goes, per particle-step in ns (kicked mode).
+    pub phase_ns_per_particle_step: Option<PhaseTimes>,
+    /// Where the synchronised engine's time goes, per collision in us (elastic mode).
+    pub phase_us_per_collision: Option<PhaseTimes>,
     pub temperature: f64,
     pub kick_dt: Option<f64>,
     pub wall_s: f64,
@@ -207,10 +215,18 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         escapes: eng.work().escapes - before.escapes,
         pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions as f64,
+        phase_ns_per_particle_step: None,
+        phase_us_per_collision: phases_since(&eng, &before, 1e6 / collisions as f64),
         temperature: s.temperature(),
         kick_dt: None,
         wall_s: wall,
     }
+}
+
+/// The synchronised engine's phase times since `before`, times `scale`.
+fn phases_since(eng: &AnyEngine, before: &Work, scale: f64) -> Option<PhaseTimes> {
+    let (now, then) = (eng.work().phases?, before.phases?);
+    Some(now.since(&then, scale))
 }
 
 fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
@@ -230,9 +246,6 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let config = EngineConfig {
         restitution: e,
         threads: opts.threads,
-        min_cell_width: std::env::var("MCW")
-            .map(|x| x.parse().unwrap())
-            .unwrap_or(2.0),
         ..Default::default()
     };
     let mut eng = AnyEngine::new(opts, config);
@@ -269,6 +282,8 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         escapes: eng.work().escapes - before.escapes,
         pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions.max(1) as f64,
+        phase_ns_per_particle_step: phases_since(&eng, &before, 1e9 / particle_steps),
+        phase_us_per_collision: None,
         temperature: s.temperature(),
         kick_dt: Some(dt),
         wall_s: t_engine + t_kick,

@@ -36,6 +36,14 @@ const FORWARD: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
 /// candidates, larger tables).
 pub const BINS_PER_WIDTH: usize = 2;
 
+/// A slot as the counting sort moves it: its key, where it came from, and its column.
+#[derive(Clone, Copy, Debug, Default)]
+struct Entry {
+    key: f64,
+    slot: u32,
+    col: u32,
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct ColumnGrid {
     /// Columns per side (in y and in z).
@@ -59,8 +67,8 @@ pub struct ColumnGrid {
     arrivals: Vec<(u32, u32)>,
     /// Columns whose `arrival_head` must be cleared at the next rebuild.
     touched: Vec<u32>,
-    /// Scratch for the counting sort: (key, old slot) in column order, and old columns.
-    sorted: Vec<(f64, u32)>,
+    /// Scratch for the counting sort: the entries in column order, and the old columns.
+    sorted: Vec<Entry>,
     col_before: Vec<u32>,
 }
 
@@ -135,12 +143,16 @@ impl ColumnGrid {
             sum += *x;
             *x = sum;
         }
-        self.sorted.clear();
-        self.sorted.resize(n, (0.0, 0));
+        // Every entry is overwritten below: no need to clear the old ones first.
+        self.sorted.resize(n, Entry::default());
         for (k, &c) in cols.iter().enumerate().rev() {
             let end = &mut self.start[c as usize];
             *end -= 1;
-            self.sorted[*end as usize] = (bbox.wrap_coord(anchors[k][0]), k as u32);
+            self.sorted[*end as usize] = Entry {
+                key: bbox.wrap_coord(anchors[k][0]),
+                slot: k as u32,
+                col: c,
+            };
         }
         debug_assert_eq!(self.start[nc], n as u32);
         // Within a column by x. The previous order was sorted by the previous keys, which moved
@@ -154,11 +166,13 @@ impl ColumnGrid {
             }
         }
         order.clear();
-        order.extend(self.sorted.iter().map(|&(_, o)| o));
         self.key.clear();
-        self.key.extend(self.sorted.iter().map(|&(x, _)| x));
         self.col_of.clear();
-        self.col_of.extend(order.iter().map(|&o| cols[o as usize]));
+        for e in &self.sorted {
+            order.push(e.slot);
+            self.key.push(e.key);
+            self.col_of.push(e.col);
+        }
         self.col_before = cols;
     }
 
@@ -243,6 +257,24 @@ impl ColumnGrid {
         (out, 9)
     }
 
+    /// Hint the loads of [`Self::for_each_candidate`] around column c: the sorted keys of
+    /// the 9 columns (a few cache lines each), so that their binary searches do not wait on
+    /// one miss after another.
+    #[inline(always)]
+    pub fn prefetch_candidates(&self, c: u32) {
+        if self.dims == 1 {
+            return;
+        }
+        let (cols, _) = self.neighbour_columns(c);
+        for cc in cols {
+            let (s, e) = self.range(cc);
+            // One hint per 8 keys (a 64-byte line), and one for the last.
+            for k in (s..e).step_by(8).chain((e > s).then_some(e - 1)) {
+                super::prefetch::prefetch_line(&self.key[k]);
+            }
+        }
+    }
+
     /// Calls `f(slot)` for every slot whose anchor may be within `reach` of an anchor at x in
     /// the 9 columns around column c: the window `[x - reach, x + reach]` (periodic) of each
     /// sorted list, plus the arrivals of the 9 columns. A slot that has since left is visited
@@ -294,15 +326,15 @@ impl ColumnGrid {
 /// already in place. A first rebuild from a random order costs O(m^2) per column of m slots,
 /// which is fine at the ~30 slots per column the layout gives; past 64 the library's adaptive
 /// merge sort takes over.
-fn insertion_sort(v: &mut [(f64, u32)]) {
+fn insertion_sort(v: &mut [Entry]) {
     if v.len() > 64 {
-        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v.sort_by(|a, b| a.key.total_cmp(&b.key));
         return;
     }
     for i in 1..v.len() {
         let item = v[i];
         let mut j = i;
-        while j > 0 && v[j - 1].0 > item.0 {
+        while j > 0 && v[j - 1].key > item.key {
             v[j] = v[j - 1];
             j -= 1;
         }

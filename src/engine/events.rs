@@ -1,6 +1,15 @@
-//! Events of the engine: one pending event per particle, invalidated lazily by counters.
+//! Events of the synchronised engine: one pending event per particle, invalidated lazily by
+//! counters; their execution, and the re-prediction of the slots an event changed.
 
 use std::cmp::Ordering;
+
+use super::columns::NONE;
+use super::predict::{pair_time, stream};
+use super::prefetch::prefetch_line;
+use super::{CollisionRecord, Engine, EngineError, Window, pair_mut};
+use crate::collision::{collide, escape_time};
+use crate::geometry::{PeriodicBox, axpy, sub};
+use crate::state::State;
 
 /// Partner code of an escape event (the owner reaches the edge of its skin).
 pub const ESCAPE: u32 = u32::MAX - 1;
@@ -39,5 +48,143 @@ impl Ord for Event {
             .total_cmp(&self.time)
             .then_with(|| other.owner.cmp(&self.owner))
             .then_with(|| other.partner.cmp(&self.partner))
+    }
+}
+
+impl Engine {
+    /// Pop and execute events until the window's end.
+    pub(super) fn run_events(
+        &mut self,
+        state: &mut State,
+        now: f64,
+        win: Window,
+    ) -> Result<(), EngineError> {
+        let (n, bbox) = (state.len(), state.bbox);
+        let e = self.config.restitution;
+        let limit = (self.config.collapse_limit * n as f64) as u64;
+        let mut collisions = 0u64;
+        while let Some(ev) = self.heap.pop() {
+            // The records the next event will read, while this one is executed.
+            if let Some(next) = self.heap.peek() {
+                prefetch_line(&self.recs[next.owner as usize]);
+                if next.partner < ESCAPE {
+                    prefetch_line(&self.recs[next.partner as usize]);
+                }
+            }
+            let i = ev.owner as usize;
+            if self.recs[i].count != ev.owner_count {
+                self.stats.stale_events += 1;
+                continue;
+            }
+            if ev.partner == ESCAPE {
+                self.stats.escapes += 1;
+                let r = &self.recs[i];
+                let a = axpy(r.pos, r.vel, ev.time - r.t);
+                self.anchor[i] = a;
+                if self.synced {
+                    self.anchored[i] = true;
+                }
+                let col = self.grid.column_of(&bbox, a);
+                self.grid.arrive(i as u32, col);
+                self.grid.prefetch_candidates(col);
+                self.predict(&bbox, i, ev.time, win);
+                continue;
+            }
+            let j = ev.partner as usize;
+            if self.recs[j].count != ev.partner_count {
+                self.stats.stale_events += 1;
+                self.predict(&bbox, i, ev.time, win);
+                continue;
+            }
+            let t = ev.time;
+            self.pin_anchor(i);
+            self.pin_anchor(j);
+            let (ri, rj) = pair_mut(&mut self.recs, i, j);
+            stream(&mut ri.pos, ri.vel, &mut ri.t, t);
+            stream(&mut rj.pos, rj.vel, &mut rj.t, t);
+            let dr = bbox.min_image(sub(ri.pos, rj.pos));
+            state.energy_dissipated += collide(&mut ri.vel, &mut rj.vel, dr, e);
+            ri.count = ri.count.wrapping_add(1);
+            rj.count = rj.count.wrapping_add(1);
+            state.collisions += 1;
+            collisions += 1;
+            self.stats.collisions += 1;
+            if self.config.record_collisions {
+                let (a, b) = (ri.id, rj.id);
+                self.log.push(CollisionRecord {
+                    time: t,
+                    ids: (a.min(b), a.max(b)),
+                });
+            }
+            if collisions > limit {
+                return Err(EngineError::InelasticCollapse {
+                    time: t,
+                    collisions,
+                    n,
+                    substep: win.end - now,
+                    limit: self.config.collapse_limit,
+                });
+            }
+            self.grid.prefetch_candidates(self.grid.col_of[i]);
+            self.grid.prefetch_candidates(self.grid.col_of[j]);
+            self.predict(&bbox, i, t, win);
+            self.predict(&bbox, j, t, win);
+        }
+        Ok(())
+    }
+
+    /// Find slot i's earliest event from `now` and push it.
+    fn predict(&mut self, bbox: &PeriodicBox, i: usize, now: f64, win: Window) {
+        let recs = &self.recs;
+        let me = recs[i];
+        let mut best_t = win.end;
+        let mut best_p = NONE;
+        let anchor = self.anchor_of(i);
+        let d = sub(axpy(me.pos, me.vel, now - me.t), anchor);
+        let te = now + escape_time(d, me.vel, self.skin);
+        if te < best_t {
+            best_t = te;
+            best_p = ESCAPE;
+        }
+        // List the candidates, hint their records, then test them: their misses overlap.
+        let x = bbox.wrap_coord(anchor[0]);
+        let cands = &mut self.cands;
+        cands.clear();
+        self.grid.for_each_candidate(self.grid.col_of[i], x, |k| {
+            if k as usize != i {
+                cands.push(k);
+            }
+        });
+        for &k in cands.iter() {
+            prefetch_line(&recs[k as usize]);
+        }
+        for &k in cands.iter() {
+            let k = k as usize;
+            let other = &recs[k];
+            if let Some(tc) = pair_time(
+                bbox, me.pos, me.vel, me.t, other.pos, other.vel, other.t, now, best_t,
+            ) {
+                let tc = tc.max(now);
+                if tc < best_t {
+                    best_t = tc;
+                    best_p = k as u32;
+                }
+            }
+        }
+        self.stats.pair_tests += cands.len() as u64;
+        if best_p != NONE {
+            let partner_count = if best_p == ESCAPE {
+                0
+            } else {
+                recs[best_p as usize].count
+            };
+            self.heap.push(Event {
+                time: best_t,
+                owner: i as u32,
+                partner: best_p,
+                owner_count: me.count,
+                partner_count,
+            });
+        }
     }
 }

@@ -9,9 +9,12 @@
 //!   cell-crossing events exist: the only bookkeeping event is the rare *escape* of a particle
 //!   that reaches the edge of its skin (faster than assumed, or sped up by a collision), which
 //!   re-anchors it into its new column.
-//! - One pending event per particle in a binary heap with lazy invalidation by counters.
+//! - One pending event per particle in a binary heap with lazy invalidation by counters
+//!   (`events.rs`: the execution, and the re-prediction after an event).
 //! - Positions are streamed lazily; only collisions and the step end move them (escapes and
 //!   substep boundaries do not), so the arithmetic is the same as the brute-force reference's.
+//! - Within a call the particles live in one-cache-line [`record::Record`]s, gathered from the
+//!   state at the first rebuild and written back at the end.
 //!
 //! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
 
@@ -21,18 +24,20 @@ mod events;
 mod free_flight;
 mod huge;
 pub mod predict;
+mod prefetch;
+pub mod record;
 mod sweep;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 
 use std::collections::BinaryHeap;
+use std::time::Instant;
 
-use crate::collision::{collide, escape_time};
-use crate::geometry::{Vec3, axpy, sub};
+use crate::geometry::{PeriodicBox, Vec3, axpy, norm2};
 use crate::state::State;
 use columns::{ColumnGrid, NONE};
 use events::{ESCAPE, Event};
-use predict::{pair_time, stream};
+use record::Record;
 
 /// Parameters of the engine.
 #[derive(Clone, Debug, PartialEq)]
@@ -111,25 +116,60 @@ pub struct EngineStats {
     pub pair_tests: u64,
 }
 
+/// Wall time of each phase of [`Engine::advance`], cumulative over the engine's life, in
+/// seconds: where a step's time goes (`granular bench engine` reports it). A few clock reads
+/// per substep, far below a substep's cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct PhaseTimes {
+    /// Choosing the substep (one pass over the velocities).
+    pub plan: f64,
+    /// Binning, sorting and gathering the records in the new slot order.
+    pub rebuild: f64,
+    /// Every slot's earliest event: listing, prefilter, pair tests, the heap.
+    pub sweep: f64,
+    /// Executing the events in time order, with their re-predictions.
+    pub events: f64,
+    /// Streaming every particle to the step's end and copying it back into the state.
+    pub write_back: f64,
+}
+
+impl PhaseTimes {
+    /// Each phase's time from `before` to `self`, times `scale`.
+    pub fn since(&self, before: &Self, scale: f64) -> Self {
+        Self {
+            plan: (self.plan - before.plan) * scale,
+            rebuild: (self.rebuild - before.rebuild) * scale,
+            sweep: (self.sweep - before.sweep) * scale,
+            events: (self.events - before.events) * scale,
+            write_back: (self.write_back - before.write_back) * scale,
+        }
+    }
+}
+
 /// The engine: configuration and scratch space, no physical state of its own.
 #[derive(Debug, Default)]
 pub struct Engine {
     pub config: EngineConfig,
     pub stats: EngineStats,
+    pub phases: PhaseTimes,
     pub log: Vec<CollisionRecord>,
     grid: ColumnGrid,
-    t_loc: Vec<f64>,
+    /// The particles during a call, in slot order (column, then x).
+    recs: Vec<Record>,
+    /// Where each slot was binned (its skin's centre); see [`Engine::anchor_of`].
     anchor: Vec<Vec3>,
-    counter: Vec<u32>,
+    /// In a call's first substep: slot i's anchor is in `anchor[i]`, not its record's position.
+    anchored: Vec<bool>,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
     order: Vec<u32>,
-    scratch_v: Vec<Vec3>,
-    scratch_u: Vec<u32>,
-    scratch_t: Vec<f64>,
+    scratch_r: Vec<Record>,
+    scratch_a: Vec<Vec3>,
+    /// The candidates of one prediction.
+    cands: Vec<u32>,
     heap: BinaryHeap<Event>,
     skin: f64,
-    /// Every slot's local time equals the substep start (the first substep of a step).
+    /// Every slot's local time equals the substep start (the first substep of a call).
     synced: bool,
     pool: Option<rayon::ThreadPool>,
     /// One sweep scratch per thread.
@@ -173,45 +213,75 @@ impl Engine {
         }
         let t_start = state.time;
         let t_final = t_start + h;
-        self.t_loc.clear();
-        self.t_loc.resize(n, t_start);
         let mut now = t_start;
+        let mut first = true;
         while now < t_final && n > 1 {
-            let win = self.plan_substep(state, now, t_final)?;
-            self.rebuild(state, now, win);
-            self.sweep(state, now, win);
-            if let Err(e) = self.run_events(state, now, win) {
+            let t0 = Instant::now();
+            let win = self.plan_substep(state, first, now, t_final)?;
+            let t1 = Instant::now();
+            self.rebuild(state, first, now, win);
+            first = false;
+            let t2 = Instant::now();
+            self.sweep(state.bbox, now, win);
+            let t3 = Instant::now();
+            let result = self.run_events(state, now, win);
+            let t4 = Instant::now();
+            let p = &mut self.phases;
+            p.plan += (t1 - t0).as_secs_f64();
+            p.rebuild += (t2 - t1).as_secs_f64();
+            p.sweep += (t3 - t2).as_secs_f64();
+            p.events += (t4 - t3).as_secs_f64();
+            if let Err(e) = result {
                 // Leave a consistent state behind: everyone at the moment of failure.
                 if let EngineError::InelasticCollapse { time, .. } = e {
-                    self.synchronise(state, time);
+                    self.write_back(state, time);
                 }
                 return Err(e);
             }
             self.stats.substeps += 1;
             now = win.end;
         }
-        self.synchronise(state, t_final);
+        if first {
+            // No substep (h = 0 or fewer than two particles): free flight.
+            for (p, v) in state.pos.iter_mut().zip(&state.vel) {
+                *p = state.bbox.wrap(axpy(*p, *v, h));
+            }
+            state.time = t_final;
+        } else {
+            let t5 = Instant::now();
+            self.write_back(state, t_final);
+            self.phases.write_back += t5.elapsed().as_secs_f64();
+        }
         Ok(())
     }
 
-    /// Stream every particle to time `t`, wrap it into the box, and set the state's clock.
-    fn synchronise(&mut self, state: &mut State, t: f64) {
-        for (k, p) in state.pos.iter_mut().enumerate() {
-            *p = state.bbox.wrap(axpy(*p, state.vel[k], t - self.t_loc[k]));
-            self.t_loc[k] = t;
+    /// Stream every record to time `t`, wrap it into the box, copy it back into the state (in
+    /// slot order) and set the state's clock.
+    fn write_back(&mut self, state: &mut State, t: f64) {
+        let bbox = state.bbox;
+        for (s, r) in self.recs.iter().enumerate() {
+            state.pos[s] = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
+            state.vel[s] = r.vel;
+            state.id[s] = r.id;
         }
         state.time = t;
     }
 
-    /// Choose the substep's end and skin from the rms speed.
+    /// Choose the substep's end and skin from the rms speed (of the state at a call's first
+    /// substep, of the records after).
     fn plan_substep(
         &mut self,
         state: &State,
+        first: bool,
         now: f64,
         t_final: f64,
     ) -> Result<Window, EngineError> {
         let bbox = state.bbox;
-        let sum_v2 = checked_sum_speed2(state)?;
+        let sum_v2 = if first {
+            checked_sum_speed2(state)?
+        } else {
+            checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel))?
+        };
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
         let (dims_max, _) = ColumnGrid::layout(&bbox, self.config.max_skin);
         let skin_cap = if dims_max == 1 {
@@ -251,45 +321,84 @@ impl Engine {
         Ok(Window { end, skin })
     }
 
-    /// Anchor every particle where it is now, bin, and reorder all slots by column and x.
-    fn rebuild(&mut self, state: &mut State, now: f64, win: Window) {
-        let n = state.len();
+    /// Anchor every particle where it is now, bin, and gather the records in the new slot
+    /// order (column, then x): from the state at a call's first substep, where everyone is at
+    /// `now` and the anchors are the positions, else from the records themselves.
+    fn rebuild(&mut self, state: &State, first: bool, now: f64, win: Window) {
         self.skin = win.skin;
-        let dims = self.grid.dims;
-        self.synced = self.t_loc.iter().all(|&t| t == now);
-        if self.synced {
-            // Every particle is at its position now: the anchors are the positions, and the
-            // local times need no permutation.
-            self.grid
-                .rebuild(&state.bbox, dims, &state.pos, &mut self.order);
-            permute(&mut state.pos, &self.order, &mut self.scratch_v);
-            self.anchor.clear();
-            self.anchor.extend_from_slice(&state.pos);
+        self.synced = first;
+        let (bbox, dims) = (state.bbox, self.grid.dims);
+        if first {
+            self.grid.rebuild(&bbox, dims, &state.pos, &mut self.order);
+            huge::reserve_huge(&mut self.recs, state.len());
+            self.recs.extend(self.order.iter().map(|&o| {
+                let o = o as usize;
+                Record::new(state.pos[o], state.vel[o], now, state.id[o])
+            }));
+            // The anchors are the records' positions: set only as they move (`pin_anchor`).
+            self.anchor.resize(state.len(), [0.0; 3]);
+            self.anchored.clear();
+            self.anchored.resize(state.len(), false);
         } else {
-            self.anchor.clear();
-            self.anchor
-                .extend((0..n).map(|k| axpy(state.pos[k], state.vel[k], now - self.t_loc[k])));
+            self.scratch_a.clear();
+            self.scratch_a
+                .extend(self.recs.iter().map(|r| axpy(r.pos, r.vel, now - r.t)));
             self.grid
-                .rebuild(&state.bbox, dims, &self.anchor, &mut self.order);
-            permute(&mut state.pos, &self.order, &mut self.scratch_v);
-            permute(&mut self.anchor, &self.order, &mut self.scratch_v);
-            permute(&mut self.t_loc, &self.order, &mut self.scratch_t);
+                .rebuild(&bbox, dims, &self.scratch_a, &mut self.order);
+            huge::reserve_huge(&mut self.scratch_r, state.len());
+            let recs = &self.recs;
+            self.scratch_r.extend(self.order.iter().map(|&o| Record {
+                count: 0,
+                ..recs[o as usize]
+            }));
+            std::mem::swap(&mut self.recs, &mut self.scratch_r);
+            let anchors = &self.scratch_a;
+            huge::reserve_huge(&mut self.anchor, state.len());
+            self.anchor
+                .extend(self.order.iter().map(|&o| anchors[o as usize]));
         }
-        permute(&mut state.vel, &self.order, &mut self.scratch_v);
-        permute(&mut state.id, &self.order, &mut self.scratch_u);
-        self.counter.clear();
-        self.counter.resize(n, 0);
         self.heap.clear();
     }
 
+    /// Slot i's anchor. In a call's first substep every particle is binned where its record
+    /// starts, so the anchor is the record's position until the record moves or escapes
+    /// ([`Self::pin_anchor`]): no anchor array is written or read for the others.
+    #[inline(always)]
+    fn anchor_of(&self, i: usize) -> Vec3 {
+        if self.synced && !self.anchored[i] {
+            self.recs[i].pos
+        } else {
+            self.anchor[i]
+        }
+    }
+
+    /// Keep slot i's anchor before its record moves (first substep only; no-op after).
+    #[inline(always)]
+    fn pin_anchor(&mut self, i: usize) {
+        if self.synced && !self.anchored[i] {
+            self.anchor[i] = self.recs[i].pos;
+            self.anchored[i] = true;
+        }
+    }
+
     /// Earliest event of every slot before the window's end, then the heap.
-    fn sweep(&mut self, state: &State, now: f64, win: Window) {
-        let n = state.len();
+    fn sweep(&mut self, bbox: PeriodicBox, now: f64, win: Window) {
+        let n = self.recs.len();
         self.best_t.clear();
         self.best_p.clear();
-        for v in &state.vel {
-            let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            let te = now + win.skin / speed;
+        // An escape needs speed > skin / h. The square root and division of its time are
+        // taken only past 0.9 of that speed: the margin is far above the round-off of h (so
+        // no escape is lost) and lets through the few percent of slots near the threshold,
+        // whose times are then computed exactly as before.
+        let h = win.end - now;
+        let threshold2 = (0.9 * win.skin) * (0.9 * win.skin);
+        for r in &self.recs {
+            let v2 = norm2(r.vel);
+            let te = if v2 * (h * h) > threshold2 {
+                now + win.skin / v2.sqrt()
+            } else {
+                win.end
+            };
             if te < win.end {
                 self.best_t.push(te);
                 self.best_p.push(ESCAPE);
@@ -305,7 +414,8 @@ impl Engine {
             Some(pool) if self.synced => {
                 self.stats.pair_tests += sweep::half_shell_parallel(
                     &self.grid,
-                    state,
+                    bbox,
+                    &self.recs,
                     (now, win.end),
                     best,
                     &mut self.sweep_scratch,
@@ -315,8 +425,9 @@ impl Engine {
             _ => {
                 self.stats.pair_tests += sweep::half_shell(
                     &self.grid,
-                    state,
-                    (!self.synced).then_some(&self.t_loc[..]),
+                    bbox,
+                    &self.recs,
+                    self.synced,
                     (now, win.end),
                     best,
                     &mut self.sweep_scratch[0],
@@ -338,127 +449,17 @@ impl Engine {
         }
         self.heap = BinaryHeap::from(events);
     }
-
-    /// Pop and execute events until the window's end.
-    fn run_events(&mut self, state: &mut State, now: f64, win: Window) -> Result<(), EngineError> {
-        let n = state.len();
-        let e = self.config.restitution;
-        let limit = (self.config.collapse_limit * n as f64) as u64;
-        let mut collisions = 0u64;
-        while let Some(ev) = self.heap.pop() {
-            let i = ev.owner as usize;
-            if self.counter[i] != ev.owner_count {
-                self.stats.stale_events += 1;
-                continue;
-            }
-            if ev.partner == ESCAPE {
-                self.stats.escapes += 1;
-                let a = axpy(state.pos[i], state.vel[i], ev.time - self.t_loc[i]);
-                self.anchor[i] = a;
-                let col = self.grid.column_of(&state.bbox, a);
-                self.grid.arrive(i as u32, col);
-                self.predict(state, i, ev.time, win);
-                continue;
-            }
-            let j = ev.partner as usize;
-            if self.counter[j] != ev.partner_count {
-                self.stats.stale_events += 1;
-                self.predict(state, i, ev.time, win);
-                continue;
-            }
-            let t = ev.time;
-            stream(&mut state.pos[i], state.vel[i], &mut self.t_loc[i], t);
-            stream(&mut state.pos[j], state.vel[j], &mut self.t_loc[j], t);
-            let dr = state.bbox.min_image(sub(state.pos[i], state.pos[j]));
-            let (vi, vj) = pair_mut(&mut state.vel, i, j);
-            state.energy_dissipated += collide(vi, vj, dr, e);
-            state.collisions += 1;
-            collisions += 1;
-            self.stats.collisions += 1;
-            self.counter[i] = self.counter[i].wrapping_add(1);
-            self.counter[j] = self.counter[j].wrapping_add(1);
-            if self.config.record_collisions {
-                let (a, b) = (state.id[i], state.id[j]);
-                self.log.push(CollisionRecord {
-                    time: t,
-                    ids: (a.min(b), a.max(b)),
-                });
-            }
-            if collisions > limit {
-                return Err(EngineError::InelasticCollapse {
-                    time: t,
-                    collisions,
-                    n,
-                    substep: win.end - now,
-                    limit: self.config.collapse_limit,
-                });
-            }
-            self.predict(state, i, t, win);
-            self.predict(state, j, t, win);
-        }
-        Ok(())
-    }
-
-    /// Find slot i's earliest event from `now` and push it.
-    fn predict(&mut self, state: &State, i: usize, now: f64, win: Window) {
-        let (pos, vel, t_loc) = (&state.pos, &state.vel, &self.t_loc);
-        let mut best_t = win.end;
-        let mut best_p = NONE;
-        let d = sub(axpy(pos[i], vel[i], now - t_loc[i]), self.anchor[i]);
-        let te = now + escape_time(d, vel[i], self.skin);
-        if te < best_t {
-            best_t = te;
-            best_p = ESCAPE;
-        }
-        let mut tests = 0u64;
-        let (pi, vi, ti) = (pos[i], vel[i], t_loc[i]);
-        let x = state.bbox.wrap_coord(self.anchor[i][0]);
-        self.grid.for_each_candidate(self.grid.col_of[i], x, |k| {
-            let k = k as usize;
-            if k == i {
-                return;
-            }
-            tests += 1;
-            if let Some(tc) = pair_time(
-                &state.bbox,
-                pi,
-                vi,
-                ti,
-                pos[k],
-                vel[k],
-                t_loc[k],
-                now,
-                best_t,
-            ) {
-                let tc = tc.max(now);
-                if tc < best_t {
-                    best_t = tc;
-                    best_p = k as u32;
-                }
-            }
-        });
-        self.stats.pair_tests += tests;
-        if best_p != NONE {
-            let partner_count = if best_p == ESCAPE {
-                0
-            } else {
-                self.counter[best_p as usize]
-            };
-            self.heap.push(Event {
-                time: best_t,
-                owner: i as u32,
-                partner: best_p,
-                owner_count: self.counter[i],
-                partner_count,
-            });
-        }
-    }
 }
 
 /// Sum of v^2 over all particles, refusing a non-finite velocity (both engines check at entry).
 pub(crate) fn checked_sum_speed2(state: &State) -> Result<f64, EngineError> {
+    checked_sum_of_speed2(state.vel.iter())
+}
+
+/// Sum of v^2 over velocities, refusing a non-finite one (the error names its slot).
+fn checked_sum_of_speed2<'a>(vel: impl Iterator<Item = &'a Vec3>) -> Result<f64, EngineError> {
     let mut sum_v2 = 0.0;
-    for (slot, v) in state.vel.iter().enumerate() {
+    for (slot, v) in vel.enumerate() {
         let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         if !v2.is_finite() {
             return Err(EngineError::NonFiniteVelocity { slot });
@@ -478,11 +479,4 @@ pub(crate) fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
         let (a, b) = v.split_at_mut(i);
         (&mut b[0], &mut a[j])
     }
-}
-
-/// `v[new] = v[order[new]]`, through a reusable scratch buffer.
-fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32], scratch: &mut Vec<T>) {
-    scratch.clear();
-    scratch.extend(order.iter().map(|&o| v[o as usize]));
-    std::mem::swap(v, scratch);
 }

@@ -10,8 +10,9 @@
 
 use super::columns::{BINS_PER_WIDTH, ColumnGrid};
 use super::predict::{pair_time, pair_time_synchronised};
-use crate::geometry::{PeriodicBox, Vec3};
-use crate::state::State;
+use super::prefetch::prefetch_line;
+use super::record::Record;
+use crate::geometry::PeriodicBox;
 
 /// Pairs listed before they are tested (a few kB: stays in L1).
 const BATCH: usize = 512;
@@ -92,9 +93,7 @@ pub(super) fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
 pub(super) struct PairTests<'a> {
     pub(super) bbox: PeriodicBox,
     pub(super) now: f64,
-    pub(super) pos: &'a [Vec3],
-    pub(super) vel: &'a [Vec3],
-    pub(super) t_loc: &'a [f64],
+    pub(super) recs: &'a [Record],
     pub(super) best: Best<'a>,
     /// Pairs tested (the prefilter's count as tests).
     pub(super) tests: u64,
@@ -104,12 +103,14 @@ impl PairTests<'_> {
     #[inline(always)]
     fn test<const SYNCED: bool>(&mut self, a: usize, b: usize) {
         let horizon = self.best.get(a).max(self.best.get(b));
-        let (p, v, t) = (self.pos, self.vel, self.t_loc);
+        let (ra, rb) = (&self.recs[a], &self.recs[b]);
         let hit = if SYNCED {
-            pair_time_synchronised(&self.bbox, p[a], v[a], p[b], v[b], self.now, horizon)
+            pair_time_synchronised(
+                &self.bbox, ra.pos, ra.vel, rb.pos, rb.vel, self.now, horizon,
+            )
         } else {
             pair_time(
-                &self.bbox, p[a], v[a], t[a], p[b], v[b], t[b], self.now, horizon,
+                &self.bbox, ra.pos, ra.vel, ra.t, rb.pos, rb.vel, rb.t, self.now, horizon,
             )
         };
         if let Some(tc) = hit {
@@ -127,15 +128,14 @@ impl PairTests<'_> {
     ) {
         self.tests += batch.len() as u64;
         if SYNCED {
-            filter.mark(&self.bbox, self.pos, self.vel, batch, end - self.now);
+            filter.mark(&self.bbox, self.recs, batch, end - self.now);
             for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
                 if keep {
                     self.test::<true>(a as usize, b as usize);
                 }
             }
         } else {
-            let lazy = (self.pos, self.vel, self.t_loc);
-            filter.mark_streamed(&self.bbox, lazy, batch, self.now, end - self.now);
+            filter.mark_streamed(&self.bbox, self.recs, batch, self.now, end - self.now);
             for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
                 if keep {
                     self.test::<false>(a as usize, b as usize);
@@ -177,13 +177,14 @@ impl PairList<'_> {
 }
 
 /// Fold into `best_t`/`best_p` the earliest collision of every slot with a candidate before
-/// the horizon already there (at most `end`); returns the number of pair tests. `t_loc`: the
-/// slots' local times, or `None` when every slot is at `now` (the first substep of a step), so
-/// that the cheaper synchronised pair time applies.
+/// the horizon already there (at most `end`); returns the number of pair tests. `synced`:
+/// every record's local time is `now` (the first substep of a call), so that the cheaper
+/// synchronised pair time applies.
 pub fn half_shell(
     grid: &ColumnGrid,
-    state: &State,
-    t_loc: Option<&[f64]>,
+    bbox: PeriodicBox,
+    recs: &[Record],
+    synced: bool,
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
     scratch: &mut Scratch,
@@ -197,22 +198,20 @@ pub fn half_shell(
         spill_p: &mut [],
     };
     let mut tests = PairTests {
-        bbox: state.bbox,
+        bbox,
         now,
-        pos: &state.pos,
-        vel: &state.vel,
-        t_loc: t_loc.unwrap_or(&[]),
+        recs,
         best,
         tests: 0,
     };
     let mut filter = std::mem::take(&mut scratch.filter);
     let planes = 0..grid.dims.max(1);
-    if t_loc.is_none() {
-        list_pairs(grid, planes, scratch, |b| {
+    if synced {
+        list_pairs(grid, planes, scratch, hint(recs), |b| {
             tests.batch::<true>(&mut filter, b, end)
         });
     } else {
-        list_pairs(grid, planes, scratch, |b| {
+        list_pairs(grid, planes, scratch, hint(recs), |b| {
             tests.batch::<false>(&mut filter, b, end)
         });
     }
@@ -220,12 +219,27 @@ pub fn half_shell(
     tests.tests
 }
 
+/// The `ahead` hint of [`list_pairs`] for a sweep over `recs`: prefetch their records.
+pub(super) fn hint(recs: &[Record]) -> impl FnMut(usize, usize) + '_ {
+    move |s, e| {
+        for r in &recs[s..e] {
+            prefetch_line(r);
+        }
+    }
+}
+
 /// Every unordered pair of slots whose anchors may be within `reach` (the column width) and the
 /// first of which lies in the given planes, each once, handed to `sink` in batches.
+///
+/// `ahead(s, e)` is called with the slots of column (y + 1, z + 1) as column (y, z) is
+/// listed: the first column of the next plane that this column's pairs reach, so the sink
+/// can have their data loaded while the batch fills (the slots of plane z were loaded as
+/// partners of plane z - 1).
 pub fn list_pairs(
     grid: &ColumnGrid,
     planes: std::ops::Range<usize>,
     scratch: &mut Scratch,
+    mut ahead: impl FnMut(usize, usize),
     mut sink: impl FnMut(&[(u32, u32)]),
 ) {
     let d = grid.dims;
@@ -256,6 +270,8 @@ pub fn list_pairs(
         let zp = if z + 1 == d { 0 } else { z + 1 };
         grid.plane_bin_table(zp, next);
         for y in 0..d {
+            let (hs, he) = grid.range(zp * d + (y + 1) % d);
+            ahead(hs, he);
             let (s, e) = grid.range(z * d + y);
             if s == e {
                 continue;

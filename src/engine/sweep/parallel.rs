@@ -1,9 +1,10 @@
 //! The half-shell sweep on several threads: planes split among them, bit for bit the
 //! one-thread result.
 
-use super::{Best, PairTests, Scratch, earlier, half_shell, list_pairs};
+use super::{Best, PairTests, Scratch, earlier, half_shell, hint, list_pairs};
 use crate::engine::columns::{ColumnGrid, NONE};
-use crate::state::State;
+use crate::engine::record::Record;
+use crate::geometry::PeriodicBox;
 
 /// [`half_shell`] for a synchronised state on `scratches.len()` threads of `pool`: thread k
 /// sweeps the planes `z_k..z_k+1` and writes the earliest events of their slots in place;
@@ -12,7 +13,8 @@ use crate::state::State;
 /// one-thread sweep's bit for bit. Falls back to one thread where the grid has too few planes.
 pub fn half_shell_parallel(
     grid: &ColumnGrid,
-    state: &State,
+    bbox: PeriodicBox,
+    recs: &[Record],
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
     scratches: &mut [Scratch],
@@ -22,8 +24,9 @@ pub fn half_shell_parallel(
     if d < 4 * threads || threads < 2 {
         return half_shell(
             grid,
-            state,
-            None,
+            bbox,
+            recs,
+            true,
             (now, end),
             (best_t, best_p),
             &mut scratches[0],
@@ -69,16 +72,14 @@ pub fn half_shell_parallel(
                     spill_p: &mut spill_p,
                 };
                 let mut tests = PairTests {
-                    bbox: state.bbox,
+                    bbox,
                     now,
-                    pos: &state.pos,
-                    vel: &state.vel,
-                    t_loc: &[],
+                    recs,
                     best,
                     tests: 0,
                 };
                 let mut filter = std::mem::take(&mut scratch.filter);
-                list_pairs(grid, bound(k)..bound(k + 1), scratch, |b| {
+                list_pairs(grid, bound(k)..bound(k + 1), scratch, hint(recs), |b| {
                     tests.batch::<true>(&mut filter, b, end)
                 });
                 let count = tests.tests;

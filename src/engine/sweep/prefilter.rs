@@ -1,7 +1,8 @@
 //! The vectorised prefilters of the pair tests: cheap, conservative tests over a whole batch,
 //! after which the exact test runs only on the few pairs kept.
 
-use crate::geometry::{PeriodicBox, Vec3};
+use crate::engine::record::Record;
+use crate::geometry::PeriodicBox;
 
 /// Structure-of-arrays copies of one batch's relative positions and velocities.
 #[derive(Debug, Default)]
@@ -40,23 +41,17 @@ impl Filter {
     pub fn mark(
         &mut self,
         bbox: &PeriodicBox,
-        pos: &[Vec3],
-        vel: &[Vec3],
+        recs: &[Record],
         batch: &[(u32, u32)],
         horizon: f64,
     ) {
         let n = batch.len();
         self.resize(n);
         for (k, &(a, b)) in batch.iter().enumerate() {
-            let (pa, pb, va, vb) = (
-                pos[a as usize],
-                pos[b as usize],
-                vel[a as usize],
-                vel[b as usize],
-            );
+            let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
             for c in 0..3 {
-                self.d[c][k] = pa[c] - pb[c];
-                self.w[c][k] = va[c] - vb[c];
+                self.d[c][k] = ra.pos[c] - rb.pos[c];
+                self.w[c][k] = ra.vel[c] - rb.vel[c];
             }
         }
         let (l, il) = (bbox.length, 1.0 / bbox.length);
@@ -79,11 +74,10 @@ impl Filter {
     /// within 1 plus round-off of each other then; the margin of 1e-6 (and of the horizon) is
     /// many orders above that round-off. Written as plain loops over arrays so that the
     /// compiler vectorises them.
-    #[allow(clippy::too_many_arguments)]
     pub fn mark_streamed(
         &mut self,
         bbox: &PeriodicBox,
-        (pos, vel, t_loc): (&[Vec3], &[Vec3], &[f64]),
+        recs: &[Record],
         batch: &[(u32, u32)],
         now: f64,
         horizon: f64,
@@ -91,11 +85,11 @@ impl Filter {
         let n = batch.len();
         self.resize(n);
         for (k, &(a, b)) in batch.iter().enumerate() {
-            let (a, b) = (a as usize, b as usize);
-            let (sa, sb) = (now - t_loc[a], now - t_loc[b]);
+            let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
+            let (sa, sb) = (now - ra.t, now - rb.t);
             for c in 0..3 {
-                self.d[c][k] = (pos[a][c] + vel[a][c] * sa) - (pos[b][c] + vel[b][c] * sb);
-                self.w[c][k] = vel[a][c] - vel[b][c];
+                self.d[c][k] = (ra.pos[c] + ra.vel[c] * sa) - (rb.pos[c] + rb.vel[c] * sb);
+                self.w[c][k] = ra.vel[c] - rb.vel[c];
             }
         }
         let (l, il) = (bbox.length, 1.0 / bbox.length);

@@ -2,7 +2,8 @@
 
 use super::*;
 use crate::engine::columns::NONE;
-use crate::geometry::{PeriodicBox, norm2, sub};
+use crate::engine::record::records;
+use crate::geometry::{PeriodicBox, Vec3, norm2, sub};
 use crate::philox::{PhiloxRng, Stream};
 use rand::Rng;
 use std::collections::HashSet;
@@ -24,12 +25,18 @@ fn pairs_within_reach_are_listed_once() {
         grid.rebuild(&bbox, dims, &anchors, &mut order);
         let at = |s: usize| anchors[order[s] as usize];
         let mut listed = HashSet::new();
-        list_pairs(&grid, 0..dims, &mut Scratch::default(), |batch| {
-            for &(a, b) in batch {
-                assert_ne!(a, b);
-                assert!(listed.insert((a.min(b), a.max(b))), "pair {a}, {b} twice");
-            }
-        });
+        list_pairs(
+            &grid,
+            0..dims,
+            &mut Scratch::default(),
+            |_, _| {},
+            |batch| {
+                for &(a, b) in batch {
+                    assert_ne!(a, b);
+                    assert!(listed.insert((a.min(b), a.max(b))), "pair {a}, {b} twice");
+                }
+            },
+        );
         let reach2 = grid.width * grid.width;
         let mut within = 0;
         for a in 0..n {
@@ -69,15 +76,10 @@ fn parallel_sweep_equals_sequential() {
     let mut grid = ColumnGrid::default();
     let mut order = Vec::new();
     grid.rebuild(&bbox, dims, &pos, &mut order);
-    let state = State {
-        bbox,
-        pos: order.iter().map(|&o| pos[o as usize]).collect(),
-        vel: order.iter().map(|&o| vel[o as usize]).collect(),
-        id: order.clone(),
-        time: 0.0,
-        collisions: 0,
-        energy_dissipated: 0.0,
-    };
+    let recs: Vec<Record> = order
+        .iter()
+        .map(|&o| Record::new(pos[o as usize], vel[o as usize], 0.0, o))
+        .collect();
     let end = 0.4;
     let sweep = |threads: usize| {
         let (mut bt, mut bp) = (vec![end; n], vec![NONE; n]);
@@ -88,7 +90,8 @@ fn parallel_sweep_equals_sequential() {
             .unwrap();
         let tests = half_shell_parallel(
             &grid,
-            &state,
+            bbox,
+            &recs,
             (0.0, end),
             (&mut bt, &mut bp),
             &mut scratches,
@@ -171,7 +174,8 @@ fn prefilters_keep_every_pair_the_exact_test_accepts() {
         .map(|k| (2 * k, 2 * k + 1))
         .collect();
     let mut filter = Filter::default();
-    filter.mark_streamed(&bbox, (&pos, &vel, &t_loc), &batch, now, end - now);
+    let recs = records(&pos, &vel, &t_loc);
+    filter.mark_streamed(&bbox, &recs, &batch, now, end - now);
     let streamed = filter.keep.clone();
     let (mut accepted, mut kept) = (0, 0);
     for (k, &(a, b)) in batch.iter().enumerate() {
@@ -204,7 +208,7 @@ fn prefilters_keep_every_pair_the_exact_test_accepts() {
     assert!(kept < batch.len() * 3 / 4, "kept {kept} of {}", batch.len());
     // The synchronised filter on the synchronised half.
     let synced: Vec<(u32, u32)> = batch.iter().copied().step_by(2).collect();
-    filter.mark(&bbox, &pos, &vel, &synced, end - now);
+    filter.mark(&bbox, &recs, &synced, end - now);
     for (k, &(a, b)) in synced.iter().enumerate() {
         let (a, b) = (a as usize, b as usize);
         if pair_time_synchronised(&bbox, pos[a], vel[a], pos[b], vel[b], now, end).is_some() {

@@ -1,0 +1,60 @@
+//! The synchronised engine's particle record: what a pair test, a prediction or an event
+//! reads of one particle, in one cache line.
+//!
+//! [`State`](crate::state::State) keeps positions, velocities and ids in three arrays, which
+//! suits the stages (kicks, moments, the GPU's buffers). Inside a call of
+//! [`Engine::advance`](super::Engine::advance) the engine works on records instead: a pair test
+//! then costs one cache line per particle rather than three (position, velocity, local time),
+//! and the reordering of the slots at a rebuild is one gather of records rather than one per
+//! array. The records are gathered from the state at the first rebuild of a call (that gather
+//! *is* the reordering) and written back, streamed to the call's end, at its end.
+
+use crate::geometry::Vec3;
+
+/// One particle during a call, 64 bytes, cache-line aligned.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(64))]
+pub struct Record {
+    /// Position at the local time `t` (not wrapped within a call).
+    pub pos: Vec3,
+    pub vel: Vec3,
+    /// Local time: the particle is at `pos + vel (t' - t)` at time t'.
+    pub t: f64,
+    /// Permanent id (the state's `id` of this slot).
+    pub id: u32,
+    /// Collisions of this slot in the current substep: a pending event is valid while the
+    /// counts it recorded are unchanged (lazy invalidation).
+    pub count: u32,
+}
+
+impl Record {
+    /// The record of a particle at `pos` with velocity `vel` at time `t`, no collisions yet.
+    #[inline(always)]
+    pub fn new(pos: Vec3, vel: Vec3, t: f64, id: u32) -> Self {
+        Self {
+            pos,
+            vel,
+            t,
+            id,
+            count: 0,
+        }
+    }
+}
+
+/// Records of parallel arrays (tests and tools): slot k from `pos[k]`, `vel[k]`, `t[k]`, id k.
+pub fn records(pos: &[Vec3], vel: &[Vec3], t: &[f64]) -> Vec<Record> {
+    (0..pos.len())
+        .map(|k| Record::new(pos[k], vel[k], t[k], k as u32))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_record_is_one_cache_line() {
+        assert_eq!(std::mem::size_of::<Record>(), 64);
+        assert_eq!(std::mem::align_of::<Record>(), 64);
+    }
+}
