@@ -165,13 +165,13 @@ impl ColumnGrid {
                 insertion_sort(&mut self.sorted[s..e]);
             }
         }
-        order.clear();
-        self.key.clear();
-        self.col_of.clear();
-        for e in &self.sorted {
-            order.push(e.slot);
-            self.key.push(e.key);
-            self.col_of.push(e.col);
+        // Unzip (sized first, then zipped iterators: one tight loop with no capacity checks).
+        order.resize(n, 0);
+        self.key.resize(n, 0.0);
+        self.col_of.resize(n, 0);
+        let outs = order.iter_mut().zip(&mut self.key).zip(&mut self.col_of);
+        for (e, ((o, k), c)) in self.sorted.iter().zip(outs) {
+            (*o, *k, *c) = (e.slot, e.key, e.col);
         }
         self.col_before = cols;
     }

@@ -33,10 +33,10 @@ pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use crate::geometry::{PeriodicBox, Vec3, axpy, norm2};
+use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use columns::{ColumnGrid, NONE};
-use events::{ESCAPE, Event};
+use events::Event;
 use record::Record;
 
 /// Parameters of the engine.
@@ -222,7 +222,7 @@ impl Engine {
             self.rebuild(state, first, now, win);
             first = false;
             let t2 = Instant::now();
-            self.sweep(state.bbox, now, win);
+            self.sweep(state, now, win);
             let t3 = Instant::now();
             let result = self.run_events(state, now, win);
             let t4 = Instant::now();
@@ -323,29 +323,38 @@ impl Engine {
 
     /// Anchor every particle where it is now, bin, and gather the records in the new slot
     /// order (column, then x): from the state at a call's first substep, where everyone is at
-    /// `now` and the anchors are the positions, else from the records themselves.
+    /// `now` and the anchors are the positions, else from the records themselves. A fused
+    /// first substep (one thread) leaves the gather to the sweep ([`sweep::Gather`]).
     fn rebuild(&mut self, state: &State, first: bool, now: f64, win: Window) {
         self.skin = win.skin;
         self.synced = first;
-        let (bbox, dims) = (state.bbox, self.grid.dims);
+        let (bbox, dims, n) = (state.bbox, self.grid.dims, state.len());
         if first {
             self.grid.rebuild(&bbox, dims, &state.pos, &mut self.order);
-            huge::reserve_huge(&mut self.recs, state.len());
-            self.recs.extend(self.order.iter().map(|&o| {
-                let o = o as usize;
-                Record::new(state.pos[o], state.vel[o], now, state.id[o])
-            }));
+            if self.fused() {
+                // Every record is written by the sweep before it is read.
+                if self.recs.len() != n {
+                    huge::reserve_huge(&mut self.recs, n);
+                    self.recs.resize(n, Record::default());
+                }
+            } else {
+                huge::reserve_huge(&mut self.recs, n);
+                self.recs.extend(self.order.iter().map(|&o| {
+                    let o = o as usize;
+                    Record::new(state.pos[o], state.vel[o], now, state.id[o])
+                }));
+            }
             // The anchors are the records' positions: set only as they move (`pin_anchor`).
-            self.anchor.resize(state.len(), [0.0; 3]);
+            self.anchor.resize(n, [0.0; 3]);
             self.anchored.clear();
-            self.anchored.resize(state.len(), false);
+            self.anchored.resize(n, false);
         } else {
             self.scratch_a.clear();
             self.scratch_a
                 .extend(self.recs.iter().map(|r| axpy(r.pos, r.vel, now - r.t)));
             self.grid
                 .rebuild(&bbox, dims, &self.scratch_a, &mut self.order);
-            huge::reserve_huge(&mut self.scratch_r, state.len());
+            huge::reserve_huge(&mut self.scratch_r, n);
             let recs = &self.recs;
             self.scratch_r.extend(self.order.iter().map(|&o| Record {
                 count: 0,
@@ -353,11 +362,17 @@ impl Engine {
             }));
             std::mem::swap(&mut self.recs, &mut self.scratch_r);
             let anchors = &self.scratch_a;
-            huge::reserve_huge(&mut self.anchor, state.len());
+            huge::reserve_huge(&mut self.anchor, n);
             self.anchor
                 .extend(self.order.iter().map(|&o| anchors[o as usize]));
         }
         self.heap.clear();
+    }
+
+    /// This substep's records are gathered by the sweep itself: a call's first substep, on
+    /// one thread.
+    fn fused(&self) -> bool {
+        self.synced && self.pool.is_none()
     }
 
     /// Slot i's anchor. In a call's first substep every particle is binned where its record
@@ -382,29 +397,20 @@ impl Engine {
     }
 
     /// Earliest event of every slot before the window's end, then the heap.
-    fn sweep(&mut self, bbox: PeriodicBox, now: f64, win: Window) {
-        let n = self.recs.len();
-        self.best_t.clear();
-        self.best_p.clear();
-        // An escape needs speed > skin / h. The square root and division of its time are
-        // taken only past 0.9 of that speed: the margin is far above the round-off of h (so
-        // no escape is lost) and lets through the few percent of slots near the threshold,
-        // whose times are then computed exactly as before.
-        let h = win.end - now;
-        let threshold2 = (0.9 * win.skin) * (0.9 * win.skin);
-        for r in &self.recs {
-            let v2 = norm2(r.vel);
-            let te = if v2 * (h * h) > threshold2 {
-                now + win.skin / v2.sqrt()
-            } else {
-                win.end
-            };
-            if te < win.end {
-                self.best_t.push(te);
-                self.best_p.push(ESCAPE);
-            } else {
-                self.best_t.push(win.end);
-                self.best_p.push(NONE);
+    fn sweep(&mut self, state: &State, now: f64, win: Window) {
+        let (n, bbox) = (state.len(), state.bbox);
+        let fused = self.fused();
+        if fused {
+            // Filled plane by plane by the sweep.
+            self.best_t.resize(n, 0.0);
+            self.best_p.resize(n, NONE);
+        } else {
+            self.best_t.clear();
+            self.best_p.clear();
+            for r in &self.recs {
+                let (t, p) = sweep::escape_or_end(r.vel, now, win.end, win.skin);
+                self.best_t.push(t);
+                self.best_p.push(p);
             }
         }
         let threads = self.config.threads.max(1);
@@ -415,7 +421,7 @@ impl Engine {
                 self.stats.pair_tests += sweep::half_shell_parallel(
                     &self.grid,
                     bbox,
-                    &self.recs,
+                    &mut self.recs,
                     (now, win.end),
                     best,
                     &mut self.sweep_scratch,
@@ -423,10 +429,18 @@ impl Engine {
                 );
             }
             _ => {
+                let gather = fused.then(|| sweep::Gather {
+                    pos: &state.pos,
+                    vel: &state.vel,
+                    id: &state.id,
+                    order: &self.order,
+                    skin: win.skin,
+                });
                 self.stats.pair_tests += sweep::half_shell(
                     &self.grid,
                     bbox,
-                    &self.recs,
+                    &mut self.recs,
+                    gather,
                     self.synced,
                     (now, win.end),
                     best,

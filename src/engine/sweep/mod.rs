@@ -9,8 +9,6 @@
 //! forward columns (`ColumnGrid::forward_columns`).
 
 use super::columns::{BINS_PER_WIDTH, ColumnGrid};
-use super::predict::{pair_time, pair_time_synchronised};
-use super::prefetch::prefetch_line;
 use super::record::Record;
 use crate::geometry::PeriodicBox;
 
@@ -22,11 +20,15 @@ const UNROLL: usize = 2;
 /// Room past a batch for one slot's unrolled copies (at most 9 ranges).
 const SLACK: usize = 10 * UNROLL;
 
+mod pair_tests;
 mod parallel;
 mod prefilter;
 #[cfg(test)]
 mod tests;
 
+pub use pair_tests::Gather;
+pub use pair_tests::escape_or_end;
+use pair_tests::{Best, PairTests, Recs, earlier};
 pub use parallel::half_shell_parallel;
 use prefilter::Filter;
 
@@ -41,108 +43,6 @@ pub struct Scratch {
     /// A parallel sweep's results for the plane after its own (see [`half_shell_parallel`]).
     pub(super) spill_t: Vec<f64>,
     pub(super) spill_p: Vec<u32>,
-}
-
-/// The earliest events a sweep may update: its own slots `own_lo..` and, in a parallel sweep,
-/// a private copy (the spill) of the slots of the next thread's first plane, `spill_lo..`.
-pub(super) struct Best<'a> {
-    pub(super) own_lo: usize,
-    pub(super) own_t: &'a mut [f64],
-    pub(super) own_p: &'a mut [u32],
-    pub(super) spill_lo: usize,
-    pub(super) spill_t: &'a mut [f64],
-    pub(super) spill_p: &'a mut [u32],
-}
-
-impl Best<'_> {
-    #[inline(always)]
-    fn get(&self, slot: usize) -> f64 {
-        let k = slot.wrapping_sub(self.own_lo);
-        if k < self.own_t.len() {
-            self.own_t[k]
-        } else {
-            self.spill_t[slot - self.spill_lo]
-        }
-    }
-
-    /// Keep (t, partner) if it is earlier, or as early with a smaller partner slot: the result
-    /// does not depend on the order of the offers, hence not on the number of threads.
-    #[inline(always)]
-    fn offer(&mut self, slot: usize, t: f64, partner: u32) {
-        let k = slot.wrapping_sub(self.own_lo);
-        let (bt, bp) = if k < self.own_t.len() {
-            (&mut self.own_t[k], &mut self.own_p[k])
-        } else {
-            let k = slot - self.spill_lo;
-            (&mut self.spill_t[k], &mut self.spill_p[k])
-        };
-        if earlier(t, partner, *bt, *bp) {
-            *bt = t;
-            *bp = partner;
-        }
-    }
-}
-
-/// The order of offers: time, then partner slot.
-#[inline(always)]
-pub(super) fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
-    t < best_t || (t == best_t && p < best_p)
-}
-
-/// The sweep's view of the slots: each test updates both slots' earliest event.
-pub(super) struct PairTests<'a> {
-    pub(super) bbox: PeriodicBox,
-    pub(super) now: f64,
-    pub(super) recs: &'a [Record],
-    pub(super) best: Best<'a>,
-    /// Pairs tested (the prefilter's count as tests).
-    pub(super) tests: u64,
-}
-
-impl PairTests<'_> {
-    #[inline(always)]
-    fn test<const SYNCED: bool>(&mut self, a: usize, b: usize) {
-        let horizon = self.best.get(a).max(self.best.get(b));
-        let (ra, rb) = (&self.recs[a], &self.recs[b]);
-        let hit = if SYNCED {
-            pair_time_synchronised(
-                &self.bbox, ra.pos, ra.vel, rb.pos, rb.vel, self.now, horizon,
-            )
-        } else {
-            pair_time(
-                &self.bbox, ra.pos, ra.vel, ra.t, rb.pos, rb.vel, rb.t, self.now, horizon,
-            )
-        };
-        if let Some(tc) = hit {
-            self.best.offer(a, tc, b as u32);
-            self.best.offer(b, tc, a as u32);
-        }
-    }
-
-    /// Test the pairs of a batch (the synchronised ones after the prefilter).
-    pub(super) fn batch<const SYNCED: bool>(
-        &mut self,
-        filter: &mut Filter,
-        batch: &[(u32, u32)],
-        end: f64,
-    ) {
-        self.tests += batch.len() as u64;
-        if SYNCED {
-            filter.mark(&self.bbox, self.recs, batch, end - self.now);
-            for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
-                if keep {
-                    self.test::<true>(a as usize, b as usize);
-                }
-            }
-        } else {
-            filter.mark_streamed(&self.bbox, self.recs, batch, self.now, end - self.now);
-            for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
-                if keep {
-                    self.test::<false>(a as usize, b as usize);
-                }
-            }
-        }
-    }
 }
 
 /// The listed pairs of one batch.
@@ -179,11 +79,15 @@ impl PairList<'_> {
 /// Fold into `best_t`/`best_p` the earliest collision of every slot with a candidate before
 /// the horizon already there (at most `end`); returns the number of pair tests. `synced`:
 /// every record's local time is `now` (the first substep of a call), so that the cheaper
-/// synchronised pair time applies.
+/// synchronised pair time applies. With `gather`, the records (and the slots' escapes in
+/// `best`) are filled plane by plane just before the listing first reads them (see [`Gather`]);
+/// else `recs` and `best` must be filled already.
+#[allow(clippy::too_many_arguments)]
 pub fn half_shell(
     grid: &ColumnGrid,
     bbox: PeriodicBox,
-    recs: &[Record],
+    recs: &mut [Record],
+    gather: Option<Gather<'_>>,
     synced: bool,
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
@@ -200,38 +104,36 @@ pub fn half_shell(
     let mut tests = PairTests {
         bbox,
         now,
-        recs,
+        end,
+        synced,
+        recs: Recs::Own(recs),
+        gather,
+        gathered_to: 0,
         best,
+        filter: std::mem::take(&mut scratch.filter),
         tests: 0,
     };
-    let mut filter = std::mem::take(&mut scratch.filter);
-    let planes = 0..grid.dims.max(1);
-    if synced {
-        list_pairs(grid, planes, scratch, hint(recs), |b| {
-            tests.batch::<true>(&mut filter, b, end)
-        });
-    } else {
-        list_pairs(grid, planes, scratch, hint(recs), |b| {
-            tests.batch::<false>(&mut filter, b, end)
-        });
-    }
-    scratch.filter = filter;
+    list_pairs(grid, 0..grid.dims.max(1), scratch, &mut tests);
+    scratch.filter = tests.filter;
     tests.tests
 }
 
-/// The `ahead` hint of [`list_pairs`] for a sweep over `recs`: prefetch their records.
-pub(super) fn hint(recs: &[Record]) -> impl FnMut(usize, usize) + '_ {
-    move |s, e| {
-        for r in &recs[s..e] {
-            prefetch_line(r);
-        }
-    }
+/// What [`list_pairs`] hands its work to, in this order for each plane z: `ready` for the slots
+/// of plane z + 1 (and of the first plane, before it), `ahead` for each column's, then the
+/// batches of pairs whose first slot lies in plane z.
+pub trait Sink {
+    /// The listing is about to read `slots` (one plane) for the first time.
+    fn ready(&mut self, slots: std::ops::Range<usize>);
+    /// `slots` (one column of the next plane) will be read by the coming batches: a hint.
+    fn ahead(&mut self, slots: std::ops::Range<usize>);
+    /// A batch of listed pairs.
+    fn batch(&mut self, pairs: &[(u32, u32)]);
 }
 
 /// Every unordered pair of slots whose anchors may be within `reach` (the column width) and the
 /// first of which lies in the given planes, each once, handed to `sink` in batches.
 ///
-/// `ahead(s, e)` is called with the slots of column (y + 1, z + 1) as column (y, z) is
+/// `sink.ahead` is called with the slots of column (y + 1, z + 1) as column (y, z) is
 /// listed: the first column of the next plane that this column's pairs reach, so the sink
 /// can have their data loaded while the batch fills (the slots of plane z were loaded as
 /// partners of plane z - 1).
@@ -239,20 +141,21 @@ pub fn list_pairs(
     grid: &ColumnGrid,
     planes: std::ops::Range<usize>,
     scratch: &mut Scratch,
-    mut ahead: impl FnMut(usize, usize),
-    mut sink: impl FnMut(&[(u32, u32)]),
+    sink: &mut impl Sink,
 ) {
     let d = grid.dims;
     let n = grid.key.len();
     if d == 1 {
+        sink.ready(0..n);
         let mut batch = Vec::with_capacity(n);
         for a in 0..n as u32 {
             batch.clear();
             batch.extend((a + 1..n as u32).map(|b| (a, b)));
-            sink(&batch);
+            sink.batch(&batch);
         }
         return;
     }
+    let plane = |z: usize| grid.start[z * d] as usize..grid.start[(z + 1) * d] as usize;
     let Scratch {
         here, next, pairs, ..
     } = scratch;
@@ -266,12 +169,14 @@ pub fn list_pairs(
     let (nb, w) = (grid.bins(), BINS_PER_WIDTH);
     let stride = nb + 1;
     grid.plane_bin_table(planes.start, here);
+    sink.ready(plane(planes.start));
     for z in planes {
         let zp = if z + 1 == d { 0 } else { z + 1 };
         grid.plane_bin_table(zp, next);
+        sink.ready(plane(zp));
         for y in 0..d {
             let (hs, he) = grid.range(zp * d + (y + 1) % d);
-            ahead(hs, he);
+            sink.ahead(hs..he);
             let (s, e) = grid.range(z * d + y);
             if s == e {
                 continue;
@@ -307,12 +212,12 @@ pub fn list_pairs(
                     }
                 }
                 if list.len >= BATCH {
-                    sink(&list.items[..list.len]);
+                    sink.batch(&list.items[..list.len]);
                     list.len = 0;
                 }
             }
         }
         std::mem::swap(here, next);
     }
-    sink(&list.items[..list.len]);
+    sink.batch(&list.items[..list.len]);
 }

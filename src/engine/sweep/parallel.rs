@@ -1,7 +1,7 @@
 //! The half-shell sweep on several threads: planes split among them, bit for bit the
 //! one-thread result.
 
-use super::{Best, PairTests, Scratch, earlier, half_shell, hint, list_pairs};
+use super::{Best, PairTests, Recs, Scratch, earlier, half_shell, list_pairs};
 use crate::engine::columns::{ColumnGrid, NONE};
 use crate::engine::record::Record;
 use crate::geometry::PeriodicBox;
@@ -14,7 +14,7 @@ use crate::geometry::PeriodicBox;
 pub fn half_shell_parallel(
     grid: &ColumnGrid,
     bbox: PeriodicBox,
-    recs: &[Record],
+    recs: &mut [Record],
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
     scratches: &mut [Scratch],
@@ -26,12 +26,14 @@ pub fn half_shell_parallel(
             grid,
             bbox,
             recs,
+            None,
             true,
             (now, end),
             (best_t, best_p),
             &mut scratches[0],
         );
     }
+    let recs: &[Record] = recs;
     let plane_start = |z: usize| grid.start[(z % d) * d] as usize;
     let bound = |k: usize| k * d / threads;
     // Split the arrays at the chunks' first slots.
@@ -74,16 +76,18 @@ pub fn half_shell_parallel(
                 let mut tests = PairTests {
                     bbox,
                     now,
-                    recs,
+                    end,
+                    synced: true,
+                    recs: Recs::Shared(recs),
+                    gather: None,
+                    gathered_to: 0,
                     best,
+                    filter: std::mem::take(&mut scratch.filter),
                     tests: 0,
                 };
-                let mut filter = std::mem::take(&mut scratch.filter);
-                list_pairs(grid, bound(k)..bound(k + 1), scratch, hint(recs), |b| {
-                    tests.batch::<true>(&mut filter, b, end)
-                });
+                list_pairs(grid, bound(k)..bound(k + 1), scratch, &mut tests);
                 let count = tests.tests;
-                scratch.filter = filter;
+                scratch.filter = tests.filter;
                 scratch.spill_t = spill_t;
                 scratch.spill_p = spill_p;
                 count

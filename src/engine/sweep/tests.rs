@@ -8,6 +8,33 @@ use crate::philox::{PhiloxRng, Stream};
 use rand::Rng;
 use std::collections::HashSet;
 
+/// A sink that collects the listed pairs and counts the slots made ready.
+#[derive(Default)]
+struct Listed {
+    pairs: HashSet<(u32, u32)>,
+    ready: usize,
+    ready_to: usize,
+}
+
+impl Sink for Listed {
+    fn ready(&mut self, slots: std::ops::Range<usize>) {
+        if slots.start == self.ready_to {
+            self.ready += slots.len();
+            self.ready_to = slots.end;
+        }
+    }
+    fn ahead(&mut self, _: std::ops::Range<usize>) {}
+    fn batch(&mut self, pairs: &[(u32, u32)]) {
+        for &(a, b) in pairs {
+            assert_ne!(a, b);
+            assert!(
+                self.pairs.insert((a.min(b), a.max(b))),
+                "pair {a}, {b} twice"
+            );
+        }
+    }
+}
+
 /// Every pair within reach is listed, none twice, none with itself; and every slot's
 /// `for_each_candidate` window holds every slot within reach of it.
 #[test]
@@ -24,19 +51,10 @@ fn pairs_within_reach_are_listed_once() {
         let mut order = Vec::new();
         grid.rebuild(&bbox, dims, &anchors, &mut order);
         let at = |s: usize| anchors[order[s] as usize];
-        let mut listed = HashSet::new();
-        list_pairs(
-            &grid,
-            0..dims,
-            &mut Scratch::default(),
-            |_, _| {},
-            |batch| {
-                for &(a, b) in batch {
-                    assert_ne!(a, b);
-                    assert!(listed.insert((a.min(b), a.max(b))), "pair {a}, {b} twice");
-                }
-            },
-        );
+        let mut listed = Listed::default();
+        list_pairs(&grid, 0..dims, &mut Scratch::default(), &mut listed);
+        assert_eq!(listed.ready, n, "every slot made ready once");
+        let listed = listed.pairs;
         let reach2 = grid.width * grid.width;
         let mut within = 0;
         for a in 0..n {
@@ -91,7 +109,7 @@ fn parallel_sweep_equals_sequential() {
         let tests = half_shell_parallel(
             &grid,
             bbox,
-            &recs,
+            &mut recs.clone(),
             (0.0, end),
             (&mut bt, &mut bp),
             &mut scratches,
