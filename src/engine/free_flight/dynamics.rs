@@ -8,8 +8,38 @@ use crate::geometry::{PeriodicBox, sub};
 use crate::state::State;
 
 impl FreeFlightEngine {
-    /// Earliest contact of `i` with the particles of the cells `xs x ys x zs` (wrapped
-    /// coordinates) strictly before `*best_t`, from the moment `now`; returns the pair tests.
+    /// Earliest contact of `i` with the particles of the list from slot `k` on, strictly
+    /// before `*best_t`, from the moment `now`; returns the pair tests.
+    #[inline(always)]
+    fn scan_list(
+        &self,
+        bbox: &PeriodicBox,
+        i: usize,
+        now: f64,
+        mut k: u32,
+        best: &mut (f64, u32),
+    ) -> u64 {
+        let pi = &self.slots[i].p;
+        let mut tests = 0;
+        while k != NONE {
+            let pk = &self.slots[k as usize].p;
+            if k as usize != i {
+                tests += 1;
+                if let Some(tc) = pair_time(
+                    bbox, pi.pos, pi.vel, pi.t, pk.pos, pk.vel, pk.t, now, best.0,
+                ) {
+                    let tc = tc.max(now);
+                    if tc < best.0 {
+                        *best = (tc, k);
+                    }
+                }
+            }
+            k = pk.next;
+        }
+        tests
+    }
+
+    /// [`Self::scan_list`] over the cells `xs x ys x zs` (wrapped coordinates), z slowest.
     #[inline(always)]
     fn scan(
         &self,
@@ -20,32 +50,39 @@ impl FreeFlightEngine {
         best: &mut (f64, u32),
     ) -> u64 {
         let d = self.dims;
-        let pi = self.slots[i].p;
         let mut tests = 0;
         for &z in zs {
             for &y in ys {
                 let row = (z as usize * d + y as usize) * d;
                 for &x in xs {
-                    let mut k = self.head[row + x as usize];
-                    while k != NONE {
-                        let pk = &self.slots[k as usize].p;
-                        if k as usize != i {
-                            tests += 1;
-                            if let Some(tc) = pair_time(
-                                bbox, pi.pos, pi.vel, pi.t, pk.pos, pk.vel, pk.t, now, best.0,
-                            ) {
-                                let tc = tc.max(now);
-                                if tc < best.0 {
-                                    *best = (tc, k);
-                                }
-                            }
-                        }
-                        k = pk.next;
-                    }
+                    tests += self.scan_list(bbox, i, now, self.head[row + x as usize], best);
                 }
             }
         }
         tests
+    }
+
+    /// The 9 cells (flat) of the layer at wrapped coordinate `at` along `axis` around `c`, in
+    /// the order of [`Self::scan`] (the higher free axis slowest), so that ties between equal
+    /// contact times go the same way. A fixed count of 9, whatever the axis: the scan's loop
+    /// has no trip counts that change from one crossing to the next (mispredicted exits).
+    #[inline(always)]
+    fn layer_cells(&self, c: [u32; 3], axis: usize, at: u32) -> [usize; 9] {
+        let d = self.dims;
+        let stride = [1, d, d * d];
+        let (lo, hi) = match axis {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        let base = at as usize * stride[axis];
+        let his = self.around(c[hi]).map(|u| base + u as usize * stride[hi]);
+        let los = self.around(c[lo]).map(|v| v as usize * stride[lo]);
+        let mut cells = [0; 9];
+        for (k, cell) in cells.iter_mut().enumerate() {
+            *cell = his[k / 3] + los[k % 3];
+        }
+        cells
     }
 
     /// The wrapped coordinates `c - 1, c, c + 1` along one axis.
@@ -146,26 +183,18 @@ impl FreeFlightEngine {
         self.insert(i, self.flat(nb.c));
         let valid = b.cand_p == NONE || self.count[b.cand_p as usize] == b.cand_c;
         if valid {
-            let mut layer = [
-                self.around(nb.c[0]),
-                self.around(nb.c[1]),
-                self.around(nb.c[2]),
-            ];
-            let ahead = if up { 2 } else { 0 };
-            layer[axis] = [layer[axis][ahead]; 3];
+            let ahead = self.around(nb.c[axis])[if up { 2 } else { 0 }];
+            let cells = self.layer_cells(nb.c, axis, ahead);
             let mut best = if b.cand_p == NONE {
                 (self.t_final, NONE)
             } else {
                 (b.cand_t, b.cand_p)
             };
-            let cells = [0, 1, 2].map(|a| {
-                if a == axis {
-                    &layer[a][..1]
-                } else {
-                    &layer[a][..]
-                }
-            });
-            self.stats.pair_tests += self.scan(bbox, i, now, cells, &mut best);
+            let mut tests = 0;
+            for c in cells {
+                tests += self.scan_list(bbox, i, now, self.head[c], &mut best);
+            }
+            self.stats.pair_tests += tests;
             if best.1 != b.cand_p {
                 self.set_candidate(i, best);
             }
