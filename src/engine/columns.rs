@@ -291,14 +291,30 @@ impl ColumnGrid {
                     (a as u32..b as u32).for_each(&mut f);
                 }
             }
-            let mut node = self.arrival_head[cc];
-            while node != NONE {
-                let (slot, next) = self.arrivals[node as usize];
-                if self.col_of[slot as usize] == cc as u32 {
-                    f(slot);
-                }
-                node = next;
+            self.arrivals_of(cc, &mut f);
+        }
+    }
+
+    /// Calls `f(slot)` for every slot re-anchored into one of the 9 columns around column c
+    /// since the last rebuild (and still there).
+    #[inline(always)]
+    pub fn for_each_arrival(&self, c: u32, mut f: impl FnMut(u32)) {
+        let (cols, count) = self.neighbour_columns(c);
+        for &cc in &cols[..count] {
+            self.arrivals_of(cc, &mut f);
+        }
+    }
+
+    /// The arrivals of column cc that are still there.
+    #[inline(always)]
+    fn arrivals_of(&self, cc: usize, f: &mut impl FnMut(u32)) {
+        let mut node = self.arrival_head[cc];
+        while node != NONE {
+            let (slot, next) = self.arrivals[node as usize];
+            if self.col_of[slot as usize] == cc as u32 {
+                f(slot);
             }
+            node = next;
         }
     }
 
@@ -332,6 +348,9 @@ fn insertion_sort(v: &mut [Entry]) {
         return;
     }
     for i in 1..v.len() {
+        if v[i - 1].key <= v[i].key {
+            continue; // in place: no store
+        }
         let item = v[i];
         let mut j = i;
         while j > 0 && v[j - 1].key > item.key {

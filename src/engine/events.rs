@@ -6,7 +6,7 @@ use std::cmp::Ordering;
 use super::columns::NONE;
 use super::predict::{pair_time, stream};
 use super::prefetch::prefetch_line;
-use super::{CollisionRecord, Engine, EngineError, Window, pair_mut};
+use super::{CollisionRecord, Engine, EngineError, REANCHORED, Window, pair_mut};
 use crate::collision::{collide, escape_time};
 use crate::geometry::{PeriodicBox, axpy, sub};
 use crate::state::State;
@@ -82,7 +82,7 @@ impl Engine {
                 let a = axpy(r.pos, r.vel, ev.time - r.t);
                 self.anchor[i] = a;
                 if self.synced {
-                    self.anchored[i] = true;
+                    self.anchor_kind[i] = REANCHORED;
                 }
                 let col = self.grid.column_of(&bbox, a);
                 self.grid.arrive(i as u32, col);
@@ -125,12 +125,52 @@ impl Engine {
                     limit: self.config.collapse_limit,
                 });
             }
-            self.grid.prefetch_candidates(self.grid.col_of[i]);
-            self.grid.prefetch_candidates(self.grid.col_of[j]);
+            self.prefetch_prediction(i);
+            self.prefetch_prediction(j);
             self.predict(&bbox, i, t, win);
             self.predict(&bbox, j, t, win);
         }
         Ok(())
+    }
+
+    /// Turn the near pairs of a fused sweep into per-slot lists (a counting sort), or mark
+    /// that this substep has none.
+    pub(super) fn index_near(&mut self, n: usize, fused: bool) {
+        self.near_start.clear();
+        if !fused {
+            return;
+        }
+        let start = &mut self.near_start;
+        start.resize(n + 1, 0);
+        let pairs = &self.near_pairs.pairs[..self.near_pairs.len];
+        for &(a, b) in pairs {
+            start[a as usize] += 1;
+            start[b as usize] += 1;
+        }
+        let mut sum = 0;
+        for x in start.iter_mut() {
+            sum += *x;
+            *x = sum;
+        }
+        self.near_list.resize(sum as usize, 0);
+        for &(a, b) in pairs {
+            for (i, j) in [(a, b), (b, a)] {
+                let end = &mut start[i as usize];
+                *end -= 1;
+                self.near_list[*end as usize] = j;
+            }
+        }
+    }
+
+    /// Hint the first loads of [`Self::predict`] for slot i: its near list's bounds, or the
+    /// keys of the grid's windows.
+    #[inline(always)]
+    fn prefetch_prediction(&self, i: usize) {
+        if !self.near_start.is_empty() && self.anchor_kind[i] != REANCHORED {
+            prefetch_line(&self.near_start[i]);
+        } else {
+            self.grid.prefetch_candidates(self.grid.col_of[i]);
+        }
     }
 
     /// Find slot i's earliest event from `now` and push it.
@@ -147,14 +187,28 @@ impl Engine {
             best_p = ESCAPE;
         }
         // List the candidates, hint their records, then test them: their misses overlap.
-        let x = bbox.wrap_coord(anchor[0]);
+        // After a fused sweep, a slot still at its first anchor takes its near list (every
+        // slot whose first anchor is within reach of its own) and the arrivals around it;
+        // else the grid's windows.
         let cands = &mut self.cands;
         cands.clear();
-        self.grid.for_each_candidate(self.grid.col_of[i], x, |k| {
-            if k as usize != i {
-                cands.push(k);
-            }
-        });
+        let col = self.grid.col_of[i];
+        if !self.near_start.is_empty() && self.anchor_kind[i] != REANCHORED {
+            let (s, e) = (self.near_start[i] as usize, self.near_start[i + 1] as usize);
+            cands.extend_from_slice(&self.near_list[s..e]);
+            self.grid.for_each_arrival(col, |k| {
+                if k as usize != i {
+                    cands.push(k);
+                }
+            });
+        } else {
+            let x = bbox.wrap_coord(anchor[0]);
+            self.grid.for_each_candidate(col, x, |k| {
+                if k as usize != i {
+                    cands.push(k);
+                }
+            });
+        }
         for &k in cands.iter() {
             prefetch_line(&recs[k as usize]);
         }
@@ -165,7 +219,9 @@ impl Engine {
                 bbox, me.pos, me.vel, me.t, other.pos, other.vel, other.t, now, best_t,
             ) {
                 let tc = tc.max(now);
-                if tc < best_t {
+                // Earlier, or as early with a smaller slot (not over an escape): the choice
+                // does not depend on the order of the candidates.
+                if tc < best_t || (tc == best_t && best_p < ESCAPE && (k as u32) < best_p) {
                     best_t = tc;
                     best_p = k as u32;
                 }

@@ -158,8 +158,15 @@ pub struct Engine {
     recs: Vec<Record>,
     /// Where each slot was binned (its skin's centre); see [`Engine::anchor_of`].
     anchor: Vec<Vec3>,
-    /// In a call's first substep: slot i's anchor is in `anchor[i]`, not its record's position.
-    anchored: Vec<bool>,
+    /// In a call's first substep, where slot i's anchor is: [`AT_RECORD`], [`PINNED`] or
+    /// [`REANCHORED`].
+    anchor_kind: Vec<u8>,
+    /// A fused first substep's near pairs (anchors within the column width), listed by the
+    /// sweep, and the same as lists per slot: `near_list[near_start[i]..near_start[i + 1]]`.
+    /// Empty `near_start` when the substep has none.
+    near_pairs: sweep::NearPairs,
+    near_start: Vec<u32>,
+    near_list: Vec<u32>,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
     order: Vec<u32>,
@@ -175,6 +182,13 @@ pub struct Engine {
     /// One sweep scratch per thread.
     sweep_scratch: Vec<sweep::Scratch>,
 }
+
+/// Slot i's anchor is its record's position (it has not moved since the rebuild).
+const AT_RECORD: u8 = 0;
+/// Slot i's anchor is in `anchor[i]`, kept there before its record first moved.
+const PINNED: u8 = 1;
+/// Slot i escaped and was re-anchored: `anchor[i]`, and its near list no longer holds.
+const REANCHORED: u8 = 2;
 
 /// What one substep sees: the end of its window and the live skin.
 #[derive(Clone, Copy)]
@@ -346,8 +360,8 @@ impl Engine {
             }
             // The anchors are the records' positions: set only as they move (`pin_anchor`).
             self.anchor.resize(n, [0.0; 3]);
-            self.anchored.clear();
-            self.anchored.resize(n, false);
+            self.anchor_kind.clear();
+            self.anchor_kind.resize(n, AT_RECORD);
         } else {
             self.scratch_a.clear();
             self.scratch_a
@@ -380,7 +394,7 @@ impl Engine {
     /// ([`Self::pin_anchor`]): no anchor array is written or read for the others.
     #[inline(always)]
     fn anchor_of(&self, i: usize) -> Vec3 {
-        if self.synced && !self.anchored[i] {
+        if self.synced && self.anchor_kind[i] == AT_RECORD {
             self.recs[i].pos
         } else {
             self.anchor[i]
@@ -390,9 +404,9 @@ impl Engine {
     /// Keep slot i's anchor before its record moves (first substep only; no-op after).
     #[inline(always)]
     fn pin_anchor(&mut self, i: usize) {
-        if self.synced && !self.anchored[i] {
+        if self.synced && self.anchor_kind[i] == AT_RECORD {
             self.anchor[i] = self.recs[i].pos;
-            self.anchored[i] = true;
+            self.anchor_kind[i] = PINNED;
         }
     }
 
@@ -429,12 +443,14 @@ impl Engine {
                 );
             }
             _ => {
+                self.near_pairs.len = 0;
                 let gather = fused.then(|| sweep::Gather {
                     pos: &state.pos,
                     vel: &state.vel,
                     id: &state.id,
                     order: &self.order,
                     skin: win.skin,
+                    near: &mut self.near_pairs,
                 });
                 self.stats.pair_tests += sweep::half_shell(
                     &self.grid,
@@ -448,6 +464,7 @@ impl Engine {
                 );
             }
         }
+        self.index_near(n, fused);
         let mut events = std::mem::take(&mut self.heap).into_vec();
         events.clear();
         for k in 0..n {

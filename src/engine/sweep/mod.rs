@@ -26,9 +26,9 @@ mod prefilter;
 #[cfg(test)]
 mod tests;
 
-pub use pair_tests::Gather;
 pub use pair_tests::escape_or_end;
 use pair_tests::{Best, PairTests, Recs, earlier};
+pub use pair_tests::{Gather, NearPairs};
 pub use parallel::half_shell_parallel;
 use prefilter::Filter;
 
@@ -110,6 +110,7 @@ pub fn half_shell(
         gather,
         gathered_to: 0,
         best,
+        reach: grid.width,
         filter: std::mem::take(&mut scratch.filter),
         tests: 0,
     };

@@ -91,6 +91,35 @@ pub struct Gather<'a> {
     pub order: &'a [u32],
     /// The substep's skin D (for the escapes).
     pub skin: f64,
+    /// Receives every listed pair whose separation is within the reach: the candidates of
+    /// the re-predictions after events (see `Engine::predict`).
+    pub near: &'a mut NearPairs,
+}
+
+/// The near pairs of a fused sweep: `pairs[..len]` (the rest is room, not cleared).
+#[derive(Debug, Default)]
+pub struct NearPairs {
+    pub pairs: Vec<(u32, u32)>,
+    pub len: usize,
+}
+
+impl NearPairs {
+    /// Append the pairs of `batch` whose `near` flag is set, without a branch on it: every
+    /// pair is written, the flagged ones kept.
+    #[inline(always)]
+    fn extend(&mut self, batch: &[(u32, u32)], near: &[bool]) {
+        let need = self.len + batch.len();
+        if self.pairs.len() < need {
+            self.pairs.resize(need.next_power_of_two(), (0, 0));
+        }
+        let room = &mut self.pairs[self.len..need];
+        let mut k = 0;
+        for ((&pair, &is_near), _) in batch.iter().zip(near).zip(0..room.len()) {
+            room[k] = pair;
+            k += is_near as usize;
+        }
+        self.len += k;
+    }
 }
 
 /// The records a sweep reads: shared by the threads of a parallel sweep, or its own to fill
@@ -123,6 +152,8 @@ pub(in crate::engine) struct PairTests<'a> {
     /// Slots below this are filled (a fused sweep fills the planes in order).
     pub(super) gathered_to: usize,
     pub(super) best: Best<'a>,
+    /// Separation within which a pair is near (the column width; see [`Gather::near`]).
+    pub(super) reach: f64,
     pub(super) filter: Filter,
     /// Pairs tested (the prefilter's count as tests).
     pub(super) tests: u64,
@@ -184,11 +215,14 @@ impl Sink for PairTests<'_> {
         let horizon = self.end - self.now;
         let mut filter = std::mem::take(&mut self.filter);
         if self.synced {
-            filter.mark(&self.bbox, self.recs.get(), batch, horizon);
+            filter.mark(&self.bbox, self.recs.get(), batch, horizon, self.reach);
             for (&(a, b), &keep) in batch.iter().zip(&filter.keep) {
                 if keep {
                     self.test::<true>(a as usize, b as usize);
                 }
+            }
+            if let Some(Gather { near, .. }) = self.gather.as_mut() {
+                near.extend(batch, &filter.near);
             }
         } else {
             filter.mark_streamed(&self.bbox, self.recs.get(), batch, self.now, horizon);

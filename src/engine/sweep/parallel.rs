@@ -82,6 +82,7 @@ pub fn half_shell_parallel(
                     gather: None,
                     gathered_to: 0,
                     best,
+                    reach: grid.width,
                     filter: std::mem::take(&mut scratch.filter),
                     tests: 0,
                 };

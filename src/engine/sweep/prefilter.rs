@@ -10,6 +10,8 @@ pub struct Filter {
     d: [Vec<f64>; 3],
     w: [Vec<f64>; 3],
     pub keep: Vec<bool>,
+    /// Set by [`Filter::mark`]: the pair's separation is within its `reach`.
+    pub near: Vec<bool>,
 }
 
 impl Filter {
@@ -18,32 +20,36 @@ impl Filter {
             v.resize(n, 0.0);
         }
         self.keep.resize(n, false);
+        self.near.resize(n, false);
     }
 
     /// The first n elements of every array, as slices of exactly n elements: no bounds checks
     /// in the loops over them, so they vectorise.
     #[allow(clippy::type_complexity)]
-    fn lanes(&mut self, n: usize) -> ([&[f64]; 3], [&[f64]; 3], &mut [bool]) {
+    fn lanes(&mut self, n: usize) -> ([&[f64]; 3], [&[f64]; 3], &mut [bool], &mut [bool]) {
         let [d0, d1, d2] = &self.d;
         let [w0, w1, w2] = &self.w;
         (
             [&d0[..n], &d1[..n], &d2[..n]],
             [&w0[..n], &w1[..n], &w2[..n]],
             &mut self.keep[..n],
+            &mut self.near[..n],
         )
     }
 
     /// Mark the pairs of `batch` that may touch before `now + horizon`: the very arithmetic of
     /// `contact_time_before` (after the same minimum image) with a horizon larger than any the
     /// exact test uses, so it never drops a pair the exact test would keep. Rounding aside,
-    /// the test `q <= 0 or q^2 < h^2 disc` only gets weaker as h grows (b < 0). Written as
-    /// plain loops over arrays so that the compiler vectorises them.
+    /// the test `q <= 0 or q^2 < h^2 disc` only gets weaker as h grows (b < 0). Also marks in
+    /// `near` the pairs whose separation is at most `reach`. Written as plain loops over arrays
+    /// so that the compiler vectorises them.
     pub fn mark(
         &mut self,
         bbox: &PeriodicBox,
         recs: &[Record],
         batch: &[(u32, u32)],
         horizon: f64,
+        reach: f64,
     ) {
         let n = batch.len();
         self.resize(n);
@@ -56,7 +62,8 @@ impl Filter {
         }
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let hl = horizon * (1.0 + 1e-6);
-        let ([dx, dy, dz], [wx, wy, wz], keep) = self.lanes(n);
+        let near_gap = reach * reach - 1.0;
+        let ([dx, dy, dz], [wx, wy, wz], keep, near) = self.lanes(n);
         for k in 0..n {
             let [x, y, z] = [dx[k], dy[k], dz[k]].map(|d| d - l * (d * il).round_ties_even());
             let b = x * wx[k] + y * wy[k] + z * wz[k];
@@ -64,6 +71,7 @@ impl Filter {
             let disc = b * b - (wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k]) * gap;
             let q = gap + hl * b;
             keep[k] = (b < 0.0) & (disc >= 0.0) & ((q <= 0.0) | (q * q < hl * hl * disc));
+            near[k] = gap <= near_gap;
         }
     }
 
@@ -95,7 +103,7 @@ impl Filter {
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let h = horizon * (1.0 + 1e-6) + 1e-9;
         let reach2 = (1.0 + 1e-6) * (1.0 + 1e-6);
-        let ([dx, dy, dz], [wx, wy, wz], keep) = self.lanes(n);
+        let ([dx, dy, dz], [wx, wy, wz], keep, _) = self.lanes(n);
         for k in 0..n {
             let [x, y, z] = [dx[k], dy[k], dz[k]].map(|d| d - l * (d * il).round_ties_even());
             let w2 = wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k];

@@ -8,6 +8,18 @@ use crate::philox::{PhiloxRng, Stream};
 use rand::Rng;
 use std::collections::HashSet;
 
+/// n random positions in a box of side `length` and velocities uniform in [-1, 1]^3.
+fn random_gas(length: f64, n: usize, seed: u64) -> (Vec<Vec3>, Vec<Vec3>) {
+    let mut rng = PhiloxRng::new(seed, Stream::Test);
+    let pos: Vec<Vec3> = (0..n)
+        .map(|_| std::array::from_fn(|_| rng.random::<f64>() * length))
+        .collect();
+    let vel: Vec<Vec3> = (0..n)
+        .map(|_| std::array::from_fn(|_| rng.random::<f64>() * 2.0 - 1.0))
+        .collect();
+    (pos, vel)
+}
+
 /// A sink that collects the listed pairs and counts the slots made ready.
 #[derive(Default)]
 struct Listed {
@@ -83,13 +95,7 @@ fn pairs_within_reach_are_listed_once() {
 fn parallel_sweep_equals_sequential() {
     let (length, n) = (60.0, 6000);
     let bbox = PeriodicBox::new(length);
-    let mut rng = PhiloxRng::new(3, Stream::Test);
-    let pos: Vec<Vec3> = (0..n)
-        .map(|_| std::array::from_fn(|_| rng.random::<f64>() * length))
-        .collect();
-    let vel: Vec<Vec3> = (0..n)
-        .map(|_| std::array::from_fn(|_| rng.random::<f64>() * 2.0 - 1.0))
-        .collect();
+    let (pos, vel) = random_gas(length, n, 3);
     let (dims, _) = ColumnGrid::layout(&bbox, 0.8);
     let mut grid = ColumnGrid::default();
     let mut order = Vec::new();
@@ -123,6 +129,84 @@ fn parallel_sweep_equals_sequential() {
     for threads in [2, 3] {
         assert_eq!(sweep(threads), one, "{threads} threads");
     }
+}
+
+/// A fused sweep (records gathered from the state plane by plane) gives the same earliest
+/// events as a sweep over records gathered beforehand, fills every record, and its near pairs
+/// are exactly the pairs whose separation is within the column width (brute force).
+#[test]
+fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
+    let (length, n) = (30.0, 1500);
+    let bbox = PeriodicBox::new(length);
+    let (pos, vel) = random_gas(length, n, 5);
+    let id: Vec<u32> = (0..n as u32).collect();
+    let (dims, _) = ColumnGrid::layout(&bbox, 0.6);
+    let mut grid = ColumnGrid::default();
+    let mut order = Vec::new();
+    grid.rebuild(&bbox, dims, &pos, &mut order);
+    let (now, end, skin) = (1.0, 1.5, 0.6);
+    // Beforehand: records and escapes first, then the sweep.
+    let mut recs: Vec<Record> = order
+        .iter()
+        .map(|&o| Record::new(pos[o as usize], vel[o as usize], now, o))
+        .collect();
+    let (mut bt, mut bp): (Vec<f64>, Vec<u32>) = recs
+        .iter()
+        .map(|r| escape_or_end(r.vel, now, end, skin))
+        .unzip();
+    let tests = half_shell(
+        &grid,
+        bbox,
+        &mut recs,
+        None,
+        true,
+        (now, end),
+        (&mut bt, &mut bp),
+        &mut Scratch::default(),
+    );
+    // Fused.
+    let mut fused = vec![Record::default(); n];
+    let (mut ft, mut fp) = (vec![0.0; n], vec![0; n]);
+    let mut near = NearPairs::default();
+    let gather = Gather {
+        pos: &pos,
+        vel: &vel,
+        id: &id,
+        order: &order,
+        skin,
+        near: &mut near,
+    };
+    let fused_tests = half_shell(
+        &grid,
+        bbox,
+        &mut fused,
+        Some(gather),
+        true,
+        (now, end),
+        (&mut ft, &mut fp),
+        &mut Scratch::default(),
+    );
+    assert_eq!(
+        (fused, ft, fp, fused_tests),
+        (recs.clone(), bt, bp.clone(), tests)
+    );
+    assert!(bp.iter().filter(|&&p| p != NONE).count() > n / 20);
+    let listed: HashSet<(u32, u32)> = near.pairs[..near.len]
+        .iter()
+        .map(|&(a, b)| (a.min(b), a.max(b)))
+        .collect();
+    assert_eq!(listed.len(), near.len, "a near pair listed twice");
+    let reach2 = grid.width * grid.width;
+    let mut within = HashSet::new();
+    for a in 0..n {
+        for b in a + 1..n {
+            if norm2(bbox.min_image(sub(recs[a].pos, recs[b].pos))) <= reach2 {
+                within.insert((a as u32, b as u32));
+            }
+        }
+    }
+    assert!(within.len() > n / 2, "too few near pairs to test anything");
+    assert_eq!(listed, within);
 }
 
 /// Both prefilters keep every pair the exact test accepts: random near pairs (some
@@ -226,7 +310,7 @@ fn prefilters_keep_every_pair_the_exact_test_accepts() {
     assert!(kept < batch.len() * 3 / 4, "kept {kept} of {}", batch.len());
     // The synchronised filter on the synchronised half.
     let synced: Vec<(u32, u32)> = batch.iter().copied().step_by(2).collect();
-    filter.mark(&bbox, &recs, &synced, end - now);
+    filter.mark(&bbox, &recs, &synced, end - now, 2.0);
     for (k, &(a, b)) in synced.iter().enumerate() {
         let (a, b) = (a as usize, b as usize);
         if pair_time_synchronised(&bbox, pos[a], vel[a], pos[b], vel[b], now, end).is_some() {
