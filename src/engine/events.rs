@@ -133,17 +133,21 @@ impl Engine {
         Ok(())
     }
 
-    /// Turn the near pairs of a fused sweep into per-slot lists (a counting sort), or mark
-    /// that this substep has none.
-    pub(super) fn index_near(&mut self, n: usize, fused: bool) {
+    /// Turn the near pairs of a first substep's sweep into per-slot lists (a counting sort),
+    /// or mark that this substep has none.
+    pub(super) fn index_near(&mut self, n: usize, first: bool) {
         self.near_start.clear();
-        if !fused {
+        if !first {
             return;
         }
         let start = &mut self.near_start;
         start.resize(n + 1, 0);
-        let pairs = &self.near_pairs.pairs[..self.near_pairs.len];
-        for &(a, b) in pairs {
+        let all = || {
+            self.sweep_scratch
+                .iter()
+                .flat_map(|s| &s.near.pairs[..s.near.len])
+        };
+        for &(a, b) in all() {
             start[a as usize] += 1;
             start[b as usize] += 1;
         }
@@ -153,7 +157,7 @@ impl Engine {
             *x = sum;
         }
         self.near_list.resize(sum as usize, 0);
-        for &(a, b) in pairs {
+        for &(a, b) in all() {
             for (i, j) in [(a, b), (b, a)] {
                 let end = &mut start[i as usize];
                 *end -= 1;
@@ -187,7 +191,7 @@ impl Engine {
             best_p = ESCAPE;
         }
         // List the candidates, hint their records, then test them: their misses overlap.
-        // After a fused sweep, a slot still at its first anchor takes its near list (every
+        // In a first substep, a slot still at its first anchor takes its near list (every
         // slot whose first anchor is within reach of its own) and the arrivals around it;
         // else the grid's windows.
         let cands = &mut self.cands;

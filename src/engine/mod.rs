@@ -161,10 +161,9 @@ pub struct Engine {
     /// In a call's first substep, where slot i's anchor is: [`AT_RECORD`], [`PINNED`] or
     /// [`REANCHORED`].
     anchor_kind: Vec<u8>,
-    /// A fused first substep's near pairs (anchors within the column width), listed by the
-    /// sweep, and the same as lists per slot: `near_list[near_start[i]..near_start[i + 1]]`.
-    /// Empty `near_start` when the substep has none.
-    near_pairs: sweep::NearPairs,
+    /// A first substep's near pairs (anchors within the column width; listed by the sweep,
+    /// in each thread's scratch) as lists per slot: `near_list[near_start[i]..near_start[i +
+    /// 1]]`. Empty `near_start` when the substep has none.
     near_start: Vec<u32>,
     near_list: Vec<u32>,
     best_t: Vec<f64>,
@@ -337,26 +336,18 @@ impl Engine {
 
     /// Anchor every particle where it is now, bin, and gather the records in the new slot
     /// order (column, then x): from the state at a call's first substep, where everyone is at
-    /// `now` and the anchors are the positions, else from the records themselves. A fused
-    /// first substep (one thread) leaves the gather to the sweep ([`sweep::Gather`]).
+    /// `now` and the anchors are the positions, else from the records themselves. At a call's
+    /// first substep the gather itself is left to the sweep ([`sweep::Gather`]).
     fn rebuild(&mut self, state: &State, first: bool, now: f64, win: Window) {
         self.skin = win.skin;
         self.synced = first;
         let (bbox, dims, n) = (state.bbox, self.grid.dims, state.len());
         if first {
             self.grid.rebuild(&bbox, dims, &state.pos, &mut self.order);
-            if self.fused() {
-                // Every record is written by the sweep before it is read.
-                if self.recs.len() != n {
-                    huge::reserve_huge(&mut self.recs, n);
-                    self.recs.resize(n, Record::default());
-                }
-            } else {
+            // Every record is filled by the sweep before it is read (`sweep::Gather`).
+            if self.recs.len() != n {
                 huge::reserve_huge(&mut self.recs, n);
-                self.recs.extend(self.order.iter().map(|&o| {
-                    let o = o as usize;
-                    Record::new(state.pos[o], state.vel[o], now, state.id[o])
-                }));
+                self.recs.resize(n, Record::default());
             }
             // The anchors are the records' positions: set only as they move (`pin_anchor`).
             self.anchor.resize(n, [0.0; 3]);
@@ -383,12 +374,6 @@ impl Engine {
         self.heap.clear();
     }
 
-    /// This substep's records are gathered by the sweep itself: a call's first substep, on
-    /// one thread.
-    fn fused(&self) -> bool {
-        self.synced && self.pool.is_none()
-    }
-
     /// Slot i's anchor. In a call's first substep every particle is binned where its record
     /// starts, so the anchor is the record's position until the record moves or escapes
     /// ([`Self::pin_anchor`]): no anchor array is written or read for the others.
@@ -413,9 +398,9 @@ impl Engine {
     /// Earliest event of every slot before the window's end, then the heap.
     fn sweep(&mut self, state: &State, now: f64, win: Window) {
         let (n, bbox) = (state.len(), state.bbox);
-        let fused = self.fused();
-        if fused {
-            // Filled plane by plane by the sweep.
+        let first = self.synced;
+        if first {
+            // Filled by the sweep, with the records.
             self.best_t.resize(n, 0.0);
             self.best_p.resize(n, NONE);
         } else {
@@ -429,42 +414,59 @@ impl Engine {
         }
         let threads = self.config.threads.max(1);
         self.sweep_scratch.resize_with(threads, Default::default);
-        let best = (&mut self.best_t[..], &mut self.best_p[..]);
+        let gather = sweep::Gather {
+            pos: &state.pos,
+            vel: &state.vel,
+            id: &state.id,
+            order: &self.order,
+            skin: win.skin,
+        };
+        let window = (now, win.end);
         match &self.pool {
-            Some(pool) if self.synced => {
+            Some(pool) if first => {
+                // Records filled in parallel first (contiguous chunks), then swept in parallel.
+                use rayon::prelude::*;
+                let chunk = n.div_ceil(threads).max(1);
+                let outs = self
+                    .best_t
+                    .par_chunks_mut(chunk)
+                    .zip(self.best_p.par_chunks_mut(chunk));
+                pool.install(|| {
+                    self.recs
+                        .par_chunks_mut(chunk)
+                        .zip(outs)
+                        .enumerate()
+                        .for_each(|(k, (r, best))| gather.fill(k * chunk, window, r, best));
+                });
                 self.stats.pair_tests += sweep::half_shell_parallel(
                     &self.grid,
                     bbox,
                     &mut self.recs,
-                    (now, win.end),
-                    best,
+                    true,
+                    window,
+                    (&mut self.best_t[..], &mut self.best_p[..]),
                     &mut self.sweep_scratch,
                     pool,
                 );
             }
             _ => {
-                self.near_pairs.len = 0;
-                let gather = fused.then(|| sweep::Gather {
-                    pos: &state.pos,
-                    vel: &state.vel,
-                    id: &state.id,
-                    order: &self.order,
-                    skin: win.skin,
-                    near: &mut self.near_pairs,
-                });
+                for s in &mut self.sweep_scratch[1..] {
+                    s.near.len = 0;
+                }
                 self.stats.pair_tests += sweep::half_shell(
                     &self.grid,
                     bbox,
                     &mut self.recs,
-                    gather,
-                    self.synced,
-                    (now, win.end),
-                    best,
+                    first.then_some(gather),
+                    first,
+                    first,
+                    window,
+                    (&mut self.best_t[..], &mut self.best_p[..]),
                     &mut self.sweep_scratch[0],
                 );
             }
         }
-        self.index_near(n, fused);
+        self.index_near(n, first);
         let mut events = std::mem::take(&mut self.heap).into_vec();
         events.clear();
         for k in 0..n {

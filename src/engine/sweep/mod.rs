@@ -40,6 +40,8 @@ pub struct Scratch {
     pub(super) next: Vec<u32>,
     pub(super) pairs: Vec<(u32, u32)>,
     pub(super) filter: Filter,
+    /// The near pairs this sweep listed (when asked to collect them).
+    pub near: NearPairs,
     /// A parallel sweep's results for the plane after its own (see [`half_shell_parallel`]).
     pub(super) spill_t: Vec<f64>,
     pub(super) spill_p: Vec<u32>,
@@ -81,7 +83,8 @@ impl PairList<'_> {
 /// every record's local time is `now` (the first substep of a call), so that the cheaper
 /// synchronised pair time applies. With `gather`, the records (and the slots' escapes in
 /// `best`) are filled plane by plane just before the listing first reads them (see [`Gather`]);
-/// else `recs` and `best` must be filled already.
+/// else `recs` and `best` must be filled already. `near` (synchronised only): collect the
+/// near pairs in `scratch.near`.
 #[allow(clippy::too_many_arguments)]
 pub fn half_shell(
     grid: &ColumnGrid,
@@ -89,6 +92,7 @@ pub fn half_shell(
     recs: &mut [Record],
     gather: Option<Gather<'_>>,
     synced: bool,
+    near: bool,
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
     scratch: &mut Scratch,
@@ -101,6 +105,8 @@ pub fn half_shell(
         spill_t: &mut [],
         spill_p: &mut [],
     };
+    let mut near_pairs = std::mem::take(&mut scratch.near);
+    near_pairs.len = 0;
     let mut tests = PairTests {
         bbox,
         now,
@@ -111,12 +117,15 @@ pub fn half_shell(
         gathered_to: 0,
         best,
         reach: grid.width,
+        near: (near && synced).then_some(&mut near_pairs),
         filter: std::mem::take(&mut scratch.filter),
         tests: 0,
     };
     list_pairs(grid, 0..grid.dims.max(1), scratch, &mut tests);
     scratch.filter = tests.filter;
-    tests.tests
+    let count = tests.tests;
+    scratch.near = near_pairs;
+    count
 }
 
 /// What [`list_pairs`] hands its work to, in this order for each plane z: `ready` for the slots

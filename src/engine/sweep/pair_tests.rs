@@ -91,12 +91,32 @@ pub struct Gather<'a> {
     pub order: &'a [u32],
     /// The substep's skin D (for the escapes).
     pub skin: f64,
-    /// Receives every listed pair whose separation is within the reach: the candidates of
-    /// the re-predictions after events (see `Engine::predict`).
-    pub near: &'a mut NearPairs,
 }
 
-/// The near pairs of a fused sweep: `pairs[..len]` (the rest is room, not cleared).
+impl Gather<'_> {
+    /// Fill the records of the new slots `first..` (as many as `recs` holds) and their first
+    /// events (escapes, [`escape_or_end`]) for the window `now..end`.
+    pub fn fill(
+        &self,
+        first: usize,
+        (now, end): (f64, f64),
+        recs: &mut [Record],
+        (best_t, best_p): (&mut [f64], &mut [u32]),
+    ) {
+        let outs = recs
+            .iter_mut()
+            .zip(best_t.iter_mut().zip(best_p.iter_mut()));
+        for (k, (r, (t, p))) in outs.enumerate() {
+            let o = self.order[first + k] as usize;
+            *r = Record::new(self.pos[o], self.vel[o], now, self.id[o]);
+            (*t, *p) = escape_or_end(self.vel[o], now, end, self.skin);
+        }
+    }
+}
+
+/// The near pairs a sweep lists (its pairs within the reach): `pairs[..len]` (the rest is
+/// room, not cleared). They are the candidates of the re-predictions after events (see
+/// `Engine::predict`).
 #[derive(Debug, Default)]
 pub struct NearPairs {
     pub pairs: Vec<(u32, u32)>,
@@ -152,8 +172,10 @@ pub(in crate::engine) struct PairTests<'a> {
     /// Slots below this are filled (a fused sweep fills the planes in order).
     pub(super) gathered_to: usize,
     pub(super) best: Best<'a>,
-    /// Separation within which a pair is near (the column width; see [`Gather::near`]).
+    /// Separation within which a pair is near (the column width).
     pub(super) reach: f64,
+    /// Where the near pairs go, if they are collected (synchronised sweeps only).
+    pub(super) near: Option<&'a mut NearPairs>,
     pub(super) filter: Filter,
     /// Pairs tested (the prefilter's count as tests).
     pub(super) tests: u64,
@@ -189,14 +211,16 @@ impl Sink for PairTests<'_> {
         if slots.start != self.gathered_to {
             return; // filled already (the first plane, reached again past the last)
         }
-        for s in slots.clone() {
-            let o = g.order[s] as usize;
-            recs[s] = Record::new(g.pos[o], g.vel[o], self.now, g.id[o]);
-            let (t, p) = escape_or_end(g.vel[o], self.now, self.end, g.skin);
-            // Own slots only: a fused sweep is sequential.
-            self.best.own_t[s] = t;
-            self.best.own_p[s] = p;
-        }
+        // Own slots only: a fused sweep is sequential.
+        let (t, p) = (&mut self.best.own_t, &mut self.best.own_p);
+        let window = (self.now, self.end);
+        let range = slots.clone();
+        g.fill(
+            slots.start,
+            window,
+            &mut recs[range.clone()],
+            (&mut t[range.clone()], &mut p[range]),
+        );
         self.gathered_to = slots.end;
     }
 
@@ -221,7 +245,7 @@ impl Sink for PairTests<'_> {
                     self.test::<true>(a as usize, b as usize);
                 }
             }
-            if let Some(Gather { near, .. }) = self.gather.as_mut() {
+            if let Some(near) = self.near.as_deref_mut() {
                 near.extend(batch, &filter.near);
             }
         } else {

@@ -11,10 +11,13 @@ use crate::geometry::PeriodicBox;
 /// those of plane `z_k+1`, which belongs to the next thread, go to a private spill that is
 /// merged at the end. With the order-free tie rule of `Best::offer` the result equals the
 /// one-thread sweep's bit for bit. Falls back to one thread where the grid has too few planes.
+/// `near`: collect the near pairs in each thread's `scratch.near`.
+#[allow(clippy::too_many_arguments)]
 pub fn half_shell_parallel(
     grid: &ColumnGrid,
     bbox: PeriodicBox,
     recs: &mut [Record],
+    near: bool,
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),
     scratches: &mut [Scratch],
@@ -22,12 +25,16 @@ pub fn half_shell_parallel(
 ) -> u64 {
     let (d, threads) = (grid.dims, scratches.len());
     if d < 4 * threads || threads < 2 {
+        for s in &mut scratches[1..] {
+            s.near.len = 0;
+        }
         return half_shell(
             grid,
             bbox,
             recs,
             None,
             true,
+            near,
             (now, end),
             (best_t, best_p),
             &mut scratches[0],
@@ -73,6 +80,8 @@ pub fn half_shell_parallel(
                     spill_t: &mut spill_t,
                     spill_p: &mut spill_p,
                 };
+                let mut near_pairs = std::mem::take(&mut scratch.near);
+                near_pairs.len = 0;
                 let mut tests = PairTests {
                     bbox,
                     now,
@@ -83,12 +92,14 @@ pub fn half_shell_parallel(
                     gathered_to: 0,
                     best,
                     reach: grid.width,
+                    near: near.then_some(&mut near_pairs),
                     filter: std::mem::take(&mut scratch.filter),
                     tests: 0,
                 };
                 list_pairs(grid, bound(k)..bound(k + 1), scratch, &mut tests);
                 let count = tests.tests;
                 scratch.filter = tests.filter;
+                scratch.near = near_pairs;
                 scratch.spill_t = spill_t;
                 scratch.spill_p = spill_p;
                 count

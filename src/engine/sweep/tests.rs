@@ -116,6 +116,7 @@ fn parallel_sweep_equals_sequential() {
             &grid,
             bbox,
             &mut recs.clone(),
+            false,
             (0.0, end),
             (&mut bt, &mut bp),
             &mut scratches,
@@ -133,7 +134,8 @@ fn parallel_sweep_equals_sequential() {
 
 /// A fused sweep (records gathered from the state plane by plane) gives the same earliest
 /// events as a sweep over records gathered beforehand, fills every record, and its near pairs
-/// are exactly the pairs whose separation is within the column width (brute force).
+/// are exactly the pairs whose separation is within the column width (brute force), as are
+/// those the threads of a parallel sweep list between them.
 #[test]
 fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
     let (length, n) = (30.0, 1500);
@@ -160,37 +162,39 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
         &mut recs,
         None,
         true,
+        false,
         (now, end),
         (&mut bt, &mut bp),
         &mut Scratch::default(),
     );
-    // Fused.
+    // Fused, collecting the near pairs.
     let mut fused = vec![Record::default(); n];
     let (mut ft, mut fp) = (vec![0.0; n], vec![0; n]);
-    let mut near = NearPairs::default();
     let gather = Gather {
         pos: &pos,
         vel: &vel,
         id: &id,
         order: &order,
         skin,
-        near: &mut near,
     };
+    let mut scratch = Scratch::default();
     let fused_tests = half_shell(
         &grid,
         bbox,
         &mut fused,
         Some(gather),
         true,
+        true,
         (now, end),
         (&mut ft, &mut fp),
-        &mut Scratch::default(),
+        &mut scratch,
     );
     assert_eq!(
         (fused, ft, fp, fused_tests),
         (recs.clone(), bt, bp.clone(), tests)
     );
     assert!(bp.iter().filter(|&&p| p != NONE).count() > n / 20);
+    let near = &scratch.near;
     let listed: HashSet<(u32, u32)> = near.pairs[..near.len]
         .iter()
         .map(|&(a, b)| (a.min(b), a.max(b)))
@@ -207,6 +211,36 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
     }
     assert!(within.len() > n / 2, "too few near pairs to test anything");
     assert_eq!(listed, within);
+    // The parallel sweep's threads list the same near pairs between them.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let mut scratches = vec![Scratch::default(), Scratch::default()];
+    let (mut bt, mut bp): (Vec<f64>, Vec<u32>) = recs
+        .iter()
+        .map(|r| escape_or_end(r.vel, now, end, skin))
+        .unzip();
+    half_shell_parallel(
+        &grid,
+        bbox,
+        &mut recs,
+        true,
+        (now, end),
+        (&mut bt, &mut bp),
+        &mut scratches,
+        &pool,
+    );
+    let mut parallel = HashSet::new();
+    for s in &scratches {
+        parallel.extend(
+            s.near.pairs[..s.near.len]
+                .iter()
+                .map(|&(a, b)| (a.min(b), a.max(b))),
+        );
+    }
+    assert!(scratches.iter().all(|s| s.near.len > 0), "one thread only");
+    assert_eq!(parallel, within);
 }
 
 /// Both prefilters keep every pair the exact test accepts: random near pairs (some
