@@ -5,8 +5,9 @@
 //! it was binned at), so two particles can touch within the substep only if their anchors are
 //! within `reach >= sigma + 2 D` of each other. Columns have side `width = reach` in y and z, so
 //! a partner's anchor lies in one of the 9 columns around a particle's own, and within `reach`
-//! in x: a window of the column's sorted list, found by a moving pointer in the sweep and by a
-//! binary search in a prediction. An exact window would test ~1.9 candidate pairs per particle
+//! in x: a window of the column's sorted list, found from x-bin tables in the sweep and by a
+//! binary search in a prediction (after a call's first substep; in the first, predictions use
+//! the sweep's near pairs). An exact window would test ~1.9 candidate pairs per particle
 //! at n = 0.02 and 2.2-diameter columns, cubic cells of the same side ~2.8 (their window is 3
 //! cells wide); the sweep's x-bins widen the exact window by a quarter, and `granular bench
 //! engine --kick-dt 1.0` counts 2.5 per particle-step against 3.0 for the cells. A column holds
@@ -36,6 +37,10 @@ const FORWARD: [(isize, isize); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
 /// candidates, larger tables).
 pub const BINS_PER_WIDTH: usize = 2;
 
+/// Most columns per side; with [`BINS_PER_WIDTH`], every bin index fits the u16 of `bin`.
+const MAX_DIMS: usize = 1 << 15;
+const _: () = assert!(BINS_PER_WIDTH * MAX_DIMS <= 1 << 16);
+
 /// A slot as the counting sort moves it: its key, where it came from, and its column.
 #[derive(Clone, Copy, Debug, Default)]
 struct Entry {
@@ -59,6 +64,8 @@ pub struct ColumnGrid {
     /// Anchor x of each slot at the last rebuild, wrapped into `[0, L)`; ascending within a
     /// column.
     pub key: Vec<f64>,
+    /// x-bin of each slot's key (`bin_of(key)`, computed once at the rebuild).
+    pub bin: Vec<u16>,
     /// Column of each slot now (changes when a particle is re-anchored).
     pub col_of: Vec<u32>,
     /// Head of each column's list of re-anchored arrivals, into `arrivals`.
@@ -80,7 +87,7 @@ impl ColumnGrid {
         let dims = if dims < MIN_DIMS {
             1
         } else {
-            dims.min(1 << 15)
+            dims.min(MAX_DIMS)
         };
         (dims, bbox.length / dims as f64)
     }
@@ -169,9 +176,13 @@ impl ColumnGrid {
         order.resize(n, 0);
         self.key.resize(n, 0.0);
         self.col_of.resize(n, 0);
-        let outs = order.iter_mut().zip(&mut self.key).zip(&mut self.col_of);
-        for (e, ((o, k), c)) in self.sorted.iter().zip(outs) {
+        self.bin.resize(n, 0);
+        let (inv_bin, last) = (self.inv_bin, self.bins() - 1);
+        let outs =
+            (order.iter_mut().zip(&mut self.key)).zip(self.col_of.iter_mut().zip(&mut self.bin));
+        for (e, ((o, k), (c, b))) in self.sorted.iter().zip(outs) {
             (*o, *k, *c) = (e.slot, e.key, e.col);
+            *b = bin_index(e.key, inv_bin, last);
         }
         self.col_before = cols;
     }
@@ -188,23 +199,18 @@ impl ColumnGrid {
         BINS_PER_WIDTH * self.dims
     }
 
-    /// x-bin of a key.
-    #[inline(always)]
-    pub fn bin_of(&self, x: f64) -> usize {
-        ((x * self.inv_bin) as usize).min(self.bins() - 1)
-    }
-
     /// Bin tables of the columns of plane z: `table[y * (bins + 1) + k]` is the first slot of
     /// column (y, z) whose key's bin is >= k (so bin k is `table[k]..table[k + 1]`). Built by
     /// counting, without a data-dependent branch.
     pub fn plane_bin_table(&self, z: usize, table: &mut Vec<u32>) {
         let stride = self.bins() + 1;
-        table.clear();
+        // Every row is zeroed just before it is counted (in L1), not the whole plane first.
         table.resize(self.dims * stride, 0);
         for (y, row) in table.chunks_exact_mut(stride).enumerate() {
             let (s, e) = self.range(z * self.dims + y);
-            for &x in &self.key[s..e] {
-                row[self.bin_of(x) + 1] += 1;
+            row.fill(0);
+            for &b in &self.bin[s..e] {
+                row[b as usize + 1] += 1;
             }
             let mut sum = s as u32;
             for t in row.iter_mut() {
@@ -336,6 +342,12 @@ impl ColumnGrid {
         };
         [main, wrapped]
     }
+}
+
+/// x-bin of a key, `floor(x inv_bin)` clamped to `0..=last` (below 2^16, see [`MAX_DIMS`]).
+#[inline(always)]
+fn bin_index(x: f64, inv_bin: f64, last: usize) -> u16 {
+    ((x * inv_bin) as usize).min(last) as u16
 }
 
 /// Stable sort by key of a short, nearly sorted slice: one comparison per element that is

@@ -13,8 +13,12 @@
 //!   (`events.rs`: the execution, and the re-prediction after an event).
 //! - Positions are streamed lazily; only collisions and the step end move them (escapes and
 //!   substep boundaries do not), so the arithmetic is the same as the brute-force reference's.
-//! - Within a call the particles live in one-cache-line [`record::Record`]s, gathered from the
-//!   state at the first rebuild and written back at the end.
+//! - Within a call the particles live in one-cache-line [`record::Record`]s. At a call's first
+//!   substep (the hot path of a kicked run: one substep per kick) the sweep itself gathers them
+//!   from the state, plane by plane, just before it reads them, and lists the *near pairs*
+//!   (anchors within the column width) on the way; the re-predictions after events then read
+//!   those per-slot lists instead of searching the grid. They are written back at the end.
+//! - [`PhaseTimes`] says where the time goes (`granular bench engine` prints it).
 //!
 //! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
 

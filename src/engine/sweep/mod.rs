@@ -201,7 +201,7 @@ pub fn list_pairs(
                 &next[(f[3] % d) * stride..][..stride],
             ];
             for a in s..e {
-                let ix = grid.bin_of(grid.key[a]);
+                let ix = grid.bin[a] as usize;
                 // Own column: the slots after a up to bin ix + w, then past L from the start.
                 if ix + w < nb {
                     list.push_range(a, a + 1, own[ix + w + 1] as usize);
