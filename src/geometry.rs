@@ -84,9 +84,13 @@ impl PeriodicBox {
         [d[0] - l * k[0], d[1] - l * k[1], d[2] - l * k[2]]
     }
 
-    /// Wrap a coordinate into `[0, L)`.
+    /// Wrap a coordinate into `[0, L)`. One already there (nearly every coordinate at a step
+    /// boundary) is returned as it is, without the division's arithmetic.
     #[inline(always)]
     pub fn wrap_coord(&self, x: f64) -> f64 {
+        if x >= 0.0 && x < self.length {
+            return x;
+        }
         let mut y = x - self.length * (x * self.inv_length).floor();
         // floor() can leave y == L by rounding when x is a tiny negative number.
         if y >= self.length {
