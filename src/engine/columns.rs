@@ -10,8 +10,9 @@
 //! the sweep's near pairs). An exact window would test ~1.9 candidate pairs per particle
 //! at n = 0.02 and 2.2-diameter columns, cubic cells of the same side ~2.8 (their window is 3
 //! cells wide); the sweep's x-bins widen the exact window by a quarter, and `granular bench
-//! engine --kick-dt 1.0` counts 2.5 per particle-step against 3.0 for the cells. A column holds
-//! ~30 particles where a cell held 0.2, so the counting sort works on an array in cache.
+//! engine --kick-dt 1.0` counts 2.4 pair tests per particle-step (sweep and re-predictions)
+//! against 3.0 for the cells. A column holds ~30 particles where a cell held 0.2, so the
+//! counting sort works on an array in cache.
 //!
 //! A particle about to leave its skin is re-anchored and joins the per-column `arrival` list of
 //! its new column; its old entry stays in the sorted list with the old key (visiting it again is
