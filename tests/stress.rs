@@ -378,7 +378,8 @@ fn tiny_particle_numbers() {
 }
 
 /// Heavy: N = 2e6 at n = 0.02, five kicked-like steps. Memory: state (52 bytes per particle),
-/// engine scratch and the cell grid come to ~240 bytes per particle (478 MB peak measured);
+/// the engine's records (64), scratch and the column grid come to ~230 bytes per particle
+/// (465 MB peak measured);
 /// the bound asserted is 1 GB for the whole test process (Linux: VmHWM).
 #[test]
 #[ignore]
