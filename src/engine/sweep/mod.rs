@@ -60,8 +60,9 @@ impl PairList<'_> {
         let count = hi - lo;
         if count <= UNROLL {
             // Copy UNROLL pairs whatever the count and keep `count` of them: no branch on it.
-            for k in 0..UNROLL {
-                self.items[self.len + k] = (a as u32, (lo + k) as u32);
+            let dst = &mut self.items[self.len..self.len + UNROLL];
+            for (k, d) in dst.iter_mut().enumerate() {
+                *d = (a as u32, (lo + k) as u32);
             }
             self.len += count;
         } else {

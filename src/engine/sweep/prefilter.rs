@@ -53,12 +53,23 @@ impl Filter {
     ) {
         let n = batch.len();
         self.resize(n);
-        for (k, &(a, b)) in batch.iter().enumerate() {
+        let [d0, d1, d2] = &mut self.d;
+        let [w0, w1, w2] = &mut self.w;
+        let d = d0.iter_mut().zip(d1.iter_mut()).zip(d2.iter_mut());
+        let w = w0.iter_mut().zip(w1.iter_mut()).zip(w2.iter_mut());
+        // Zipped outputs: no bounds check per store.
+        for (&(a, b), (((dx, dy), dz), ((wx, wy), wz))) in batch.iter().zip(d.zip(w)) {
             let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
-            for c in 0..3 {
-                self.d[c][k] = ra.pos[c] - rb.pos[c];
-                self.w[c][k] = ra.vel[c] - rb.vel[c];
-            }
+            (*dx, *dy, *dz) = (
+                ra.pos[0] - rb.pos[0],
+                ra.pos[1] - rb.pos[1],
+                ra.pos[2] - rb.pos[2],
+            );
+            (*wx, *wy, *wz) = (
+                ra.vel[0] - rb.vel[0],
+                ra.vel[1] - rb.vel[1],
+                ra.vel[2] - rb.vel[2],
+            );
         }
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let hl = horizon * (1.0 + 1e-6);
@@ -92,13 +103,20 @@ impl Filter {
     ) {
         let n = batch.len();
         self.resize(n);
-        for (k, &(a, b)) in batch.iter().enumerate() {
+        let [d0, d1, d2] = &mut self.d;
+        let [w0, w1, w2] = &mut self.w;
+        let d = d0.iter_mut().zip(d1.iter_mut()).zip(d2.iter_mut());
+        let w = w0.iter_mut().zip(w1.iter_mut()).zip(w2.iter_mut());
+        for (&(a, b), (((dx, dy), dz), ((wx, wy), wz))) in batch.iter().zip(d.zip(w)) {
             let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
             let (sa, sb) = (now - ra.t, now - rb.t);
-            for c in 0..3 {
-                self.d[c][k] = (ra.pos[c] + ra.vel[c] * sa) - (rb.pos[c] + rb.vel[c] * sb);
-                self.w[c][k] = ra.vel[c] - rb.vel[c];
-            }
+            let rel = |c: usize| (ra.pos[c] + ra.vel[c] * sa) - (rb.pos[c] + rb.vel[c] * sb);
+            (*dx, *dy, *dz) = (rel(0), rel(1), rel(2));
+            (*wx, *wy, *wz) = (
+                ra.vel[0] - rb.vel[0],
+                ra.vel[1] - rb.vel[1],
+                ra.vel[2] - rb.vel[2],
+            );
         }
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let h = horizon * (1.0 + 1e-6) + 1e-9;
