@@ -75,11 +75,8 @@ impl ReferenceEngine {
             state.vel[i] = a;
             state.vel[j] = b;
             state.collisions += 1;
-            let (ia, ib) = (state.id[i], state.id[j]);
-            self.log.push(CollisionRecord {
-                time: t,
-                ids: (ia.min(ib), ia.max(ib)),
-            });
+            self.log
+                .push(CollisionRecord::new(t, state.id[i], state.id[j]));
         }
         let bbox = state.bbox;
         for ((p, v), t) in state.pos.iter_mut().zip(&state.vel).zip(&t_loc) {

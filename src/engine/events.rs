@@ -110,11 +110,7 @@ impl Engine {
             collisions += 1;
             self.stats.collisions += 1;
             if self.config.record_collisions {
-                let (a, b) = (ri.id, rj.id);
-                self.log.push(CollisionRecord {
-                    time: t,
-                    ids: (a.min(b), a.max(b)),
-                });
+                self.log.push(CollisionRecord::new(t, ri.id, rj.id));
             }
             if collisions > limit {
                 return Err(EngineError::InelasticCollapse {

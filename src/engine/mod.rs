@@ -109,6 +109,16 @@ pub struct CollisionRecord {
     pub ids: (u32, u32),
 }
 
+impl CollisionRecord {
+    /// The collision of the particles with ids a and b at `time`.
+    pub fn new(time: f64, a: u32, b: u32) -> Self {
+        Self {
+            time,
+            ids: (a.min(b), a.max(b)),
+        }
+    }
+}
+
 /// Counters of the work done, cumulative over the engine's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EngineStats {
@@ -418,6 +428,10 @@ impl Engine {
         }
         let threads = self.config.threads.max(1);
         self.sweep_scratch.resize_with(threads, Default::default);
+        // `index_near` reads every scratch's near pairs; a sweep fills only those it uses.
+        for s in &mut self.sweep_scratch {
+            s.near.len = 0;
+        }
         let gather = sweep::Gather {
             pos: &state.pos,
             vel: &state.vel,
@@ -454,9 +468,6 @@ impl Engine {
                 );
             }
             _ => {
-                for s in &mut self.sweep_scratch[1..] {
-                    s.near.len = 0;
-                }
                 self.stats.pair_tests += sweep::half_shell(
                     &self.grid,
                     bbox,

@@ -41,7 +41,8 @@ impl Record {
     }
 }
 
-/// Records of parallel arrays (tests and tools): slot k from `pos[k]`, `vel[k]`, `t[k]`, id k.
+/// Records of parallel arrays (tests): slot k from `pos[k]`, `vel[k]`, `t[k]`, id k.
+#[cfg(test)]
 pub fn records(pos: &[Vec3], vel: &[Vec3], t: &[f64]) -> Vec<Record> {
     (0..pos.len())
         .map(|k| Record::new(pos[k], vel[k], t[k], k as u32))

@@ -1,8 +1,9 @@
 //! The event loop of the free-flight engine: predictions, crossings, collisions.
 
-use super::{Entry, FreeFlightEngine, NONE, Slot, pair_mut, prefetch, prefetch_line};
+use super::{Entry, FreeFlightEngine, NONE, Slot, pair_mut, prefetch};
 use crate::collision::collide;
 use crate::engine::predict::{pair_time, stream};
+use crate::engine::prefetch::prefetch_line;
 use crate::engine::{CollisionRecord, EngineError};
 use crate::geometry::{PeriodicBox, sub};
 use crate::state::State;
@@ -290,11 +291,8 @@ impl FreeFlightEngine {
             collisions += 1;
             self.stats.collisions += 1;
             if self.config.record_collisions {
-                let (a, c) = (self.ids[i], self.ids[j]);
-                self.log.push(CollisionRecord {
-                    time: now,
-                    ids: (a.min(c), a.max(c)),
-                });
+                self.log
+                    .push(CollisionRecord::new(now, self.ids[i], self.ids[j]));
             }
             if collisions > limit {
                 return Err(EngineError::InelasticCollapse {

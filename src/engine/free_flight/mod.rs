@@ -414,19 +414,6 @@ impl FreeFlightEngine {
     }
 }
 
-/// Hint the CPU to load the cache line holding `x` (no effect on the result).
-#[inline(always)]
-fn prefetch_line<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: a prefetch never faults.
-    unsafe {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        _mm_prefetch::<_MM_HINT_T0>(x as *const T as *const i8);
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = x;
-}
-
 /// Hint the CPU to load both cache lines of a slot (no effect on the result).
 #[inline(always)]
 fn prefetch(slot: &Slot) {

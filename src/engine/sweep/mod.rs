@@ -106,27 +106,38 @@ pub fn half_shell(
         spill_t: &mut [],
         spill_p: &mut [],
     };
-    let mut near_pairs = std::mem::take(&mut scratch.near);
-    near_pairs.len = 0;
-    let mut tests = PairTests {
-        bbox,
-        now,
-        end,
+    let tests = PairTests::new(
+        (bbox, grid.width),
+        (now, end),
         synced,
-        recs: Recs::Own(recs),
+        Recs::Own(recs),
         gather,
-        gathered_to: 0,
         best,
-        reach: grid.width,
-        near: (near && synced).then_some(&mut near_pairs),
-        filter: std::mem::take(&mut scratch.filter),
-        tests: 0,
-    };
-    list_pairs(grid, 0..grid.dims.max(1), scratch, &mut tests);
+    );
+    sweep_planes(grid, 0..grid.dims.max(1), scratch, tests, near && synced)
+}
+
+/// Run `tests` over the pairs whose first slot lies in `planes`; returns the pairs tested. The
+/// one sweep of both [`half_shell`] and each thread of [`half_shell_parallel`]: the filter and
+/// the near pairs (emptied; filled only if `near`) are `scratch`'s, lent to the tests.
+fn sweep_planes(
+    grid: &ColumnGrid,
+    planes: std::ops::Range<usize>,
+    scratch: &mut Scratch,
+    mut tests: PairTests<'_>,
+    near: bool,
+) -> u64 {
+    scratch.near.len = 0;
+    tests.filter = std::mem::take(&mut scratch.filter);
+    if near {
+        tests.near = Some(std::mem::take(&mut scratch.near));
+    }
+    list_pairs(grid, planes, scratch, &mut tests);
     scratch.filter = tests.filter;
-    let count = tests.tests;
-    scratch.near = near_pairs;
-    count
+    if let Some(pairs) = tests.near {
+        scratch.near = pairs;
+    }
+    tests.tests
 }
 
 /// What [`list_pairs`] hands its work to, in this order for each plane z: `ready` for the slots

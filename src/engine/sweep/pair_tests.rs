@@ -175,10 +175,38 @@ pub(in crate::engine) struct PairTests<'a> {
     /// Separation within which a pair is near (the column width).
     pub(super) reach: f64,
     /// Where the near pairs go, if they are collected (synchronised sweeps only).
-    pub(super) near: Option<&'a mut NearPairs>,
+    pub(super) near: Option<NearPairs>,
     pub(super) filter: Filter,
     /// Pairs tested (the prefilter's count as tests).
     pub(super) tests: u64,
+}
+
+impl<'a> PairTests<'a> {
+    /// Tests over `recs` in the window `now..end`, updating `best`; the filter and the near
+    /// pairs are lent by [`super::sweep_planes`].
+    pub(super) fn new(
+        (bbox, reach): (PeriodicBox, f64),
+        (now, end): (f64, f64),
+        synced: bool,
+        recs: Recs<'a>,
+        gather: Option<Gather<'a>>,
+        best: Best<'a>,
+    ) -> Self {
+        Self {
+            bbox,
+            now,
+            end,
+            synced,
+            recs,
+            gather,
+            gathered_to: 0,
+            best,
+            reach,
+            near: None,
+            filter: Filter::default(),
+            tests: 0,
+        }
+    }
 }
 
 impl PairTests<'_> {
@@ -245,7 +273,7 @@ impl Sink for PairTests<'_> {
                     self.test::<true>(a as usize, b as usize);
                 }
             }
-            if let Some(near) = self.near.as_deref_mut() {
+            if let Some(near) = self.near.as_mut() {
                 near.extend(batch, &filter.near);
             }
         } else {

@@ -1,7 +1,7 @@
 //! The half-shell sweep on several threads: planes split among them, bit for bit the
 //! one-thread result.
 
-use super::{Best, PairTests, Recs, Scratch, earlier, half_shell, list_pairs};
+use super::{Best, PairTests, Recs, Scratch, earlier, half_shell, sweep_planes};
 use crate::engine::columns::{ColumnGrid, NONE};
 use crate::engine::record::Record;
 use crate::geometry::PeriodicBox;
@@ -11,7 +11,8 @@ use crate::geometry::PeriodicBox;
 /// those of plane `z_k+1`, which belongs to the next thread, go to a private spill that is
 /// merged at the end. With the order-free tie rule of `Best::offer` the result equals the
 /// one-thread sweep's bit for bit. Falls back to one thread where the grid has too few planes.
-/// `near`: collect the near pairs in each thread's `scratch.near`.
+/// `near`: collect the near pairs in each thread's `scratch.near` (all in the first scratch
+/// when it falls back to one thread; the others are then left as they are).
 #[allow(clippy::too_many_arguments)]
 pub fn half_shell_parallel(
     grid: &ColumnGrid,
@@ -25,9 +26,6 @@ pub fn half_shell_parallel(
 ) -> u64 {
     let (d, threads) = (grid.dims, scratches.len());
     if d < 4 * threads || threads < 2 {
-        for s in &mut scratches[1..] {
-            s.near.len = 0;
-        }
         return half_shell(
             grid,
             bbox,
@@ -80,26 +78,15 @@ pub fn half_shell_parallel(
                     spill_t: &mut spill_t,
                     spill_p: &mut spill_p,
                 };
-                let mut near_pairs = std::mem::take(&mut scratch.near);
-                near_pairs.len = 0;
-                let mut tests = PairTests {
-                    bbox,
-                    now,
-                    end,
-                    synced: true,
-                    recs: Recs::Shared(recs),
-                    gather: None,
-                    gathered_to: 0,
+                let tests = PairTests::new(
+                    (bbox, grid.width),
+                    (now, end),
+                    true,
+                    Recs::Shared(recs),
+                    None,
                     best,
-                    reach: grid.width,
-                    near: near.then_some(&mut near_pairs),
-                    filter: std::mem::take(&mut scratch.filter),
-                    tests: 0,
-                };
-                list_pairs(grid, bound(k)..bound(k + 1), scratch, &mut tests);
-                let count = tests.tests;
-                scratch.filter = tests.filter;
-                scratch.near = near_pairs;
+                );
+                let count = sweep_planes(grid, bound(k)..bound(k + 1), scratch, tests, near);
                 scratch.spill_t = spill_t;
                 scratch.spill_p = spill_p;
                 count

@@ -2,7 +2,7 @@
 //! after which the exact test runs only on the few pairs kept.
 
 use crate::engine::record::Record;
-use crate::geometry::PeriodicBox;
+use crate::geometry::{PeriodicBox, Vec3, axpy};
 
 /// Structure-of-arrays copies of one batch's relative positions and velocities.
 #[derive(Debug, Default)]
@@ -37,6 +37,26 @@ impl Filter {
         )
     }
 
+    /// Fill the lanes of `batch`: `d` the separation of each pair's positions as `at` gives
+    /// them, `w` its relative velocity. Through zipped outputs: no bounds check per store.
+    fn gather(&mut self, recs: &[Record], batch: &[(u32, u32)], at: impl Fn(&Record) -> Vec3) {
+        self.resize(batch.len());
+        let [d0, d1, d2] = &mut self.d;
+        let [w0, w1, w2] = &mut self.w;
+        let d = d0.iter_mut().zip(d1.iter_mut()).zip(d2.iter_mut());
+        let w = w0.iter_mut().zip(w1.iter_mut()).zip(w2.iter_mut());
+        for (&(a, b), (((dx, dy), dz), ((wx, wy), wz))) in batch.iter().zip(d.zip(w)) {
+            let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
+            let (pa, pb) = (at(ra), at(rb));
+            (*dx, *dy, *dz) = (pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]);
+            (*wx, *wy, *wz) = (
+                ra.vel[0] - rb.vel[0],
+                ra.vel[1] - rb.vel[1],
+                ra.vel[2] - rb.vel[2],
+            );
+        }
+    }
+
     /// Mark the pairs of `batch` that may touch before `now + horizon`: the very arithmetic of
     /// `contact_time_before` (after the same minimum image) with a horizon larger than any the
     /// exact test uses, so it never drops a pair the exact test would keep. Rounding aside,
@@ -52,25 +72,7 @@ impl Filter {
         reach: f64,
     ) {
         let n = batch.len();
-        self.resize(n);
-        let [d0, d1, d2] = &mut self.d;
-        let [w0, w1, w2] = &mut self.w;
-        let d = d0.iter_mut().zip(d1.iter_mut()).zip(d2.iter_mut());
-        let w = w0.iter_mut().zip(w1.iter_mut()).zip(w2.iter_mut());
-        // Zipped outputs: no bounds check per store.
-        for (&(a, b), (((dx, dy), dz), ((wx, wy), wz))) in batch.iter().zip(d.zip(w)) {
-            let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
-            (*dx, *dy, *dz) = (
-                ra.pos[0] - rb.pos[0],
-                ra.pos[1] - rb.pos[1],
-                ra.pos[2] - rb.pos[2],
-            );
-            (*wx, *wy, *wz) = (
-                ra.vel[0] - rb.vel[0],
-                ra.vel[1] - rb.vel[1],
-                ra.vel[2] - rb.vel[2],
-            );
-        }
+        self.gather(recs, batch, |r| r.pos);
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let hl = horizon * (1.0 + 1e-6);
         let near_gap = reach * reach - 1.0;
@@ -102,22 +104,7 @@ impl Filter {
         horizon: f64,
     ) {
         let n = batch.len();
-        self.resize(n);
-        let [d0, d1, d2] = &mut self.d;
-        let [w0, w1, w2] = &mut self.w;
-        let d = d0.iter_mut().zip(d1.iter_mut()).zip(d2.iter_mut());
-        let w = w0.iter_mut().zip(w1.iter_mut()).zip(w2.iter_mut());
-        for (&(a, b), (((dx, dy), dz), ((wx, wy), wz))) in batch.iter().zip(d.zip(w)) {
-            let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
-            let (sa, sb) = (now - ra.t, now - rb.t);
-            let rel = |c: usize| (ra.pos[c] + ra.vel[c] * sa) - (rb.pos[c] + rb.vel[c] * sb);
-            (*dx, *dy, *dz) = (rel(0), rel(1), rel(2));
-            (*wx, *wy, *wz) = (
-                ra.vel[0] - rb.vel[0],
-                ra.vel[1] - rb.vel[1],
-                ra.vel[2] - rb.vel[2],
-            );
-        }
+        self.gather(recs, batch, |r| axpy(r.pos, r.vel, now - r.t));
         let (l, il) = (bbox.length, 1.0 / bbox.length);
         let h = horizon * (1.0 + 1e-6) + 1e-9;
         let reach2 = (1.0 + 1e-6) * (1.0 + 1e-6);
