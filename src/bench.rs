@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes};
+use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes, SweptEngine};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use crate::stages::{KickParams, NoiseLaw};
 use crate::state::State;
@@ -33,6 +33,8 @@ pub enum EngineKind {
     Synced,
     /// [`FreeFlightEngine`]: asynchronous, fixed cells, crossing events.
     FreeFlight,
+    /// [`SweptEngine`]: synchronised substeps, per-particle swept boxes.
+    Swept,
 }
 
 /// Steps of the elastic mode, in mean free times: the synchronised engine cuts them into its
@@ -41,7 +43,7 @@ pub enum EngineKind {
 fn elastic_chunk(kind: EngineKind) -> f64 {
     match kind {
         EngineKind::Synced => 0.4,
-        EngineKind::FreeFlight => 4.0,
+        EngineKind::FreeFlight | EngineKind::Swept => 4.0,
     }
 }
 
@@ -49,6 +51,7 @@ fn elastic_chunk(kind: EngineKind) -> f64 {
 enum AnyEngine {
     Synced(Box<Engine>),
     Free(Box<FreeFlightEngine>),
+    Swept(Box<SweptEngine>),
 }
 
 /// Work counters common to both engines.
@@ -70,6 +73,16 @@ impl AnyEngine {
                 Some(w) => FreeFlightEngine::with_cell_width(config, w),
                 None => FreeFlightEngine::new(config),
             })),
+            EngineKind::Swept => {
+                let mut e = SweptEngine::new(config);
+                if let Some(w) = opts.cell_width {
+                    e.column_width = w;
+                }
+                if let Some(r) = opts.reach {
+                    e.reach = r;
+                }
+                Self::Swept(Box::new(e))
+            }
         }
     }
 
@@ -77,6 +90,7 @@ impl AnyEngine {
         match self {
             Self::Synced(e) => e.advance(s, h),
             Self::Free(e) => e.advance(s, h),
+            Self::Swept(e) => e.advance(s, h),
         }
     }
 
@@ -94,6 +108,12 @@ impl AnyEngine {
                 escapes: e.stats.crossings,
                 pair_tests: e.stats.pair_tests,
             },
+            Self::Swept(e) => Work {
+                phases: Some(e.phases),
+                substeps: e.stats.substeps,
+                escapes: e.stats.truncations,
+                pair_tests: e.stats.pair_tests,
+            },
         }
     }
 }
@@ -105,8 +125,10 @@ pub struct EngineBenchRow {
     pub mode: &'static str,
     /// The engine measured.
     pub engine: EngineKind,
-    /// Cell side of the free-flight engine (diameters).
+    /// Cell side of the free-flight engine, column side of the swept-box engine (diameters).
     pub cell_width: Option<f64>,
+    /// Substep reach of the swept-box engine (diameters at the rms speed).
+    pub reach: Option<f64>,
     pub threads: usize,
     pub collisions: u64,
     pub us_per_collision: f64,
@@ -141,8 +163,11 @@ pub struct EngineBenchOptions {
     pub seed: u64,
     /// The engine to measure.
     pub engine: EngineKind,
-    /// Cell side of the free-flight engine; `None`: its default.
+    /// Cell side of the free-flight engine, column side of the swept-box engine; `None`:
+    /// the engine's default.
     pub cell_width: Option<f64>,
+    /// Substep reach of the swept-box engine; `None`: its default.
+    pub reach: Option<f64>,
 }
 
 fn start(n: usize, temperature: f64, seed: u64) -> State {
@@ -205,6 +230,8 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         mode: "elastic",
         engine: opts.engine,
         cell_width: cell_width(opts),
+        reach: (opts.engine == EngineKind::Swept)
+            .then(|| opts.reach.unwrap_or(crate::engine::DEFAULT_REACH)),
         threads: opts.threads,
         collisions,
         us_per_collision: wall * 1e6 / collisions as f64,
@@ -230,8 +257,16 @@ fn phases_since(eng: &AnyEngine, before: &Work, scale: f64) -> Option<PhaseTimes
 }
 
 fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
-    (opts.engine == EngineKind::FreeFlight)
-        .then(|| opts.cell_width.unwrap_or(crate::engine::DEFAULT_CELL_WIDTH))
+    match opts.engine {
+        EngineKind::FreeFlight => {
+            Some(opts.cell_width.unwrap_or(crate::engine::DEFAULT_CELL_WIDTH))
+        }
+        EngineKind::Swept => Some(
+            opts.cell_width
+                .unwrap_or(crate::engine::DEFAULT_COLUMN_WIDTH),
+        ),
+        EngineKind::Synced => None,
+    }
 }
 
 fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
@@ -272,6 +307,8 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         mode: "kicked",
         engine: opts.engine,
         cell_width: cell_width(opts),
+        reach: (opts.engine == EngineKind::Swept)
+            .then(|| opts.reach.unwrap_or(crate::engine::DEFAULT_REACH)),
         threads: opts.threads,
         collisions,
         us_per_collision: t_engine * 1e6 / collisions.max(1) as f64,

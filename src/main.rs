@@ -157,13 +157,19 @@ struct EngineBenchArgs {
     #[arg(long, default_value_t = 2e6)]
     work: f64,
     /// Engines (comma-separated): `synced` (substeps, the thermostat's engine) and/or
-    /// `free-flight` (asynchronous cell crossings, for unheated runs). Default: the one each
+    /// `free-flight` (asynchronous cell crossings, for unheated runs) and/or `swept`
+    /// (synchronised substeps with per-particle swept boxes, for unheated runs). Default: the one each
     /// mode uses in the study (free-flight for elastic, synced for kicked).
     #[arg(long, value_enum, value_delimiter = ',')]
     engine: Vec<EngineKind>,
-    /// Cell sides of the free-flight engine in diameters (comma-separated); default its own.
+    /// Cell sides of the free-flight engine, or column sides of the swept-box engine, in
+    /// diameters (comma-separated); default the engine's own.
     #[arg(long, value_delimiter = ',')]
     cell_width: Vec<f64>,
+    /// Substep reaches of the swept-box engine (diameters travelled at the rms speed per
+    /// substep; comma-separated); default its own.
+    #[arg(long, value_delimiter = ',')]
+    reach: Vec<f64>,
     /// Print JSON lines only.
     #[arg(long)]
     json: bool,
@@ -370,11 +376,20 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
         for &engine in &engines {
             let (threads, widths) = match engine {
                 // The free-flight engine is sequential and the synced one has no cell width.
-                EngineKind::FreeFlight => (&[1][..], &widths[..]),
+                EngineKind::FreeFlight | EngineKind::Swept => (&[1][..], &widths[..]),
                 EngineKind::Synced => (&args.threads[..], &[None][..]),
             };
+            let reaches: Vec<Option<f64>> = if engine == EngineKind::Swept && !args.reach.is_empty()
+            {
+                args.reach.iter().map(|&r| Some(r)).collect()
+            } else {
+                vec![None]
+            };
             for &threads in threads {
-                for &cell_width in widths {
+                for (&cell_width, &reach) in widths
+                    .iter()
+                    .flat_map(|w| reaches.iter().map(move |r| (w, r)))
+                {
                     let row = run_engine(&EngineBenchOptions {
                         n,
                         threads,
@@ -383,11 +398,12 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                         seed: 1,
                         engine,
                         cell_width,
+                        reach,
                     });
                     println!("{}", serde_json::to_string(&row)?);
                     if !args.json {
                         eprintln!(
-                            "n={} mode={} engine={:?} threads={}{}: {:.2} us/collision{}",
+                            "n={} mode={} engine={:?} threads={}{}{}: {:.2} us/collision{}",
                             row.n,
                             row.mode,
                             row.engine,
@@ -395,6 +411,7 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                             row.cell_width
                                 .map(|w| format!(" cell={w}"))
                                 .unwrap_or_default(),
+                            row.reach.map(|r| format!(" reach={r}")).unwrap_or_default(),
                             row.us_per_collision,
                             row.ns_per_particle_step
                                 .map(|x| format!(", {x:.1} ns/particle-step"))

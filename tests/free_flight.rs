@@ -3,26 +3,18 @@
 
 mod common;
 
+use common::engines::{
+    assert_same_log, by_id, check_elastic_invariants, check_enskog_rate, gas, perturb,
+};
+
 use granular::engine::{Engine, EngineConfig, FreeFlightEngine};
 use granular::geometry::{PeriodicBox, Vec3};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use granular::philox::{Stream, centered_uniform, draw};
 use granular::reference::ReferenceEngine;
 use granular::state::State;
-use granular::theory::{collision_frequency, omega_maxwell};
+use granular::theory::omega_maxwell;
 
 const MIN_COLLISIONS: usize = 2000;
-
-fn gas(n: usize, velocities: VelocityLaw, seed: u64) -> State {
-    initial_state(&InitConfig {
-        n,
-        density: 0.02,
-        velocities,
-        placement: Placement::Random,
-        seed,
-    })
-    .unwrap()
-}
 
 fn free_flight(e: f64) -> FreeFlightEngine {
     FreeFlightEngine::new(EngineConfig {
@@ -30,29 +22,6 @@ fn free_flight(e: f64) -> FreeFlightEngine {
         record_collisions: true,
         ..Default::default()
     })
-}
-
-/// A velocity change at every step boundary that depends on the particle's id only.
-fn perturb(state: &mut State, step: u64) {
-    for (v, &id) in state.vel.iter_mut().zip(&state.id) {
-        let w = draw(7, Stream::Test, step, id);
-        for k in 0..3 {
-            v[k] += 0.2 * centered_uniform(w[k]);
-        }
-    }
-}
-
-/// Same ids and bit-identical times.
-fn assert_same_log(
-    label: &str,
-    a: &[granular::engine::CollisionRecord],
-    b: &[granular::engine::CollisionRecord],
-) {
-    assert_eq!(a.len(), b.len(), "{label}: collision counts differ");
-    for (k, (x, y)) in a.iter().zip(b).enumerate() {
-        assert_eq!(x.ids, y.ids, "{label}: collision {k} pairs differ");
-        assert_eq!(x.time, y.time, "{label}: collision {k} times differ");
-    }
 }
 
 fn compare(n: usize, e: f64, free_times_per_step: f64, kicked: bool, seed: u64) {
@@ -117,63 +86,23 @@ fn same_sequence_as_synchronised_engine() {
         step += 1;
     }
     assert_same_log("N=5000", &fast.log, &synced.log);
-    let by_id = |s: &State| {
-        let mut v: Vec<(u32, Vec3, Vec3)> = (0..s.len())
-            .map(|k| (s.id[k], s.pos[k], s.vel[k]))
-            .collect();
-        v.sort_by_key(|x| x.0);
-        v
-    };
     assert_eq!(by_id(&fs), by_id(&es), "final states differ");
     assert!(fast.stats.stale_events > 0 && fast.stats.crossings > 10 * 20_000);
 }
 
-/// 1e6 elastic collisions: momentum stays at round-off, energy drifts by less than 1e-11
-/// relative, and after every step no pair is closer than sigma (1 - 1e-9).
+/// 1e6 elastic collisions: exact invariants (`common::engines`).
 #[test]
 fn elastic_invariants_over_a_million_collisions() {
-    let mut s = gas(2000, VelocityLaw::Gaussian { temperature: 1.0 }, 11);
-    let e0 = s.kinetic_energy();
     let mut eng = FreeFlightEngine::new(EngineConfig::default());
-    let mut worst_gap = f64::INFINITY;
-    let h = 5.0 / omega_maxwell(0.02, 1.0);
-    while s.collisions < 1_000_000 {
-        eng.advance(&mut s, h).unwrap();
-        worst_gap = worst_gap.min(s.min_pair_distance());
-    }
-    let p = s.momentum();
-    let pn = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() / s.len() as f64;
-    let drift = (s.kinetic_energy() - e0).abs() / e0;
-    assert!(pn < 1e-12, "|sum v| / N = {pn:e}");
-    assert!(drift < 1e-11, "energy drift {drift:e}");
-    assert!(worst_gap > 1.0 - 1e-9, "closest pair {worst_gap}");
+    check_elastic_invariants(|s, h| eng.advance(s, h));
     assert_eq!(eng.stats.fallback_calls, 0);
 }
 
-/// Elastic gas at n = 0.02: collisions per particle per unit time against Enskog (see
-/// tests/engine_physics.rs for the error budget: ~7e5 collisions, 1% is 8 standard errors).
+/// Elastic gas at n = 0.02: the collision rate against Enskog (`common::engines`).
 #[test]
 fn elastic_collision_rate_matches_enskog() {
-    let mut s = gas(20_000, VelocityLaw::Gaussian { temperature: 1.0 }, 13);
     let mut eng = FreeFlightEngine::new(EngineConfig::default());
-    eng.advance(&mut s, 10.0).unwrap();
-    s.collisions = 0;
-    let t0 = s.time;
-    for _ in 0..50 {
-        eng.advance(&mut s, 10.0).unwrap();
-    }
-    let rate = 2.0 * s.collisions as f64 / s.len() as f64 / (s.time - t0);
-    let theory = collision_frequency(0.02, s.temperature(), 0.0);
-    let rel = rate / theory - 1.0;
-    assert!(
-        1.0 / (s.collisions as f64).sqrt() < 0.002,
-        "too few collisions"
-    );
-    assert!(
-        rel.abs() < 0.01,
-        "rate {rate} vs Enskog {theory}: {:.3}%",
-        100.0 * rel
-    );
+    check_enskog_rate(|s, h| eng.advance(s, h));
 }
 
 fn state_of(length: f64, pos: Vec<Vec3>, vel: Vec<Vec3>) -> State {

@@ -31,8 +31,10 @@ pub mod predict;
 mod prefetch;
 pub mod record;
 mod sweep;
+mod swept;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
+pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
 
 use std::collections::BinaryHeap;
 use std::time::Instant;

@@ -1,7 +1,9 @@
 //! Helpers shared by integration tests: the GPU skip rule, the two-path comparison of long
 //! heated runs (tests/stress_gpu.rs, tests/heated.rs) and the drive to inelastic collapse
-//! (tests/stress.rs, tests/free_flight.rs).
+//! (tests/stress.rs, tests/free_flight.rs); `engines`: the checks of the asynchronous engines.
 #![allow(dead_code)]
+
+pub mod engines;
 
 use std::path::Path;
 use std::sync::Arc;

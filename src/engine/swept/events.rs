@@ -1,0 +1,175 @@
+//! The swept-box engine's sweep (every slot's earliest collision in the substep), the event
+//! loop, and the re-predictions after an event.
+
+use std::collections::BinaryHeap;
+
+use super::{NO_PARTNER, SweptBox, SweptEngine};
+use crate::collision::collide;
+use crate::engine::events::Event;
+use crate::engine::predict::{pair_time, stream};
+use crate::engine::{CollisionRecord, EngineError, pair_mut};
+use crate::geometry::{PeriodicBox, axpy, sub};
+use crate::state::State;
+
+/// The order of offers: time, then partner slot (independent of the order of the tests).
+#[inline(always)]
+fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
+    t < best_t || (t == best_t && p < best_p)
+}
+
+impl SweptEngine {
+    /// Every slot's earliest collision before `end`, from one pass over the column pairs;
+    /// then the heap.
+    pub(super) fn sweep(&mut self, state: &State, now: f64, end: f64) {
+        let (n, bbox) = (state.len(), state.bbox);
+        self.best_t.clear();
+        self.best_t.resize(n, end);
+        self.best_p.clear();
+        self.best_p.resize(n, NO_PARTNER);
+        let (recs, boxes) = (&self.recs, &self.boxes);
+        let (best_t, best_p) = (&mut self.best_t, &mut self.best_p);
+        let mut tests = 0u64;
+        self.cols.for_each_pair(|i, j| {
+            if !boxes[i].overlaps_yz(&boxes[j], bbox.length) {
+                return;
+            }
+            tests += 1;
+            let (a, b) = (&recs[i], &recs[j]);
+            let horizon = best_t[i].max(best_t[j]);
+            if let Some(tc) = pair_time(&bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, horizon) {
+                let tc = tc.max(now);
+                if earlier(tc, j as u32, best_t[i], best_p[i]) {
+                    (best_t[i], best_p[i]) = (tc, j as u32);
+                }
+                if earlier(tc, i as u32, best_t[j], best_p[j]) {
+                    (best_t[j], best_p[j]) = (tc, i as u32);
+                }
+            }
+        });
+        self.stats.pair_tests += tests;
+        let mut events = std::mem::take(&mut self.heap).into_vec();
+        events.clear();
+        for k in 0..n {
+            let p = self.best_p[k];
+            if p != NO_PARTNER {
+                events.push(Event {
+                    time: self.best_t[k],
+                    owner: k as u32,
+                    partner: p,
+                    owner_count: self.recs[k].count,
+                    partner_count: self.recs[p as usize].count,
+                });
+            }
+        }
+        self.heap = BinaryHeap::from(events);
+    }
+
+    /// Pop and execute events until `end`, or until a collision leaves a box longer than
+    /// `ext_max` (the substep then ends there). Returns where the substep ended.
+    pub(super) fn run_events(
+        &mut self,
+        state: &mut State,
+        now: f64,
+        end: f64,
+        ext_max: f64,
+    ) -> Result<f64, EngineError> {
+        let (n, bbox) = (state.len(), state.bbox);
+        let e = self.config.restitution;
+        let limit = (self.config.collapse_limit * n as f64) as u64;
+        let mut collisions = 0u64;
+        while let Some(ev) = self.heap.pop() {
+            let i = ev.owner as usize;
+            if self.recs[i].count != ev.owner_count {
+                self.stats.stale_events += 1;
+                continue;
+            }
+            let j = ev.partner as usize;
+            let t = ev.time;
+            if self.recs[j].count != ev.partner_count {
+                self.stats.stale_events += 1;
+                self.predict(&bbox, i, t, end);
+                continue;
+            }
+            let (ri, rj) = pair_mut(&mut self.recs, i, j);
+            stream(&mut ri.pos, ri.vel, &mut ri.t, t);
+            stream(&mut rj.pos, rj.vel, &mut rj.t, t);
+            let dr = bbox.min_image(sub(ri.pos, rj.pos));
+            state.energy_dissipated += collide(&mut ri.vel, &mut rj.vel, dr, e);
+            ri.count = ri.count.wrapping_add(1);
+            rj.count = rj.count.wrapping_add(1);
+            state.collisions += 1;
+            collisions += 1;
+            self.stats.collisions += 1;
+            if self.config.record_collisions {
+                self.log.push(CollisionRecord::new(t, ri.id, rj.id));
+            }
+            if collisions > limit {
+                return Err(EngineError::InelasticCollapse {
+                    time: t,
+                    collisions,
+                    n,
+                    substep: end - now,
+                    limit: self.config.collapse_limit,
+                });
+            }
+            let long = [i, j].iter().any(|&s| {
+                let v = self.recs[s].vel;
+                let longest = v[0].abs().max(v[1].abs()).max(v[2].abs());
+                1.0 + longest * (end - t) > ext_max
+            });
+            if long {
+                // Everything stays exact: nothing after t has been executed.
+                self.stats.truncations += 1;
+                self.heap.clear();
+                return Ok(t);
+            }
+            for s in [i, j] {
+                let r = &self.recs[s];
+                let b = SweptBox::new(axpy(r.pos, r.vel, t - r.t), r.vel, end - t, bbox.length);
+                self.boxes[s] = b;
+                self.cols.register(s, &b);
+            }
+            self.predict(&bbox, i, t, end);
+            self.predict(&bbox, j, t, end);
+        }
+        Ok(end)
+    }
+
+    /// Find slot i's earliest collision from `now` to `end` (its present box's candidates)
+    /// and push it.
+    fn predict(&mut self, bbox: &PeriodicBox, i: usize, now: f64, end: f64) {
+        let length = bbox.length;
+        let q = self.boxes[i];
+        let cands = &mut self.cands;
+        cands.clear();
+        let boxes = &self.boxes;
+        self.cols.query(&q, |k| {
+            if k != i && q.overlaps_yz(&boxes[k], length) {
+                cands.push(k as u32);
+            }
+        });
+        let recs = &self.recs;
+        let me = recs[i];
+        let (mut best_t, mut best_p) = (end, NO_PARTNER);
+        for &k in cands.iter() {
+            let o = &recs[k as usize];
+            if let Some(tc) = pair_time(bbox, me.pos, me.vel, me.t, o.pos, o.vel, o.t, now, best_t)
+            {
+                let tc = tc.max(now);
+                if earlier(tc, k, best_t, best_p) {
+                    (best_t, best_p) = (tc, k);
+                }
+            }
+        }
+        self.stats.pair_tests += cands.len() as u64;
+        if best_p != NO_PARTNER {
+            self.heap.push(Event {
+                time: best_t,
+                owner: i as u32,
+                partner: best_p,
+                owner_count: me.count,
+                partner_count: recs[best_p as usize].count,
+            });
+        }
+    }
+}

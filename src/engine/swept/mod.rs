@@ -1,0 +1,264 @@
+//! The swept-box engine: synchronised substeps with a *per-particle* reach, for runs whose
+//! velocities change only by collisions between calls (elastic relaxation, free cooling).
+//!
+//! Design:
+//! - A call is cut into substeps `[t0, t1]` of about `reach / v_rms`. At each substep start
+//!   every particle's *swept box* (the axis-aligned box its sphere covers until t1, see
+//!   [`boxes`]) is entered into every column along x that it overlaps, the columns are sorted
+//!   by the boxes' lower x, and one sweep over the columns tests every pair of overlapping
+//!   boxes once: each slot's earliest collision before t1.
+//! - A pair can touch only if its boxes overlap, so a slow particle has a small box and few
+//!   candidates while a fast one has a long box: the reach is the particle's own, not the
+//!   fastest one's (the synchronised [`Engine`](super::Engine)'s skin is global, and its
+//!   columns must hold the fastest particle's reach). There are no cell crossings and no skin
+//!   escapes: a collision registers the two new boxes (from the collision to t1) in the
+//!   columns, and the re-predictions query the columns with them.
+//! - One pending event per particle in a binary heap, invalidated lazily by collision counters
+//!   (as in the synchronised engine), positions streamed lazily with the brute-force
+//!   reference's arithmetic ([`super::predict`]): the same collision sequence bit for bit.
+//! - A box may span at most half the columns and a quarter of the box (so that the first common
+//!   column of two boxes and the nearest image of a pair are unique). The substep is capped
+//!   for the fastest particle; a collision that gives a particle a longer box ends the substep
+//!   at that collision (`truncations`).
+//!
+//! The slots are sorted by column at the start of each call; the caller may change any
+//! velocity between calls.
+
+mod boxes;
+mod events;
+
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+use super::columns::{ColumnGrid, NONE};
+use super::events::Event;
+use super::huge::reserve_huge;
+use super::record::Record;
+use super::{CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2};
+use crate::geometry::axpy;
+use crate::state::State;
+use boxes::BoxColumns;
+pub use boxes::SweptBox;
+
+/// Default substep, as the distance (diameters) a particle at the rms speed travels in one.
+/// Longer substeps mean fewer sweeps per collision but longer boxes (more candidates each).
+pub const DEFAULT_REACH: f64 = 1.5;
+
+/// Default column side (diameters), at least sigma.
+pub const DEFAULT_COLUMN_WIDTH: f64 = 2.0;
+
+/// Fewest columns per side: a box spans at most half of them.
+const MIN_DIMS: usize = 6;
+
+/// Counters of the work done, cumulative over the engine's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SweptStats {
+    pub calls: u64,
+    /// Calls handed to [`Engine`] (boxes with fewer than 6 columns a side, or N < 2).
+    pub fallback_calls: u64,
+    pub substeps: u64,
+    pub collisions: u64,
+    /// Substeps ended early by a collision that made a box too long.
+    pub truncations: u64,
+    /// Popped events whose owner or partner had collided since.
+    pub stale_events: u64,
+    /// Pair-time evaluations.
+    pub pair_tests: u64,
+    /// Column entries of the substeps' fills.
+    pub entries: u64,
+}
+
+/// The swept-box engine: configuration and scratch space, no physical state of its own.
+#[derive(Debug)]
+pub struct SweptEngine {
+    /// Restitution, collapse limit and recording are used; the substep fields are ignored.
+    pub config: EngineConfig,
+    /// Substep length as the distance travelled at the rms speed (diameters);
+    /// [`DEFAULT_REACH`].
+    pub reach: f64,
+    /// Smallest column side (diameters, > 1); [`DEFAULT_COLUMN_WIDTH`].
+    pub column_width: f64,
+    pub stats: SweptStats,
+    pub phases: PhaseTimes,
+    /// Every collision (time, ids) when `config.record_collisions`.
+    pub log: Vec<CollisionRecord>,
+    recs: Vec<Record>,
+    /// Each slot's latest registered box.
+    boxes: Vec<SweptBox>,
+    cols: BoxColumns,
+    best_t: Vec<f64>,
+    best_p: Vec<u32>,
+    heap: BinaryHeap<Event>,
+    cands: Vec<u32>,
+    /// For the sort of the slots at a call's start.
+    grid: ColumnGrid,
+    order: Vec<u32>,
+    fallback: Option<Engine>,
+}
+
+impl SweptEngine {
+    pub fn new(config: EngineConfig) -> Self {
+        Self {
+            config,
+            reach: DEFAULT_REACH,
+            column_width: DEFAULT_COLUMN_WIDTH,
+            stats: SweptStats::default(),
+            phases: PhaseTimes::default(),
+            log: Vec::new(),
+            recs: Vec::new(),
+            boxes: Vec::new(),
+            cols: BoxColumns::default(),
+            best_t: Vec::new(),
+            best_p: Vec::new(),
+            heap: BinaryHeap::new(),
+            cands: Vec::new(),
+            grid: ColumnGrid::default(),
+            order: Vec::new(),
+            fallback: None,
+        }
+    }
+
+    /// Advance `state` exactly from `state.time` to `state.time + h`, processing every collision
+    /// in time order; on return every particle is synchronised at the new time and wrapped (the
+    /// contract of [`Engine::advance`]). Slots are reordered by column.
+    pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        assert!(
+            h >= 0.0 && h.is_finite(),
+            "step length must be finite and >= 0"
+        );
+        let n = state.len();
+        let bbox = state.bbox;
+        if bbox.length <= 2.0 {
+            return Err(EngineError::BoxTooSmall {
+                length: bbox.length,
+            });
+        }
+        checked_sum_speed2(state)?;
+        self.stats.calls += 1;
+        let dims = (bbox.length / self.column_width).floor() as usize;
+        if n < 2 || dims < MIN_DIMS || h == 0.0 {
+            return self.advance_fallback(state, h);
+        }
+        self.cols.layout(dims, bbox.length);
+        let t0 = Instant::now();
+        self.setup(state);
+        self.phases.rebuild += t0.elapsed().as_secs_f64();
+        let t_final = state.time + h;
+        let mut now = state.time;
+        let result = loop {
+            if now >= t_final {
+                break Ok(());
+            }
+            match self.substep(state, now, t_final) {
+                Ok(end) => now = end,
+                Err(e) => break Err(e),
+            }
+        };
+        let end = match result {
+            Err(EngineError::InelasticCollapse { time, .. }) => time,
+            _ => t_final,
+        };
+        let t1 = Instant::now();
+        self.write_back(state, end);
+        self.phases.write_back += t1.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Delegate to the synchronised engine (small boxes, N < 2, h = 0).
+    fn advance_fallback(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        self.stats.fallback_calls += 1;
+        let config = self.config.clone();
+        let eng = self.fallback.get_or_insert_with(|| Engine::new(config));
+        let before = eng.stats;
+        let result = eng.advance(state, h);
+        self.stats.collisions += eng.stats.collisions - before.collisions;
+        self.stats.pair_tests += eng.stats.pair_tests - before.pair_tests;
+        self.log.append(&mut eng.log);
+        result
+    }
+
+    /// The records in column order (of the state's positions), all at the state's time.
+    fn setup(&mut self, state: &State) {
+        let n = state.len();
+        self.grid
+            .rebuild(&state.bbox, self.cols.dims, &state.pos, &mut self.order);
+        self.recs.clear();
+        reserve_huge(&mut self.recs, n);
+        let t = state.time;
+        self.recs.extend(self.order.iter().map(|&o| {
+            let o = o as usize;
+            Record::new(state.pos[o], state.vel[o], t, state.id[o])
+        }));
+    }
+
+    /// The longest box extent a substep allows (diameters): a quarter of the box plus sigma / 2
+    /// (unique nearest images), and few enough columns that a box spans at most half of them.
+    fn max_extent(&self, length: f64) -> f64 {
+        let half_cols = (self.cols.dims / 2) as f64 - 1.0;
+        (0.25 * length + 0.5).min(half_cols * self.cols.width) * (1.0 - 1e-6)
+    }
+
+    /// One substep from `now` towards `t_final`: plan, fill, sweep, events. Returns where it
+    /// ended.
+    fn substep(&mut self, state: &mut State, now: f64, t_final: f64) -> Result<f64, EngineError> {
+        let t0 = Instant::now();
+        let (n, length) = (state.len(), state.bbox.length);
+        let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
+        for r in &self.recs {
+            let v = r.vel;
+            sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            v_max = v_max.max(v[0].abs()).max(v[1].abs()).max(v[2].abs());
+        }
+        let v_rms = (sum_v2 / n as f64).sqrt();
+        let remaining = t_final - now;
+        let mut h = if v_rms > 0.0 {
+            self.reach / v_rms
+        } else {
+            remaining
+        };
+        let ext_max = self.max_extent(length);
+        if v_max > 0.0 {
+            h = h.min((ext_max - 1.0) / v_max);
+        }
+        if h < remaining {
+            h = remaining / (remaining / h).ceil();
+        }
+        let end = if h >= remaining { t_final } else { now + h };
+        let t1 = Instant::now();
+        self.boxes.clear();
+        self.boxes.extend(
+            self.recs
+                .iter()
+                .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
+        );
+        self.cols.fill(&self.boxes);
+        self.stats.entries += self.cols.len() as u64;
+        let t2 = Instant::now();
+        self.sweep(state, now, end);
+        let t3 = Instant::now();
+        let result = self.run_events(state, now, end, ext_max);
+        let t4 = Instant::now();
+        let p = &mut self.phases;
+        p.plan += (t1 - t0).as_secs_f64();
+        p.rebuild += (t2 - t1).as_secs_f64();
+        p.sweep += (t3 - t2).as_secs_f64();
+        p.events += (t4 - t3).as_secs_f64();
+        self.stats.substeps += 1;
+        result
+    }
+
+    /// Stream every record to time `t`, wrap it into the box, copy it back into the state (in
+    /// slot order) and set the state's clock.
+    fn write_back(&mut self, state: &mut State, t: f64) {
+        let bbox = state.bbox;
+        for (s, r) in self.recs.iter().enumerate() {
+            state.pos[s] = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
+            state.vel[s] = r.vel;
+            state.id[s] = r.id;
+        }
+        state.time = t;
+    }
+}
+
+/// Marks "no partner" in the sweep's results.
+const NO_PARTNER: u32 = NONE;

@@ -1,0 +1,95 @@
+//! Checks shared by the tests of the asynchronous engines (tests/free_flight.rs,
+//! tests/swept.rs): each takes the engine as an `advance` closure.
+
+use granular::engine::{CollisionRecord, EngineError};
+use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
+use granular::philox::{Stream, centered_uniform, draw};
+use granular::state::State;
+use granular::theory::{collision_frequency, omega_maxwell};
+
+/// Random placement at n = 0.02.
+pub fn gas(n: usize, velocities: VelocityLaw, seed: u64) -> State {
+    initial_state(&InitConfig {
+        n,
+        density: 0.02,
+        velocities,
+        placement: Placement::Random,
+        seed,
+    })
+    .unwrap()
+}
+
+/// A velocity change at every step boundary that depends on the particle's id only.
+pub fn perturb(state: &mut State, step: u64) {
+    for (v, &id) in state.vel.iter_mut().zip(&state.id) {
+        let w = draw(7, Stream::Test, step, id);
+        for k in 0..3 {
+            v[k] += 0.2 * centered_uniform(w[k]);
+        }
+    }
+}
+
+/// Same ids and bit-identical times.
+pub fn assert_same_log(label: &str, a: &[CollisionRecord], b: &[CollisionRecord]) {
+    assert_eq!(a.len(), b.len(), "{label}: collision counts differ");
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert_eq!(x.ids, y.ids, "{label}: collision {k} pairs differ");
+        assert_eq!(x.time, y.time, "{label}: collision {k} times differ");
+    }
+}
+
+/// The state's (id, position, velocity) sorted by id: slot orders differ between engines.
+pub fn by_id(s: &State) -> Vec<(u32, [f64; 3], [f64; 3])> {
+    let mut v: Vec<_> = (0..s.len())
+        .map(|k| (s.id[k], s.pos[k], s.vel[k]))
+        .collect();
+    v.sort_by_key(|x| x.0);
+    v
+}
+
+/// 1e6 elastic collisions of N = 2000 in steps of 5 mean free times: momentum stays at
+/// round-off, energy drifts by less than 1e-11 relative, and after every step no pair is
+/// closer than sigma (1 - 1e-9).
+pub fn check_elastic_invariants(
+    mut advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>,
+) {
+    let mut s = gas(2000, VelocityLaw::Gaussian { temperature: 1.0 }, 11);
+    let e0 = s.kinetic_energy();
+    let mut worst_gap = f64::INFINITY;
+    let h = 5.0 / omega_maxwell(0.02, 1.0);
+    while s.collisions < 1_000_000 {
+        advance(&mut s, h).unwrap();
+        worst_gap = worst_gap.min(s.min_pair_distance());
+    }
+    let p = s.momentum();
+    let pn = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() / s.len() as f64;
+    let drift = (s.kinetic_energy() - e0).abs() / e0;
+    assert!(pn < 1e-12, "|sum v| / N = {pn:e}");
+    assert!(drift < 1e-11, "energy drift {drift:e}");
+    assert!(worst_gap > 1.0 - 1e-9, "closest pair {worst_gap}");
+}
+
+/// Elastic gas at n = 0.02, N = 2e4: collisions per particle per unit time against Enskog
+/// (see tests/engine_physics.rs for the error budget: ~7e5 collisions, 1% is 8 standard
+/// errors).
+pub fn check_enskog_rate(mut advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>) {
+    let mut s = gas(20_000, VelocityLaw::Gaussian { temperature: 1.0 }, 13);
+    advance(&mut s, 10.0).unwrap();
+    s.collisions = 0;
+    let t0 = s.time;
+    for _ in 0..50 {
+        advance(&mut s, 10.0).unwrap();
+    }
+    let rate = 2.0 * s.collisions as f64 / s.len() as f64 / (s.time - t0);
+    let theory = collision_frequency(0.02, s.temperature(), 0.0);
+    let rel = rate / theory - 1.0;
+    assert!(
+        1.0 / (s.collisions as f64).sqrt() < 0.002,
+        "too few collisions"
+    );
+    assert!(
+        rel.abs() < 0.01,
+        "rate {rate} vs Enskog {theory}: {:.3}%",
+        100.0 * rel
+    );
+}
