@@ -16,14 +16,17 @@
 
 use crate::geometry::Vec3;
 
-/// Marks "no entry" in the extra lists.
-const NONE: u32 = u32::MAX;
 /// Tag bit: this column is the first of the box's y range.
 const FIRST_Y: u32 = 1 << 31;
 /// Tag bit: this column is the first of the box's z range.
 const FIRST_Z: u32 = 1 << 30;
 /// The slot part of a tag.
 pub const SLOT_MASK: u32 = (1 << 30) - 1;
+
+/// x-bins per column in the query tables: a query reads one table row (a cache line) and
+/// then only the entries of the bins its window covers, contiguous, rather than binary
+/// searching the column (a chain of cache misses).
+const QUERY_BINS: usize = 32;
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
 /// far below anything physical.
@@ -70,25 +73,84 @@ impl SweptBox {
 /// Whether `[a, a + ea]` and `[b, b + eb]` overlap on a circle of length `length`.
 #[inline(always)]
 fn arcs_overlap(a: f64, ea: f64, b: f64, eb: f64, length: f64) -> bool {
-    let d = (b - a).rem_euclid(length);
+    // Box corners lie within a box length and a half of each other: two corrections at most.
+    let mut d = b - a;
+    if d < 0.0 {
+        d += length;
+    }
+    if d < 0.0 {
+        d += length;
+    }
+    if d >= length {
+        d -= length;
+    }
     d <= ea || length - d <= eb
 }
 
-/// One entry of a column: the box's lower x (in `[0, L)`), its x extent (f32, rounded up) and
-/// the tag (slot and first-column flags).
+/// One entry of a column: the box's lower x (in `[0, L)`), its x extent (f32, rounded up),
+/// the tag (slot and first-column flags), and its y and z ranges in f32 (widened by
+/// [`YZ_MARGIN`] on each side), so that the pair filters read the column alone.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 pub struct ColumnEntry {
     pub lo_x: f64,
     pub ext_x: f32,
     pub tag: u32,
+    /// `[lo_y, ext_y, lo_z, ext_z]`.
+    pub yz: [f32; 4],
 }
 
+/// The widening of an entry's f32 y and z ranges, relative to the box length: far above
+/// the f32 round-off of coordinates up to a box length and a half (~1e-7 of L), so the
+/// ranges always contain the exact ones.
+const YZ_MARGIN: f64 = 1e-5;
+
 impl ColumnEntry {
+    /// The entry of slot `s`'s box (tag bits not yet set).
+    #[inline(always)]
+    fn new(s: usize, b: &SweptBox, length: f64) -> Self {
+        let m = YZ_MARGIN * length;
+        Self {
+            lo_x: b.lo[0],
+            ext_x: x_extent(b.ext[0]),
+            tag: s as u32,
+            yz: [
+                (b.lo[1] - m) as f32,
+                (b.ext[1] + 2.0 * m) as f32,
+                (b.lo[2] - m) as f32,
+                (b.ext[2] + 2.0 * m) as f32,
+            ],
+        }
+    }
+
     #[inline(always)]
     pub fn slot(&self) -> usize {
         (self.tag & SLOT_MASK) as usize
     }
+
+    /// Whether the y and z ranges of two entries overlap (periodic, `length` the box's).
+    #[inline(always)]
+    fn overlaps_yz(&self, other: &Self, length: f32) -> bool {
+        let (a, b) = (&self.yz, &other.yz);
+        arcs_overlap_f32(a[0], a[1], b[0], b[1], length)
+            && arcs_overlap_f32(a[2], a[3], b[2], b[3], length)
+    }
+}
+
+/// [`arcs_overlap`] in f32 (for the entries' widened ranges).
+#[inline(always)]
+fn arcs_overlap_f32(a: f32, ea: f32, b: f32, eb: f32, length: f32) -> bool {
+    let mut d = b - a;
+    if d < 0.0 {
+        d += length;
+    }
+    if d < 0.0 {
+        d += length;
+    }
+    if d >= length {
+        d -= length;
+    }
+    d <= ea || length - d <= eb
 }
 
 /// Whether a column is the first common one of two boxes that are both in it (their tags).
@@ -112,13 +174,20 @@ pub struct BoxColumns {
     entries: Vec<ColumnEntry>,
     /// Largest x extent of the sorted entries (the reach of a query's window).
     ext_x_max: f64,
-    /// Heads of the per-column lists of boxes registered during the substep, into `extra`.
-    extra_head: Vec<u32>,
-    extra: Vec<(ColumnEntry, u32)>,
-    /// Columns whose `extra_head` must be cleared.
+    /// Per column, `QUERY_BINS + 1` offsets into the column: bin k (of the box length cut
+    /// into `QUERY_BINS`) holds the entries `bins[k]..bins[k + 1]` (lower x in the bin).
+    bins: Vec<u16>,
+    /// The boxes registered in each column during the substep (contiguous per column, so a
+    /// query scans them without chasing pointers; capacity kept from substep to substep).
+    extra: Vec<Vec<ColumnEntry>>,
+    /// Columns whose `extra` must be cleared.
     touched: Vec<u32>,
     /// The columns of a box being registered.
     scratch: Vec<(usize, u32)>,
+    /// The bucket sort's counts and copy.
+    sort_scratch: (Vec<u32>, Vec<ColumnEntry>),
+    pub dbg: [f64; 2],
+    pub visits: std::cell::Cell<[u64; 4]>,
 }
 
 impl BoxColumns {
@@ -140,16 +209,15 @@ impl BoxColumns {
     /// column by lower x, and empty the extra lists.
     pub fn fill(&mut self, boxes: &[SweptBox]) {
         let nc = self.dims * self.dims;
-        if self.extra_head.len() != nc {
-            self.extra_head.clear();
-            self.extra_head.resize(nc, NONE);
+        if self.extra.len() != nc {
+            self.extra.clear();
+            self.extra.resize_with(nc, Vec::new);
         } else {
             for &c in &self.touched {
-                self.extra_head[c as usize] = NONE;
+                self.extra[c as usize].clear();
             }
         }
         self.touched.clear();
-        self.extra.clear();
         let mut start = std::mem::take(&mut self.start);
         start.clear();
         start.resize(nc + 1, 0);
@@ -158,6 +226,7 @@ impl BoxColumns {
             self.for_each_column(b, |c, _| start[c] += 1);
             ext_x_max = ext_x_max.max(b.ext[0]);
         }
+        let t0 = std::time::Instant::now();
         let mut sum = 0;
         for x in start.iter_mut() {
             sum += *x;
@@ -165,11 +234,7 @@ impl BoxColumns {
         }
         self.entries.resize(sum as usize, ColumnEntry::default());
         for (s, b) in boxes.iter().enumerate().rev() {
-            let entry = ColumnEntry {
-                lo_x: b.lo[0],
-                ext_x: x_extent(b.ext[0]),
-                tag: s as u32,
-            };
+            let entry = ColumnEntry::new(s, b, self.length);
             let entries = &mut self.entries;
             for_each_column(self.dims, self.inv_width, b, |c, flags| {
                 start[c] -= 1;
@@ -179,10 +244,28 @@ impl BoxColumns {
                 };
             });
         }
+        let t1 = std::time::Instant::now();
+        let inv_length = 1.0 / self.length;
+        let row = QUERY_BINS + 1;
+        self.bins.resize(nc * row, 0);
+        let bin_scale = inv_length * QUERY_BINS as f64;
         for c in 0..nc {
             let (s, e) = (start[c] as usize, start[c + 1] as usize);
-            sort_by_lo(&mut self.entries[s..e]);
+            assert!(e - s < 1 << 16, "a column holds {} entries", e - s);
+            let col = &mut self.entries[s..e];
+            sort_by_lo(col, inv_length, &mut self.sort_scratch);
+            let table = &mut self.bins[c * row..(c + 1) * row];
+            table.fill(0);
+            for en in col.iter() {
+                table[((en.lo_x * bin_scale) as usize).min(QUERY_BINS - 1) + 1] += 1;
+            }
+            for k in 1..row {
+                table[k] += table[k - 1];
+            }
         }
+        let t2 = std::time::Instant::now();
+        self.dbg[0] += (t1 - t0).as_secs_f64();
+        self.dbg[1] += (t2 - t1).as_secs_f64();
         self.start = start;
         self.ext_x_max = x_extent(ext_x_max) as f64;
     }
@@ -192,10 +275,11 @@ impl BoxColumns {
         self.entries.len()
     }
 
-    /// Calls `f(i, j)` once for every pair of slots whose boxes overlap in x and share a
-    /// first common column (the caller tests y and z).
+    /// Calls `f(i, j)` once for every pair of slots whose boxes overlap (within the entries'
+    /// margins), in their first common column.
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
         let length = self.length;
+        let length32 = length as f32;
         for c in 0..self.dims * self.dims {
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             for (a, ea) in col.iter().enumerate() {
@@ -204,7 +288,7 @@ impl BoxColumns {
                     if eb.lo_x > hi {
                         break;
                     }
-                    if first_common(ea.tag, eb.tag) {
+                    if first_common(ea.tag, eb.tag) && ea.overlaps_yz(eb, length32) {
                         f(ea.slot(), eb.slot());
                     }
                 }
@@ -225,73 +309,72 @@ impl BoxColumns {
 
     /// Enter slot `s`'s new box into the extra lists of its columns.
     pub fn register(&mut self, s: usize, b: &SweptBox) {
-        let entry = ColumnEntry {
-            lo_x: b.lo[0],
-            ext_x: x_extent(b.ext[0]),
-            tag: s as u32,
-        };
+        let entry = ColumnEntry::new(s, b, self.length);
         let mut cols = std::mem::take(&mut self.scratch);
         cols.clear();
         self.for_each_column(b, |c, flags| cols.push((c, flags)));
         for &(c, flags) in &cols {
-            let head = self.extra_head[c];
-            if head == NONE {
+            let list = &mut self.extra[c];
+            if list.is_empty() {
                 self.touched.push(c as u32);
             }
-            self.extra.push((
-                ColumnEntry {
-                    tag: entry.tag | flags,
-                    ..entry
-                },
-                head,
-            ));
-            self.extra_head[c] = (self.extra.len() - 1) as u32;
+            list.push(ColumnEntry {
+                tag: entry.tag | flags,
+                ..entry
+            });
         }
         self.scratch = cols;
     }
 
-    /// Calls `f(slot)` for every entry whose box overlaps `q` in x and whose first common
-    /// column with `q` is one of q's (sorted lists and extra lists); the caller tests y and z.
-    /// A slot may come more than once (its old entries), and `q`'s own slot too.
+    /// Calls `f(slot)` for every entry whose box overlaps `q` (within the margins) in their
+    /// first common column (sorted lists and extra lists). A slot may come more than once
+    /// (its old entries), and `q`'s own slot too.
     #[inline(always)]
     pub fn query(&self, q: &SweptBox, mut f: impl FnMut(usize)) {
         let length = self.length;
+        let length32 = length as f32;
+        let qe = ColumnEntry::new(0, q, length);
         let (qlo, qext) = (q.lo[0], q.ext[0]);
         let lo = qlo - self.ext_x_max;
         let hi = qlo + qext;
+        let mut cnt = self.visits.get();
+        cnt[0] += 1;
         let mut visit = |e: &ColumnEntry, qtag: u32| {
-            if first_common(e.tag, qtag) && arcs_overlap(qlo, qext, e.lo_x, e.ext_x as f64, length)
+            if first_common(e.tag, qtag)
+                && arcs_overlap(qlo, qext, e.lo_x, e.ext_x as f64, length)
+                && qe.overlaps_yz(e, length32)
             {
                 f(e.slot());
             }
         };
+        // The bins of the window [lo, hi] (unwrapped; it is shorter than the box), as up to
+        // two runs of wrapped bins.
+        let bin_scale = QUERY_BINS as f64 / length;
+        let k0 = (lo * bin_scale).floor() as i64;
+        let k1 = ((hi * bin_scale).floor() as i64).min(k0 + QUERY_BINS as i64 - 1);
+        let b = QUERY_BINS as i64;
+        let (w0, w1) = (k0.rem_euclid(b) as usize, k1.rem_euclid(b) as usize);
+        let runs = if k1 - k0 == w1 as i64 - w0 as i64 {
+            [(w0, w1 + 1), (0, 0)]
+        } else {
+            [(w0, QUERY_BINS), (0, w1 + 1)]
+        };
+        let row = QUERY_BINS + 1;
         self.for_each_column(q, |c, qtag| {
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
-            let first = |limit: f64| col.partition_point(|e| e.lo_x < limit);
-            let after = |limit: f64| col.partition_point(|e| e.lo_x <= limit);
-            let main = (first(lo.max(0.0)), after(hi.min(length)));
-            let low_wrap = if lo < 0.0 {
-                (first(lo + length), col.len())
-            } else {
-                (0, 0)
-            };
-            let high_wrap = if hi >= length {
-                (0, after(hi - length))
-            } else {
-                (0, 0)
-            };
-            for (s, e) in [main, low_wrap, high_wrap] {
+            let table = &self.bins[c * row..(c + 1) * row];
+            for (s, e) in runs.map(|(a, z)| (table[a] as usize, table[z] as usize)) {
+                cnt[1] += (e - s) as u64;
                 for entry in &col[s..e] {
                     visit(entry, qtag);
                 }
             }
-            let mut node = self.extra_head[c];
-            while node != NONE {
-                let (entry, next) = &self.extra[node as usize];
+            cnt[2] += self.extra[c].len() as u64;
+            for entry in &self.extra[c] {
                 visit(entry, qtag);
-                node = *next;
             }
         });
+        self.visits.set(cnt);
     }
 }
 
@@ -305,13 +388,24 @@ fn for_each_column(dims: usize, inv_width: f64, b: &SweptBox, mut f: impl FnMut(
         let k1 = ((b.lo[a] + b.ext[a]) * inv_width).floor() as i64;
         (k0, k1)
     };
+    // A box starts within a box length below 0 and ends within two above: the wrapped index
+    // is one comparison away.
+    let wrap = |k: i64| {
+        if k < 0 {
+            k + d
+        } else if k >= d {
+            k - d
+        } else {
+            k
+        }
+    };
     let ((y0, y1), (z0, z1)) = (range(1), range(2));
     for z in z0..=z1 {
-        let row = z.rem_euclid(d) * d;
+        let row = wrap(z) * d;
         let fz = if z == z0 { FIRST_Z } else { 0 };
         for y in y0..=y1 {
             let fy = if y == y0 { FIRST_Y } else { 0 };
-            f((row + y.rem_euclid(d)) as usize, fy | fz);
+            f((row + wrap(y)) as usize, fy | fz);
         }
     }
 }
@@ -322,14 +416,36 @@ fn x_extent(ext: f64) -> f32 {
     (ext * (1.0 + 1e-6)) as f32
 }
 
-/// Stable sort of one column's entries by lower x: insertion sort for short columns (the
-/// entries come in slot order, which is nearly x order within each source column).
-fn sort_by_lo(v: &mut [ColumnEntry]) {
-    if v.len() > 64 {
-        v.sort_by(|a, b| a.lo_x.total_cmp(&b.lo_x));
-        return;
+/// Stable sort of one column's entries by lower x (in `[0, L)`, `inv_length = 1 / L`): a
+/// bucket pass with about one entry per bucket, then an insertion sort that finds the entries
+/// nearly in place. (The entries come in slot order: runs from the few source columns of
+/// the boxes, sorted by position rather than by lower x.)
+fn sort_by_lo(
+    v: &mut [ColumnEntry],
+    inv_length: f64,
+    (counts, copy): &mut (Vec<u32>, Vec<ColumnEntry>),
+) {
+    let m = v.len();
+    if m > 16 {
+        let scale = inv_length * m as f64;
+        let bucket = |e: &ColumnEntry| ((e.lo_x * scale) as usize).min(m - 1);
+        counts.clear();
+        counts.resize(m + 1, 0);
+        for e in v.iter() {
+            counts[bucket(e) + 1] += 1;
+        }
+        for k in 1..=m {
+            counts[k] += counts[k - 1];
+        }
+        copy.resize(m, ColumnEntry::default());
+        for e in v.iter() {
+            let k = &mut counts[bucket(e)];
+            copy[*k as usize] = *e;
+            *k += 1;
+        }
+        v.copy_from_slice(copy);
     }
-    for i in 1..v.len() {
+    for i in 1..m {
         if v[i - 1].lo_x <= v[i].lo_x {
             continue;
         }

@@ -26,13 +26,10 @@ impl SweptEngine {
         self.best_t.resize(n, end);
         self.best_p.clear();
         self.best_p.resize(n, NO_PARTNER);
-        let (recs, boxes) = (&self.recs, &self.boxes);
+        let recs = &self.recs;
         let (best_t, best_p) = (&mut self.best_t, &mut self.best_p);
         let mut tests = 0u64;
         self.cols.for_each_pair(|i, j| {
-            if !boxes[i].overlaps_yz(&boxes[j], bbox.length) {
-                return;
-            }
             tests += 1;
             let (a, b) = (&recs[i], &recs[j]);
             let horizon = best_t[i].max(best_t[j]);
@@ -138,13 +135,11 @@ impl SweptEngine {
     /// Find slot i's earliest collision from `now` to `end` (its present box's candidates)
     /// and push it.
     fn predict(&mut self, bbox: &PeriodicBox, i: usize, now: f64, end: f64) {
-        let length = bbox.length;
         let q = self.boxes[i];
         let cands = &mut self.cands;
         cands.clear();
-        let boxes = &self.boxes;
         self.cols.query(&q, |k| {
-            if k != i && q.overlaps_yz(&boxes[k], length) {
+            if k != i {
                 cands.push(k as u32);
             }
         });

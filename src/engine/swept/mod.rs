@@ -35,7 +35,7 @@ use super::events::Event;
 use super::huge::reserve_huge;
 use super::record::Record;
 use super::{CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2};
-use crate::geometry::axpy;
+use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use boxes::BoxColumns;
 pub use boxes::SweptBox;
@@ -85,15 +85,19 @@ pub struct SweptEngine {
     recs: Vec<Record>,
     /// Each slot's latest registered box.
     boxes: Vec<SweptBox>,
-    cols: BoxColumns,
+    pub cols: BoxColumns,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
     heap: BinaryHeap<Event>,
     cands: Vec<u32>,
-    /// For the sort of the slots at a call's start.
+    /// For the sort of the records at each substep: their positions then, the order, the
+    /// sorted copy.
     grid: ColumnGrid,
+    positions: Vec<Vec3>,
     order: Vec<u32>,
+    sorted: Vec<Record>,
     fallback: Option<Engine>,
+    pub dbg: [f64; 4],
 }
 
 impl SweptEngine {
@@ -113,8 +117,11 @@ impl SweptEngine {
             heap: BinaryHeap::new(),
             cands: Vec::new(),
             grid: ColumnGrid::default(),
+            positions: Vec::new(),
             order: Vec::new(),
+            sorted: Vec::new(),
             fallback: None,
+            dbg: [0.0; 4],
         }
     }
 
@@ -177,18 +184,32 @@ impl SweptEngine {
         result
     }
 
-    /// The records in column order (of the state's positions), all at the state's time.
+    /// The records, all at the state's time (in the state's order; each substep sorts them).
     fn setup(&mut self, state: &State) {
         let n = state.len();
-        self.grid
-            .rebuild(&state.bbox, self.cols.dims, &state.pos, &mut self.order);
         self.recs.clear();
         reserve_huge(&mut self.recs, n);
         let t = state.time;
-        self.recs.extend(self.order.iter().map(|&o| {
-            let o = o as usize;
-            Record::new(state.pos[o], state.vel[o], t, state.id[o])
-        }));
+        self.recs.extend(
+            (0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])),
+        );
+    }
+
+    /// Sort the records by the column (y, z) and then the x of their positions at `now`, so
+    /// that a column's boxes are neighbours in memory and come nearly sorted by x. The previous
+    /// order is nearly this one (particles move a few diameters per substep): a cheap sort.
+    fn sort_records(&mut self, state: &State, now: f64) {
+        self.positions.clear();
+        self.positions
+            .extend(self.recs.iter().map(|r| axpy(r.pos, r.vel, now - r.t)));
+        self.grid
+            .rebuild(&state.bbox, self.cols.dims, &self.positions, &mut self.order);
+        reserve_huge(&mut self.sorted, self.recs.len());
+        self.sorted.clear();
+        let recs = &self.recs;
+        self.sorted
+            .extend(self.order.iter().map(|&o| recs[o as usize]));
+        std::mem::swap(&mut self.recs, &mut self.sorted);
     }
 
     /// The longest box extent a substep allows (diameters): a quarter of the box plus sigma / 2
@@ -225,14 +246,23 @@ impl SweptEngine {
         }
         let end = if h >= remaining { t_final } else { now + h };
         let t1 = Instant::now();
+        self.sort_records(state, now);
+        let ta = Instant::now();
         self.boxes.clear();
+        let (recs, positions) = (&self.recs, &self.positions);
         self.boxes.extend(
-            self.recs
+            self.order
                 .iter()
-                .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
+                .zip(recs)
+                .map(|(&o, r)| SweptBox::new(positions[o as usize], r.vel, end - now, length)),
         );
+        let tb = Instant::now();
         self.cols.fill(&self.boxes);
         self.stats.entries += self.cols.len() as u64;
+        self.dbg[0] += (ta - t1).as_secs_f64();
+        self.dbg[1] += (tb - ta).as_secs_f64();
+        self.dbg[2] = self.cols.dbg[0];
+        self.dbg[3] = self.cols.dbg[1];
         let t2 = Instant::now();
         self.sweep(state, now, end);
         let t3 = Instant::now();
