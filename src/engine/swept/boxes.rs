@@ -26,7 +26,7 @@ pub const SLOT_MASK: u32 = (1 << 30) - 1;
 /// x-bins per column in the query tables: a query reads one table row (a cache line) and
 /// then only the entries of the bins its window covers, contiguous, rather than binary
 /// searching the column (a chain of cache misses).
-const QUERY_BINS: usize = 32;
+const QUERY_BINS: usize = 64;
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
 /// far below anything physical.
@@ -65,26 +65,21 @@ impl SweptBox {
     /// Whether the y and z ranges of two boxes overlap (periodic).
     #[inline(always)]
     pub fn overlaps_yz(&self, other: &Self, length: f64) -> bool {
-        arcs_overlap(self.lo[1], self.ext[1], other.lo[1], other.ext[1], length)
-            && arcs_overlap(self.lo[2], self.ext[2], other.lo[2], other.ext[2], length)
+        let inv = 1.0 / length;
+        arcs_overlap(self.lo[1], self.ext[1], other.lo[1], other.ext[1], length, inv)
+            && arcs_overlap(self.lo[2], self.ext[2], other.lo[2], other.ext[2], length, inv)
     }
 }
 
-/// Whether `[a, a + ea]` and `[b, b + eb]` overlap on a circle of length `length`.
+/// Whether `[a, a + ea]` and `[b, b + eb]` overlap on a circle of length `length` (`inv` its
+/// inverse): their centres' nearest-image distance is at most the half sum of the extents
+/// (each arc is shorter than half the circle). No branch: the filters run on streams of
+/// entries where a branch would mispredict half the time.
 #[inline(always)]
-fn arcs_overlap(a: f64, ea: f64, b: f64, eb: f64, length: f64) -> bool {
-    // Box corners lie within a box length and a half of each other: two corrections at most.
-    let mut d = b - a;
-    if d < 0.0 {
-        d += length;
-    }
-    if d < 0.0 {
-        d += length;
-    }
-    if d >= length {
-        d -= length;
-    }
-    d <= ea || length - d <= eb
+fn arcs_overlap(a: f64, ea: f64, b: f64, eb: f64, length: f64, inv: f64) -> bool {
+    let c = (b - a) + 0.5 * (eb - ea);
+    let c = c - length * (c * inv).round_ties_even();
+    c.abs() <= 0.5 * (ea + eb)
 }
 
 /// One entry of a column: the box's lower x (in `[0, L)`), its x extent (f32, rounded up),
@@ -123,41 +118,50 @@ impl ColumnEntry {
         }
     }
 
+    /// Whether the y and z ranges of two entries overlap (periodic: `length` the box's, `inv`
+    /// its inverse), without a branch.
     #[inline(always)]
-    pub fn slot(&self) -> usize {
-        (self.tag & SLOT_MASK) as usize
+    fn overlaps_yz(&self, other: &Self, length: f32, inv: f32) -> bool {
+        let (a, b) = (&self.yz, &other.yz);
+        arcs_overlap_f32(a[0], a[1], b[0], b[1], length, inv)
+            & arcs_overlap_f32(a[2], a[3], b[2], b[3], length, inv)
     }
 
-    /// Whether the y and z ranges of two entries overlap (periodic, `length` the box's).
+    /// Whether two entries of one column are a pair to test there: first common column, and
+    /// overlapping y and z ranges. No branch.
     #[inline(always)]
-    fn overlaps_yz(&self, other: &Self, length: f32) -> bool {
-        let (a, b) = (&self.yz, &other.yz);
-        arcs_overlap_f32(a[0], a[1], b[0], b[1], length)
-            && arcs_overlap_f32(a[2], a[3], b[2], b[3], length)
+    fn pairs_with(&self, other: &Self, length: f32, inv: f32) -> bool {
+        first_common(self.tag, other.tag) & self.overlaps_yz(other, length, inv)
     }
 }
 
 /// [`arcs_overlap`] in f32 (for the entries' widened ranges).
 #[inline(always)]
-fn arcs_overlap_f32(a: f32, ea: f32, b: f32, eb: f32, length: f32) -> bool {
-    let mut d = b - a;
-    if d < 0.0 {
-        d += length;
-    }
-    if d < 0.0 {
-        d += length;
-    }
-    if d >= length {
-        d -= length;
-    }
-    d <= ea || length - d <= eb
+fn arcs_overlap_f32(a: f32, ea: f32, b: f32, eb: f32, length: f32, inv: f32) -> bool {
+    let c = (b - a) + 0.5 * (eb - ea);
+    let c = c - length * (c * inv).round_ties_even();
+    c.abs() <= 0.5 * (ea + eb)
 }
 
 /// Whether a column is the first common one of two boxes that are both in it (their tags).
 #[inline(always)]
 fn first_common(tag_a: u32, tag_b: u32) -> bool {
     let t = tag_a | tag_b;
-    t & FIRST_Y != 0 && t & FIRST_Z != 0
+    (t & FIRST_Y != 0) & (t & FIRST_Z != 0)
+}
+
+/// Append `slot(e)` to `out` for every entry e of `entries` that `keep(e)` accepts, with no
+/// branch on the outcome (each is written, the accepted ones kept).
+#[inline(always)]
+fn compact_into(out: &mut Vec<u32>, entries: &[ColumnEntry], keep: impl Fn(&ColumnEntry) -> bool) {
+    let base = out.len();
+    out.resize(base + entries.len(), 0);
+    let mut k = base;
+    for e in entries {
+        out[k] = e.tag & SLOT_MASK;
+        k += keep(e) as usize;
+    }
+    out.truncate(k);
 }
 
 /// The columns of the swept boxes.
@@ -174,6 +178,8 @@ pub struct BoxColumns {
     entries: Vec<ColumnEntry>,
     /// Largest x extent of the sorted entries (the reach of a query's window).
     ext_x_max: f64,
+    /// Largest x extent of each column's sorted entries.
+    col_ext_max: Vec<f32>,
     /// Per column, `QUERY_BINS + 1` offsets into the column: bin k (of the box length cut
     /// into `QUERY_BINS`) holds the entries `bins[k]..bins[k + 1]` (lower x in the bin).
     bins: Vec<u16>,
@@ -248,6 +254,7 @@ impl BoxColumns {
         let inv_length = 1.0 / self.length;
         let row = QUERY_BINS + 1;
         self.bins.resize(nc * row, 0);
+        self.col_ext_max.resize(nc, 0.0);
         let bin_scale = inv_length * QUERY_BINS as f64;
         for c in 0..nc {
             let (s, e) = (start[c] as usize, start[c + 1] as usize);
@@ -256,9 +263,12 @@ impl BoxColumns {
             sort_by_lo(col, inv_length, &mut self.sort_scratch);
             let table = &mut self.bins[c * row..(c + 1) * row];
             table.fill(0);
+            let mut ext_max = 0.0f32;
             for en in col.iter() {
                 table[((en.lo_x * bin_scale) as usize).min(QUERY_BINS - 1) + 1] += 1;
+                ext_max = ext_max.max(en.ext_x);
             }
+            self.col_ext_max[c] = ext_max;
             for k in 1..row {
                 table[k] += table[k - 1];
             }
@@ -276,21 +286,37 @@ impl BoxColumns {
     }
 
     /// Calls `f(i, j)` once for every pair of slots whose boxes overlap (within the entries'
-    /// margins), in their first common column.
+    /// margins), in their first common column. The pairs are listed in batches without a
+    /// branch on the filters, then handed to `f`.
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
+        const BATCH: usize = 256;
         let length = self.length;
-        let length32 = length as f32;
+        let (length32, inv32) = (length as f32, (1.0 / length) as f32);
+        let mut batch: Vec<(u32, u32)> = Vec::with_capacity(2 * BATCH);
+        let mut flush = |batch: &mut Vec<(u32, u32)>| {
+            for &(i, j) in batch.iter() {
+                f(i as usize, j as usize);
+            }
+            batch.clear();
+        };
         for c in 0..self.dims * self.dims {
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             for (a, ea) in col.iter().enumerate() {
                 let hi = ea.lo_x + ea.ext_x as f64;
+                let si = ea.tag & SLOT_MASK;
+                // Room for the pairs of this slot: those after it within its x range, and
+                // where the range wraps past L, those from the column's start.
+                let mut push = |eb: &ColumnEntry| {
+                    let k = batch.len();
+                    batch.push((si, eb.tag & SLOT_MASK));
+                    // Keep it only if it passes (a truncation, not a branch on the filter).
+                    batch.truncate(k + ea.pairs_with(eb, length32, inv32) as usize);
+                };
                 for eb in &col[a + 1..] {
                     if eb.lo_x > hi {
                         break;
                     }
-                    if first_common(ea.tag, eb.tag) && ea.overlaps_yz(eb, length32) {
-                        f(ea.slot(), eb.slot());
-                    }
+                    push(eb);
                 }
                 if hi >= length {
                     let hi = hi - length;
@@ -298,13 +324,15 @@ impl BoxColumns {
                         if eb.lo_x > hi {
                             break;
                         }
-                        if first_common(ea.tag, eb.tag) {
-                            f(ea.slot(), eb.slot());
-                        }
+                        push(eb);
                     }
+                }
+                if batch.len() >= BATCH {
+                    flush(&mut batch);
                 }
             }
         }
+        flush(&mut batch);
     }
 
     /// Enter slot `s`'s new box into the extra lists of its columns.
@@ -326,55 +354,49 @@ impl BoxColumns {
         self.scratch = cols;
     }
 
-    /// Calls `f(slot)` for every entry whose box overlaps `q` (within the margins) in their
-    /// first common column (sorted lists and extra lists). A slot may come more than once
-    /// (its old entries), and `q`'s own slot too.
+    /// Append to `out` the slot of every entry whose box overlaps `q` (within the margins) in
+    /// their first common column (sorted lists and extra lists). A slot may come more than
+    /// once (its old entries), and `q`'s own slot too.
     #[inline(always)]
-    pub fn query(&self, q: &SweptBox, mut f: impl FnMut(usize)) {
+    pub fn query(&self, q: &SweptBox, out: &mut Vec<u32>) {
         let length = self.length;
-        let length32 = length as f32;
+        let (inv, length32, inv32) = (1.0 / length, length as f32, (1.0 / length) as f32);
         let qe = ColumnEntry::new(0, q, length);
         let (qlo, qext) = (q.lo[0], q.ext[0]);
-        let lo = qlo - self.ext_x_max;
         let hi = qlo + qext;
-        let mut cnt = self.visits.get();
-        cnt[0] += 1;
-        let mut visit = |e: &ColumnEntry, qtag: u32| {
-            if first_common(e.tag, qtag)
-                && arcs_overlap(qlo, qext, e.lo_x, e.ext_x as f64, length)
-                && qe.overlaps_yz(e, length32)
-            {
-                f(e.slot());
-            }
-        };
-        // The bins of the window [lo, hi] (unwrapped; it is shorter than the box), as up to
-        // two runs of wrapped bins.
-        let bin_scale = QUERY_BINS as f64 / length;
-        let k0 = (lo * bin_scale).floor() as i64;
-        let k1 = ((hi * bin_scale).floor() as i64).min(k0 + QUERY_BINS as i64 - 1);
-        let b = QUERY_BINS as i64;
-        let (w0, w1) = (k0.rem_euclid(b) as usize, k1.rem_euclid(b) as usize);
-        let runs = if k1 - k0 == w1 as i64 - w0 as i64 {
-            [(w0, w1 + 1), (0, 0)]
-        } else {
-            [(w0, QUERY_BINS), (0, w1 + 1)]
-        };
         let row = QUERY_BINS + 1;
+        let bin_scale = QUERY_BINS as f64 / length;
         self.for_each_column(q, |c, qtag| {
+            let keep = |e: &ColumnEntry| {
+                first_common(e.tag, qtag)
+                    & arcs_overlap(qlo, qext, e.lo_x, e.ext_x as f64, length, inv)
+                    & qe.overlaps_yz(e, length32, inv32)
+            };
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             let table = &self.bins[c * row..(c + 1) * row];
+            // The bins of the window [lo, hi] (unwrapped; shorter than the box), as up to two
+            // runs of wrapped bins.
+            let lo = qlo - self.col_ext_max[c] as f64;
+            let runs = bin_runs((lo * bin_scale).floor() as i64, (hi * bin_scale).floor() as i64);
             for (s, e) in runs.map(|(a, z)| (table[a] as usize, table[z] as usize)) {
-                cnt[1] += (e - s) as u64;
-                for entry in &col[s..e] {
-                    visit(entry, qtag);
-                }
+                compact_into(out, &col[s..e], keep);
             }
-            cnt[2] += self.extra[c].len() as u64;
-            for entry in &self.extra[c] {
-                visit(entry, qtag);
-            }
+            compact_into(out, &self.extra[c], keep);
         });
-        self.visits.set(cnt);
+    }
+}
+
+/// The query-table bins `k0..=k1` (unwrapped, fewer than a box length's worth) as up to two
+/// runs `a..z` of wrapped bins.
+#[inline(always)]
+fn bin_runs(k0: i64, k1: i64) -> [(usize, usize); 2] {
+    let b = QUERY_BINS as i64;
+    let k1 = k1.min(k0 + b - 1);
+    let (w0, w1) = (k0.rem_euclid(b) as usize, k1.rem_euclid(b) as usize);
+    if k1 - k0 == w1 as i64 - w0 as i64 {
+        [(w0, w1 + 1), (0, 0)]
+    } else {
+        [(w0, QUERY_BINS), (0, w1 + 1)]
     }
 }
 
@@ -484,8 +506,15 @@ mod tests {
         let mut cols = BoxColumns::default();
         cols.layout(8, length);
         cols.fill(&boxes);
+        // Independent of `arcs_overlap`: some periodic image of one interval meets the other.
+        let meets = |a: f64, ea: f64, b: f64, eb: f64| {
+            (-2..=2).any(|k| {
+                let b = b + k as f64 * length;
+                b <= a + ea && a <= b + eb
+            })
+        };
         let overlap = |a: &SweptBox, b: &SweptBox| {
-            (0..3).all(|k| arcs_overlap(a.lo[k], a.ext[k], b.lo[k], b.ext[k], length))
+            (0..3).all(|k| meets(a.lo[k], a.ext[k], b.lo[k], b.ext[k]))
         };
         let mut found = std::collections::BTreeMap::new();
         cols.for_each_pair(|i, j| {
@@ -511,12 +540,9 @@ mod tests {
             cols.register(s, b);
         }
         for i in 0..boxes.len() {
-            let mut hits = std::collections::BTreeSet::new();
-            cols.query(&boxes[i], |j| {
-                if boxes[i].overlaps_yz(&boxes[j], length) {
-                    hits.insert(j);
-                }
-            });
+            let mut out = Vec::new();
+            cols.query(&boxes[i], &mut out);
+            let hits: std::collections::BTreeSet<usize> = out.iter().map(|&j| j as usize).collect();
             for j in 0..boxes.len() {
                 if j != i && overlap(&boxes[i], &boxes[j]) {
                     assert!(hits.contains(&j), "query {i} misses {j}");

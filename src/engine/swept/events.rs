@@ -7,6 +7,7 @@ use super::{NO_PARTNER, SweptBox, SweptEngine};
 use crate::collision::collide;
 use crate::engine::events::Event;
 use crate::engine::predict::{pair_time, stream};
+use crate::engine::prefetch::prefetch_line;
 use crate::engine::{CollisionRecord, EngineError, pair_mut};
 use crate::geometry::{PeriodicBox, axpy, sub};
 use crate::state::State;
@@ -120,14 +121,19 @@ impl SweptEngine {
                 self.heap.clear();
                 return Ok(t);
             }
+            let tq0 = std::time::Instant::now();
             for s in [i, j] {
                 let r = &self.recs[s];
                 let b = SweptBox::new(axpy(r.pos, r.vel, t - r.t), r.vel, end - t, bbox.length);
                 self.boxes[s] = b;
                 self.cols.register(s, &b);
             }
+            let tq1 = std::time::Instant::now();
             self.predict(&bbox, i, t, end);
             self.predict(&bbox, j, t, end);
+            let tq2 = std::time::Instant::now();
+            self.dbg[2] += (tq1 - tq0).as_secs_f64();
+            self.dbg[3] += (tq2 - tq1).as_secs_f64();
         }
         Ok(end)
     }
@@ -138,12 +144,13 @@ impl SweptEngine {
         let q = self.boxes[i];
         let cands = &mut self.cands;
         cands.clear();
-        self.cols.query(&q, |k| {
-            if k != i {
-                cands.push(k as u32);
-            }
-        });
+        self.cols.query(&q, cands);
+        cands.retain(|&k| k as usize != i);
         let recs = &self.recs;
+        // Hint every candidate's record first: their misses then overlap.
+        for &k in cands.iter() {
+            prefetch_line(&recs[k as usize]);
+        }
         let me = recs[i];
         let (mut best_t, mut best_p) = (end, NO_PARTNER);
         for &k in cands.iter() {
@@ -157,6 +164,7 @@ impl SweptEngine {
             }
         }
         self.stats.pair_tests += cands.len() as u64;
+        self.dbg[4] += cands.len() as f64;
         if best_p != NO_PARTNER {
             self.heap.push(Event {
                 time: best_t,

@@ -42,10 +42,14 @@ pub use boxes::SweptBox;
 
 /// Default substep, as the distance (diameters) a particle at the rms speed travels in one.
 /// Longer substeps mean fewer sweeps per collision but longer boxes (more candidates each).
-pub const DEFAULT_REACH: f64 = 1.5;
+pub const DEFAULT_REACH: f64 = 2.0;
 
 /// Default column side (diameters), at least sigma.
-pub const DEFAULT_COLUMN_WIDTH: f64 = 2.0;
+pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
+
+/// The records are sorted by column every this many substeps (a particle moves ~`reach`
+/// per substep, so the order stays good for a few; sorting costs about a third of a fill).
+const SORT_EVERY: usize = 3;
 
 /// Fewest columns per side: a box spans at most half of them.
 const MIN_DIMS: usize = 6;
@@ -54,7 +58,7 @@ const MIN_DIMS: usize = 6;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SweptStats {
     pub calls: u64,
-    /// Calls handed to [`Engine`] (boxes with fewer than 6 columns a side, or N < 2).
+    /// Calls handed to [`Engine`] (boxes shorter than 6 diameters, N < 2, or h = 0).
     pub fallback_calls: u64,
     pub substeps: u64,
     pub collisions: u64,
@@ -97,7 +101,9 @@ pub struct SweptEngine {
     order: Vec<u32>,
     sorted: Vec<Record>,
     fallback: Option<Engine>,
-    pub dbg: [f64; 4],
+    /// Substeps since the records were last sorted.
+    unsorted_substeps: usize,
+    pub dbg: [f64; 6],
 }
 
 impl SweptEngine {
@@ -121,7 +127,8 @@ impl SweptEngine {
             order: Vec::new(),
             sorted: Vec::new(),
             fallback: None,
-            dbg: [0.0; 4],
+            unsorted_substeps: 0,
+            dbg: [0.0; 6],
         }
     }
 
@@ -142,13 +149,16 @@ impl SweptEngine {
         }
         checked_sum_speed2(state)?;
         self.stats.calls += 1;
-        let dims = (bbox.length / self.column_width).floor() as usize;
-        if n < 2 || dims < MIN_DIMS || h == 0.0 {
+        // Columns narrower than asked for in small boxes (any width is exact; a box must only
+        // span at most half of them), down to sigma.
+        let dims = ((bbox.length / self.column_width).floor() as usize).max(MIN_DIMS);
+        if n < 2 || bbox.length < MIN_DIMS as f64 || h == 0.0 {
             return self.advance_fallback(state, h);
         }
         self.cols.layout(dims, bbox.length);
         let t0 = Instant::now();
         self.setup(state);
+        self.unsorted_substeps = SORT_EVERY;
         self.phases.rebuild += t0.elapsed().as_secs_f64();
         let t_final = state.time + h;
         let mut now = state.time;
@@ -246,23 +256,22 @@ impl SweptEngine {
         }
         let end = if h >= remaining { t_final } else { now + h };
         let t1 = Instant::now();
-        self.sort_records(state, now);
+        if self.unsorted_substeps >= SORT_EVERY {
+            self.sort_records(state, now);
+            self.unsorted_substeps = 0;
+        }
+        self.unsorted_substeps += 1;
         let ta = Instant::now();
         self.boxes.clear();
-        let (recs, positions) = (&self.recs, &self.positions);
-        self.boxes.extend(
-            self.order
-                .iter()
-                .zip(recs)
-                .map(|(&o, r)| SweptBox::new(positions[o as usize], r.vel, end - now, length)),
-        );
+        self.boxes.extend(self.recs.iter().map(|r| {
+            SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)
+        }));
         let tb = Instant::now();
         self.cols.fill(&self.boxes);
         self.stats.entries += self.cols.len() as u64;
         self.dbg[0] += (ta - t1).as_secs_f64();
         self.dbg[1] += (tb - ta).as_secs_f64();
-        self.dbg[2] = self.cols.dbg[0];
-        self.dbg[3] = self.cols.dbg[1];
+
         let t2 = Instant::now();
         self.sweep(state, now, end);
         let t3 = Instant::now();
