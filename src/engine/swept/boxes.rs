@@ -190,8 +190,9 @@ pub struct BoxColumns {
     touched: Vec<u32>,
     /// The columns of a box being registered.
     scratch: Vec<(usize, u32)>,
-    /// The bucket sort's counts and copy.
-    sort_scratch: (Vec<u32>, Vec<ColumnEntry>),
+    /// The fill's entries before the sort, and the sort's bucket counts.
+    unsorted: Vec<ColumnEntry>,
+    counts: Vec<u32>,
     pub dbg: [f64; 2],
     pub visits: std::cell::Cell<[u64; 4]>,
 }
@@ -232,50 +233,39 @@ impl BoxColumns {
             self.for_each_column(b, |c, _| start[c] += 1);
             ext_x_max = ext_x_max.max(b.ext[0]);
         }
-        let t0 = std::time::Instant::now();
         let mut sum = 0;
         for x in start.iter_mut() {
             sum += *x;
             *x = sum;
         }
-        self.entries.resize(sum as usize, ColumnEntry::default());
+        // Entries in column order (slot order within a column) into the scratch, then each
+        // column bucket-sorted by lower x into `entries`.
+        let mut unsorted = std::mem::take(&mut self.unsorted);
+        unsorted.resize(sum as usize, ColumnEntry::default());
         for (s, b) in boxes.iter().enumerate().rev() {
             let entry = ColumnEntry::new(s, b, self.length);
-            let entries = &mut self.entries;
             for_each_column(self.dims, self.inv_width, b, |c, flags| {
                 start[c] -= 1;
-                entries[start[c] as usize] = ColumnEntry {
+                unsorted[start[c] as usize] = ColumnEntry {
                     tag: entry.tag | flags,
                     ..entry
                 };
             });
         }
-        let t1 = std::time::Instant::now();
-        let inv_length = 1.0 / self.length;
+        self.entries.resize(sum as usize, ColumnEntry::default());
         let row = QUERY_BINS + 1;
         self.bins.resize(nc * row, 0);
         self.col_ext_max.resize(nc, 0.0);
-        let bin_scale = inv_length * QUERY_BINS as f64;
+        let bucket_scale = (QUERY_BINS * BUCKETS_PER_BIN) as f64 / self.length;
+        let counts = &mut self.counts;
         for c in 0..nc {
             let (s, e) = (start[c] as usize, start[c + 1] as usize);
             assert!(e - s < 1 << 16, "a column holds {} entries", e - s);
-            let col = &mut self.entries[s..e];
-            sort_by_lo(col, inv_length, &mut self.sort_scratch);
+            let (src, dst) = (&unsorted[s..e], &mut self.entries[s..e]);
             let table = &mut self.bins[c * row..(c + 1) * row];
-            table.fill(0);
-            let mut ext_max = 0.0f32;
-            for en in col.iter() {
-                table[((en.lo_x * bin_scale) as usize).min(QUERY_BINS - 1) + 1] += 1;
-                ext_max = ext_max.max(en.ext_x);
-            }
-            self.col_ext_max[c] = ext_max;
-            for k in 1..row {
-                table[k] += table[k - 1];
-            }
+            self.col_ext_max[c] = bucket_sort(src, dst, bucket_scale, counts, table);
         }
-        let t2 = std::time::Instant::now();
-        self.dbg[0] += (t1 - t0).as_secs_f64();
-        self.dbg[1] += (t2 - t1).as_secs_f64();
+        self.unsorted = unsorted;
         self.start = start;
         self.ext_x_max = x_extent(ext_x_max) as f64;
     }
@@ -376,8 +366,13 @@ impl BoxColumns {
             let table = &self.bins[c * row..(c + 1) * row];
             // The bins of the window [lo, hi] (unwrapped; shorter than the box), as up to two
             // runs of wrapped bins.
-            let lo = qlo - self.col_ext_max[c] as f64;
-            let runs = bin_runs((lo * bin_scale).floor() as i64, (hi * bin_scale).floor() as i64);
+            // Widened by a hair: an entry's bin comes from its bucket, computed with another
+            // rounding.
+            let lo = qlo - self.col_ext_max[c] as f64 - 1e-6;
+            let runs = bin_runs(
+                (lo * bin_scale).floor() as i64,
+                ((hi + 1e-6) * bin_scale).floor() as i64,
+            );
             for (s, e) in runs.map(|(a, z)| (table[a] as usize, table[z] as usize)) {
                 compact_into(out, &col[s..e], keep);
             }
@@ -438,47 +433,54 @@ fn x_extent(ext: f64) -> f32 {
     (ext * (1.0 + 1e-6)) as f32
 }
 
-/// Stable sort of one column's entries by lower x (in `[0, L)`, `inv_length = 1 / L`): a
-/// bucket pass with about one entry per bucket, then an insertion sort that finds the entries
-/// nearly in place. (The entries come in slot order: runs from the few source columns of
-/// the boxes, sorted by position rather than by lower x.)
-fn sort_by_lo(
-    v: &mut [ColumnEntry],
-    inv_length: f64,
-    (counts, copy): &mut (Vec<u32>, Vec<ColumnEntry>),
-) {
-    let m = v.len();
-    if m > 16 {
-        let scale = inv_length * m as f64;
-        let bucket = |e: &ColumnEntry| ((e.lo_x * scale) as usize).min(m - 1);
-        counts.clear();
-        counts.resize(m + 1, 0);
-        for e in v.iter() {
-            counts[bucket(e) + 1] += 1;
-        }
-        for k in 1..=m {
-            counts[k] += counts[k - 1];
-        }
-        copy.resize(m, ColumnEntry::default());
-        for e in v.iter() {
-            let k = &mut counts[bucket(e)];
-            copy[*k as usize] = *e;
-            *k += 1;
-        }
-        v.copy_from_slice(copy);
+/// Buckets of the fill's sort per query-table bin.
+const BUCKETS_PER_BIN: usize = 4;
+
+/// Stable sort of one column's entries `src` by lower x (in `[0, L)`; `scale` = buckets per
+/// unit length) into `dst`: a counting pass over `QUERY_BINS * BUCKETS_PER_BIN` buckets (~1
+/// entry each at the default layout), a scatter, and an insertion sort that finds the
+/// entries nearly in place. Fills the column's query-table row from the bucket counts and
+/// returns its largest x extent.
+fn bucket_sort(
+    src: &[ColumnEntry],
+    dst: &mut [ColumnEntry],
+    scale: f64,
+    counts: &mut Vec<u32>,
+    table: &mut [u16],
+) -> f32 {
+    let nb = QUERY_BINS * BUCKETS_PER_BIN;
+    let bucket = |e: &ColumnEntry| ((e.lo_x * scale) as usize).min(nb - 1);
+    counts.clear();
+    counts.resize(nb + 1, 0);
+    let mut ext_max = 0.0f32;
+    for e in src {
+        counts[bucket(e) + 1] += 1;
+        ext_max = ext_max.max(e.ext_x);
     }
-    for i in 1..m {
-        if v[i - 1].lo_x <= v[i].lo_x {
+    for k in 1..=nb {
+        counts[k] += counts[k - 1];
+    }
+    for (k, t) in table.iter_mut().enumerate() {
+        *t = counts[k * BUCKETS_PER_BIN] as u16;
+    }
+    for e in src {
+        let k = &mut counts[bucket(e)];
+        dst[*k as usize] = *e;
+        *k += 1;
+    }
+    for i in 1..dst.len() {
+        if dst[i - 1].lo_x <= dst[i].lo_x {
             continue;
         }
-        let item = v[i];
+        let item = dst[i];
         let mut j = i;
-        while j > 0 && v[j - 1].lo_x > item.lo_x {
-            v[j] = v[j - 1];
+        while j > 0 && dst[j - 1].lo_x > item.lo_x {
+            dst[j] = dst[j - 1];
             j -= 1;
         }
-        v[j] = item;
+        dst[j] = item;
     }
+    ext_max
 }
 
 #[cfg(test)]

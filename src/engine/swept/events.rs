@@ -1,8 +1,6 @@
 //! The swept-box engine's sweep (every slot's earliest collision in the substep), the event
 //! loop, and the re-predictions after an event.
 
-use std::collections::BinaryHeap;
-
 use super::{NO_PARTNER, SweptBox, SweptEngine};
 use crate::collision::collide;
 use crate::engine::events::Event;
@@ -45,7 +43,8 @@ impl SweptEngine {
             }
         });
         self.stats.pair_tests += tests;
-        let mut events = std::mem::take(&mut self.heap).into_vec();
+        self.heap.clear();
+        let events = &mut self.schedule;
         events.clear();
         for k in 0..n {
             let p = self.best_p[k];
@@ -59,7 +58,8 @@ impl SweptEngine {
                 });
             }
         }
-        self.heap = BinaryHeap::from(events);
+        // In heap order: the earliest (the greatest) last.
+        events.sort_unstable();
     }
 
     /// Pop and execute events until `end`, or until a collision leaves a box longer than
@@ -75,7 +75,26 @@ impl SweptEngine {
         let e = self.config.restitution;
         let limit = (self.config.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
-        while let Some(ev) = self.heap.pop() {
+        loop {
+            // The earlier of the sweep's schedule and the re-predictions' heap: the order of
+            // one heap holding both.
+            let from_schedule = match (self.schedule.last(), self.heap.peek()) {
+                (Some(a), Some(b)) => a > b,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => break,
+            };
+            let ev = if from_schedule {
+                self.schedule.pop()
+            } else {
+                self.heap.pop()
+            }
+            .expect("an event");
+            // The records of a scheduled event a few ahead, while this one runs.
+            if let Some(next) = self.schedule.len().checked_sub(4).map(|k| self.schedule[k]) {
+                prefetch_line(&self.recs[next.owner as usize]);
+                prefetch_line(&self.recs[next.partner as usize]);
+            }
             let i = ev.owner as usize;
             if self.recs[i].count != ev.owner_count {
                 self.stats.stale_events += 1;
@@ -119,6 +138,7 @@ impl SweptEngine {
                 // Everything stays exact: nothing after t has been executed.
                 self.stats.truncations += 1;
                 self.heap.clear();
+                self.schedule.clear();
                 return Ok(t);
             }
             let tq0 = std::time::Instant::now();

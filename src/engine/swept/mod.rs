@@ -13,7 +13,8 @@
 //!   columns must hold the fastest particle's reach). There are no cell crossings and no skin
 //!   escapes: a collision registers the two new boxes (from the collision to t1) in the
 //!   columns, and the re-predictions query the columns with them.
-//! - One pending event per particle in a binary heap, invalidated lazily by collision counters
+//! - One pending event per particle, invalidated lazily by collision counters: the sweep's
+//!   events sorted once, the later predictions in a small binary heap beside them
 //!   (as in the synchronised engine), positions streamed lazily with the brute-force
 //!   reference's arithmetic ([`super::predict`]): the same collision sequence bit for bit.
 //! - A box may span at most half the columns and a quarter of the box (so that the first common
@@ -30,12 +31,12 @@ mod events;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use super::columns::{ColumnGrid, NONE};
+use super::columns::NONE;
 use super::events::Event;
 use super::huge::reserve_huge;
 use super::record::Record;
 use super::{CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2};
-use crate::geometry::{Vec3, axpy};
+use crate::geometry::axpy;
 use crate::state::State;
 use boxes::BoxColumns;
 pub use boxes::SweptBox;
@@ -92,13 +93,14 @@ pub struct SweptEngine {
     pub cols: BoxColumns,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
+    /// The sweep's events, sorted with the earliest last; and the heap of the events
+    /// predicted after it.
+    schedule: Vec<Event>,
     heap: BinaryHeap<Event>,
     cands: Vec<u32>,
-    /// For the sort of the records at each substep: their positions then, the order, the
-    /// sorted copy.
-    grid: ColumnGrid,
-    positions: Vec<Vec3>,
+    /// For the sort of the records: each one's column, the columns' starts, the sorted copy.
     order: Vec<u32>,
+    column_start: Vec<u32>,
     sorted: Vec<Record>,
     fallback: Option<Engine>,
     /// Substeps since the records were last sorted.
@@ -120,11 +122,11 @@ impl SweptEngine {
             cols: BoxColumns::default(),
             best_t: Vec::new(),
             best_p: Vec::new(),
+            schedule: Vec::new(),
             heap: BinaryHeap::new(),
             cands: Vec::new(),
-            grid: ColumnGrid::default(),
-            positions: Vec::new(),
             order: Vec::new(),
+            column_start: Vec::new(),
             sorted: Vec::new(),
             fallback: None,
             unsorted_substeps: 0,
@@ -205,20 +207,33 @@ impl SweptEngine {
         );
     }
 
-    /// Sort the records by the column (y, z) and then the x of their positions at `now`, so
-    /// that a column's boxes are neighbours in memory and come nearly sorted by x. The previous
-    /// order is nearly this one (particles move a few diameters per substep): a cheap sort.
+    /// Sort the records by the column (y, z) of their positions at `now` (a stable counting
+    /// sort), so that a column's boxes are neighbours in memory.
     fn sort_records(&mut self, state: &State, now: f64) {
-        self.positions.clear();
-        self.positions
-            .extend(self.recs.iter().map(|r| axpy(r.pos, r.vel, now - r.t)));
-        self.grid
-            .rebuild(&state.bbox, self.cols.dims, &self.positions, &mut self.order);
+        let bbox = state.bbox;
+        let (d, inv_width) = (self.cols.dims, 1.0 / self.cols.width);
+        let column = |x: f64| ((bbox.wrap_coord(x) * inv_width) as usize).min(d - 1);
+        self.order.clear();
+        self.order.extend(self.recs.iter().map(|r| {
+            let p = axpy(r.pos, r.vel, now - r.t);
+            (column(p[2]) * d + column(p[1])) as u32
+        }));
+        let start = &mut self.column_start;
+        start.clear();
+        start.resize(d * d + 1, 0);
+        for &c in &self.order {
+            start[c as usize + 1] += 1;
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
         reserve_huge(&mut self.sorted, self.recs.len());
-        self.sorted.clear();
-        let recs = &self.recs;
-        self.sorted
-            .extend(self.order.iter().map(|&o| recs[o as usize]));
+        self.sorted.resize(self.recs.len(), Record::default());
+        for (r, &c) in self.recs.iter().zip(&self.order) {
+            let at = &mut start[c as usize];
+            self.sorted[*at as usize] = *r;
+            *at += 1;
+        }
         std::mem::swap(&mut self.recs, &mut self.sorted);
     }
 
