@@ -412,14 +412,14 @@ fn two_million_particles() {
     }
 }
 
-/// Heavy: 1e8 elastic collisions (free-flight engine, the one unheated runs use); energy drift,
+/// Heavy: 1e8 elastic collisions (swept-box engine, the one unheated runs use); energy drift,
 /// momentum and the closest pair reported.
 #[test]
 #[ignore]
 fn hundred_million_elastic_collisions() {
     let mut s = gas(100_000, 0.02, 1.0, Placement::Random, 4);
     let e0 = s.kinetic_energy();
-    let mut eng = granular::engine::FreeFlightEngine::new(EngineConfig::default());
+    let mut eng = granular::engine::SweptEngine::new(EngineConfig::default());
     let mut closest = f64::INFINITY;
     while s.collisions < 100_000_000 {
         eng.advance(&mut s, 50.0).unwrap();

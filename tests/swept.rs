@@ -8,7 +8,7 @@ use common::engines::{
 };
 
 use granular::engine::{EngineConfig, FreeFlightEngine, SweptEngine};
-use granular::init::VelocityLaw;
+use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::reference::ReferenceEngine;
 use granular::theory::omega_maxwell;
 
@@ -130,4 +130,66 @@ fn elastic_invariants_over_a_million_collisions() {
 fn elastic_collision_rate_matches_enskog() {
     let mut eng = SweptEngine::new(EngineConfig::default());
     check_enskog_rate(|s, h| eng.advance(s, h));
+}
+
+/// A box shorter than 6 diameters runs on the synchronised engine, with the reference's
+/// sequence.
+#[test]
+fn small_box_falls_back() {
+    let start = initial_state(&InitConfig {
+        n: 20,
+        density: 0.2,
+        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+        placement: Placement::Random,
+        seed: 3,
+    })
+    .unwrap();
+    assert!(start.bbox.length < 6.0);
+    let (mut a, mut b) = (start.clone(), start);
+    let mut fast = swept(0.9);
+    let mut reference = ReferenceEngine::new(0.9);
+    for _ in 0..20 {
+        fast.advance(&mut a, 1.0).unwrap();
+        reference.advance(&mut b, 1.0);
+    }
+    assert_eq!(fast.stats.fallback_calls, 20);
+    assert!(fast.log.len() > 50);
+    assert_same_log("fallback", &fast.log, &reference.log);
+}
+
+/// A dense gas (packing 0.31) at e = 0.1 collapses: the guard stops the call with its error,
+/// leaving a synchronised state without overlap (the scene of tests/stress.rs).
+#[test]
+fn inelastic_collapse_is_detected() {
+    use granular::engine::EngineError;
+    let mut s = initial_state(&InitConfig {
+        n: 1000,
+        density: 0.6,
+        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+        placement: Placement::Lattice,
+        seed: 9,
+    })
+    .unwrap();
+    let mut eng = SweptEngine::new(EngineConfig {
+        restitution: 0.1,
+        ..Default::default()
+    });
+    let err = common::drive_to_collapse(&mut s, 0.6, |s, h| eng.advance(s, h));
+    assert_eq!(eng.stats.fallback_calls, 0, "the box must use columns");
+    assert!(
+        matches!(err, EngineError::InelasticCollapse { n: 1000, .. }),
+        "{err:?}"
+    );
+    let EngineError::InelasticCollapse { time, .. } = err else {
+        unreachable!()
+    };
+    assert_eq!(s.time, time, "state synchronised at the failure");
+    assert!(
+        s.min_pair_distance() > 1.0 - 1e-6,
+        "{}",
+        s.min_pair_distance()
+    );
+    for p in &s.pos {
+        assert!(p.iter().all(|&x| (0.0..s.bbox.length).contains(&x)));
+    }
 }

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::files::{csv_text, num, write_atomic};
 use super::{RunContext, checkpoint};
-use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine};
+use crate::engine::{Engine, EngineConfig, EngineError, SweptEngine};
 use crate::init::initial_state;
 use crate::observables::{VelocityHistogram, maxwellian_vx};
 use crate::stages::KickParams;
@@ -105,11 +105,12 @@ pub enum Outcome {
 }
 
 /// The engine of a task: the synchronised [`Engine`] when kicks change every velocity each dt,
-/// the cell-crossing [`FreeFlightEngine`] for unheated runs (relaxation, free cooling), where
-/// predictions stay valid for many collisions. Both give the same collision sequence.
+/// the [`SweptEngine`] for unheated runs (relaxation, free cooling), whose substeps follow
+/// each particle's own reach (the fastest engine there, `granular bench engine --engine
+/// swept,free-flight`). Both give the same collision sequence.
 enum Dynamics {
     Kicked(Box<Engine>),
-    Free(Box<FreeFlightEngine>),
+    Free(Box<SweptEngine>),
 }
 
 impl Dynamics {
@@ -121,7 +122,7 @@ impl Dynamics {
         if heated {
             Dynamics::Kicked(Box::new(Engine::new(config)))
         } else {
-            Dynamics::Free(Box::new(FreeFlightEngine::new(config)))
+            Dynamics::Free(Box::new(SweptEngine::new(config)))
         }
     }
 
@@ -141,9 +142,10 @@ impl Dynamics {
                 "pair_tests": e.stats.pair_tests,
             }),
             Dynamics::Free(e) => serde_json::json!({
-                "engine": "free-flight",
+                "engine": "swept-box",
                 "calls": e.stats.calls,
-                "crossings": e.stats.crossings,
+                "substeps": e.stats.substeps,
+                "truncations": e.stats.truncations,
                 "pair_tests": e.stats.pair_tests,
             }),
         }
@@ -163,7 +165,7 @@ pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
     let mut engine = Dynamics::new(false, 1.0);
     let density = state.density();
     while state.tau() < ctx.scene.relaxation.tau {
-        // A few collisions per particle per call: the free-flight engine's set-up is then small.
+        // A few collisions per particle per call: the engine's set-up is then small.
         let h = 4.0 / omega_maxwell(density, state.temperature());
         let before = state.tau();
         engine

@@ -326,9 +326,21 @@ impl BoxColumns {
     }
 
     /// Enter slot `s`'s new box into the extra lists of its columns.
-    pub fn register(&mut self, s: usize, b: &SweptBox) {
+    ///
+    /// `previous`: the box slot s registered earlier in this substep, if any; its entries are
+    /// taken out of the extra lists first, so that a list holds at most one entry per slot
+    /// (without this, a cluster colliding many times in one substep, as in an inelastic
+    /// collapse, would grow its lists, and every query, without bound).
+    pub fn register(&mut self, s: usize, previous: Option<&SweptBox>, b: &SweptBox) {
         let entry = ColumnEntry::new(s, b, self.length);
         let mut cols = std::mem::take(&mut self.scratch);
+        if let Some(old) = previous {
+            cols.clear();
+            self.for_each_column(old, |c, flags| cols.push((c, flags)));
+            for &(c, _) in &cols {
+                self.extra[c].retain(|e| (e.tag & SLOT_MASK) as usize != s);
+            }
+        }
         cols.clear();
         self.for_each_column(b, |c, flags| cols.push((c, flags)));
         for &(c, flags) in &cols {
@@ -539,7 +551,7 @@ mod tests {
         for (s, b) in boxes.iter_mut().enumerate().filter(|(s, _)| s % 2 == 0) {
             let p = [0, 1, 2].map(|_| rnd() * length);
             *b = SweptBox::new(p, [1.0, -0.5, 0.3], 0.7, length);
-            cols.register(s, b);
+            cols.register(s, None, b);
         }
         for i in 0..boxes.len() {
             let mut out = Vec::new();

@@ -90,6 +90,9 @@ pub struct SweptEngine {
     recs: Vec<Record>,
     /// Each slot's latest registered box.
     boxes: Vec<SweptBox>,
+    /// The substep (`stats.substeps`) in which each slot last registered a box after a
+    /// collision.
+    registered: Vec<u64>,
     pub cols: BoxColumns,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
@@ -119,6 +122,7 @@ impl SweptEngine {
             log: Vec::new(),
             recs: Vec::new(),
             boxes: Vec::new(),
+            registered: Vec::new(),
             cols: BoxColumns::default(),
             best_t: Vec::new(),
             best_p: Vec::new(),
@@ -283,6 +287,10 @@ impl SweptEngine {
         }));
         let tb = Instant::now();
         self.cols.fill(&self.boxes);
+        if self.registered.len() != n {
+            self.registered.clear();
+            self.registered.resize(n, u64::MAX);
+        }
         self.stats.entries += self.cols.len() as u64;
         self.dbg[0] += (ta - t1).as_secs_f64();
         self.dbg[1] += (tb - ta).as_secs_f64();
