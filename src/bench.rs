@@ -225,12 +225,6 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     }
     let wall = t.elapsed().as_secs_f64();
     let collisions = s.collisions - c0;
-    if let AnyEngine::Swept(e) = &eng {
-        eprintln!("DEBUG {:?} N={} dbg {:?} us/coll", e.stats, s.len(), e.dbg.map(|x| x * 1e6 / e.stats.collisions as f64));
-        eprintln!("fill parts count/place {:.3} sort {:.3}", e.cols.dbg[0] * 1e6 / e.stats.collisions as f64, e.cols.dbg[1] * 1e6 / e.stats.collisions as f64);
-        let v = e.cols.visits.get();
-        eprintln!("queries per coll {:.2} sorted/query {:.2} extra/query {:.2}", v[0] as f64 / e.stats.collisions as f64, v[1] as f64 / v[0] as f64, v[2] as f64 / v[0] as f64);
-    }
     EngineBenchRow {
         n: opts.n,
         mode: "elastic",

@@ -4,10 +4,11 @@
 use std::cmp::Ordering;
 
 use super::columns::NONE;
-use super::predict::{pair_time, stream};
+use super::predict::pair_time;
 use super::prefetch::prefetch_line;
-use super::{CollisionRecord, Engine, EngineError, REANCHORED, Window, pair_mut};
-use crate::collision::{collide, escape_time};
+use super::record::collide_records;
+use super::{CollisionRecord, Engine, EngineError, REANCHORED, Window};
+use crate::collision::escape_time;
 use crate::geometry::{PeriodicBox, axpy, sub};
 use crate::state::State;
 
@@ -99,18 +100,13 @@ impl Engine {
             let t = ev.time;
             self.pin_anchor(i);
             self.pin_anchor(j);
-            let (ri, rj) = pair_mut(&mut self.recs, i, j);
-            stream(&mut ri.pos, ri.vel, &mut ri.t, t);
-            stream(&mut rj.pos, rj.vel, &mut rj.t, t);
-            let dr = bbox.min_image(sub(ri.pos, rj.pos));
-            state.energy_dissipated += collide(&mut ri.vel, &mut rj.vel, dr, e);
-            ri.count = ri.count.wrapping_add(1);
-            rj.count = rj.count.wrapping_add(1);
+            state.energy_dissipated += collide_records(&mut self.recs, i, j, t, &bbox, e);
             state.collisions += 1;
             collisions += 1;
             self.stats.collisions += 1;
             if self.config.record_collisions {
-                self.log.push(CollisionRecord::new(t, ri.id, rj.id));
+                self.log
+                    .push(CollisionRecord::new(t, self.recs[i].id, self.recs[j].id));
             }
             if collisions > limit {
                 return Err(EngineError::InelasticCollapse {

@@ -287,13 +287,7 @@ impl Engine {
     /// Stream every record to time `t`, wrap it into the box, copy it back into the state (in
     /// slot order) and set the state's clock.
     fn write_back(&mut self, state: &mut State, t: f64) {
-        let bbox = state.bbox;
-        for (s, r) in self.recs.iter().enumerate() {
-            state.pos[s] = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
-            state.vel[s] = r.vel;
-            state.id[s] = r.id;
-        }
-        state.time = t;
+        record::write_back(&self.recs, state, t);
     }
 
     /// Choose the substep's end and skin from the rms speed (of the state at a call's first

@@ -9,7 +9,11 @@
 //! array. The records are gathered from the state at the first rebuild of a call (that gather
 //! *is* the reordering) and written back, streamed to the call's end, at its end.
 
-use crate::geometry::Vec3;
+use super::pair_mut;
+use super::predict::stream;
+use crate::collision::collide;
+use crate::geometry::{PeriodicBox, Vec3, axpy, sub};
+use crate::state::State;
 
 /// One particle during a call, 64 bytes, cache-line aligned.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -39,6 +43,40 @@ impl Record {
             count: 0,
         }
     }
+}
+
+/// Execute the collision of records i and j at time `t` with restitution `e`: both streamed
+/// to t, the velocities changed, the counters bumped; returns the energy dissipated. (Shared
+/// by the synchronised and the swept-box engines.)
+#[inline(always)]
+pub fn collide_records(
+    recs: &mut [Record],
+    i: usize,
+    j: usize,
+    t: f64,
+    bbox: &PeriodicBox,
+    e: f64,
+) -> f64 {
+    let (ri, rj) = pair_mut(recs, i, j);
+    stream(&mut ri.pos, ri.vel, &mut ri.t, t);
+    stream(&mut rj.pos, rj.vel, &mut rj.t, t);
+    let dr = bbox.min_image(sub(ri.pos, rj.pos));
+    let dissipated = collide(&mut ri.vel, &mut rj.vel, dr, e);
+    ri.count = ri.count.wrapping_add(1);
+    rj.count = rj.count.wrapping_add(1);
+    dissipated
+}
+
+/// Stream every record to time `t`, wrap it into the box and copy it back into the state (in
+/// slot order), and set the state's clock.
+pub fn write_back(recs: &[Record], state: &mut State, t: f64) {
+    let bbox = state.bbox;
+    for (s, r) in recs.iter().enumerate() {
+        state.pos[s] = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
+        state.vel[s] = r.vel;
+        state.id[s] = r.id;
+    }
+    state.time = t;
 }
 
 /// Records of parallel arrays (tests): slot k from `pos[k]`, `vel[k]`, `t[k]`, id k.

@@ -62,12 +62,25 @@ impl SweptBox {
         Self { lo, ext }
     }
 
-    /// Whether the y and z ranges of two boxes overlap (periodic).
-    #[inline(always)]
+    /// Whether the y and z ranges of two boxes overlap (periodic; tests).
+    #[cfg(test)]
     pub fn overlaps_yz(&self, other: &Self, length: f64) -> bool {
         let inv = 1.0 / length;
-        arcs_overlap(self.lo[1], self.ext[1], other.lo[1], other.ext[1], length, inv)
-            && arcs_overlap(self.lo[2], self.ext[2], other.lo[2], other.ext[2], length, inv)
+        arcs_overlap(
+            self.lo[1],
+            self.ext[1],
+            other.lo[1],
+            other.ext[1],
+            length,
+            inv,
+        ) && arcs_overlap(
+            self.lo[2],
+            self.ext[2],
+            other.lo[2],
+            other.ext[2],
+            length,
+            inv,
+        )
     }
 }
 
@@ -193,8 +206,6 @@ pub struct BoxColumns {
     /// The fill's entries before the sort, and the sort's bucket counts.
     unsorted: Vec<ColumnEntry>,
     counts: Vec<u32>,
-    pub dbg: [f64; 2],
-    pub visits: std::cell::Cell<[u64; 4]>,
 }
 
 impl BoxColumns {

@@ -2,12 +2,12 @@
 //! loop, and the re-predictions after an event.
 
 use super::{NO_PARTNER, SweptBox, SweptEngine};
-use crate::collision::collide;
 use crate::engine::events::Event;
-use crate::engine::predict::{pair_time, stream};
+use crate::engine::predict::pair_time;
 use crate::engine::prefetch::prefetch_line;
-use crate::engine::{CollisionRecord, EngineError, pair_mut};
-use crate::geometry::{PeriodicBox, axpy, sub};
+use crate::engine::record::collide_records;
+use crate::engine::{CollisionRecord, EngineError};
+use crate::geometry::{PeriodicBox, axpy};
 use crate::state::State;
 
 /// The order of offers: time, then partner slot (independent of the order of the tests).
@@ -107,18 +107,13 @@ impl SweptEngine {
                 self.predict(&bbox, i, t, end);
                 continue;
             }
-            let (ri, rj) = pair_mut(&mut self.recs, i, j);
-            stream(&mut ri.pos, ri.vel, &mut ri.t, t);
-            stream(&mut rj.pos, rj.vel, &mut rj.t, t);
-            let dr = bbox.min_image(sub(ri.pos, rj.pos));
-            state.energy_dissipated += collide(&mut ri.vel, &mut rj.vel, dr, e);
-            ri.count = ri.count.wrapping_add(1);
-            rj.count = rj.count.wrapping_add(1);
+            state.energy_dissipated += collide_records(&mut self.recs, i, j, t, &bbox, e);
             state.collisions += 1;
             collisions += 1;
             self.stats.collisions += 1;
             if self.config.record_collisions {
-                self.log.push(CollisionRecord::new(t, ri.id, rj.id));
+                self.log
+                    .push(CollisionRecord::new(t, self.recs[i].id, self.recs[j].id));
             }
             if collisions > limit {
                 return Err(EngineError::InelasticCollapse {
@@ -141,7 +136,6 @@ impl SweptEngine {
                 self.schedule.clear();
                 return Ok(t);
             }
-            let tq0 = std::time::Instant::now();
             for s in [i, j] {
                 let r = &self.recs[s];
                 let b = SweptBox::new(axpy(r.pos, r.vel, t - r.t), r.vel, end - t, bbox.length);
@@ -150,12 +144,8 @@ impl SweptEngine {
                 self.boxes[s] = b;
                 self.cols.register(s, previous.as_ref(), &b);
             }
-            let tq1 = std::time::Instant::now();
             self.predict(&bbox, i, t, end);
             self.predict(&bbox, j, t, end);
-            let tq2 = std::time::Instant::now();
-            self.dbg[2] += (tq1 - tq0).as_secs_f64();
-            self.dbg[3] += (tq2 - tq1).as_secs_f64();
         }
         Ok(end)
     }
@@ -186,7 +176,6 @@ impl SweptEngine {
             }
         }
         self.stats.pair_tests += cands.len() as u64;
-        self.dbg[4] += cands.len() as f64;
         if best_p != NO_PARTNER {
             self.heap.push(Event {
                 time: best_t,

@@ -34,7 +34,7 @@ use std::time::Instant;
 use super::columns::NONE;
 use super::events::Event;
 use super::huge::reserve_huge;
-use super::record::Record;
+use super::record::{self, Record};
 use super::{CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2};
 use crate::geometry::axpy;
 use crate::state::State;
@@ -93,7 +93,7 @@ pub struct SweptEngine {
     /// The substep (`stats.substeps`) in which each slot last registered a box after a
     /// collision.
     registered: Vec<u64>,
-    pub cols: BoxColumns,
+    cols: BoxColumns,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
     /// The sweep's events, sorted with the earliest last; and the heap of the events
@@ -108,7 +108,6 @@ pub struct SweptEngine {
     fallback: Option<Engine>,
     /// Substeps since the records were last sorted.
     unsorted_substeps: usize,
-    pub dbg: [f64; 6],
 }
 
 impl SweptEngine {
@@ -134,7 +133,6 @@ impl SweptEngine {
             sorted: Vec::new(),
             fallback: None,
             unsorted_substeps: 0,
-            dbg: [0.0; 6],
         }
     }
 
@@ -206,9 +204,8 @@ impl SweptEngine {
         self.recs.clear();
         reserve_huge(&mut self.recs, n);
         let t = state.time;
-        self.recs.extend(
-            (0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])),
-        );
+        self.recs
+            .extend((0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])));
     }
 
     /// Sort the records by the column (y, z) of their positions at `now` (a stable counting
@@ -280,20 +277,18 @@ impl SweptEngine {
             self.unsorted_substeps = 0;
         }
         self.unsorted_substeps += 1;
-        let ta = Instant::now();
         self.boxes.clear();
-        self.boxes.extend(self.recs.iter().map(|r| {
-            SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)
-        }));
-        let tb = Instant::now();
+        self.boxes.extend(
+            self.recs
+                .iter()
+                .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
+        );
         self.cols.fill(&self.boxes);
         if self.registered.len() != n {
             self.registered.clear();
             self.registered.resize(n, u64::MAX);
         }
         self.stats.entries += self.cols.len() as u64;
-        self.dbg[0] += (ta - t1).as_secs_f64();
-        self.dbg[1] += (tb - ta).as_secs_f64();
 
         let t2 = Instant::now();
         self.sweep(state, now, end);
@@ -312,13 +307,7 @@ impl SweptEngine {
     /// Stream every record to time `t`, wrap it into the box, copy it back into the state (in
     /// slot order) and set the state's clock.
     fn write_back(&mut self, state: &mut State, t: f64) {
-        let bbox = state.bbox;
-        for (s, r) in self.recs.iter().enumerate() {
-            state.pos[s] = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
-            state.vel[s] = r.vel;
-            state.id[s] = r.id;
-        }
-        state.time = t;
+        record::write_back(&self.recs, state, t);
     }
 }
 
