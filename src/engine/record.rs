@@ -1,7 +1,7 @@
 //! The synchronised engine's particle record: what a pair test, a prediction or an event
 //! reads of one particle, in one cache line.
 //!
-//! [`State`](crate::state::State) keeps positions, velocities and ids in three arrays, which
+//! [`State`] keeps positions, velocities and ids in three arrays, which
 //! suits the stages (kicks, moments, the GPU's buffers). Inside a call of
 //! [`Engine::advance`](super::Engine::advance) the engine works on records instead: a pair test
 //! then costs one cache line per particle rather than three (position, velocity, local time),

@@ -4,26 +4,32 @@
 //! Design:
 //! - A call is cut into substeps `[t0, t1]` of about `reach / v_rms`. At each substep start
 //!   every particle's *swept box* (the axis-aligned box its sphere covers until t1, see
-//!   [`boxes`]) is entered into every column along x that it overlaps, the columns are sorted
-//!   by the boxes' lower x, and one sweep over the columns tests every pair of overlapping
-//!   boxes once: each slot's earliest collision before t1.
+//!   [`boxes`]) is entered into every column along x that its y and z ranges overlap, each
+//!   column is bucket-sorted by the boxes' lower x, and one sweep over the columns tests every
+//!   pair of overlapping boxes once: each slot's earliest collision before t1. The filters
+//!   that pick the pairs run without data-dependent branches.
 //! - A pair can touch only if its boxes overlap, so a slow particle has a small box and few
 //!   candidates while a fast one has a long box: the reach is the particle's own, not the
 //!   fastest one's (the synchronised [`Engine`](super::Engine)'s skin is global, and its
 //!   columns must hold the fastest particle's reach). There are no cell crossings and no skin
 //!   escapes: a collision registers the two new boxes (from the collision to t1) in the
 //!   columns, and the re-predictions query the columns with them.
-//! - One pending event per particle, invalidated lazily by collision counters: the sweep's
-//!   events sorted once, the later predictions in a small binary heap beside them
-//!   (as in the synchronised engine), positions streamed lazily with the brute-force
-//!   reference's arithmetic ([`super::predict`]): the same collision sequence bit for bit.
+//! - One pending event per particle, invalidated lazily by collision counters (as in the
+//!   synchronised engine): the sweep's events sorted once, the later predictions in a small
+//!   binary heap beside them. Positions are streamed lazily with the brute-force reference's
+//!   arithmetic ([`super::predict`]): the same collision sequence bit for bit.
 //! - A box may span at most half the columns and a quarter of the box (so that the first common
 //!   column of two boxes and the nearest image of a pair are unique). The substep is capped
 //!   for the fastest particle; a collision that gives a particle a longer box ends the substep
 //!   at that collision (`truncations`).
 //!
-//! The slots are sorted by column at the start of each call; the caller may change any
-//! velocity between calls.
+//! The records are sorted by column every `SORT_EVERY` substeps and written back in that
+//! order; the caller may change any velocity between calls.
+//!
+//! Cost (`granular bench engine --engine swept,free-flight`, this 2-core machine, one thread):
+//! 4.5 us per collision at N = 1e5 and 6.0 at 5e5 against 8.5 and 10.6 for the free-flight
+//! engine; at N = 1e5 a collision splits into the fill (~1.2 us: boxes, entries, sorts), the
+//! sweep (~1.2) and the events (~1.9: two re-predictions, two registrations).
 
 mod boxes;
 mod events;
@@ -42,10 +48,14 @@ use boxes::BoxColumns;
 pub use boxes::SweptBox;
 
 /// Default substep, as the distance (diameters) a particle at the rms speed travels in one.
-/// Longer substeps mean fewer sweeps per collision but longer boxes (more candidates each).
+/// Longer substeps mean fewer sweeps per collision but longer boxes (more candidates each,
+/// and more re-registered boxes to search). Measured at N = 1e5 with columns of 6 (`granular
+/// bench engine --engine swept --reach ...`, us per collision): 1.5: 5.6, 2: 5.4, 3: 5.9.
 pub const DEFAULT_REACH: f64 = 2.0;
 
-/// Default column side (diameters), at least sigma.
+/// Default column side (diameters). Any side is exact; wide columns mean fewer entries per box
+/// (each box enters every column it overlaps) and longer sorted lists. Measured at N = 1e5,
+/// reach 2 (`--cell-width ...`): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5.
 pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
 
 /// The records are sorted by column every this many substeps (a particle moves ~`reach`
