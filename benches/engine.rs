@@ -1,11 +1,11 @@
 //! Criterion benchmark of the event-driven core: one kicked step (e = 0.9, dt = 1/40 of the
-//! mean free time, kick + COM reset + exact advance) and a stretch of elastic collisions, at
+//! mean free time, kick + COM reset + exact advance) and stretches of elastic collisions, at
 //! N = 1e4 and 1e5 (set GRANULAR_BENCH_N to choose). `granular bench engine` gives the figures
 //! per collision and per particle-step as JSON lines.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use granular::bench::{DENSITY, kick_uniform};
-use granular::engine::{Engine, EngineConfig};
+use granular::engine::{Engine, EngineConfig, SweptEngine};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::theory::omega_maxwell;
 
@@ -49,12 +49,21 @@ fn engine(c: &mut Criterion) {
                 step += 1;
             })
         });
-        // Elastic: a stretch of 0.1 collisions per particle at T = 1.
+        // Elastic: a stretch of 0.1 collisions per particle at T = 1 (synchronised engine),
+        // and of 4 (the swept-box engine, as unheated runs call it).
         let mut s = gas(n, 1.0);
         let mut eng = Engine::new(EngineConfig::default());
         let h = 0.1 / omega_maxwell(DENSITY, 1.0);
         g.bench_with_input(
             BenchmarkId::new("elastic_0.1_collisions_per_particle", n),
+            &n,
+            |b, _| b.iter(|| eng.advance(&mut s, h).unwrap()),
+        );
+        let mut s = gas(n, 1.0);
+        let mut eng = SweptEngine::new(EngineConfig::default());
+        let h = 4.0 / omega_maxwell(DENSITY, 1.0);
+        g.bench_with_input(
+            BenchmarkId::new("elastic_swept_4_collisions_per_particle", n),
             &n,
             |b, _| b.iter(|| eng.advance(&mut s, h).unwrap()),
         );

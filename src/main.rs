@@ -156,10 +156,10 @@ struct EngineBenchArgs {
     /// Work per measurement: collisions (elastic) or particle-steps (kicked).
     #[arg(long, default_value_t = 2e6)]
     work: f64,
-    /// Engines (comma-separated): `synced` (substeps, the thermostat's engine) and/or
-    /// `free-flight` (asynchronous cell crossings, for unheated runs) and/or `swept`
-    /// (synchronised substeps with per-particle swept boxes, for unheated runs). Default: the one each
-    /// mode uses in the study (free-flight for elastic, synced for kicked).
+    /// Engines (comma-separated): `synced` (substeps with a global skin, the thermostat's
+    /// engine), `swept` (substeps with per-particle swept boxes, the unheated runs' engine)
+    /// and/or `free-flight` (asynchronous cell crossings). Default: the one each mode uses in
+    /// runs (swept for elastic, synced for kicked).
     #[arg(long, value_enum, value_delimiter = ',')]
     engine: Vec<EngineKind>,
     /// Cell sides of the free-flight engine, or column sides of the swept-box engine, in
@@ -362,7 +362,7 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
         vec![if args.kick_dt.is_some() {
             EngineKind::Synced
         } else {
-            EngineKind::FreeFlight
+            EngineKind::Swept
         }]
     } else {
         args.engine.clone()
