@@ -14,6 +14,7 @@
 //! append-only lists (`extra`); the old entries of that particle stay (visiting them again is
 //! harmless: the pair times are exact, and callers take minima).
 
+use crate::engine::prefetch::prefetch_line;
 use crate::geometry::Vec3;
 
 /// Tag bit: this column is the first of the box's y range.
@@ -215,6 +216,51 @@ impl BoxColumns {
         self.length = length;
         self.width = length / dims as f64;
         self.inv_width = 1.0 / self.width;
+    }
+
+    /// The column holding point `p` (any image).
+    #[inline(always)]
+    fn column_at(&self, p: Vec3) -> usize {
+        let d = self.dims;
+        let k = |x: f64| {
+            let x = x - (x / self.length).floor() * self.length;
+            ((x * self.inv_width) as usize).min(d - 1)
+        };
+        k(p[2]) * d + k(p[1])
+    }
+
+    /// Hint the first loads of a query whose box starts at `p` (a collision a few events
+    /// ahead): the query-table row of p's column and its extra list. No effect on results.
+    #[inline(always)]
+    pub fn prefetch_table(&self, p: Vec3) {
+        let c = self.column_at(p);
+        let row = QUERY_BINS + 1;
+        for k in (c * row..(c + 1) * row).step_by(32) {
+            prefetch_line(&self.bins[k]);
+        }
+        prefetch_line(&self.start[c]);
+        if let Some(e) = self.extra[c].first() {
+            prefetch_line(e);
+        }
+    }
+
+    /// Hint the sorted entries a query from `p` reads first (the next event's; its table row
+    /// was hinted earlier): those of p's bin and its neighbours in p's column.
+    #[inline(always)]
+    pub fn prefetch_entries(&self, p: Vec3) {
+        let c = self.column_at(p);
+        let row = QUERY_BINS + 1;
+        let x = p[0] - (p[0] / self.length).floor() * self.length;
+        let bin = ((x * QUERY_BINS as f64 / self.length) as usize).min(QUERY_BINS - 1);
+        let table = &self.bins[c * row..(c + 1) * row];
+        let (lo, hi) = (
+            table[bin.saturating_sub(1)] as usize,
+            table[(bin + 2).min(QUERY_BINS)] as usize,
+        );
+        let base = self.start[c] as usize;
+        for k in (base + lo..base + hi).step_by(2) {
+            prefetch_line(&self.entries[k]);
+        }
     }
 
     /// Calls `f(column, tag bits)` for every column a box's y and z ranges overlap.

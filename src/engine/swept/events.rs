@@ -90,10 +90,26 @@ impl SweptEngine {
                 self.heap.pop()
             }
             .expect("an event");
-            // The records of a scheduled event a few ahead, while this one runs.
-            if let Some(next) = self.schedule.len().checked_sub(4).map(|k| self.schedule[k]) {
-                prefetch_line(&self.recs[next.owner as usize]);
-                prefetch_line(&self.recs[next.partner as usize]);
+            // Software pipeline over the scheduled events, while this one runs: the records
+            // of the event 4 ahead, the query tables at the collision point 2 ahead (whose
+            // records came in two rounds ago), the sorted entries there 1 ahead.
+            let len = self.schedule.len();
+            if len >= 4 {
+                let ahead = self.schedule[len - 4];
+                prefetch_line(&self.recs[ahead.owner as usize]);
+                prefetch_line(&self.recs[ahead.partner as usize]);
+            }
+            for (back, stage) in [(2, 0), (1, 1)] {
+                if len >= back {
+                    let ahead = self.schedule[len - back];
+                    let r = &self.recs[ahead.owner as usize];
+                    let p = axpy(r.pos, r.vel, ahead.time - r.t);
+                    if stage == 0 {
+                        self.cols.prefetch_table(p);
+                    } else {
+                        self.cols.prefetch_entries(p);
+                    }
+                }
             }
             let i = ev.owner as usize;
             if self.recs[i].count != ev.owner_count {
