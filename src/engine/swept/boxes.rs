@@ -14,6 +14,7 @@
 //! append-only lists (`extra`); the old entries of that particle stay (visiting them again is
 //! harmless: the pair times are exact, and callers take minima).
 
+use super::bucket::{BUCKETS_PER_BIN, bucket_sort};
 use crate::engine::prefetch::prefetch_line;
 use crate::geometry::Vec3;
 
@@ -27,7 +28,7 @@ pub const SLOT_MASK: u32 = (1 << 30) - 1;
 /// x-bins per column in the query tables: a query reads one table row (a cache line) and
 /// then only the entries of the bins its window covers, contiguous, rather than binary
 /// searching the column (a chain of cache misses).
-const QUERY_BINS: usize = 64;
+pub(super) const QUERY_BINS: usize = 64;
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
 /// far below anything physical.
@@ -502,123 +503,6 @@ fn x_extent(ext: f64) -> f32 {
     (ext * (1.0 + 1e-6)) as f32
 }
 
-/// Buckets of the fill's sort per query-table bin.
-const BUCKETS_PER_BIN: usize = 4;
-
-/// Stable sort of one column's entries `src` by lower x (in `[0, L)`; `scale` = buckets per
-/// unit length) into `dst`: a counting pass over `QUERY_BINS * BUCKETS_PER_BIN` buckets (~1
-/// entry each at the default layout), a scatter, and an insertion sort that finds the
-/// entries nearly in place. Fills the column's query-table row from the bucket counts and
-/// returns its largest x extent.
-fn bucket_sort(
-    src: &[ColumnEntry],
-    dst: &mut [ColumnEntry],
-    scale: f64,
-    counts: &mut Vec<u32>,
-    table: &mut [u16],
-) -> f32 {
-    let nb = QUERY_BINS * BUCKETS_PER_BIN;
-    let bucket = |e: &ColumnEntry| ((e.lo_x * scale) as usize).min(nb - 1);
-    counts.clear();
-    counts.resize(nb + 1, 0);
-    let mut ext_max = 0.0f32;
-    for e in src {
-        counts[bucket(e) + 1] += 1;
-        ext_max = ext_max.max(e.ext_x);
-    }
-    for k in 1..=nb {
-        counts[k] += counts[k - 1];
-    }
-    for (k, t) in table.iter_mut().enumerate() {
-        *t = counts[k * BUCKETS_PER_BIN] as u16;
-    }
-    for e in src {
-        let k = &mut counts[bucket(e)];
-        dst[*k as usize] = *e;
-        *k += 1;
-    }
-    for i in 1..dst.len() {
-        if dst[i - 1].lo_x <= dst[i].lo_x {
-            continue;
-        }
-        let item = dst[i];
-        let mut j = i;
-        while j > 0 && dst[j - 1].lo_x > item.lo_x {
-            dst[j] = dst[j - 1];
-            j -= 1;
-        }
-        dst[j] = item;
-    }
-    ext_max
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Random boxes: `for_each_pair` reports exactly the pairs whose boxes overlap in x and
-    /// share a column, once each; `query` finds every box overlapping the query (brute force).
-    #[test]
-    fn pairs_and_queries_match_brute_force() {
-        let length = 20.0;
-        let mut x = 987654321u64;
-        let mut rnd = || {
-            x = x
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let mut boxes = Vec::new();
-        for _ in 0..400 {
-            let p = [0, 1, 2].map(|_| rnd() * length * 3.0 - length);
-            let v = [0, 1, 2].map(|_| 4.0 * rnd() - 2.0);
-            boxes.push(SweptBox::new(p, v, 1.0, length));
-        }
-        let mut cols = BoxColumns::default();
-        cols.layout(8, length);
-        cols.fill(&boxes);
-        // Independent of `arcs_overlap`: some periodic image of one interval meets the other.
-        let meets = |a: f64, ea: f64, b: f64, eb: f64| {
-            (-2..=2).any(|k| {
-                let b = b + k as f64 * length;
-                b <= a + ea && a <= b + eb
-            })
-        };
-        let overlap = |a: &SweptBox, b: &SweptBox| {
-            (0..3).all(|k| meets(a.lo[k], a.ext[k], b.lo[k], b.ext[k]))
-        };
-        let mut found = std::collections::BTreeMap::new();
-        cols.for_each_pair(|i, j| {
-            if boxes[i].overlaps_yz(&boxes[j], length) {
-                *found.entry((i.min(j), i.max(j))).or_insert(0) += 1;
-            }
-        });
-        let mut expected = 0;
-        for i in 0..boxes.len() {
-            for j in i + 1..boxes.len() {
-                if overlap(&boxes[i], &boxes[j]) {
-                    expected += 1;
-                    assert_eq!(found.get(&(i, j)), Some(&1), "pair {i} {j}");
-                }
-            }
-        }
-        assert_eq!(found.len(), expected);
-        assert!(expected > 200, "{expected} pairs");
-        // Queries, with half of the boxes re-registered as new boxes.
-        for (s, b) in boxes.iter_mut().enumerate().filter(|(s, _)| s % 2 == 0) {
-            let p = [0, 1, 2].map(|_| rnd() * length);
-            *b = SweptBox::new(p, [1.0, -0.5, 0.3], 0.7, length);
-            cols.register(s, None, b);
-        }
-        for i in 0..boxes.len() {
-            let mut out = Vec::new();
-            cols.query(&boxes[i], &mut out);
-            let hits: std::collections::BTreeSet<usize> = out.iter().map(|&j| j as usize).collect();
-            for j in 0..boxes.len() {
-                if j != i && overlap(&boxes[i], &boxes[j]) {
-                    assert!(hits.contains(&j), "query {i} misses {j}");
-                }
-            }
-        }
-    }
-}
+#[path = "boxes_tests.rs"]
+mod tests;

@@ -18,7 +18,7 @@ fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
 
 impl SweptEngine {
     /// Every slot's earliest collision before `end`, from one pass over the column pairs;
-    /// then the heap.
+    /// then the schedule of those events (sorted once).
     pub(super) fn sweep(&mut self, state: &State, now: f64, end: f64) {
         let (n, bbox) = (state.len(), state.bbox);
         self.best_t.clear();

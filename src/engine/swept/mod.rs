@@ -32,6 +32,7 @@
 //! sweep (~1.2) and the events (~1.9: two re-predictions, two registrations).
 
 mod boxes;
+mod bucket;
 mod events;
 
 use std::collections::BinaryHeap;
