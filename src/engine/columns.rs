@@ -360,13 +360,20 @@ fn insertion_sort(v: &mut [Entry]) {
         v.sort_by(|a, b| a.key.total_cmp(&b.key));
         return;
     }
+    insertion_sort_by_key(v, |e| e.key);
+}
+
+/// Stable insertion sort by an f64 key: one comparison (and no store) per element already in
+/// place, so it costs little on nearly sorted input (shared with the swept engine's fill).
+#[inline(always)]
+pub(in crate::engine) fn insertion_sort_by_key<T: Copy>(v: &mut [T], key: impl Fn(&T) -> f64) {
     for i in 1..v.len() {
-        if v[i - 1].key <= v[i].key {
+        if key(&v[i - 1]) <= key(&v[i]) {
             continue; // in place: no store
         }
         let item = v[i];
         let mut j = i;
-        while j > 0 && v[j - 1].key > item.key {
+        while j > 0 && key(&v[j - 1]) > key(&item) {
             v[j] = v[j - 1];
             j -= 1;
         }

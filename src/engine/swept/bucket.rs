@@ -1,6 +1,7 @@
 //! The fill's per-column sort: a bucket pass that also yields the query table.
 
 use super::boxes::{ColumnEntry, QUERY_BINS};
+use crate::engine::columns::insertion_sort_by_key;
 
 /// Buckets of the fill's sort per query-table bin.
 pub(super) const BUCKETS_PER_BIN: usize = 4;
@@ -37,17 +38,6 @@ pub(super) fn bucket_sort(
         dst[*k as usize] = *e;
         *k += 1;
     }
-    for i in 1..dst.len() {
-        if dst[i - 1].lo_x <= dst[i].lo_x {
-            continue;
-        }
-        let item = dst[i];
-        let mut j = i;
-        while j > 0 && dst[j - 1].lo_x > item.lo_x {
-            dst[j] = dst[j - 1];
-            j -= 1;
-        }
-        dst[j] = item;
-    }
+    insertion_sort_by_key(dst, |e| e.lo_x);
     ext_max
 }
