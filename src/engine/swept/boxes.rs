@@ -197,7 +197,7 @@ pub struct BoxColumns {
     col_ext_max: Vec<f32>,
     /// Per column, `QUERY_BINS + 1` offsets into the column: bin k (of the box length cut
     /// into `QUERY_BINS`) holds the entries `bins[k]..bins[k + 1]` (lower x in the bin).
-    bins: Vec<u16>,
+    bins: Vec<u32>,
     /// The boxes registered in each column during the substep (contiguous per column, so a
     /// query scans them without chasing pointers; capacity kept from substep to substep).
     extra: Vec<Vec<ColumnEntry>>,
@@ -236,7 +236,7 @@ impl BoxColumns {
     pub fn prefetch_table(&self, p: Vec3) {
         let c = self.column_at(p);
         let row = QUERY_BINS + 1;
-        for k in (c * row..(c + 1) * row).step_by(32) {
+        for k in (c * row..(c + 1) * row).step_by(16) {
             prefetch_line(&self.bins[k]);
         }
         prefetch_line(&self.start[c]);
@@ -318,7 +318,6 @@ impl BoxColumns {
         let counts = &mut self.counts;
         for c in 0..nc {
             let (s, e) = (start[c] as usize, start[c + 1] as usize);
-            assert!(e - s < 1 << 16, "a column holds {} entries", e - s);
             let (src, dst) = (&unsorted[s..e], &mut self.entries[s..e]);
             let table = &mut self.bins[c * row..(c + 1) * row];
             self.col_ext_max[c] = bucket_sort(src, dst, bucket_scale, counts, table);

@@ -16,7 +16,7 @@ pub(super) fn bucket_sort(
     dst: &mut [ColumnEntry],
     scale: f64,
     counts: &mut Vec<u32>,
-    table: &mut [u16],
+    table: &mut [u32],
 ) -> f32 {
     let nb = QUERY_BINS * BUCKETS_PER_BIN;
     let bucket = |e: &ColumnEntry| ((e.lo_x * scale) as usize).min(nb - 1);
@@ -31,7 +31,7 @@ pub(super) fn bucket_sort(
         counts[k] += counts[k - 1];
     }
     for (k, t) in table.iter_mut().enumerate() {
-        *t = counts[k * BUCKETS_PER_BIN] as u16;
+        *t = counts[k * BUCKETS_PER_BIN];
     }
     for e in src {
         let k = &mut counts[bucket(e)];
