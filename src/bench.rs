@@ -63,6 +63,8 @@ struct Work {
     /// Escapes (synchronised engine) or cell crossings (free flight).
     escapes: u64,
     pair_tests: u64,
+    /// Column entries of the swept-box engine's fills.
+    entries: u64,
 }
 
 impl AnyEngine {
@@ -101,18 +103,21 @@ impl AnyEngine {
                 substeps: e.stats.substeps,
                 escapes: e.stats.escapes,
                 pair_tests: e.stats.pair_tests,
+                entries: 0,
             },
             Self::Free(e) => Work {
                 phases: None,
                 substeps: e.stats.calls,
                 escapes: e.stats.crossings,
                 pair_tests: e.stats.pair_tests,
+                entries: 0,
             },
             Self::Swept(e) => Work {
                 phases: Some(e.phases),
                 substeps: e.stats.substeps,
                 escapes: e.stats.truncations,
                 pair_tests: e.stats.pair_tests,
+                entries: e.stats.entries,
             },
         }
     }
@@ -142,6 +147,8 @@ pub struct EngineBenchRow {
     /// Escapes (synchronised engine) or cell crossings (free flight).
     pub escapes: u64,
     pub pair_tests_per_collision: f64,
+    /// Column entries per particle and substep (swept-box engine).
+    pub entries_per_particle_substep: Option<f64>,
     /// Where the synchronised engine's time goes, per particle-step in ns (kicked mode).
     pub phase_ns_per_particle_step: Option<PhaseTimes>,
     /// Where the synchronised engine's time goes, per collision in us (elastic mode).
@@ -240,6 +247,7 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         steps: 0,
         substeps: eng.work().substeps - before.substeps,
         escapes: eng.work().escapes - before.escapes,
+        entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
         pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions as f64,
         phase_ns_per_particle_step: None,
@@ -254,6 +262,17 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
 fn phases_since(eng: &AnyEngine, before: &Work, scale: f64) -> Option<PhaseTimes> {
     let (now, then) = (eng.work().phases?, before.phases?);
     Some(now.since(&then, scale))
+}
+
+/// The swept-box engine's column entries per particle and substep since `before`.
+fn entries_per_particle_substep(
+    opts: &EngineBenchOptions,
+    eng: &AnyEngine,
+    before: &Work,
+) -> Option<f64> {
+    let (now, substeps) = (eng.work(), eng.work().substeps - before.substeps);
+    (opts.engine == EngineKind::Swept && substeps > 0)
+        .then(|| (now.entries - before.entries) as f64 / (substeps as f64 * opts.n as f64))
 }
 
 fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
@@ -317,6 +336,7 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         steps,
         substeps: eng.work().substeps - before.substeps,
         escapes: eng.work().escapes - before.escapes,
+        entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
         pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions.max(1) as f64,
         phase_ns_per_particle_step: phases_since(&eng, &before, 1e9 / particle_steps),

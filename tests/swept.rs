@@ -4,7 +4,8 @@
 mod common;
 
 use common::engines::{
-    assert_same_log, by_id, check_elastic_invariants, check_enskog_rate, gas, perturb,
+    assert_same_log, by_id, check_collapse_detected, check_elastic_invariants, check_enskog_rate,
+    gas, perturb,
 };
 
 use granular::engine::{EngineConfig, FreeFlightEngine, SweptEngine};
@@ -161,35 +162,10 @@ fn small_box_falls_back() {
 /// leaving a synchronised state without overlap (the scene of tests/stress.rs).
 #[test]
 fn inelastic_collapse_is_detected() {
-    use granular::engine::EngineError;
-    let mut s = initial_state(&InitConfig {
-        n: 1000,
-        density: 0.6,
-        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-        placement: Placement::Lattice,
-        seed: 9,
-    })
-    .unwrap();
     let mut eng = SweptEngine::new(EngineConfig {
         restitution: 0.1,
         ..Default::default()
     });
-    let err = common::drive_to_collapse(&mut s, 0.6, |s, h| eng.advance(s, h));
+    check_collapse_detected(|s, h| eng.advance(s, h));
     assert_eq!(eng.stats.fallback_calls, 0, "the box must use columns");
-    assert!(
-        matches!(err, EngineError::InelasticCollapse { n: 1000, .. }),
-        "{err:?}"
-    );
-    let EngineError::InelasticCollapse { time, .. } = err else {
-        unreachable!()
-    };
-    assert_eq!(s.time, time, "state synchronised at the failure");
-    assert!(
-        s.min_pair_distance() > 1.0 - 1e-6,
-        "{}",
-        s.min_pair_distance()
-    );
-    for p in &s.pos {
-        assert!(p.iter().all(|&x| (0.0..s.bbox.length).contains(&x)));
-    }
 }

@@ -93,3 +93,34 @@ pub fn check_enskog_rate(mut advance: impl FnMut(&mut State, f64) -> Result<(), 
         100.0 * rel
     );
 }
+
+/// A dense gas (packing 0.31, N = 1000) driven to collapse with `advance` (an engine at
+/// e = 0.1): the guard's error, with the state synchronised at the failure, wrapped, without
+/// overlap.
+pub fn check_collapse_detected(advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>) {
+    let mut s = initial_state(&InitConfig {
+        n: 1000,
+        density: 0.6,
+        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+        placement: Placement::Lattice,
+        seed: 9,
+    })
+    .unwrap();
+    let err = super::drive_to_collapse(&mut s, 0.6, advance);
+    assert!(
+        matches!(err, EngineError::InelasticCollapse { n: 1000, .. }),
+        "{err:?}"
+    );
+    let EngineError::InelasticCollapse { time, .. } = err else {
+        unreachable!()
+    };
+    assert_eq!(s.time, time, "state synchronised at the failure");
+    assert!(
+        s.min_pair_distance() > 1.0 - 1e-6,
+        "{}",
+        s.min_pair_distance()
+    );
+    for p in &s.pos {
+        assert!(p.iter().all(|&x| (0.0..s.bbox.length).contains(&x)));
+    }
+}

@@ -191,8 +191,6 @@ pub struct BoxColumns {
     /// `start[c]..start[c + 1]`: the entries of column c, sorted by `lo_x`.
     start: Vec<u32>,
     entries: Vec<ColumnEntry>,
-    /// Largest x extent of the sorted entries (the reach of a query's window).
-    ext_x_max: f64,
     /// Largest x extent of each column's sorted entries.
     col_ext_max: Vec<f32>,
     /// Per column, `QUERY_BINS + 1` offsets into the column: bin k (of the box length cut
@@ -286,10 +284,8 @@ impl BoxColumns {
         let mut start = std::mem::take(&mut self.start);
         start.clear();
         start.resize(nc + 1, 0);
-        let mut ext_x_max: f64 = 0.0;
         for b in boxes {
             self.for_each_column(b, |c, _| start[c] += 1);
-            ext_x_max = ext_x_max.max(b.ext[0]);
         }
         let mut sum = 0;
         for x in start.iter_mut() {
@@ -324,7 +320,6 @@ impl BoxColumns {
         }
         self.unsorted = unsorted;
         self.start = start;
-        self.ext_x_max = x_extent(ext_x_max) as f64;
     }
 
     /// Entries in the sorted lists (the fill's work).

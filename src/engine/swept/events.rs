@@ -1,7 +1,8 @@
 //! The swept-box engine's sweep (every slot's earliest collision in the substep), the event
 //! loop, and the re-predictions after an event.
 
-use super::{NO_PARTNER, SweptBox, SweptEngine};
+use super::{SweptBox, SweptEngine};
+use crate::engine::columns::NONE;
 use crate::engine::events::Event;
 use crate::engine::predict::pair_time;
 use crate::engine::prefetch::prefetch_line;
@@ -24,7 +25,7 @@ impl SweptEngine {
         self.best_t.clear();
         self.best_t.resize(n, end);
         self.best_p.clear();
-        self.best_p.resize(n, NO_PARTNER);
+        self.best_p.resize(n, NONE);
         let recs = &self.recs;
         let (best_t, best_p) = (&mut self.best_t, &mut self.best_p);
         let mut tests = 0u64;
@@ -48,7 +49,7 @@ impl SweptEngine {
         events.clear();
         for k in 0..n {
             let p = self.best_p[k];
-            if p != NO_PARTNER {
+            if p != NONE {
                 events.push(Event {
                     time: self.best_t[k],
                     owner: k as u32,
@@ -180,7 +181,7 @@ impl SweptEngine {
             prefetch_line(&recs[k as usize]);
         }
         let me = recs[i];
-        let (mut best_t, mut best_p) = (end, NO_PARTNER);
+        let (mut best_t, mut best_p) = (end, NONE);
         for &k in cands.iter() {
             let o = &recs[k as usize];
             if let Some(tc) = pair_time(bbox, me.pos, me.vel, me.t, o.pos, o.vel, o.t, now, best_t)
@@ -192,7 +193,7 @@ impl SweptEngine {
             }
         }
         self.stats.pair_tests += cands.len() as u64;
-        if best_p != NO_PARTNER {
+        if best_p != NONE {
             self.heap.push(Event {
                 time: best_t,
                 owner: i as u32,

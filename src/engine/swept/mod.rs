@@ -26,10 +26,11 @@
 //! The records are sorted by column every `SORT_EVERY` substeps and written back in that
 //! order; the caller may change any velocity between calls.
 //!
-//! Cost (`granular bench engine --engine swept,free-flight`, this 2-core machine, one thread):
-//! 4.5 us per collision at N = 1e5 and 6.0 at 5e5 against 8.5 and 10.6 for the free-flight
-//! engine; at N = 1e5 a collision splits into the fill (~1.2 us: boxes, entries, sorts), the
-//! sweep (~1.2) and the events (~1.9: two re-predictions, two registrations).
+//! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept,free-flight`, the
+//! 2-core development machine, one thread): 4.4 us per collision at N = 1e5 and 5.9 at 5e5
+//! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
+//! splits a collision into the fill (~1.2 us: boxes, entries, sorts), the sweep (~1.3) and
+//! the events (~1.9: two re-predictions, two registrations).
 
 mod boxes;
 mod bucket;
@@ -38,7 +39,6 @@ mod events;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use super::columns::NONE;
 use super::events::Event;
 use super::huge::reserve_huge;
 use super::record::{self, Record};
@@ -51,12 +51,13 @@ pub use boxes::SweptBox;
 /// Default substep, as the distance (diameters) a particle at the rms speed travels in one.
 /// Longer substeps mean fewer sweeps per collision but longer boxes (more candidates each,
 /// and more re-registered boxes to search). Measured at N = 1e5 with columns of 6 (`granular
-/// bench engine --engine swept --reach ...`, us per collision): 1.5: 5.6, 2: 5.4, 3: 5.9.
+/// bench engine --engine swept --reach ...`, us per collision, when the defaults were chosen,
+/// before the later event and fill changes): 1.5: 5.6, 2: 5.4, 3: 5.9.
 pub const DEFAULT_REACH: f64 = 2.0;
 
 /// Default column side (diameters). Any side is exact; wide columns mean fewer entries per box
 /// (each box enters every column it overlaps) and longer sorted lists. Measured at N = 1e5,
-/// reach 2 (`--cell-width ...`): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5.
+/// reach 2 (`--cell-width ...`, same build): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5.
 pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
 
 /// The records are sorted by column every this many substeps (a particle moves ~`reach`
@@ -321,6 +322,3 @@ impl SweptEngine {
         record::write_back(&self.recs, state, t);
     }
 }
-
-/// Marks "no partner" in the sweep's results.
-const NO_PARTNER: u32 = NONE;
