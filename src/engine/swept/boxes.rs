@@ -10,9 +10,11 @@
 //! the two ranges (every range covers at most half the columns, so two ranges meet in one
 //! run of columns). Entries carry that "first along y / z" flag.
 //!
-//! Boxes registered during a substep (after a collision changed a velocity) go to per-column
-//! append-only lists (`extra`); the old entries of that particle stay (visiting them again is
-//! harmless: the pair times are exact, and callers take minima).
+//! Boxes registered during a substep (after a collision changed a velocity) go to the lists
+//! of *cells*: a column cut along x into bins of about [`EXTRA_BIN_LENGTH`], each box in every
+//! cell its ranges overlap and reported in its first common one with the query's, as above.
+//! The fill's entries of such a particle stay (visiting them again is harmless: the pair
+//! times are exact, and callers take minima).
 
 use super::bucket::{BUCKETS_PER_BIN, bucket_sort};
 use crate::engine::prefetch::prefetch_line;
@@ -22,8 +24,20 @@ use crate::geometry::Vec3;
 const FIRST_Y: u32 = 1 << 31;
 /// Tag bit: this column is the first of the box's z range.
 const FIRST_Z: u32 = 1 << 30;
+/// Tag bit of a registered box's entry: this cell is the first of the box's x range.
+const FIRST_X: u32 = 1 << 29;
 /// The slot part of a tag.
-pub const SLOT_MASK: u32 = (1 << 30) - 1;
+pub const SLOT_MASK: u32 = (1 << 29) - 1;
+
+/// Length (diameters) of the x-bins that cut a column into the cells of the registered boxes.
+/// A query reads the cells its x range overlaps, not the whole column: at N = 1e5 a column
+/// holds ~18 registered boxes on average over a substep (~2x that at 5e5, in proportion to
+/// the box length), of which a query needs ~1.
+const EXTRA_BIN_LENGTH: f64 = 24.0;
+
+/// Fewest x-bins per column: a box's x range (at most a quarter of the box length plus
+/// sigma / 2) then spans at most half of them, so the first common cell is unique.
+const MIN_XBINS: usize = 8;
 
 /// x-bins per column in the query tables: a query reads one table row (a cache line) and
 /// then only the entries of the bins its window covers, contiguous, rather than binary
@@ -196,12 +210,16 @@ pub struct BoxColumns {
     /// Per column, `QUERY_BINS + 1` offsets into the column: bin k (of the box length cut
     /// into `QUERY_BINS`) holds the entries `bins[k]..bins[k + 1]` (lower x in the bin).
     bins: Vec<u32>,
-    /// The boxes registered in each column during the substep (contiguous per column, so a
-    /// query scans them without chasing pointers; capacity kept from substep to substep).
+    /// x-bins per column of the registered boxes' cells, and their number per unit length.
+    xbins: usize,
+    inv_xbin: f64,
+    /// The boxes registered in each cell (column c, x-bin k: `c * xbins + k`) during the
+    /// substep (contiguous per cell, so a query scans them without chasing pointers; capacity
+    /// kept from substep to substep).
     extra: Vec<Vec<ColumnEntry>>,
-    /// Columns whose `extra` must be cleared.
+    /// Cells whose `extra` must be cleared.
     touched: Vec<u32>,
-    /// The columns of a box being registered.
+    /// The cells of a box being registered.
     scratch: Vec<(usize, u32)>,
     /// The fill's entries before the sort, and the sort's bucket counts.
     unsorted: Vec<ColumnEntry>,
@@ -215,6 +233,25 @@ impl BoxColumns {
         self.length = length;
         self.width = length / dims as f64;
         self.inv_width = 1.0 / self.width;
+        self.xbins = ((length / EXTRA_BIN_LENGTH).round() as usize).max(MIN_XBINS);
+        self.inv_xbin = self.xbins as f64 / length;
+    }
+
+    /// Calls `f(cell, tag bits)` for every cell of the registered boxes that box `b`
+    /// overlaps.
+    #[inline(always)]
+    fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32)) {
+        let xb = self.xbins;
+        // lo_x is in [0, L) and the x range shorter than L / 2: one wrap at most.
+        let k0 = (b.lo[0] * self.inv_xbin) as usize;
+        let k1 = ((b.lo[0] + b.ext[0]) * self.inv_xbin) as usize;
+        self.for_each_column(b, |c, flags| {
+            for k in k0..=k1 {
+                let fx = if k == k0 { FIRST_X } else { 0 };
+                let k = if k >= xb { k - xb } else { k };
+                f(c * xb + k, flags | fx);
+            }
+        });
     }
 
     /// The column holding point `p` (any image).
@@ -238,7 +275,9 @@ impl BoxColumns {
             prefetch_line(&self.bins[k]);
         }
         prefetch_line(&self.start[c]);
-        if let Some(e) = self.extra[c].first() {
+        let k = (((p[0] - (p[0] / self.length).floor() * self.length) * self.inv_xbin) as usize)
+            .min(self.xbins - 1);
+        if let Some(e) = self.extra[c * self.xbins + k].first() {
             prefetch_line(e);
         }
     }
@@ -272,9 +311,9 @@ impl BoxColumns {
     /// column by lower x, and empty the extra lists.
     pub fn fill(&mut self, boxes: &[SweptBox]) {
         let nc = self.dims * self.dims;
-        if self.extra.len() != nc {
+        if self.extra.len() != nc * self.xbins {
             self.extra.clear();
-            self.extra.resize_with(nc, Vec::new);
+            self.extra.resize_with(nc * self.xbins, Vec::new);
         } else {
             for &c in &self.touched {
                 self.extra[c as usize].clear();
@@ -377,7 +416,7 @@ impl BoxColumns {
         flush(&mut batch);
     }
 
-    /// Enter slot `s`'s new box into the extra lists of its columns.
+    /// Enter slot `s`'s new box into the extra lists of its cells.
     ///
     /// `previous`: the box slot s registered earlier in this substep, if any; its entries are
     /// taken out of the extra lists first, so that a list holds at most one entry per slot
@@ -388,13 +427,13 @@ impl BoxColumns {
         let mut cols = std::mem::take(&mut self.scratch);
         if let Some(old) = previous {
             cols.clear();
-            self.for_each_column(old, |c, flags| cols.push((c, flags)));
+            self.for_each_cell(old, |c, flags| cols.push((c, flags)));
             for &(c, _) in &cols {
                 self.extra[c].retain(|e| (e.tag & SLOT_MASK) as usize != s);
             }
         }
         cols.clear();
-        self.for_each_column(b, |c, flags| cols.push((c, flags)));
+        self.for_each_cell(b, |c, flags| cols.push((c, flags)));
         for &(c, flags) in &cols {
             let list = &mut self.extra[c];
             if list.is_empty() {
@@ -420,6 +459,11 @@ impl BoxColumns {
         let hi = qlo + qext;
         let row = QUERY_BINS + 1;
         let bin_scale = QUERY_BINS as f64 / length;
+        let xb = self.xbins;
+        let (k0, k1) = (
+            (qlo * self.inv_xbin) as usize,
+            (hi * self.inv_xbin) as usize,
+        );
         self.for_each_column(q, |c, qtag| {
             let keep = |e: &ColumnEntry| {
                 first_common(e.tag, qtag)
@@ -440,7 +484,13 @@ impl BoxColumns {
             for (s, e) in runs.map(|(a, z)| (table[a] as usize, table[z] as usize)) {
                 compact_into(out, &col[s..e], keep);
             }
-            compact_into(out, &self.extra[c], keep);
+            for k in k0..=k1 {
+                let qx = if k == k0 { FIRST_X } else { 0 };
+                let k = if k >= xb { k - xb } else { k };
+                compact_into(out, &self.extra[c * xb + k], |e| {
+                    ((e.tag | qx) & FIRST_X != 0) & keep(e)
+                });
+            }
         });
     }
 }

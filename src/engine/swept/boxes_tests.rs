@@ -48,20 +48,49 @@ fn pairs_and_queries_match_brute_force() {
     }
     assert_eq!(found.len(), expected);
     assert!(expected > 200, "{expected} pairs");
-    // Queries, with half of the boxes re-registered as new boxes.
-    for (s, b) in boxes.iter_mut().enumerate().filter(|(s, _)| s % 2 == 0) {
-        let p = [0, 1, 2].map(|_| rnd() * length);
-        *b = SweptBox::new(p, [1.0, -0.5, 0.3], 0.7, length);
-        cols.register(s, None, b);
-    }
-    for i in 0..boxes.len() {
-        let mut out = Vec::new();
-        cols.query(&boxes[i], &mut out);
-        let hits: std::collections::BTreeSet<usize> = out.iter().map(|&j| j as usize).collect();
-        for j in 0..boxes.len() {
-            if j != i && overlap(&boxes[i], &boxes[j]) {
-                assert!(hits.contains(&j), "query {i} misses {j}");
-            }
+    // Queries, with half of the boxes re-registered (random velocities: some boxes span
+    // several cells, some wrap) and a third of those registered a second time (the first
+    // registration's entries must then be gone). A query lists each slot once per entry
+    // (its fill box, its latest registered box) whose box overlaps the query's: at least
+    // once per exact overlap, at most once per overlap within a generous margin.
+    let fill_boxes = boxes.clone();
+    let mut registered: Vec<Option<SweptBox>> = vec![None; boxes.len()];
+    for round in 0..2 {
+        for s in (0..boxes.len()).filter(|s| s % 2 == 0 && (round == 0 || s % 3 == 0)) {
+            let p = [0, 1, 2].map(|_| rnd() * length);
+            let v = [0, 1, 2].map(|_| 4.0 * rnd() - 2.0);
+            let b = SweptBox::new(p, v, 0.7 + 0.6 * rnd(), length);
+            cols.register(s, registered[s].as_ref(), &b);
+            registered[s] = Some(b);
         }
     }
+    let widened = |b: &SweptBox| {
+        let m = 1e-3;
+        SweptBox {
+            lo: b.lo.map(|x| x - m),
+            ext: b.ext.map(|e| e + 2.0 * m),
+        }
+    };
+    let mut multi_cell = 0;
+    for i in 0..boxes.len() {
+        let q = registered[i].unwrap_or(fill_boxes[i]);
+        let mut out = Vec::new();
+        cols.query(&q, &mut out);
+        for j in (0..boxes.len()).filter(|&j| j != i) {
+            let count = out.iter().filter(|&&k| k as usize == j).count();
+            let own = [Some(fill_boxes[j]), registered[j]];
+            let exact = own.iter().flatten().filter(|b| overlap(&q, b)).count();
+            let loose = own
+                .iter()
+                .flatten()
+                .filter(|b| overlap(&widened(&q), b))
+                .count();
+            assert!(
+                (exact..=loose).contains(&count),
+                "query {i} lists {j} {count} times, expected {exact}..={loose}"
+            );
+        }
+        multi_cell += (q.ext[0] > length / 8.0) as usize;
+    }
+    assert!(multi_cell > 20, "{multi_cell} boxes longer than a cell");
 }

@@ -156,7 +156,7 @@ impl SweptEngine {
             for s in [i, j] {
                 let r = &self.recs[s];
                 let b = SweptBox::new(axpy(r.pos, r.vel, t - r.t), r.vel, end - t, bbox.length);
-                let previous = (self.registered[s] == self.stats.substeps).then_some(self.boxes[s]);
+                let previous = (self.registered[s] == self.stats.substeps).then(|| self.boxes[s]);
                 self.registered[s] = self.stats.substeps;
                 self.boxes[s] = b;
                 self.cols.register(s, previous.as_ref(), &b);
