@@ -39,10 +39,12 @@ const EXTRA_BIN_LENGTH: f64 = 24.0;
 /// sigma / 2) then spans at most half of them, so the first common cell is unique.
 const MIN_XBINS: usize = 8;
 
-/// x-bins per column in the query tables: a query reads one table row (a cache line) and
+/// x-bins per column in the query tables: a query reads two offsets of a table row and
 /// then only the entries of the bins its window covers, contiguous, rather than binary
-/// searching the column (a chain of cache misses).
-pub(super) const QUERY_BINS: usize = 64;
+/// searching the column (a chain of cache misses). Measured (`granular bench engine --n
+/// 100000,500000 --work 1e6 --engine swept`, events phase, us per collision): 64 bins 1.74 /
+/// 2.32 at N = 1e5 / 5e5, 128 bins 1.71 / 2.15, 256 bins 1.73 / 2.19.
+pub(super) const QUERY_BINS: usize = 128;
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
 /// far below anything physical.
@@ -266,17 +268,19 @@ impl BoxColumns {
     }
 
     /// Hint the first loads of a query whose box starts at `p` (a collision a few events
-    /// ahead): the query-table row of p's column and its extra list. No effect on results.
+    /// ahead): the part of p's column's query-table row around p (a window reaches a few
+    /// bins back), and the extra list of p's cell. No effect on results.
     #[inline(always)]
     pub fn prefetch_table(&self, p: Vec3) {
         let c = self.column_at(p);
         let row = QUERY_BINS + 1;
-        for k in (c * row..(c + 1) * row).step_by(16) {
-            prefetch_line(&self.bins[k]);
+        let x = p[0] - (p[0] / self.length).floor() * self.length;
+        let bin = ((x * QUERY_BINS as f64 / self.length) as usize).min(QUERY_BINS - 1);
+        for k in [bin.saturating_sub(8), bin, (bin + 4).min(QUERY_BINS)] {
+            prefetch_line(&self.bins[c * row + k]);
         }
         prefetch_line(&self.start[c]);
-        let k = (((p[0] - (p[0] / self.length).floor() * self.length) * self.inv_xbin) as usize)
-            .min(self.xbins - 1);
+        let k = ((x * self.inv_xbin) as usize).min(self.xbins - 1);
         if let Some(e) = self.extra[c * self.xbins + k].first() {
             prefetch_line(e);
         }

@@ -4,7 +4,7 @@ use super::boxes::{ColumnEntry, QUERY_BINS};
 use crate::engine::columns::insertion_sort_by_key;
 
 /// Buckets of the fill's sort per query-table bin.
-pub(super) const BUCKETS_PER_BIN: usize = 4;
+pub(super) const BUCKETS_PER_BIN: usize = 2;
 
 /// Stable sort of one column's entries `src` by lower x (in `[0, L)`; `scale` = buckets per
 /// unit length) into `dst`: a counting pass over `QUERY_BINS * BUCKETS_PER_BIN` buckets (~1
