@@ -376,7 +376,8 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
         for &engine in &engines {
             let (threads, widths) = match engine {
                 // The free-flight engine is sequential and the synced one has no cell width.
-                EngineKind::FreeFlight | EngineKind::Swept => (&[1][..], &widths[..]),
+                EngineKind::FreeFlight => (&[1][..], &widths[..]),
+                EngineKind::Swept => (&args.threads[..], &widths[..]),
                 EngineKind::Synced => (&args.threads[..], &[None][..]),
             };
             let reaches: Vec<Option<f64>> = if engine == EngineKind::Swept && !args.reach.is_empty()

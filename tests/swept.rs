@@ -118,6 +118,38 @@ fn same_sequence_as_free_flight_engine() {
     assert!(boxes.stats.stale_events > 0 && boxes.stats.substeps > 10 * step);
 }
 
+/// N = 50000 (fills of more than `PARALLEL_MIN_ENTRIES` entries, so the sorts and the sweep
+/// run on the pool), inelastic and kicked: 2 threads give the 1-thread collision sequence and
+/// final state bit for bit.
+#[test]
+fn two_threads_give_the_one_thread_sequence() {
+    let start = gas(50_000, VelocityLaw::Uniform { half_width: 1.0 }, 5);
+    let h = 1.0 / omega_maxwell(0.02, 1.0 / 3.0);
+    let run = |threads: usize| {
+        let mut eng = SweptEngine::new(EngineConfig {
+            restitution: 0.9,
+            record_collisions: true,
+            threads,
+            ..Default::default()
+        });
+        let mut s = start.clone();
+        for step in 0..3 {
+            perturb(&mut s, step);
+            eng.advance(&mut s, h).unwrap();
+        }
+        (eng, s)
+    };
+    let ((one, s1), (two, s2)) = (run(1), run(2));
+    assert!(one.log.len() > 50_000, "{} collisions", one.log.len());
+    assert!(
+        two.stats.entries / two.stats.substeps > (1 << 16),
+        "fills too small for the threads"
+    );
+    assert_same_log("1 and 2 threads", &one.log, &two.log);
+    assert_eq!(by_id(&s1), by_id(&s2), "final states differ");
+    assert_eq!(one.stats, two.stats);
+}
+
 /// 1e6 elastic collisions: exact invariants (`common::engines`).
 #[test]
 fn elastic_invariants_over_a_million_collisions() {

@@ -16,18 +16,15 @@
 //! The fill's entries of such a particle stay (visiting them again is harmless: the pair
 //! times are exact, and callers take minima).
 
-use super::bucket::{BUCKETS_PER_BIN, bucket_sort};
+use super::bucket::{BUCKETS_PER_BIN, Columns, sort_columns};
+use super::entry::{
+    ColumnEntry, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into, first_common,
+};
 use crate::engine::prefetch::prefetch_line;
 use crate::geometry::Vec3;
 
-/// Tag bit: this column is the first of the box's y range.
-const FIRST_Y: u32 = 1 << 31;
-/// Tag bit: this column is the first of the box's z range.
-const FIRST_Z: u32 = 1 << 30;
-/// Tag bit of a registered box's entry: this cell is the first of the box's x range.
-const FIRST_X: u32 = 1 << 29;
-/// The slot part of a tag.
-pub const SLOT_MASK: u32 = (1 << 29) - 1;
+/// Fewest entries for which the fill's sorts and the sweep run on the pool's threads.
+pub const PARALLEL_MIN_ENTRIES: usize = 1 << 16;
 
 /// Length (diameters) of the x-bins that cut a column into the cells of the registered boxes.
 /// A query reads the cells its x range overlaps, not the whole column: at N = 1e5 a column
@@ -100,99 +97,6 @@ impl SweptBox {
             inv,
         )
     }
-}
-
-/// Whether `[a, a + ea]` and `[b, b + eb]` overlap on a circle of length `length` (`inv` its
-/// inverse): their centres' nearest-image distance is at most the half sum of the extents
-/// (each arc is shorter than half the circle). No branch: the filters run on streams of
-/// entries where a branch would mispredict half the time.
-#[inline(always)]
-fn arcs_overlap(a: f64, ea: f64, b: f64, eb: f64, length: f64, inv: f64) -> bool {
-    let c = (b - a) + 0.5 * (eb - ea);
-    let c = c - length * (c * inv).round_ties_even();
-    c.abs() <= 0.5 * (ea + eb)
-}
-
-/// One entry of a column: the box's lower x (in `[0, L)`), its x extent (f32, rounded up),
-/// the tag (slot and first-column flags), and its y and z ranges in f32 (widened by
-/// [`YZ_MARGIN`] on each side), so that the pair filters read the column alone.
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(C)]
-pub struct ColumnEntry {
-    pub lo_x: f64,
-    pub ext_x: f32,
-    pub tag: u32,
-    /// `[lo_y, ext_y, lo_z, ext_z]`.
-    pub yz: [f32; 4],
-}
-
-/// The widening of an entry's f32 y and z ranges, relative to the box length: far above
-/// the f32 round-off of coordinates up to a box length and a half (~1e-7 of L), so the
-/// ranges always contain the exact ones.
-const YZ_MARGIN: f64 = 1e-5;
-
-impl ColumnEntry {
-    /// The entry of slot `s`'s box (tag bits not yet set).
-    #[inline(always)]
-    fn new(s: usize, b: &SweptBox, length: f64) -> Self {
-        let m = YZ_MARGIN * length;
-        Self {
-            lo_x: b.lo[0],
-            ext_x: x_extent(b.ext[0]),
-            tag: s as u32,
-            yz: [
-                (b.lo[1] - m) as f32,
-                (b.ext[1] + 2.0 * m) as f32,
-                (b.lo[2] - m) as f32,
-                (b.ext[2] + 2.0 * m) as f32,
-            ],
-        }
-    }
-
-    /// Whether the y and z ranges of two entries overlap (periodic: `length` the box's, `inv`
-    /// its inverse), without a branch.
-    #[inline(always)]
-    fn overlaps_yz(&self, other: &Self, length: f32, inv: f32) -> bool {
-        let (a, b) = (&self.yz, &other.yz);
-        arcs_overlap_f32(a[0], a[1], b[0], b[1], length, inv)
-            & arcs_overlap_f32(a[2], a[3], b[2], b[3], length, inv)
-    }
-
-    /// Whether two entries of one column are a pair to test there: first common column, and
-    /// overlapping y and z ranges. No branch.
-    #[inline(always)]
-    fn pairs_with(&self, other: &Self, length: f32, inv: f32) -> bool {
-        first_common(self.tag, other.tag) & self.overlaps_yz(other, length, inv)
-    }
-}
-
-/// [`arcs_overlap`] in f32 (for the entries' widened ranges).
-#[inline(always)]
-fn arcs_overlap_f32(a: f32, ea: f32, b: f32, eb: f32, length: f32, inv: f32) -> bool {
-    let c = (b - a) + 0.5 * (eb - ea);
-    let c = c - length * (c * inv).round_ties_even();
-    c.abs() <= 0.5 * (ea + eb)
-}
-
-/// Whether a column is the first common one of two boxes that are both in it (their tags).
-#[inline(always)]
-fn first_common(tag_a: u32, tag_b: u32) -> bool {
-    let t = tag_a | tag_b;
-    (t & FIRST_Y != 0) & (t & FIRST_Z != 0)
-}
-
-/// Append `slot(e)` to `out` for every entry e of `entries` that `keep(e)` accepts, with no
-/// branch on the outcome (each is written, the accepted ones kept).
-#[inline(always)]
-fn compact_into(out: &mut Vec<u32>, entries: &[ColumnEntry], keep: impl Fn(&ColumnEntry) -> bool) {
-    let base = out.len();
-    out.resize(base + entries.len(), 0);
-    let mut k = base;
-    for e in entries {
-        out[k] = e.tag & SLOT_MASK;
-        k += keep(e) as usize;
-    }
-    out.truncate(k);
 }
 
 /// The columns of the swept boxes.
@@ -313,7 +217,7 @@ impl BoxColumns {
 
     /// Enter every slot's box (a counting sort by column, stable in slot order), sort each
     /// column by lower x, and empty the extra lists.
-    pub fn fill(&mut self, boxes: &[SweptBox]) {
+    pub fn fill(&mut self, boxes: &[SweptBox], pool: Option<&rayon::ThreadPool>) {
         let nc = self.dims * self.dims;
         if self.extra.len() != nc * self.xbins {
             self.extra.clear();
@@ -350,17 +254,18 @@ impl BoxColumns {
             });
         }
         self.entries.resize(sum as usize, ColumnEntry::default());
-        let row = QUERY_BINS + 1;
-        self.bins.resize(nc * row, 0);
+        self.bins.resize(nc * (QUERY_BINS + 1), 0);
         self.col_ext_max.resize(nc, 0.0);
-        let bucket_scale = (QUERY_BINS * BUCKETS_PER_BIN) as f64 / self.length;
-        let counts = &mut self.counts;
-        for c in 0..nc {
-            let (s, e) = (start[c] as usize, start[c + 1] as usize);
-            let (src, dst) = (&unsorted[s..e], &mut self.entries[s..e]);
-            let table = &mut self.bins[c * row..(c + 1) * row];
-            self.col_ext_max[c] = bucket_sort(src, dst, bucket_scale, counts, table);
-        }
+        let columns = Columns {
+            start: &start,
+            entries: &mut self.entries,
+            bins: &mut self.bins,
+            ext_max: &mut self.col_ext_max,
+        };
+        let scale = (QUERY_BINS * BUCKETS_PER_BIN) as f64 / self.length;
+        // Threads pay only for large fills (their start costs ~10 us).
+        let pool = pool.filter(|_| sum as usize >= PARALLEL_MIN_ENTRIES);
+        sort_columns(&unsorted, columns, scale, &mut self.counts, pool);
         self.unsorted = unsorted;
         self.start = start;
     }
@@ -370,10 +275,24 @@ impl BoxColumns {
         self.entries.len()
     }
 
+    /// Number of columns.
+    pub fn columns(&self) -> usize {
+        self.dims * self.dims
+    }
+
     /// Calls `f(i, j)` once for every pair of slots whose boxes overlap (within the entries'
-    /// margins), in their first common column. The pairs are listed in batches without a
-    /// branch on the filters, then handed to `f`.
-    pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
+    /// margins), in their first common column.
+    pub fn for_each_pair(&self, f: impl FnMut(usize, usize)) {
+        self.for_each_pair_in(0..self.columns(), f)
+    }
+
+    /// [`Self::for_each_pair`] for the pairs whose first common column is in `columns`. The
+    /// pairs are listed in batches without a branch on the filters, then handed to `f`.
+    pub fn for_each_pair_in(
+        &self,
+        columns: std::ops::Range<usize>,
+        mut f: impl FnMut(usize, usize),
+    ) {
         const BATCH: usize = 256;
         let length = self.length;
         let (length32, inv32) = (length as f32, (1.0 / length) as f32);
@@ -384,7 +303,7 @@ impl BoxColumns {
             }
             batch.clear();
         };
-        for c in 0..self.dims * self.dims {
+        for c in columns {
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             for (a, ea) in col.iter().enumerate() {
                 let hi = ea.lo_x + ea.ext_x as f64;
@@ -543,12 +462,6 @@ fn for_each_column(dims: usize, inv_width: f64, b: &SweptBox, mut f: impl FnMut(
             f((row + wrap(y)) as usize, fy | fz);
         }
     }
-}
-
-/// An x extent as the f32 of an entry, never smaller than the f64.
-#[inline(always)]
-fn x_extent(ext: f64) -> f32 {
-    (ext * (1.0 + 1e-6)) as f32
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ fn pairs_and_queries_match_brute_force() {
     }
     let mut cols = BoxColumns::default();
     cols.layout(8, length);
-    cols.fill(&boxes);
+    cols.fill(&boxes, None);
     // Independent of `arcs_overlap`: some periodic image of one interval meets the other.
     let meets = |a: f64, ea: f64, b: f64, eb: f64| {
         (-2..=2).any(|k| {

@@ -17,6 +17,58 @@ fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
     t < best_t || (t == best_t && p < best_p)
 }
 
+/// Pairs that touch before a substep's end, and when.
+type Hits = Vec<(u32, u32, f64)>;
+
+/// The sweep on the threads of `pool`: the columns cut into chunks, each listing its pairs'
+/// contact times before `end` (no running horizon), folded into `best` in one thread at the
+/// end. The order-free tie rule of [`earlier`] makes it the one-thread sweep bit for bit.
+/// Returns the number of pair tests.
+fn sweep_parallel(
+    cols: &super::BoxColumns,
+    recs: &[crate::engine::record::Record],
+    bbox: &PeriodicBox,
+    (now, end): (f64, f64),
+    (best_t, best_p): (&mut [f64], &mut [u32]),
+    pool: &rayon::ThreadPool,
+) -> u64 {
+    use rayon::prelude::*;
+    let nc = cols.columns();
+    let chunks = (8 * pool.current_num_threads()).min(nc);
+    let found: Vec<(Hits, u64)> = pool.install(|| {
+        (0..chunks)
+            .into_par_iter()
+            .map(|k| {
+                let (mut hits, mut tests) = (Vec::new(), 0u64);
+                cols.for_each_pair_in(k * nc / chunks..(k + 1) * nc / chunks, |i, j| {
+                    tests += 1;
+                    let (a, b) = (&recs[i], &recs[j]);
+                    if let Some(tc) =
+                        pair_time(bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, end)
+                    {
+                        hits.push((i as u32, j as u32, tc.max(now)));
+                    }
+                });
+                (hits, tests)
+            })
+            .collect()
+    });
+    let mut tests = 0;
+    for (hits, count) in found {
+        tests += count;
+        for (i, j, tc) in hits {
+            let (iu, ju) = (i as usize, j as usize);
+            if earlier(tc, j, best_t[iu], best_p[iu]) {
+                (best_t[iu], best_p[iu]) = (tc, j);
+            }
+            if earlier(tc, i, best_t[ju], best_p[ju]) {
+                (best_t[ju], best_p[ju]) = (tc, i);
+            }
+        }
+    }
+    tests
+}
+
 impl SweptEngine {
     /// Every slot's earliest collision before `end`, from one pass over the column pairs;
     /// then the schedule of those events (sorted once).
@@ -29,20 +81,29 @@ impl SweptEngine {
         let recs = &self.recs;
         let (best_t, best_p) = (&mut self.best_t, &mut self.best_p);
         let mut tests = 0u64;
-        self.cols.for_each_pair(|i, j| {
-            tests += 1;
-            let (a, b) = (&recs[i], &recs[j]);
-            let horizon = best_t[i].max(best_t[j]);
-            if let Some(tc) = pair_time(&bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, horizon) {
-                let tc = tc.max(now);
-                if earlier(tc, j as u32, best_t[i], best_p[i]) {
-                    (best_t[i], best_p[i]) = (tc, j as u32);
+        let pool = (self.cols.len() >= super::boxes::PARALLEL_MIN_ENTRIES)
+            .then_some(self.pool.as_ref())
+            .flatten();
+        if let Some(pool) = pool {
+            tests = sweep_parallel(&self.cols, recs, &bbox, (now, end), (best_t, best_p), pool);
+        } else {
+            self.cols.for_each_pair(|i, j| {
+                tests += 1;
+                let (a, b) = (&recs[i], &recs[j]);
+                let horizon = best_t[i].max(best_t[j]);
+                if let Some(tc) =
+                    pair_time(&bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, horizon)
+                {
+                    let tc = tc.max(now);
+                    if earlier(tc, j as u32, best_t[i], best_p[i]) {
+                        (best_t[i], best_p[i]) = (tc, j as u32);
+                    }
+                    if earlier(tc, i as u32, best_t[j], best_p[j]) {
+                        (best_t[j], best_p[j]) = (tc, i as u32);
+                    }
                 }
-                if earlier(tc, i as u32, best_t[j], best_p[j]) {
-                    (best_t[j], best_p[j]) = (tc, i as u32);
-                }
-            }
-        });
+            });
+        }
         self.stats.pair_tests += tests;
         self.heap.clear();
         let events = &mut self.schedule;

@@ -26,6 +26,11 @@
 //! The records are sorted by column every `SORT_EVERY` substeps and written back in that
 //! order; the caller may change any velocity between calls.
 //!
+//! With `config.threads` > 1 the fill's per-column sorts and the sweep run on a thread pool
+//! (chunks of columns; the sweep's contact times are folded in one thread), for fills of at
+//! least [`boxes::PARALLEL_MIN_ENTRIES`] entries; the results are the one-thread ones bit for
+//! bit.
+//!
 //! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept,free-flight`, the
 //! 2-core development machine, one thread): 4.4 us per collision at N = 1e5 and 5.9 at 5e5
 //! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
@@ -34,6 +39,7 @@
 
 mod boxes;
 mod bucket;
+mod entry;
 mod events;
 
 use std::collections::BinaryHeap;
@@ -120,10 +126,18 @@ pub struct SweptEngine {
     fallback: Option<Engine>,
     /// Substeps since the records were last sorted.
     unsorted_substeps: usize,
+    /// The sweep's threads (`config.threads` > 1).
+    pool: Option<rayon::ThreadPool>,
 }
 
 impl SweptEngine {
     pub fn new(config: EngineConfig) -> Self {
+        let pool = (config.threads > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(config.threads)
+                .build()
+                .expect("rayon thread pool")
+        });
         Self {
             config,
             reach: DEFAULT_REACH,
@@ -145,6 +159,7 @@ impl SweptEngine {
             sorted: Vec::new(),
             fallback: None,
             unsorted_substeps: 0,
+            pool,
         }
     }
 
@@ -164,6 +179,10 @@ impl SweptEngine {
             });
         }
         checked_sum_speed2(state)?;
+        assert!(
+            n <= entry::SLOT_MASK as usize + 1,
+            "the swept engine's entries hold slots below 2^29"
+        );
         self.stats.calls += 1;
         // Columns narrower than asked for in small boxes (any width is exact; a box must only
         // span at most half of them), down to sigma.
@@ -295,7 +314,7 @@ impl SweptEngine {
                 .iter()
                 .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
         );
-        self.cols.fill(&self.boxes);
+        self.cols.fill(&self.boxes, self.pool.as_ref());
         if self.registered.len() != n {
             self.registered.clear();
             self.registered.resize(n, u64::MAX);
