@@ -18,7 +18,8 @@
 
 use super::bucket::{BUCKETS_PER_BIN, Columns, sort_columns};
 use super::entry::{
-    ColumnEntry, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into, first_common,
+    ColumnEntry, EntryBase, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into,
+    first_common,
 };
 use crate::engine::prefetch::prefetch_line;
 use crate::geometry::Vec3;
@@ -126,7 +127,7 @@ pub struct BoxColumns {
     /// Cells whose `extra` must be cleared.
     touched: Vec<u32>,
     /// The cells of a box being registered.
-    scratch: Vec<(usize, u32)>,
+    scratch: Vec<(usize, u32, [f64; 2])>,
     /// The fill's entries before the sort, and the sort's bucket counts.
     unsorted: Vec<ColumnEntry>,
     counts: Vec<u32>,
@@ -143,19 +144,19 @@ impl BoxColumns {
         self.inv_xbin = self.xbins as f64 / length;
     }
 
-    /// Calls `f(cell, tag bits)` for every cell of the registered boxes that box `b`
-    /// overlaps.
+    /// Calls `f(cell, tag bits, column corner)` for every cell of the registered boxes that
+    /// box `b` overlaps.
     #[inline(always)]
-    fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32)) {
+    fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32, [f64; 2])) {
         let xb = self.xbins;
         // lo_x is in [0, L) and the x range shorter than L / 2: one wrap at most.
         let k0 = (b.lo[0] * self.inv_xbin) as usize;
         let k1 = ((b.lo[0] + b.ext[0]) * self.inv_xbin) as usize;
-        self.for_each_column(b, |c, flags| {
+        self.for_each_column(b, |c, flags, corner| {
             for k in k0..=k1 {
                 let fx = if k == k0 { FIRST_X } else { 0 };
                 let k = if k >= xb { k - xb } else { k };
-                f(c * xb + k, flags | fx);
+                f(c * xb + k, flags | fx, corner);
             }
         });
     }
@@ -209,10 +210,10 @@ impl BoxColumns {
         }
     }
 
-    /// Calls `f(column, tag bits)` for every column a box's y and z ranges overlap.
+    /// Calls `f(column, tag bits, corner)` for every column a box's y and z ranges overlap.
     #[inline(always)]
-    fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32)) {
-        for_each_column(self.dims, self.inv_width, b, f)
+    fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32, [f64; 2])) {
+        for_each_column(self.dims, self.width, b, f)
     }
 
     /// Enter every slot's box (a counting sort by column, stable in slot order), sort each
@@ -232,7 +233,7 @@ impl BoxColumns {
         start.clear();
         start.resize(nc + 1, 0);
         for b in boxes {
-            self.for_each_column(b, |c, _| start[c] += 1);
+            self.for_each_column(b, |c, _, _| start[c] += 1);
         }
         let mut sum = 0;
         for x in start.iter_mut() {
@@ -244,13 +245,10 @@ impl BoxColumns {
         let mut unsorted = std::mem::take(&mut self.unsorted);
         unsorted.resize(sum as usize, ColumnEntry::default());
         for (s, b) in boxes.iter().enumerate().rev() {
-            let entry = ColumnEntry::new(s, b, self.length);
-            for_each_column(self.dims, self.inv_width, b, |c, flags| {
+            let entry = EntryBase::new(s, b, self.length);
+            for_each_column(self.dims, self.width, b, |c, flags, corner| {
                 start[c] -= 1;
-                unsorted[start[c] as usize] = ColumnEntry {
-                    tag: entry.tag | flags,
-                    ..entry
-                };
+                unsorted[start[c] as usize] = entry.at(flags, corner);
             });
         }
         self.entries.resize(sum as usize, ColumnEntry::default());
@@ -295,7 +293,6 @@ impl BoxColumns {
     ) {
         const BATCH: usize = 256;
         let length = self.length;
-        let (length32, inv32) = (length as f32, (1.0 / length) as f32);
         let mut batch: Vec<(u32, u32)> = Vec::with_capacity(2 * BATCH);
         let mut flush = |batch: &mut Vec<(u32, u32)>| {
             for &(i, j) in batch.iter() {
@@ -314,7 +311,7 @@ impl BoxColumns {
                     let k = batch.len();
                     batch.push((si, eb.tag & SLOT_MASK));
                     // Keep it only if it passes (a truncation, not a branch on the filter).
-                    batch.truncate(k + ea.pairs_with(eb, length32, inv32) as usize);
+                    batch.truncate(k + ea.pairs_with(eb) as usize);
                 };
                 for eb in &col[a + 1..] {
                     if eb.lo_x > hi {
@@ -346,26 +343,23 @@ impl BoxColumns {
     /// (without this, a cluster colliding many times in one substep, as in an inelastic
     /// collapse, would grow its lists, and every query, without bound).
     pub fn register(&mut self, s: usize, previous: Option<&SweptBox>, b: &SweptBox) {
-        let entry = ColumnEntry::new(s, b, self.length);
+        let entry = EntryBase::new(s, b, self.length);
         let mut cols = std::mem::take(&mut self.scratch);
         if let Some(old) = previous {
             cols.clear();
-            self.for_each_cell(old, |c, flags| cols.push((c, flags)));
-            for &(c, _) in &cols {
+            self.for_each_cell(old, |c, flags, corner| cols.push((c, flags, corner)));
+            for &(c, _, _) in &cols {
                 self.extra[c].retain(|e| (e.tag & SLOT_MASK) as usize != s);
             }
         }
         cols.clear();
-        self.for_each_cell(b, |c, flags| cols.push((c, flags)));
-        for &(c, flags) in &cols {
+        self.for_each_cell(b, |c, flags, corner| cols.push((c, flags, corner)));
+        for &(c, flags, corner) in &cols {
             let list = &mut self.extra[c];
             if list.is_empty() {
                 self.touched.push(c as u32);
             }
-            list.push(ColumnEntry {
-                tag: entry.tag | flags,
-                ..entry
-            });
+            list.push(entry.at(flags, corner));
         }
         self.scratch = cols;
     }
@@ -376,8 +370,8 @@ impl BoxColumns {
     #[inline(always)]
     pub fn query(&self, q: &SweptBox, out: &mut Vec<u32>) {
         let length = self.length;
-        let (inv, length32, inv32) = (1.0 / length, length as f32, (1.0 / length) as f32);
-        let qe = ColumnEntry::new(0, q, length);
+        let inv = 1.0 / length;
+        let qbase = EntryBase::new(0, q, length);
         let (qlo, qext) = (q.lo[0], q.ext[0]);
         let hi = qlo + qext;
         let row = QUERY_BINS + 1;
@@ -387,11 +381,12 @@ impl BoxColumns {
             (qlo * self.inv_xbin) as usize,
             (hi * self.inv_xbin) as usize,
         );
-        self.for_each_column(q, |c, qtag| {
+        self.for_each_column(q, |c, qtag, corner| {
+            let qe = qbase.at(0, corner);
             let keep = |e: &ColumnEntry| {
                 first_common(e.tag, qtag)
                     & arcs_overlap(qlo, qext, e.lo_x, e.ext_x as f64, length, inv)
-                    & qe.overlaps_yz(e, length32, inv32)
+                    & qe.overlaps_yz(e)
             };
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             let table = &self.bins[c * row..(c + 1) * row];
@@ -432,11 +427,12 @@ fn bin_runs(k0: i64, k1: i64) -> [(usize, usize); 2] {
     }
 }
 
-/// Calls `f(column, tag bits)` for every column of `dims^2` (side `1 / inv_width`) that a
-/// box's y and z ranges overlap.
+/// Calls `f(column, tag bits, corner)` for every column of `dims^2` (side `width`) that a
+/// box's y and z ranges overlap; `corner` is the column's lowest (y, z) in the box's frame.
 #[inline(always)]
-fn for_each_column(dims: usize, inv_width: f64, b: &SweptBox, mut f: impl FnMut(usize, u32)) {
+fn for_each_column(dims: usize, width: f64, b: &SweptBox, mut f: impl FnMut(usize, u32, [f64; 2])) {
     let d = dims as i64;
+    let inv_width = 1.0 / width;
     let range = |a: usize| {
         let k0 = (b.lo[a] * inv_width).floor() as i64;
         let k1 = ((b.lo[a] + b.ext[a]) * inv_width).floor() as i64;
@@ -459,7 +455,11 @@ fn for_each_column(dims: usize, inv_width: f64, b: &SweptBox, mut f: impl FnMut(
         let fz = if z == z0 { FIRST_Z } else { 0 };
         for y in y0..=y1 {
             let fy = if y == y0 { FIRST_Y } else { 0 };
-            f((row + wrap(y)) as usize, fy | fz);
+            f(
+                (row + wrap(y)) as usize,
+                fy | fz,
+                [y as f64 * width, z as f64 * width],
+            );
         }
     }
 }

@@ -25,63 +25,86 @@ pub(super) fn arcs_overlap(a: f64, ea: f64, b: f64, eb: f64, length: f64, inv: f
 
 /// One entry of a column: the box's lower x (in `[0, L)`), its x extent (f32, rounded up),
 /// the tag (slot and first-column flags), and its y and z ranges in f32 (widened by
-/// [`YZ_MARGIN`] on each side), so that the pair filters read the column alone.
+/// [`YZ_MARGIN`] on each side) relative to the column's corner, so that the pair filters
+/// read the column alone and compare plain intervals: every box of a column lies within
+/// `L - width` of its corner (a box spans at most half the columns), so two of them overlap
+/// periodically iff their relative ranges overlap.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 pub struct ColumnEntry {
     pub lo_x: f64,
     pub ext_x: f32,
     pub tag: u32,
-    /// `[lo_y, ext_y, lo_z, ext_z]`.
+    /// `[lo_y, lo_z, hi_y, hi_z]`, relative to the column's corner.
     pub yz: [f32; 4],
 }
 
-/// The widening of an entry's f32 y and z ranges, relative to the box length: far above
-/// the f32 round-off of coordinates up to a box length and a half (~1e-7 of L), so the
-/// ranges always contain the exact ones.
-const YZ_MARGIN: f64 = 1e-5;
+/// A box's entry before its column is known: its y and z ranges in f64, widened.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct EntryBase {
+    lo_x: f64,
+    ext_x: f32,
+    slot: u32,
+    /// `[lo_y, lo_z, hi_y, hi_z]` in the box's frame.
+    yz: [f64; 4],
+}
 
-impl ColumnEntry {
-    /// The entry of slot `s`'s box (tag bits not yet set).
+impl EntryBase {
+    /// The entry base of slot `s`'s box.
     #[inline(always)]
     pub(super) fn new(s: usize, b: &SweptBox, length: f64) -> Self {
         let m = YZ_MARGIN * length;
         Self {
             lo_x: b.lo[0],
             ext_x: x_extent(b.ext[0]),
-            tag: s as u32,
+            slot: s as u32,
             yz: [
-                (b.lo[1] - m) as f32,
-                (b.ext[1] + 2.0 * m) as f32,
-                (b.lo[2] - m) as f32,
-                (b.ext[2] + 2.0 * m) as f32,
+                b.lo[1] - m,
+                b.lo[2] - m,
+                b.lo[1] + b.ext[1] + m,
+                b.lo[2] + b.ext[2] + m,
             ],
         }
     }
 
-    /// Whether the y and z ranges of two entries overlap (periodic: `length` the box's, `inv`
-    /// its inverse), without a branch.
+    /// The entry in the column whose corner is at `corner` (y, z; in the box's frame) with
+    /// the tag bits `flags`.
     #[inline(always)]
-    pub(super) fn overlaps_yz(&self, other: &Self, length: f32, inv: f32) -> bool {
+    pub(super) fn at(&self, flags: u32, corner: [f64; 2]) -> ColumnEntry {
+        let [cy, cz] = corner;
+        ColumnEntry {
+            lo_x: self.lo_x,
+            ext_x: self.ext_x,
+            tag: self.slot | flags,
+            yz: [
+                (self.yz[0] - cy) as f32,
+                (self.yz[1] - cz) as f32,
+                (self.yz[2] - cy) as f32,
+                (self.yz[3] - cz) as f32,
+            ],
+        }
+    }
+}
+
+/// The widening of an entry's f32 y and z ranges, relative to the box length: far above
+/// the f32 round-off of coordinates up to a box length (~1e-7 of L), so the ranges always
+/// contain the exact ones.
+const YZ_MARGIN: f64 = 1e-5;
+
+impl ColumnEntry {
+    /// Whether the y and z ranges of two entries of one column overlap, without a branch.
+    #[inline(always)]
+    pub(super) fn overlaps_yz(&self, other: &Self) -> bool {
         let (a, b) = (&self.yz, &other.yz);
-        arcs_overlap_f32(a[0], a[1], b[0], b[1], length, inv)
-            & arcs_overlap_f32(a[2], a[3], b[2], b[3], length, inv)
+        (a[0] <= b[2]) & (a[1] <= b[3]) & (b[0] <= a[2]) & (b[1] <= a[3])
     }
 
     /// Whether two entries of one column are a pair to test there: first common column, and
     /// overlapping y and z ranges. No branch.
     #[inline(always)]
-    pub(super) fn pairs_with(&self, other: &Self, length: f32, inv: f32) -> bool {
-        first_common(self.tag, other.tag) & self.overlaps_yz(other, length, inv)
+    pub(super) fn pairs_with(&self, other: &Self) -> bool {
+        first_common(self.tag, other.tag) & self.overlaps_yz(other)
     }
-}
-
-/// [`arcs_overlap`] in f32 (for the entries' widened ranges).
-#[inline(always)]
-fn arcs_overlap_f32(a: f32, ea: f32, b: f32, eb: f32, length: f32, inv: f32) -> bool {
-    let c = (b - a) + 0.5 * (eb - ea);
-    let c = c - length * (c * inv).round_ties_even();
-    c.abs() <= 0.5 * (ea + eb)
 }
 
 /// Whether a column is the first common one of two boxes that are both in it (their tags).
