@@ -182,10 +182,25 @@ impl SweptEngine {
             let t = ev.time;
             if self.recs[j].count != ev.partner_count {
                 self.stats.stale_events += 1;
-                self.predict(&bbox, i, t, end);
+                // A box from now on: it holds i's sphere for the rest of the substep.
+                let r = &self.recs[i];
+                let q = SweptBox::new(axpy(r.pos, r.vel, t - r.t), r.vel, end - t, bbox.length);
+                self.predict(&bbox, i, &q, t, end);
                 continue;
             }
+            // The boxes the two registered after earlier collisions in this substep (a slot
+            // that collided is at its collision point at its local time: the box is rebuilt
+            // from the same numbers, bit for bit).
+            let previous = [i, j].map(|s| {
+                let r = &self.recs[s];
+                (r.count != 0).then(|| SweptBox::new(r.pos, r.vel, end - r.t, bbox.length))
+            });
             state.energy_dissipated += collide_records(&mut self.recs, i, j, t, &bbox, e);
+            for s in [i, j] {
+                if self.recs[s].count == 1 {
+                    self.collided.push(s as u32);
+                }
+            }
             state.collisions += 1;
             collisions += 1;
             self.stats.collisions += 1;
@@ -214,27 +229,24 @@ impl SweptEngine {
                 self.schedule.clear();
                 return Ok(t);
             }
-            for s in [i, j] {
+            let mut boxes = [SweptBox::default(); 2];
+            for (k, s) in [i, j].into_iter().enumerate() {
                 let r = &self.recs[s];
-                let b = SweptBox::new(axpy(r.pos, r.vel, t - r.t), r.vel, end - t, bbox.length);
-                let previous = (self.registered[s] == self.stats.substeps).then(|| self.boxes[s]);
-                self.registered[s] = self.stats.substeps;
-                self.boxes[s] = b;
-                self.cols.register(s, previous.as_ref(), &b);
+                boxes[k] = SweptBox::new(r.pos, r.vel, end - r.t, bbox.length);
+                self.cols.register(s, previous[k].as_ref(), &boxes[k]);
             }
-            self.predict(&bbox, i, t, end);
-            self.predict(&bbox, j, t, end);
+            self.predict(&bbox, i, &boxes[0], t, end);
+            self.predict(&bbox, j, &boxes[1], t, end);
         }
         Ok(end)
     }
 
-    /// Find slot i's earliest collision from `now` to `end` (its present box's candidates)
-    /// and push it.
-    fn predict(&mut self, bbox: &PeriodicBox, i: usize, now: f64, end: f64) {
-        let q = self.boxes[i];
+    /// Find slot i's earliest collision from `now` to `end` (the candidates of `q`, a box
+    /// holding its sphere until `end`) and push it.
+    fn predict(&mut self, bbox: &PeriodicBox, i: usize, q: &SweptBox, now: f64, end: f64) {
         let cands = &mut self.cands;
         cands.clear();
-        self.cols.query(&q, cands);
+        self.cols.query(q, cands);
         cands.retain(|&k| k as usize != i);
         let recs = &self.recs;
         // Hint every candidate's record first: their misses then overlap.

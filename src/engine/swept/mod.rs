@@ -106,11 +106,11 @@ pub struct SweptEngine {
     /// Every collision (time, ids) when `config.record_collisions`.
     pub log: Vec<CollisionRecord>,
     recs: Vec<Record>,
-    /// Each slot's latest registered box.
+    /// Each slot's box in the substep's fill.
     boxes: Vec<SweptBox>,
-    /// The substep (`stats.substeps`) in which each slot last registered a box after a
-    /// collision.
-    registered: Vec<u64>,
+    /// The slots that collided in the substep: their collision counters, which tell whether
+    /// a slot registered a box in the substep, are reset at the next one.
+    collided: Vec<u32>,
     cols: BoxColumns,
     best_t: Vec<f64>,
     best_p: Vec<u32>,
@@ -147,7 +147,7 @@ impl SweptEngine {
             log: Vec::new(),
             recs: Vec::new(),
             boxes: Vec::new(),
-            registered: Vec::new(),
+            collided: Vec::new(),
             cols: BoxColumns::default(),
             best_t: Vec::new(),
             best_p: Vec::new(),
@@ -232,6 +232,7 @@ impl SweptEngine {
     /// The records, all at the state's time (in the state's order; each substep sorts them).
     fn setup(&mut self, state: &State) {
         let n = state.len();
+        self.collided.clear();
         self.recs.clear();
         reserve_huge(&mut self.recs, n);
         let t = state.time;
@@ -281,6 +282,11 @@ impl SweptEngine {
     fn substep(&mut self, state: &mut State, now: f64, t_final: f64) -> Result<f64, EngineError> {
         let t0 = Instant::now();
         let (n, length) = (state.len(), state.bbox.length);
+        // A new substep: no slot has collided in it (the events' counts start afresh).
+        for &s in &self.collided {
+            self.recs[s as usize].count = 0;
+        }
+        self.collided.clear();
         let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
         for r in &self.recs {
             let v = r.vel;
@@ -315,10 +321,6 @@ impl SweptEngine {
                 .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
         );
         self.cols.fill(&self.boxes, self.pool.as_ref());
-        if self.registered.len() != n {
-            self.registered.clear();
-            self.registered.resize(n, u64::MAX);
-        }
         self.stats.entries += self.cols.len() as u64;
 
         let t2 = Instant::now();
