@@ -213,7 +213,7 @@ impl BoxColumns {
     /// Calls `f(column, tag bits, corner)` for every column a box's y and z ranges overlap.
     #[inline(always)]
     fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32, [f64; 2])) {
-        for_each_column(self.dims, self.width, b, f)
+        for_each_column(self.dims, (self.width, self.inv_width), b, f)
     }
 
     /// Enter every slot's box (a counting sort by column, stable in slot order), sort each
@@ -246,10 +246,15 @@ impl BoxColumns {
         unsorted.resize(sum as usize, ColumnEntry::default());
         for (s, b) in boxes.iter().enumerate().rev() {
             let entry = EntryBase::new(s, b, self.length);
-            for_each_column(self.dims, self.width, b, |c, flags, corner| {
-                start[c] -= 1;
-                unsorted[start[c] as usize] = entry.at(flags, corner);
-            });
+            for_each_column(
+                self.dims,
+                (self.width, self.inv_width),
+                b,
+                |c, flags, corner| {
+                    start[c] -= 1;
+                    unsorted[start[c] as usize] = entry.at(flags, corner);
+                },
+            );
         }
         self.entries.resize(sum as usize, ColumnEntry::default());
         self.bins.resize(nc * (QUERY_BINS + 1), 0);
@@ -427,12 +432,17 @@ fn bin_runs(k0: i64, k1: i64) -> [(usize, usize); 2] {
     }
 }
 
-/// Calls `f(column, tag bits, corner)` for every column of `dims^2` (side `width`) that a
+/// Calls `f(column, tag bits, corner)` for every column of `dims^2` (side `width`, whose
+/// inverse is `inv_width`) that a
 /// box's y and z ranges overlap; `corner` is the column's lowest (y, z) in the box's frame.
 #[inline(always)]
-fn for_each_column(dims: usize, width: f64, b: &SweptBox, mut f: impl FnMut(usize, u32, [f64; 2])) {
+fn for_each_column(
+    dims: usize,
+    (width, inv_width): (f64, f64),
+    b: &SweptBox,
+    mut f: impl FnMut(usize, u32, [f64; 2]),
+) {
     let d = dims as i64;
-    let inv_width = 1.0 / width;
     let range = |a: usize| {
         let k0 = (b.lo[a] * inv_width).floor() as i64;
         let k1 = ((b.lo[a] + b.ext[a]) * inv_width).floor() as i64;

@@ -31,11 +31,12 @@
 //! least [`boxes::PARALLEL_MIN_ENTRIES`] entries; the results are the one-thread ones bit for
 //! bit.
 //!
-//! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept,free-flight`, the
-//! 2-core development machine, one thread): 4.4 us per collision at N = 1e5 and 5.9 at 5e5
+//! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core
+//! development machine, one thread): 3.95 us per collision at N = 1e5 and 4.56 at 5e5
 //! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
-//! splits a collision into the fill (~1.2 us: boxes, entries, sorts), the sweep (~1.3) and
-//! the events (~1.9: two re-predictions, two registrations).
+//! splits a collision into the fill (~1.3 us: boxes, entries, sorts), the sweep (~1.15) and
+//! the events (~1.45: two re-predictions, two registrations). Two threads (`--threads 2`):
+//! 3.95 and 3.93.
 
 mod boxes;
 mod bucket;
@@ -58,12 +59,15 @@ pub use boxes::SweptBox;
 /// Longer substeps mean fewer sweeps per collision but longer boxes (more candidates each,
 /// and more re-registered boxes to search). Measured at N = 1e5 with columns of 6 (`granular
 /// bench engine --engine swept --reach ...`, us per collision, when the defaults were chosen,
-/// before the later event and fill changes): 1.5: 5.6, 2: 5.4, 3: 5.9.
+/// before the later event and fill changes): 1.5: 5.6, 2: 5.4, 3: 5.9; again at commit
+/// "collision counters reset at each substep" (`--work 1e6`): 1.5: 4.18, 2: 3.92, 2.5: 3.94,
+/// 3: 4.04.
 pub const DEFAULT_REACH: f64 = 2.0;
 
 /// Default column side (diameters). Any side is exact; wide columns mean fewer entries per box
 /// (each box enters every column it overlaps) and longer sorted lists. Measured at N = 1e5,
-/// reach 2 (`--cell-width ...`, same build): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5.
+/// reach 2 (`--cell-width ...`, same build): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5;
+/// again with the reach scan's second build: 5: 4.01, 6: 3.92, 8: 3.99.
 pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
 
 /// The records are sorted by column every this many substeps (a particle moves ~`reach`
