@@ -128,6 +128,8 @@ pub struct BoxColumns {
     touched: Vec<u32>,
     /// The cells of a box being registered.
     scratch: Vec<(usize, u32, [f64; 2])>,
+    /// The fill's column spans of the boxes ([`column_span`]).
+    spans: Vec<[i32; 4]>,
     /// The fill's entries before the sort, and the sort's bucket counts.
     unsorted: Vec<ColumnEntry>,
     counts: Vec<u32>,
@@ -232,8 +234,12 @@ impl BoxColumns {
         let mut start = std::mem::take(&mut self.start);
         start.clear();
         start.resize(nc + 1, 0);
-        for b in boxes {
-            self.for_each_column(b, |c, _, _| start[c] += 1);
+        // The columns of each box, found once for both passes.
+        let mut spans = std::mem::take(&mut self.spans);
+        spans.clear();
+        spans.extend(boxes.iter().map(|b| column_span(self.inv_width, b)));
+        for &span in &spans {
+            for_each_column_of(self.dims, self.width, span, |c, _, _| start[c] += 1);
         }
         let mut sum = 0;
         for x in start.iter_mut() {
@@ -246,15 +252,10 @@ impl BoxColumns {
         unsorted.resize(sum as usize, ColumnEntry::default());
         for (s, b) in boxes.iter().enumerate().rev() {
             let entry = EntryBase::new(s, b, self.length);
-            for_each_column(
-                self.dims,
-                (self.width, self.inv_width),
-                b,
-                |c, flags, corner| {
-                    start[c] -= 1;
-                    unsorted[start[c] as usize] = entry.at(flags, corner);
-                },
-            );
+            for_each_column_of(self.dims, self.width, spans[s], |c, flags, corner| {
+                start[c] -= 1;
+                unsorted[start[c] as usize] = entry.at(flags, corner);
+            });
         }
         self.entries.resize(sum as usize, ColumnEntry::default());
         self.bins.resize(nc * (QUERY_BINS + 1), 0);
@@ -271,6 +272,7 @@ impl BoxColumns {
         sort_columns(&unsorted, columns, scale, &mut self.counts, pool);
         self.unsorted = unsorted;
         self.start = start;
+        self.spans = spans;
     }
 
     /// Entries in the sorted lists (the fill's work).
@@ -432,25 +434,44 @@ fn bin_runs(k0: i64, k1: i64) -> [(usize, usize); 2] {
     }
 }
 
+/// The columns (unwrapped y and z indices, first and last) that a box's y and z ranges
+/// overlap, with columns of side `1 / inv_width`.
+#[inline(always)]
+fn column_span(inv_width: f64, b: &SweptBox) -> [i32; 4] {
+    let k = |x: f64| (x * inv_width).floor() as i32;
+    [
+        k(b.lo[1]),
+        k(b.lo[1] + b.ext[1]),
+        k(b.lo[2]),
+        k(b.lo[2] + b.ext[2]),
+    ]
+}
+
 /// Calls `f(column, tag bits, corner)` for every column of `dims^2` (side `width`, whose
-/// inverse is `inv_width`) that a
-/// box's y and z ranges overlap; `corner` is the column's lowest (y, z) in the box's frame.
+/// inverse is `inv_width`) that a box's y and z ranges overlap; `corner` is the column's
+/// lowest (y, z) in the box's frame.
 #[inline(always)]
 fn for_each_column(
     dims: usize,
     (width, inv_width): (f64, f64),
     b: &SweptBox,
+    f: impl FnMut(usize, u32, [f64; 2]),
+) {
+    for_each_column_of(dims, width, column_span(inv_width, b), f)
+}
+
+/// [`for_each_column`] from a box's [`column_span`].
+#[inline(always)]
+fn for_each_column_of(
+    dims: usize,
+    width: f64,
+    [y0, y1, z0, z1]: [i32; 4],
     mut f: impl FnMut(usize, u32, [f64; 2]),
 ) {
-    let d = dims as i64;
-    let range = |a: usize| {
-        let k0 = (b.lo[a] * inv_width).floor() as i64;
-        let k1 = ((b.lo[a] + b.ext[a]) * inv_width).floor() as i64;
-        (k0, k1)
-    };
+    let d = dims as i32;
     // A box starts within a box length below 0 and ends within two above: the wrapped index
     // is one comparison away.
-    let wrap = |k: i64| {
+    let wrap = |k: i32| {
         if k < 0 {
             k + d
         } else if k >= d {
@@ -459,7 +480,6 @@ fn for_each_column(
             k
         }
     };
-    let ((y0, y1), (z0, z1)) = (range(1), range(2));
     for z in z0..=z1 {
         let row = wrap(z) * d;
         let fz = if z == z0 { FIRST_Z } else { 0 };
