@@ -18,7 +18,7 @@ pub const ESCAPE: u32 = u32::MAX - 1;
 /// A predicted event, owned by one slot. It is valid while the owner's counter (and, for a
 /// collision, the partner's) still equals the value recorded at prediction; a counter moves
 /// whenever that slot's velocity changes.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Event {
     /// Absolute time of the event.
     pub time: f64,

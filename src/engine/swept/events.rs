@@ -69,6 +69,46 @@ fn sweep_parallel(
     tests
 }
 
+/// Sort events whose times lie in `[now, end]` ascending in their order (the latest time
+/// first): a counting pass over ~one time bucket per event, a scatter, and an insertion sort
+/// that finds them nearly in place. Events are totally ordered, so this is the order of any
+/// sort.
+fn sort_by_time(
+    events: &mut Vec<Event>,
+    counts: &mut Vec<u32>,
+    scratch: &mut Vec<Event>,
+    (now, end): (f64, f64),
+) {
+    let nb = events.len().max(1);
+    let scale = nb as f64 / (end - now).max(f64::MIN_POSITIVE);
+    let bucket = |e: &Event| (((end - e.time) * scale) as usize).min(nb - 1);
+    counts.clear();
+    counts.resize(nb + 1, 0);
+    for e in events.iter() {
+        counts[bucket(e) + 1] += 1;
+    }
+    for k in 1..=nb {
+        counts[k] += counts[k - 1];
+    }
+    scratch.clear();
+    scratch.resize(events.len(), Event::default());
+    for e in events.iter() {
+        let k = &mut counts[bucket(e)];
+        scratch[*k as usize] = *e;
+        *k += 1;
+    }
+    for i in 1..scratch.len() {
+        let item = scratch[i];
+        let mut j = i;
+        while j > 0 && scratch[j - 1] > item {
+            scratch[j] = scratch[j - 1];
+            j -= 1;
+        }
+        scratch[j] = item;
+    }
+    std::mem::swap(events, scratch);
+}
+
 impl SweptEngine {
     /// Every slot's earliest collision before `end`, from one pass over the column pairs;
     /// then the schedule of those events (sorted once).
@@ -121,7 +161,12 @@ impl SweptEngine {
             }
         }
         // In heap order: the earliest (the greatest) last.
-        events.sort_unstable();
+        sort_by_time(
+            events,
+            &mut self.counts,
+            &mut self.sorted_events,
+            (now, end),
+        );
     }
 
     /// Pop and execute events until `end`, or until a collision leaves a box longer than

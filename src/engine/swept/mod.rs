@@ -122,6 +122,9 @@ pub struct SweptEngine {
     /// predicted after it.
     schedule: Vec<Event>,
     heap: BinaryHeap<Event>,
+    /// The schedule's sort: bucket counts and the sorted copy.
+    counts: Vec<u32>,
+    sorted_events: Vec<Event>,
     cands: Vec<u32>,
     /// For the sort of the records: each one's column, the columns' starts, the sorted copy.
     order: Vec<u32>,
@@ -156,6 +159,8 @@ impl SweptEngine {
             best_t: Vec::new(),
             best_p: Vec::new(),
             schedule: Vec::new(),
+            counts: Vec::new(),
+            sorted_events: Vec::new(),
             heap: BinaryHeap::new(),
             cands: Vec::new(),
             order: Vec::new(),
