@@ -32,11 +32,11 @@
 //! bit.
 //!
 //! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core
-//! development machine, one thread): 3.95 us per collision at N = 1e5 and 4.56 at 5e5
+//! development machine, one thread): 3.7 us per collision at N = 1e5 and 4.4 at 5e5
 //! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
-//! splits a collision into the fill (~1.3 us: boxes, entries, sorts), the sweep (~1.15) and
-//! the events (~1.45: two re-predictions, two registrations). Two threads (`--threads 2`):
-//! 3.95 and 3.93.
+//! splits a collision into the fill (~1.1 us: boxes, entries, sorts), the sweep (~1.1) and
+//! the events (~1.4: two re-predictions, two registrations). Two threads (`--threads 2`):
+//! 3.6 and 3.65.
 
 mod boxes;
 mod bucket;
