@@ -12,11 +12,13 @@
 //!   candidates while a fast one has a long box: the reach is the particle's own, not the
 //!   fastest one's (the synchronised [`Engine`](super::Engine)'s skin is global, and its
 //!   columns must hold the fastest particle's reach). There are no cell crossings and no skin
-//!   escapes: a collision registers the two new boxes (from the collision to t1) in the
-//!   columns, and the re-predictions query the columns with them.
+//!   escapes: a collision registers the two new boxes (from the collision to t1) in cells
+//!   (the columns cut along x), and the re-predictions query the columns and the cells with
+//!   them.
 //! - One pending event per particle, invalidated lazily by collision counters (as in the
-//!   synchronised engine): the sweep's events sorted once, the later predictions in a small
-//!   binary heap beside them. Positions are streamed lazily with the brute-force reference's
+//!   synchronised engine), which start at zero in each substep: a slot's counter also tells
+//!   whether it registered a box in the substep. The sweep's events are sorted once, the
+//!   later predictions go to a small binary heap beside them. Positions are streamed lazily with the brute-force reference's
 //!   arithmetic ([`super::predict`]): the same collision sequence bit for bit.
 //! - A box may span at most half the columns and a quarter of the box (so that the first common
 //!   column of two boxes and the nearest image of a pair are unique). The substep is capped
