@@ -5,11 +5,11 @@ mod common;
 
 use common::engines::{
     assert_same_log, by_id, check_collapse_detected, check_elastic_invariants, check_enskog_rate,
-    gas, perturb,
+    gas, perturb, small_box_reference_run,
 };
 
 use granular::engine::{EngineConfig, FreeFlightEngine, SweptEngine};
-use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
+use granular::init::VelocityLaw;
 use granular::reference::ReferenceEngine;
 use granular::theory::omega_maxwell;
 
@@ -169,25 +169,12 @@ fn elastic_collision_rate_matches_enskog() {
 /// sequence.
 #[test]
 fn small_box_falls_back() {
-    let start = initial_state(&InitConfig {
-        n: 20,
-        density: 0.2,
-        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-        placement: Placement::Random,
-        seed: 3,
-    })
-    .unwrap();
-    assert!(start.bbox.length < 6.0);
-    let (mut a, mut b) = (start.clone(), start);
     let mut fast = swept(0.9);
-    let mut reference = ReferenceEngine::new(0.9);
-    for _ in 0..20 {
-        fast.advance(&mut a, 1.0).unwrap();
-        reference.advance(&mut b, 1.0);
-    }
+    let (length, reference) = small_box_reference_run(|s, h| fast.advance(s, h));
+    assert!(length < 6.0);
     assert_eq!(fast.stats.fallback_calls, 20);
     assert!(fast.log.len() > 50);
-    assert_same_log("fallback", &fast.log, &reference.log);
+    assert_same_log("fallback", &fast.log, &reference);
 }
 
 /// A dense gas (packing 0.31) at e = 0.1 collapses: the guard stops the call with its error,

@@ -363,17 +363,25 @@ fn insertion_sort(v: &mut [Entry]) {
     insertion_sort_by_key(v, |e| e.key);
 }
 
-/// Stable insertion sort by an f64 key: one comparison (and no store) per element already in
-/// place, so it costs little on nearly sorted input (shared with the swept engine's fill).
+/// Stable insertion sort by an f64 key (see [`insertion_sort_by`]; shared with the swept
+/// engine's fill).
 #[inline(always)]
 pub(in crate::engine) fn insertion_sort_by_key<T: Copy>(v: &mut [T], key: impl Fn(&T) -> f64) {
+    insertion_sort_by(v, |a, b| key(a) > key(b));
+}
+
+/// Stable insertion sort by the strict order `greater`: one comparison (and no store) per
+/// element already in place, so it costs little on nearly sorted input (the swept engine's
+/// fill and event schedule).
+#[inline(always)]
+pub(in crate::engine) fn insertion_sort_by<T: Copy>(v: &mut [T], greater: impl Fn(&T, &T) -> bool) {
     for i in 1..v.len() {
-        if key(&v[i - 1]) <= key(&v[i]) {
+        if !greater(&v[i - 1], &v[i]) {
             continue; // in place: no store
         }
         let item = v[i];
         let mut j = i;
-        while j > 0 && key(&v[j - 1]) > key(&item) {
+        while j > 0 && greater(&v[j - 1], &item) {
             v[j] = v[j - 1];
             j -= 1;
         }

@@ -4,6 +4,7 @@
 use granular::engine::{CollisionRecord, EngineError};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::philox::{Stream, centered_uniform, draw};
+use granular::reference::ReferenceEngine;
 use granular::state::State;
 use granular::theory::{collision_frequency, omega_maxwell};
 
@@ -123,4 +124,27 @@ pub fn check_collapse_detected(advance: impl FnMut(&mut State, f64) -> Result<()
     for p in &s.pos {
         assert!(p.iter().all(|&x| (0.0..s.bbox.length).contains(&x)));
     }
+}
+
+/// A gas of 20 at density 0.2 (a box of ~4.6 diameters, too small for an engine's own
+/// neighbour structure), 20 calls of length 1 from it by `advance` and by the brute-force
+/// reference (e = 0.9): the box's length and the reference's collision log.
+pub fn small_box_reference_run(
+    mut advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>,
+) -> (f64, Vec<CollisionRecord>) {
+    let start = initial_state(&InitConfig {
+        n: 20,
+        density: 0.2,
+        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+        placement: Placement::Random,
+        seed: 3,
+    })
+    .unwrap();
+    let (mut a, mut b) = (start.clone(), start);
+    let mut reference = ReferenceEngine::new(0.9);
+    for _ in 0..20 {
+        advance(&mut a, 1.0).unwrap();
+        reference.advance(&mut b, 1.0);
+    }
+    (a.bbox.length, reference.log)
 }

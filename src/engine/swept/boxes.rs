@@ -22,7 +22,7 @@ use super::entry::{
     first_common,
 };
 use crate::engine::prefetch::prefetch_line;
-use crate::geometry::Vec3;
+use crate::geometry::{PeriodicBox, Vec3};
 
 /// Fewest entries for which the fill's sorts and the sweep run on the pool's threads.
 pub const PARALLEL_MIN_ENTRIES: usize = 1 << 16;
@@ -163,26 +163,29 @@ impl BoxColumns {
         });
     }
 
-    /// The column holding point `p` (any image).
+    /// The column holding point `p` (any image) in `bbox` (the box of the layout).
     #[inline(always)]
-    fn column_at(&self, p: Vec3) -> usize {
+    pub fn column_at(&self, bbox: &PeriodicBox, p: Vec3) -> usize {
         let d = self.dims;
-        let k = |x: f64| {
-            let x = x - (x / self.length).floor() * self.length;
-            ((x * self.inv_width) as usize).min(d - 1)
-        };
+        let k = |x: f64| ((bbox.wrap_coord(x) * self.inv_width) as usize).min(d - 1);
         k(p[2]) * d + k(p[1])
+    }
+
+    /// The column of point `p`, its x wrapped into `[0, L)`, and the query-table bin of that x.
+    #[inline(always)]
+    fn query_bin(&self, bbox: &PeriodicBox, p: Vec3) -> (usize, f64, usize) {
+        let x = bbox.wrap_coord(p[0]);
+        let bin = ((x * QUERY_BINS as f64 / self.length) as usize).min(QUERY_BINS - 1);
+        (self.column_at(bbox, p), x, bin)
     }
 
     /// Hint the first loads of a query whose box starts at `p` (a collision a few events
     /// ahead): the part of p's column's query-table row around p (a window reaches a few
     /// bins back), and the extra list of p's cell. No effect on results.
     #[inline(always)]
-    pub fn prefetch_table(&self, p: Vec3) {
-        let c = self.column_at(p);
+    pub fn prefetch_table(&self, bbox: &PeriodicBox, p: Vec3) {
+        let (c, x, bin) = self.query_bin(bbox, p);
         let row = QUERY_BINS + 1;
-        let x = p[0] - (p[0] / self.length).floor() * self.length;
-        let bin = ((x * QUERY_BINS as f64 / self.length) as usize).min(QUERY_BINS - 1);
         for k in [bin.saturating_sub(8), bin, (bin + 4).min(QUERY_BINS)] {
             prefetch_line(&self.bins[c * row + k]);
         }
@@ -196,11 +199,9 @@ impl BoxColumns {
     /// Hint the sorted entries a query from `p` reads first (the next event's; its table row
     /// was hinted earlier): those of p's bin and its neighbours in p's column.
     #[inline(always)]
-    pub fn prefetch_entries(&self, p: Vec3) {
-        let c = self.column_at(p);
+    pub fn prefetch_entries(&self, bbox: &PeriodicBox, p: Vec3) {
+        let (c, _, bin) = self.query_bin(bbox, p);
         let row = QUERY_BINS + 1;
-        let x = p[0] - (p[0] / self.length).floor() * self.length;
-        let bin = ((x * QUERY_BINS as f64 / self.length) as usize).min(QUERY_BINS - 1);
         let table = &self.bins[c * row..(c + 1) * row];
         let (lo, hi) = (
             table[bin.saturating_sub(1)] as usize,

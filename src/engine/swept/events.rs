@@ -2,7 +2,7 @@
 //! loop, and the re-predictions after an event.
 
 use super::{SweptBox, SweptEngine};
-use crate::engine::columns::NONE;
+use crate::engine::columns::{NONE, insertion_sort_by};
 use crate::engine::events::Event;
 use crate::engine::predict::pair_time;
 use crate::engine::prefetch::prefetch_line;
@@ -15,6 +15,17 @@ use crate::state::State;
 #[inline(always)]
 fn earlier(t: f64, p: u32, best_t: f64, best_p: u32) -> bool {
     t < best_t || (t == best_t && p < best_p)
+}
+
+/// Offer the contact of slots i and j at `tc` to both slots' earliest events.
+#[inline(always)]
+fn offer((best_t, best_p): (&mut [f64], &mut [u32]), i: usize, j: usize, tc: f64) {
+    if earlier(tc, j as u32, best_t[i], best_p[i]) {
+        (best_t[i], best_p[i]) = (tc, j as u32);
+    }
+    if earlier(tc, i as u32, best_t[j], best_p[j]) {
+        (best_t[j], best_p[j]) = (tc, i as u32);
+    }
 }
 
 /// Pairs that touch before a substep's end, and when.
@@ -57,13 +68,7 @@ fn sweep_parallel(
     for (hits, count) in found {
         tests += count;
         for (i, j, tc) in hits {
-            let (iu, ju) = (i as usize, j as usize);
-            if earlier(tc, j, best_t[iu], best_p[iu]) {
-                (best_t[iu], best_p[iu]) = (tc, j);
-            }
-            if earlier(tc, i, best_t[ju], best_p[ju]) {
-                (best_t[ju], best_p[ju]) = (tc, i);
-            }
+            offer((&mut *best_t, &mut *best_p), i as usize, j as usize, tc);
         }
     }
     tests
@@ -97,15 +102,7 @@ fn sort_by_time(
         scratch[*k as usize] = *e;
         *k += 1;
     }
-    for i in 1..scratch.len() {
-        let item = scratch[i];
-        let mut j = i;
-        while j > 0 && scratch[j - 1] > item {
-            scratch[j] = scratch[j - 1];
-            j -= 1;
-        }
-        scratch[j] = item;
-    }
+    insertion_sort_by(scratch, |a, b| a > b);
     std::mem::swap(events, scratch);
 }
 
@@ -134,13 +131,7 @@ impl SweptEngine {
                 if let Some(tc) =
                     pair_time(&bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, horizon)
                 {
-                    let tc = tc.max(now);
-                    if earlier(tc, j as u32, best_t[i], best_p[i]) {
-                        (best_t[i], best_p[i]) = (tc, j as u32);
-                    }
-                    if earlier(tc, i as u32, best_t[j], best_p[j]) {
-                        (best_t[j], best_p[j]) = (tc, i as u32);
-                    }
+                    offer((&mut *best_t, &mut *best_p), i, j, tc.max(now));
                 }
             });
         }
@@ -206,17 +197,16 @@ impl SweptEngine {
                 prefetch_line(&self.recs[ahead.owner as usize]);
                 prefetch_line(&self.recs[ahead.partner as usize]);
             }
-            for (back, stage) in [(2, 0), (1, 1)] {
-                if len >= back {
-                    let ahead = self.schedule[len - back];
-                    let r = &self.recs[ahead.owner as usize];
-                    let p = axpy(r.pos, r.vel, ahead.time - r.t);
-                    if stage == 0 {
-                        self.cols.prefetch_table(p);
-                    } else {
-                        self.cols.prefetch_entries(p);
-                    }
-                }
+            let point_ahead = |back: usize| {
+                let ahead = self.schedule[len - back];
+                let r = &self.recs[ahead.owner as usize];
+                axpy(r.pos, r.vel, ahead.time - r.t)
+            };
+            if len >= 2 {
+                self.cols.prefetch_table(&bbox, point_ahead(2));
+            }
+            if len >= 1 {
+                self.cols.prefetch_entries(&bbox, point_ahead(1));
             }
             let i = ev.owner as usize;
             if self.recs[i].count != ev.owner_count {

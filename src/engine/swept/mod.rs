@@ -18,8 +18,9 @@
 //! - One pending event per particle, invalidated lazily by collision counters (as in the
 //!   synchronised engine), which start at zero in each substep: a slot's counter also tells
 //!   whether it registered a box in the substep. The sweep's events are sorted once, the
-//!   later predictions go to a small binary heap beside them. Positions are streamed lazily with the brute-force reference's
-//!   arithmetic ([`super::predict`]): the same collision sequence bit for bit.
+//!   later predictions go to a small binary heap beside them. Positions are streamed lazily
+//!   with the brute-force reference's arithmetic ([`super::predict`]): the same collision
+//!   sequence bit for bit.
 //! - A box may span at most half the columns and a quarter of the box (so that the first common
 //!   column of two boxes and the nearest image of a pair are unique). The substep is capped
 //!   for the fastest particle; a collision that gives a particle a longer box ends the substep
@@ -254,14 +255,12 @@ impl SweptEngine {
     /// Sort the records by the column (y, z) of their positions at `now` (a stable counting
     /// sort), so that a column's boxes are neighbours in memory.
     fn sort_records(&mut self, state: &State, now: f64) {
-        let bbox = state.bbox;
-        let (d, inv_width) = (self.cols.dims, 1.0 / self.cols.width);
-        let column = |x: f64| ((bbox.wrap_coord(x) * inv_width) as usize).min(d - 1);
+        let (bbox, d) = (state.bbox, self.cols.dims);
+        let cols = &self.cols;
         self.order.clear();
-        self.order.extend(self.recs.iter().map(|r| {
-            let p = axpy(r.pos, r.vel, now - r.t);
-            (column(p[2]) * d + column(p[1])) as u32
-        }));
+        self.order.extend(
+            (self.recs.iter()).map(|r| cols.column_at(&bbox, axpy(r.pos, r.vel, now - r.t)) as u32),
+        );
         let start = &mut self.column_start;
         start.clear();
         start.resize(d * d + 1, 0);
