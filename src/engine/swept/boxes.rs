@@ -28,9 +28,14 @@ use crate::geometry::{PeriodicBox, Vec3};
 pub const PARALLEL_MIN_ENTRIES: usize = 1 << 16;
 
 /// Length (diameters) of the x-bins that cut a column into the cells of the registered boxes.
-/// A query reads the cells its x range overlaps, not the whole column: at N = 1e5 a column
-/// holds ~18 registered boxes on average over a substep (~2x that at 5e5, in proportion to
-/// the box length), of which a query needs ~1.
+/// A query reads the cells its x range overlaps, not the whole column. A column's registered
+/// boxes grow in proportion to the box length: 0.083 collisions per particle-substep
+/// (`granular bench engine --n 100000`: `collisions` over `substeps` times `n`) register 2
+/// boxes of ~1.7 columns each, ~36 per column of side 6 at N = 1e5 by a substep's end.
+/// Measured (`granular bench engine --n 100000,500000 --work 1e6 --engine swept`, events
+/// phase, us per collision, builds of commit 9078ddb with this length changed): one list per
+/// column (4478fda) 1.87 / 2.90 at N = 1e5 / 5e5; bins of 6: 1.83 / -, 12: 1.76 / 2.38, 24:
+/// 1.69 / 2.30, 40: 1.75 / 2.28.
 const EXTRA_BIN_LENGTH: f64 = 24.0;
 
 /// Fewest x-bins per column: a box's x range (at most a quarter of the box length plus
@@ -40,8 +45,9 @@ const MIN_XBINS: usize = 8;
 /// x-bins per column in the query tables: a query reads two offsets of a table row and
 /// then only the entries of the bins its window covers, contiguous, rather than binary
 /// searching the column (a chain of cache misses). Measured (`granular bench engine --n
-/// 100000,500000 --work 1e6 --engine swept`, events phase, us per collision): 64 bins 1.74 /
-/// 2.32 at N = 1e5 / 5e5, 128 bins 1.71 / 2.15, 256 bins 1.73 / 2.19.
+/// 100000,500000 --work 1e6 --engine swept`, events phase, us per collision, at commit
+/// 6a659f7 with 256 buckets a column): 64 bins 1.74 / 2.32 at N = 1e5 / 5e5, 128 bins 1.71 /
+/// 2.15, 256 bins 1.73 / 2.19.
 pub(super) const QUERY_BINS: usize = 128;
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
