@@ -30,7 +30,7 @@ pub use pair_tests::escape_or_end;
 use pair_tests::{Best, PairTests, Recs, earlier};
 pub use pair_tests::{Gather, NearPairs};
 pub use parallel::half_shell_parallel;
-use prefilter::Filter;
+pub(in crate::engine) use prefilter::Filter;
 
 /// Reusable buffers of the sweep.
 #[derive(Debug, Default)]

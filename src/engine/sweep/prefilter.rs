@@ -88,6 +88,21 @@ impl Filter {
         }
     }
 
+    /// The pairs of `batch` that [`Self::mark_streamed`] keeps for the window `now..end`, as
+    /// slot pairs: the only ones whose exact pair time can fall in the window.
+    pub fn kept<'b>(
+        &'b mut self,
+        bbox: &PeriodicBox,
+        recs: &[Record],
+        batch: &'b [(u32, u32)],
+        (now, end): (f64, f64),
+    ) -> impl Iterator<Item = (usize, usize)> + 'b {
+        self.mark_streamed(bbox, recs, batch, now, end - now);
+        (batch.iter().zip(&self.keep))
+            .filter(|(_, keep)| **keep)
+            .map(|(&(i, j), _)| (i as usize, j as usize))
+    }
+
     /// Mark the pairs of `batch` (lazily streamed: slot i is at `pos + vel (t - t_loc)`) whose
     /// closest approach between now and `now + horizon` is within `1 + 1e-6`: the distance
     /// at the clamped time of closest approach of the relative trajectory streamed to now. A

@@ -293,25 +293,29 @@ impl BoxColumns {
     }
 
     /// Calls `f(i, j)` once for every pair of slots whose boxes overlap (within the entries'
-    /// margins), in their first common column.
-    pub fn for_each_pair(&self, f: impl FnMut(usize, usize)) {
-        self.for_each_pair_in(0..self.columns(), f)
+    /// margins), in their first common column (tests; the sweeps take them in batches).
+    #[cfg(test)]
+    pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
+        self.for_each_batch_in(0..self.columns(), |batch| {
+            for &(i, j) in batch {
+                f(i as usize, j as usize);
+            }
+        })
     }
 
-    /// [`Self::for_each_pair`] for the pairs whose first common column is in `columns`. The
-    /// pairs are listed in batches without a branch on the filters, then handed to `f`.
-    pub fn for_each_pair_in(
+    /// Hands `f`, in batches, every pair of slots whose boxes overlap (within the entries'
+    /// margins) and whose first common column is in `columns`, once. The pairs are listed
+    /// without a branch on the filters.
+    pub fn for_each_batch_in(
         &self,
         columns: std::ops::Range<usize>,
-        mut f: impl FnMut(usize, usize),
+        mut f: impl FnMut(&[(u32, u32)]),
     ) {
         const BATCH: usize = 256;
         let length = self.length;
         let mut batch: Vec<(u32, u32)> = Vec::with_capacity(2 * BATCH);
         let mut flush = |batch: &mut Vec<(u32, u32)>| {
-            for &(i, j) in batch.iter() {
-                f(i as usize, j as usize);
-            }
+            f(batch);
             batch.clear();
         };
         for c in columns {

@@ -7,6 +7,7 @@ use crate::engine::events::Event;
 use crate::engine::predict::pair_time;
 use crate::engine::prefetch::prefetch_line;
 use crate::engine::record::collide_records;
+use crate::engine::sweep::Filter;
 use crate::engine::{CollisionRecord, EngineError};
 use crate::geometry::{PeriodicBox, axpy};
 use crate::state::State;
@@ -49,15 +50,17 @@ fn sweep_parallel(
     let found: Vec<(Hits, u64)> = pool.install(|| {
         (0..chunks)
             .into_par_iter()
-            .map(|k| {
+            .map_init(Filter::default, |filter, k| {
                 let (mut hits, mut tests) = (Vec::new(), 0u64);
-                cols.for_each_pair_in(k * nc / chunks..(k + 1) * nc / chunks, |i, j| {
-                    tests += 1;
-                    let (a, b) = (&recs[i], &recs[j]);
-                    if let Some(tc) =
-                        pair_time(bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, end)
-                    {
-                        hits.push((i as u32, j as u32, tc.max(now)));
+                cols.for_each_batch_in(k * nc / chunks..(k + 1) * nc / chunks, |batch| {
+                    tests += batch.len() as u64;
+                    for (i, j) in filter.kept(bbox, recs, batch, (now, end)) {
+                        let (a, b) = (&recs[i], &recs[j]);
+                        if let Some(tc) =
+                            pair_time(bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, end)
+                        {
+                            hits.push((i as u32, j as u32, tc.max(now)));
+                        }
                     }
                 });
                 (hits, tests)
@@ -124,16 +127,20 @@ impl SweptEngine {
         if let Some(pool) = pool {
             tests = sweep_parallel(&self.cols, recs, &bbox, (now, end), (best_t, best_p), pool);
         } else {
-            self.cols.for_each_pair(|i, j| {
-                tests += 1;
-                let (a, b) = (&recs[i], &recs[j]);
-                let horizon = best_t[i].max(best_t[j]);
-                if let Some(tc) =
-                    pair_time(&bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, horizon)
-                {
-                    offer((&mut *best_t, &mut *best_p), i, j, tc.max(now));
-                }
-            });
+            let filter = &mut self.filter;
+            self.cols
+                .for_each_batch_in(0..self.cols.columns(), |batch| {
+                    tests += batch.len() as u64;
+                    for (i, j) in filter.kept(&bbox, recs, batch, (now, end)) {
+                        let (a, b) = (&recs[i], &recs[j]);
+                        let horizon = best_t[i].max(best_t[j]);
+                        if let Some(tc) =
+                            pair_time(&bbox, a.pos, a.vel, a.t, b.pos, b.vel, b.t, now, horizon)
+                        {
+                            offer((&mut *best_t, &mut *best_p), i, j, tc.max(now));
+                        }
+                    }
+                });
         }
         self.stats.pair_tests += tests;
         self.heap.clear();

@@ -129,6 +129,8 @@ pub struct SweptEngine {
     counts: Vec<u32>,
     sorted_events: Vec<Event>,
     cands: Vec<u32>,
+    /// The sweep's prefilter.
+    filter: crate::engine::sweep::Filter,
     /// For the sort of the records: each one's column, the columns' starts, the sorted copy.
     order: Vec<u32>,
     column_start: Vec<u32>,
@@ -166,6 +168,7 @@ impl SweptEngine {
             sorted_events: Vec::new(),
             heap: BinaryHeap::new(),
             cands: Vec::new(),
+            filter: Default::default(),
             order: Vec::new(),
             column_start: Vec::new(),
             sorted: Vec::new(),
