@@ -271,14 +271,25 @@ impl SweptEngine {
                 self.schedule.clear();
                 return Ok(t);
             }
-            let mut boxes = [SweptBox::default(); 2];
-            for (k, s) in [i, j].into_iter().enumerate() {
+            let boxes = [i, j].map(|s| {
                 let r = &self.recs[s];
-                boxes[k] = SweptBox::new(r.pos, r.vel, end - r.t, bbox.length);
+                SweptBox::new(r.pos, r.vel, end - r.t, bbox.length)
+            });
+            // Both queries first, their candidates' records hinted, then the registrations
+            // while those records come in, then the tests. A query before the registrations
+            // misses only the pair's own new boxes, and the pair has just parted.
+            let (mut ci, mut cj) = (
+                std::mem::take(&mut self.cands),
+                std::mem::take(&mut self.cands_j),
+            );
+            self.candidates(i, &boxes[0], &mut ci);
+            self.candidates(j, &boxes[1], &mut cj);
+            for (k, s) in [i, j].into_iter().enumerate() {
                 self.cols.register(s, previous[k].as_ref(), &boxes[k]);
             }
-            self.predict(&bbox, i, &boxes[0], t, end);
-            self.predict(&bbox, j, &boxes[1], t, end);
+            self.predict_from(&bbox, i, &ci, t, end);
+            self.predict_from(&bbox, j, &cj, t, end);
+            (self.cands, self.cands_j) = (ci, cj);
         }
         Ok(end)
     }
@@ -286,18 +297,29 @@ impl SweptEngine {
     /// Find slot i's earliest collision from `now` to `end` (the candidates of `q`, a box
     /// holding its sphere until `end`) and push it.
     fn predict(&mut self, bbox: &PeriodicBox, i: usize, q: &SweptBox, now: f64, end: f64) {
-        let cands = &mut self.cands;
-        cands.clear();
-        self.cols.query(q, cands);
-        cands.retain(|&k| k as usize != i);
-        let recs = &self.recs;
-        // Hint every candidate's record first: their misses then overlap.
-        for &k in cands.iter() {
-            prefetch_line(&recs[k as usize]);
+        let mut cands = std::mem::take(&mut self.cands);
+        self.candidates(i, q, &mut cands);
+        self.predict_from(bbox, i, &cands, now, end);
+        self.cands = cands;
+    }
+
+    /// The slots other than i whose entries `q` finds, into `out`, their records hinted (so
+    /// that their misses overlap each other and whatever runs before the tests).
+    fn candidates(&self, i: usize, q: &SweptBox, out: &mut Vec<u32>) {
+        out.clear();
+        self.cols.query(q, out);
+        out.retain(|&k| k as usize != i);
+        for &k in out.iter() {
+            prefetch_line(&self.recs[k as usize]);
         }
+    }
+
+    /// Slot i's earliest collision with one of `cands` from `now` to `end`, pushed.
+    fn predict_from(&mut self, bbox: &PeriodicBox, i: usize, cands: &[u32], now: f64, end: f64) {
+        let recs = &self.recs;
         let me = recs[i];
         let (mut best_t, mut best_p) = (end, NONE);
-        for &k in cands.iter() {
+        for &k in cands {
             let o = &recs[k as usize];
             if let Some(tc) = pair_time(bbox, me.pos, me.vel, me.t, o.pos, o.vel, o.t, now, best_t)
             {

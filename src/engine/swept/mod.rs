@@ -128,7 +128,9 @@ pub struct SweptEngine {
     /// The schedule's sort: bucket counts and the sorted copy.
     counts: Vec<u32>,
     sorted_events: Vec<Event>,
+    /// The candidates of a prediction, and of the second slot of a collision.
     cands: Vec<u32>,
+    cands_j: Vec<u32>,
     /// The sweep's prefilter.
     filter: crate::engine::sweep::Filter,
     /// For the sort of the records: each one's column, the columns' starts, the sorted copy.
@@ -168,6 +170,7 @@ impl SweptEngine {
             sorted_events: Vec::new(),
             heap: BinaryHeap::new(),
             cands: Vec::new(),
+            cands_j: Vec::new(),
             filter: Default::default(),
             order: Vec::new(),
             column_start: Vec::new(),
