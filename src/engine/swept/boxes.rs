@@ -16,7 +16,7 @@
 //! The fill's entries of such a particle stay (visiting them again is harmless: the pair
 //! times are exact, and callers take minima).
 
-use super::bucket::{BUCKETS_PER_BIN, Columns, sort_columns};
+use super::bucket::{BUCKETS_PER_BIN, sort_columns};
 use super::entry::{
     ColumnEntry, EntryBase, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into,
     first_common,
@@ -136,8 +136,7 @@ pub struct BoxColumns {
     scratch: Vec<(usize, u32, [f64; 2])>,
     /// The fill's column spans of the boxes ([`column_span`]).
     spans: Vec<[i32; 4]>,
-    /// The fill's entries before the sort, and the sort's bucket counts.
-    unsorted: Vec<ColumnEntry>,
+    /// The fill's counts per (column, x-bucket).
     counts: Vec<u32>,
 }
 
@@ -225,10 +224,12 @@ impl BoxColumns {
         for_each_column(self.dims, (self.width, self.inv_width), b, f)
     }
 
-    /// Enter every slot's box (a counting sort by column, stable in slot order), sort each
-    /// column by lower x, and empty the extra lists.
+    /// Enter every slot's box: one counting sort of the entries by (column, x-bucket), stable
+    /// in slot order, whose counts also give the query tables; then an insertion sort of each
+    /// column by lower x, which finds the entries nearly in place. Empties the extra lists.
     pub fn fill(&mut self, boxes: &[SweptBox], pool: Option<&rayon::ThreadPool>) {
-        let nc = self.dims * self.dims;
+        let (dims, width) = (self.dims, self.width);
+        let nc = dims * dims;
         if self.extra.len() != nc * self.xbins {
             self.extra.clear();
             self.extra.resize_with(nc * self.xbins, Vec::new);
@@ -238,47 +239,56 @@ impl BoxColumns {
             }
         }
         self.touched.clear();
-        let mut start = std::mem::take(&mut self.start);
-        start.clear();
-        start.resize(nc + 1, 0);
+        // x-buckets per column: ~one entry each at the default layout.
+        let nb = QUERY_BINS * BUCKETS_PER_BIN;
+        let scale = nb as f64 / self.length;
+        let bucket = |b: &SweptBox| ((b.lo[0] * scale) as usize).min(nb - 1);
         // The columns of each box, found once for both passes.
         let mut spans = std::mem::take(&mut self.spans);
         spans.clear();
         spans.extend(boxes.iter().map(|b| column_span(self.inv_width, b)));
-        for &span in &spans {
-            for_each_column_of(self.dims, self.width, span, |c, _, _| start[c] += 1);
+        let mut counts = std::mem::take(&mut self.counts);
+        counts.clear();
+        counts.resize(nc * nb, 0);
+        for (b, &span) in boxes.iter().zip(&spans) {
+            let k = bucket(b);
+            for_each_column_of(dims, width, span, |c, _, _| counts[c * nb + k] += 1);
         }
         let mut sum = 0;
-        for x in start.iter_mut() {
+        for x in counts.iter_mut() {
             sum += *x;
             *x = sum;
         }
-        // Entries in column order (slot order within a column) into the scratch, then each
-        // column bucket-sorted by lower x into `entries`.
-        let mut unsorted = std::mem::take(&mut self.unsorted);
-        unsorted.resize(sum as usize, ColumnEntry::default());
+        // From the last slot back, each entry at the end of its (column, bucket), which
+        // leaves every count at its bucket's start.
+        let entries = &mut self.entries;
+        entries.resize(sum as usize, ColumnEntry::default());
         for (s, b) in boxes.iter().enumerate().rev() {
-            let entry = EntryBase::new(s, b, self.length);
-            for_each_column_of(self.dims, self.width, spans[s], |c, flags, corner| {
-                start[c] -= 1;
-                unsorted[start[c] as usize] = entry.at(flags, corner);
+            let (entry, k) = (EntryBase::new(s, b, self.length), bucket(b));
+            for_each_column_of(dims, width, spans[s], |c, flags, corner| {
+                let at = &mut counts[c * nb + k];
+                *at -= 1;
+                entries[*at as usize] = entry.at(flags, corner);
             });
         }
-        self.entries.resize(sum as usize, ColumnEntry::default());
-        self.bins.resize(nc * (QUERY_BINS + 1), 0);
-        self.col_ext_max.resize(nc, 0.0);
-        let columns = Columns {
-            start: &start,
-            entries: &mut self.entries,
-            bins: &mut self.bins,
-            ext_max: &mut self.col_ext_max,
-        };
-        let scale = (QUERY_BINS * BUCKETS_PER_BIN) as f64 / self.length;
+        let start = &mut self.start;
+        start.clear();
+        start.extend((0..nc).map(|c| counts[c * nb]));
+        start.push(sum);
+        let row = QUERY_BINS + 1;
+        self.bins.resize(nc * row, 0);
+        for (c, table) in self.bins.chunks_exact_mut(row).enumerate() {
+            let base = start[c];
+            for (k, t) in table[..QUERY_BINS].iter_mut().enumerate() {
+                *t = counts[c * nb + k * BUCKETS_PER_BIN] - base;
+            }
+            table[QUERY_BINS] = start[c + 1] - base;
+        }
         // Threads pay only for large fills (their start costs ~10 us).
         let pool = pool.filter(|_| sum as usize >= PARALLEL_MIN_ENTRIES);
-        sort_columns(&unsorted, columns, scale, &mut self.counts, pool);
-        self.unsorted = unsorted;
-        self.start = start;
+        self.col_ext_max.resize(nc, 0.0);
+        sort_columns(entries, start, &mut self.col_ext_max, pool);
+        self.counts = counts;
         self.spans = spans;
     }
 

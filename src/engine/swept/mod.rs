@@ -4,8 +4,9 @@
 //! Design:
 //! - A call is cut into substeps `[t0, t1]` of about `reach / v_rms`. At each substep start
 //!   every particle's *swept box* (the axis-aligned box its sphere covers until t1, see
-//!   [`boxes`]) is entered into every column along x that its y and z ranges overlap, each
-//!   column is bucket-sorted by the boxes' lower x, and one sweep over the columns tests every
+//!   [`boxes`]) is entered into every column along x that its y and z ranges overlap, the
+//!   entries are sorted by column and the boxes' lower x (one counting sort by column and
+//!   x-bucket, then an insertion sort per column), and one sweep over the columns tests every
 //!   pair of overlapping boxes once: each slot's earliest collision before t1. The filters
 //!   that pick the pairs run without data-dependent branches.
 //! - A pair can touch only if its boxes overlap, so a slow particle has a small box and few
@@ -26,7 +27,7 @@
 //!   for the fastest particle; a collision that gives a particle a longer box ends the substep
 //!   at that collision (`truncations`).
 //!
-//! The records are sorted by column every `SORT_EVERY` substeps and written back in that
+//! The records are sorted by column (and coarsely by x) every `SORT_EVERY` substeps and written back in that
 //! order; the caller may change any velocity between calls.
 //!
 //! With `config.threads` > 1 the fill's per-column sorts and the sweep run on a thread pool
@@ -73,9 +74,19 @@ pub const DEFAULT_REACH: f64 = 2.0;
 /// again with the reach scan's second build: 5: 4.01, 6: 3.92, 8: 3.99.
 pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
 
-/// The records are sorted by column every this many substeps (a particle moves ~`reach`
+/// The records are sorted by column and x-bin every this many substeps (a particle moves ~`reach`
 /// per substep, so the order stays good for a few; sorting costs about a third of a fill).
 const SORT_EVERY: usize = 3;
+
+/// x-bins per column of the records' sort: the records are sorted by column and, within a
+/// column, by x to a bin of `L / RECORD_XBINS` (~2.7 diameters at N = 1e5, ~4.6 at 5e5), so
+/// that the fill's scatter into (column, x-bucket) and the sweep's record reads run nearly in
+/// order. Measured (`granular bench engine --n 100000,500000 --work 1e6`, us per collision at
+/// N = 1e5 / 5e5, alternating builds): columns only 3.46 / 3.94, 16 bins 3.34-3.40 /
+/// 3.85-3.96, 32: 3.33 / 3.87, 64: 3.26-3.33 / 3.88-3.92, 128: 3.32 / 3.86; the previous
+/// fill (a counting sort by column, then a bucket sort per column) gave 3.34 / 4.00 with
+/// columns only and 3.47 / 4.17 with 64 bins.
+const RECORD_XBINS: usize = 64;
 
 /// Fewest columns per side: a box spans at most half of them.
 const MIN_DIMS: usize = 6;
@@ -258,18 +269,23 @@ impl SweptEngine {
             .extend((0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])));
     }
 
-    /// Sort the records by the column (y, z) of their positions at `now` (a stable counting
-    /// sort), so that a column's boxes are neighbours in memory.
+    /// Sort the records by the column (y, z) of their positions at `now` and, within a column,
+    /// by x-bin ([`RECORD_XBINS`]; a stable counting sort), so that a column's boxes are
+    /// neighbours in memory, nearly in x order.
     fn sort_records(&mut self, state: &State, now: f64) {
         let (bbox, d) = (state.bbox, self.cols.dims);
         let cols = &self.cols;
+        let xb = RECORD_XBINS;
+        let inv_x = xb as f64 / bbox.length;
         self.order.clear();
-        self.order.extend(
-            (self.recs.iter()).map(|r| cols.column_at(&bbox, axpy(r.pos, r.vel, now - r.t)) as u32),
-        );
+        self.order.extend((self.recs.iter()).map(|r| {
+            let p = axpy(r.pos, r.vel, now - r.t);
+            let k = ((bbox.wrap_coord(p[0]) * inv_x) as usize).min(xb - 1);
+            (cols.column_at(&bbox, p) * xb + k) as u32
+        }));
         let start = &mut self.column_start;
         start.clear();
-        start.resize(d * d + 1, 0);
+        start.resize(d * d * xb + 1, 0);
         for &c in &self.order {
             start[c as usize + 1] += 1;
         }
