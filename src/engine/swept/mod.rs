@@ -152,16 +152,18 @@ pub struct SweptEngine {
     /// Substeps since the records were last sorted.
     unsorted_substeps: usize,
     /// The sweep's threads (`config.threads` > 1).
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 
 impl SweptEngine {
     pub fn new(config: EngineConfig) -> Self {
         let pool = (config.threads > 1).then(|| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(config.threads)
-                .build()
-                .expect("rayon thread pool")
+            std::sync::Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(config.threads)
+                    .build()
+                    .expect("rayon thread pool"),
+            )
         });
         Self {
             config,
@@ -196,6 +198,17 @@ impl SweptEngine {
     /// in time order; on return every particle is synchronised at the new time and wrapped (the
     /// contract of [`Engine::advance`]). Slots are reordered by column.
     pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        // With threads, the whole call runs on the pool: its sequential parts on one of the
+        // pool's threads, so that no idle thread of the pool, waiting for work after a
+        // parallel part, competes with them for a core.
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.advance_here(state, h)),
+            None => self.advance_here(state, h),
+        }
+    }
+
+    /// [`Self::advance`] on the calling thread.
+    fn advance_here(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
         assert!(
             h >= 0.0 && h.is_finite(),
             "step length must be finite and >= 0"
@@ -352,7 +365,7 @@ impl SweptEngine {
                 .iter()
                 .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
         );
-        self.cols.fill(&self.boxes, self.pool.as_ref());
+        self.cols.fill(&self.boxes, self.pool.as_deref());
         self.stats.entries += self.cols.len() as u64;
 
         let t2 = Instant::now();
