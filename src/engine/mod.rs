@@ -193,7 +193,7 @@ pub struct Engine {
     skin: f64,
     /// Every slot's local time equals the substep start (the first substep of a call).
     synced: bool,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     /// One sweep scratch per thread.
     sweep_scratch: Vec<sweep::Scratch>,
 }
@@ -215,10 +215,12 @@ struct Window {
 impl Engine {
     pub fn new(config: EngineConfig) -> Self {
         let pool = (config.threads > 1).then(|| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(config.threads)
-                .build()
-                .expect("rayon thread pool")
+            std::sync::Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(config.threads)
+                    .build()
+                    .expect("rayon thread pool"),
+            )
         });
         Self {
             config,
@@ -230,6 +232,17 @@ impl Engine {
     /// Advance `state` exactly from `state.time` to `state.time + h`, processing every collision
     /// in time order; on return every particle is synchronised at the new time and wrapped.
     pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        // With threads, the whole call runs on the pool: its sequential parts on one of the
+        // pool's threads, so that no idle thread of the pool, waiting for work after a
+        // parallel part, competes with them for a core.
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.advance_here(state, h)),
+            None => self.advance_here(state, h),
+        }
+    }
+
+    /// [`Self::advance`] on the calling thread.
+    fn advance_here(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
         assert!(
             h >= 0.0 && h.is_finite(),
             "step length must be finite and >= 0"
