@@ -27,20 +27,25 @@
 //!   for the fastest particle; a collision that gives a particle a longer box ends the substep
 //!   at that collision (`truncations`).
 //!
-//! The records are sorted by column (and coarsely by x) every `SORT_EVERY` substeps and written back in that
-//! order; the caller may change any velocity between calls.
+//! The records are sorted by column (and coarsely by x) every `SORT_EVERY` substeps and
+//! written back in that order; the caller may change any velocity between calls.
 //!
-//! With `config.threads` > 1 the fill's per-column sorts and the sweep run on a thread pool
-//! (chunks of columns; the sweep's contact times are folded in one thread), for fills of at
-//! least [`boxes::PARALLEL_MIN_ENTRIES`] entries; the results are the one-thread ones bit for
-//! bit.
+//! The sweep hands its pairs in batches to the synchronised engine's vectorised streamed
+//! prefilter (a conservative closest-approach test), and only the pairs it keeps get the exact
+//! pair time. After a collision both slots' queries run before the two registrations, so that
+//! the candidates' record misses overlap the registrations.
+//!
+//! With `config.threads` > 1 the whole call runs on a thread pool; the fill's per-column sorts
+//! and the sweep run on its threads (chunks of columns; the sweep's contact times are folded
+//! in one thread), for fills of at least [`boxes::PARALLEL_MIN_ENTRIES`] entries; the results
+//! are the one-thread ones bit for bit.
 //!
 //! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core
-//! development machine, one thread): 3.7 us per collision at N = 1e5 and 4.4 at 5e5
+//! development machine, one thread): 3.3 us per collision at N = 1e5 and 3.85 at 5e5
 //! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
-//! splits a collision into the fill (~1.1 us: boxes, entries, sorts), the sweep (~1.1) and
-//! the events (~1.4: two re-predictions, two registrations). Two threads (`--threads 2`):
-//! 3.6 and 3.65.
+//! splits a collision into the fill (~1.07 us: boxes, entries, sorts), the sweep (~0.84) and
+//! the events (~1.31: two re-predictions, two registrations). Two threads (`--threads 2`):
+//! 3.2 and 3.35.
 
 mod boxes;
 mod bucket;
