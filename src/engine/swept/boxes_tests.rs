@@ -1,18 +1,23 @@
 //! Unit tests of the swept boxes' columns: pairs and queries against brute force.
 use super::*;
 
+/// Uniform numbers in [0, 1) from a seeded linear congruential generator (test data only).
+fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut x = seed;
+    move || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// Random boxes: `for_each_pair` reports exactly the pairs whose boxes overlap in x and
 /// share a column, once each; `query` finds every box overlapping the query (brute force).
 #[test]
 fn pairs_and_queries_match_brute_force() {
     let length = 20.0;
-    let mut x = 987654321u64;
-    let mut rnd = || {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = uniform(987654321);
     let mut boxes = Vec::new();
     for _ in 0..400 {
         let p = [0, 1, 2].map(|_| rnd() * length * 3.0 - length);
@@ -93,4 +98,109 @@ fn pairs_and_queries_match_brute_force() {
         multi_cell += (q.ext[0] > length / 8.0) as usize;
     }
     assert!(multi_cell > 20, "{multi_cell} boxes longer than a cell");
+}
+
+/// The fill's layout against its definition, for a dense fill of random boxes (some wrapping,
+/// some spanning two or three columns): each box has one entry in every column its y and z
+/// ranges overlap (found here by brute force over the columns) and none elsewhere, every
+/// column is sorted by lower x, every query-table bin holds exactly the entries whose lower
+/// x lies in it (to the bucket's rounding), and each column's largest extent is its entries'
+/// largest. Runs once without and once with a two-thread pool (the same layout).
+#[test]
+fn fill_layout_matches_its_definition() {
+    let (length, dims) = (36.0, 6);
+    let mut rnd = uniform(123456789);
+    let boxes: Vec<SweptBox> = (0..50_000)
+        .map(|_| {
+            let p = [0, 1, 2].map(|_| rnd() * length * 3.0 - length);
+            let v = [0, 1, 2].map(|_| 6.0 * rnd() - 3.0);
+            SweptBox::new(p, v, 1.0 + rnd(), length)
+        })
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let width = length / dims as f64;
+    // Independent of the column walk: the columns whose side meets a range (periodic).
+    let meets = |lo: f64, ext: f64, k: usize| {
+        (-2..=2).any(|m| {
+            let a = k as f64 * width + m as f64 * length;
+            a <= lo + ext && lo <= a + width
+        })
+    };
+    let mut layouts = Vec::new();
+    for pool in [None, Some(&pool)] {
+        let mut cols = BoxColumns::default();
+        cols.layout(dims, length);
+        cols.fill(&boxes, pool);
+        assert!(
+            cols.len() >= PARALLEL_MIN_ENTRIES,
+            "too few entries for the pool"
+        );
+        // How many entries each slot has in each column.
+        let nc = dims * dims;
+        let mut count = vec![0u8; nc * boxes.len()];
+        for c in 0..nc {
+            for e in &cols.entries[cols.start[c] as usize..cols.start[c + 1] as usize] {
+                count[c * boxes.len() + (e.tag & SLOT_MASK) as usize] += 1;
+            }
+        }
+        let mut multi = 0;
+        for (s, b) in boxes.iter().enumerate() {
+            let ranges = [(b.lo[1], b.ext[1]), (b.lo[2], b.ext[2])];
+            multi += ((0..dims)
+                .filter(|&k| meets(ranges[0].0, ranges[0].1, k))
+                .count()
+                > 2) as usize;
+            for c in 0..nc {
+                let expected = meets(ranges[0].0, ranges[0].1, c % dims)
+                    && meets(ranges[1].0, ranges[1].1, c / dims);
+                // A box whose edge lies within round-off of a column's side may enter it or not.
+                let edge = |k: usize, (lo, ext): (f64, f64)| {
+                    (-2..=2).any(|m| {
+                        let side = k as f64 * width + m as f64 * length;
+                        (side - (lo + ext)).abs() < 1e-9 || (side + width - lo).abs() < 1e-9
+                    })
+                };
+                if !(edge(c % dims, ranges[0]) || edge(c / dims, ranges[1])) {
+                    assert_eq!(
+                        count[c * boxes.len() + s],
+                        expected as u8,
+                        "box {s} in column {c}"
+                    );
+                }
+            }
+        }
+        assert!(multi > 50, "{multi} boxes over more than two columns in y");
+        let row = QUERY_BINS + 1;
+        for c in 0..dims * dims {
+            let col = &cols.entries[cols.start[c] as usize..cols.start[c + 1] as usize];
+            assert!(
+                col.windows(2).all(|w| w[0].lo_x <= w[1].lo_x),
+                "column {c} unsorted"
+            );
+            let table = &cols.bins[c * row..(c + 1) * row];
+            assert_eq!((table[0], table[QUERY_BINS] as usize), (0, col.len()));
+            for k in 0..QUERY_BINS {
+                for e in &col[table[k] as usize..table[k + 1] as usize] {
+                    let bin = e.lo_x * QUERY_BINS as f64 / length;
+                    assert!(
+                        bin >= k as f64 - 1e-9 && bin < (k + 1) as f64 + 1e-9,
+                        "column {c}: an entry at bin {bin} in table bin {k}"
+                    );
+                }
+            }
+            let ext = col.iter().fold(0.0f32, |m, e| m.max(e.ext_x));
+            assert_eq!(cols.col_ext_max[c], ext, "column {c}");
+        }
+        layouts.push((
+            cols.start.clone(),
+            cols.bins.clone(),
+            cols.col_ext_max.clone(),
+        ));
+        let tags: Vec<u32> = cols.entries.iter().map(|e| e.tag).collect();
+        layouts.last_mut().unwrap().0.extend(tags);
+    }
+    assert_eq!(layouts[0], layouts[1], "the pool changed the layout");
 }
