@@ -70,13 +70,16 @@ pub use boxes::SweptBox;
 /// bench engine --engine swept --reach ...`, us per collision, when the defaults were chosen,
 /// before the later event and fill changes): 1.5: 5.6, 2: 5.4, 3: 5.9; again at commit
 /// "collision counters reset at each substep" (`--work 1e6`): 1.5: 4.18, 2: 3.92, 2.5: 3.94,
-/// 3: 4.04.
+/// 3: 4.04; again at 2c02e01 (`--n 100000,500000 --work 1e6`, two runs each, N = 1e5 / 5e5):
+/// 2: 3.21-3.31 / 3.79-3.80, 2.5: 3.19-3.25 / 3.85, 3: 3.31-3.37 / 4.04-4.09.
 pub const DEFAULT_REACH: f64 = 2.0;
 
 /// Default column side (diameters). Any side is exact; wide columns mean fewer entries per box
 /// (each box enters every column it overlaps) and longer sorted lists. Measured at N = 1e5,
 /// reach 2 (`--cell-width ...`, same build): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5;
-/// again with the reach scan's second build: 5: 4.01, 6: 3.92, 8: 3.99.
+/// again with the reach scan's second build: 5: 4.01, 6: 3.92, 8: 3.99; and at 2c02e01
+/// (N = 1e5 / 5e5, as for the reach): 5: 3.46-3.50 / 3.92-3.95, 6: 3.27-3.36 / 3.79-3.93,
+/// 7: 3.23-3.28 / 3.83-3.87, 8: 3.26-3.30 / 3.94-3.96 (7 and 6 within the noise).
 pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
 
 /// The records are sorted by column and x-bin every this many substeps (a particle moves ~`reach`
