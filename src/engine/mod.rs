@@ -37,6 +37,7 @@ pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN
 pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
 
 use std::collections::BinaryHeap;
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::geometry::{Vec3, axpy};
@@ -193,7 +194,7 @@ pub struct Engine {
     skin: f64,
     /// Every slot's local time equals the substep start (the first substep of a call).
     synced: bool,
-    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    pool: Option<Arc<rayon::ThreadPool>>,
     /// One sweep scratch per thread.
     sweep_scratch: Vec<sweep::Scratch>,
 }
@@ -214,17 +215,9 @@ struct Window {
 
 impl Engine {
     pub fn new(config: EngineConfig) -> Self {
-        let pool = (config.threads > 1).then(|| {
-            std::sync::Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(config.threads)
-                    .build()
-                    .expect("rayon thread pool"),
-            )
-        });
         Self {
+            pool: thread_pool(config.threads),
             config,
-            pool,
             ..Default::default()
         }
     }
@@ -232,13 +225,8 @@ impl Engine {
     /// Advance `state` exactly from `state.time` to `state.time + h`, processing every collision
     /// in time order; on return every particle is synchronised at the new time and wrapped.
     pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
-        // With threads, the whole call runs on the pool: its sequential parts on one of the
-        // pool's threads, so that no idle thread of the pool, waiting for work after a
-        // parallel part, competes with them for a core.
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.advance_here(state, h)),
-            None => self.advance_here(state, h),
-        }
+        let pool = self.pool.clone();
+        run_on(pool.as_deref(), || self.advance_here(state, h))
     }
 
     /// [`Self::advance`] on the calling thread.
@@ -524,6 +512,29 @@ fn checked_sum_of_speed2<'a>(vel: impl Iterator<Item = &'a Vec3>) -> Result<f64,
         sum_v2 += v2;
     }
     Ok(sum_v2)
+}
+
+/// An engine's thread pool: `threads` threads, or none for one (shared, so that a call can
+/// run on it while the engine that holds it is borrowed).
+pub(crate) fn thread_pool(threads: usize) -> Option<Arc<rayon::ThreadPool>> {
+    (threads > 1).then(|| {
+        Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("rayon thread pool"),
+        )
+    })
+}
+
+/// Run a whole engine call `f` on `pool` if there is one, else here. On the pool, the call's
+/// sequential parts run on one of its threads, so that no idle thread of the pool, waiting
+/// for work after a parallel part, competes with them for a core.
+pub(crate) fn run_on<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Send) -> R {
+    match pool {
+        Some(pool) => pool.install(f),
+        None => f(),
+    }
 }
 
 /// Two distinct mutable elements of a slice (shared with the free-flight engine).

@@ -284,7 +284,7 @@ impl BoxColumns {
             }
             table[QUERY_BINS] = start[c + 1] - base;
         }
-        // Threads pay only for large fills (their start costs ~10 us).
+        // Threads pay only for large fills (handing work to them has a fixed cost).
         let pool = pool.filter(|_| sum as usize >= PARALLEL_MIN_ENTRIES);
         self.col_ext_max.resize(nc, 0.0);
         sort_columns(entries, start, &mut self.col_ext_max, pool);

@@ -58,7 +58,10 @@ use std::time::Instant;
 use super::events::Event;
 use super::huge::reserve_huge;
 use super::record::{self, Record};
-use super::{CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2};
+use super::{
+    CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, run_on,
+    thread_pool,
+};
 use crate::geometry::axpy;
 use crate::state::State;
 use boxes::BoxColumns;
@@ -165,14 +168,7 @@ pub struct SweptEngine {
 
 impl SweptEngine {
     pub fn new(config: EngineConfig) -> Self {
-        let pool = (config.threads > 1).then(|| {
-            std::sync::Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(config.threads)
-                    .build()
-                    .expect("rayon thread pool"),
-            )
-        });
+        let pool = thread_pool(config.threads);
         Self {
             config,
             reach: DEFAULT_REACH,
@@ -206,13 +202,8 @@ impl SweptEngine {
     /// in time order; on return every particle is synchronised at the new time and wrapped (the
     /// contract of [`Engine::advance`]). Slots are reordered by column.
     pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
-        // With threads, the whole call runs on the pool: its sequential parts on one of the
-        // pool's threads, so that no idle thread of the pool, waiting for work after a
-        // parallel part, competes with them for a core.
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.advance_here(state, h)),
-            None => self.advance_here(state, h),
-        }
+        let pool = self.pool.clone();
+        run_on(pool.as_deref(), || self.advance_here(state, h))
     }
 
     /// [`Self::advance`] on the calling thread.
