@@ -97,33 +97,45 @@ fn inelastic_long_steps() {
     compare(100, 0.8, 0.2, true, 8);
 }
 
+/// 2 threads give the 1-thread collision sequence and final state bit for bit: at N = 3000
+/// (the parallel sweep, one substep per call), and at N = 40000 (also the parallel rebuild and
+/// write-back, from `granular::engine::columns::PARALLEL_MIN_SLOTS` = 32768 slots), with
+/// several substeps per call.
 #[test]
 fn multithreaded_sweep_gives_the_same_sequence() {
-    let cfg = InitConfig {
-        n: 3000,
-        density: 0.02,
-        velocities: VelocityLaw::Uniform { half_width: 1.0 },
-        placement: Placement::Random,
-        seed: 9,
-    };
-    let start = initial_state(&cfg).unwrap();
-    let run = |threads| {
-        let mut s = start.clone();
-        let mut eng = Engine::new(EngineConfig {
-            restitution: 0.9,
-            threads,
-            record_collisions: true,
-            ..Default::default()
-        });
-        for step in 0..150 {
-            perturb(&mut s, step);
-            eng.advance(&mut s, 0.3).unwrap();
-        }
-        (eng.log, s)
-    };
-    let (log1, s1) = run(1);
-    let (log2, s2) = run(2);
-    assert!(log1.len() > 4000, "{} collisions", log1.len());
-    assert_eq!(log1, log2);
-    assert_eq!(s1, s2);
+    let big = granular::engine::columns::PARALLEL_MIN_SLOTS + 7232;
+    for (n, steps, h, substeps) in [(3000, 150, 0.3, 1), (big, 4, 3.0, 3)] {
+        let cfg = InitConfig {
+            n,
+            density: 0.02,
+            velocities: VelocityLaw::Uniform { half_width: 1.0 },
+            placement: Placement::Random,
+            seed: 9,
+        };
+        let start = initial_state(&cfg).unwrap();
+        let run = |threads| {
+            let mut s = start.clone();
+            let mut eng = Engine::new(EngineConfig {
+                restitution: 0.9,
+                threads,
+                record_collisions: true,
+                ..Default::default()
+            });
+            for step in 0..steps {
+                perturb(&mut s, step);
+                eng.advance(&mut s, h).unwrap();
+            }
+            (eng.log, eng.stats, s)
+        };
+        let (log1, stats1, s1) = run(1);
+        let (log2, stats2, s2) = run(2);
+        assert!(log1.len() > 4000, "N = {n}: {} collisions", log1.len());
+        assert!(
+            stats1.substeps >= substeps * steps,
+            "N = {n}: too few substeps"
+        );
+        assert_eq!(log1, log2, "N = {n}");
+        assert_eq!(stats1, stats2, "N = {n}");
+        assert_eq!(s1, s2, "N = {n}");
+    }
 }

@@ -110,13 +110,15 @@ impl ColumnGrid {
     /// Set up for `anchors.len()` slots with the given layout: the permutation `order` (new slot
     /// -> old slot) that sorts slots by column and, within a column, by anchor x (stable, so
     /// ties keep the previous order and the result depends only on the history), and the keys
-    /// and columns of the new slots.
+    /// and columns of the new slots. On the threads of `pool` for [`PARALLEL_MIN_SLOTS`] slots
+    /// or more: the same result.
     pub fn rebuild(
         &mut self,
         bbox: &PeriodicBox,
         dims: usize,
         anchors: &[Vec3],
         order: &mut Vec<u32>,
+        pool: Option<&rayon::ThreadPool>,
     ) {
         self.dims = dims;
         self.length = bbox.length;
@@ -135,15 +137,94 @@ impl ColumnGrid {
         }
         self.touched.clear();
         self.arrivals.clear();
-        // Counting sort by column: count into start[c], prefix-sum to column ends, then place
-        // slots from the last to the first at --start[c]; that leaves start[c] at the column's
-        // first slot and keeps the order stable.
+        let pool = pool.filter(|_| n >= PARALLEL_MIN_SLOTS);
+        let mut cols = std::mem::take(&mut self.col_before);
+        // Every entry is overwritten below: no need to clear the old ones first.
+        self.sorted.resize(n, Entry::default());
+        match pool {
+            None => self.bin_by_column(bbox, anchors, &mut cols),
+            Some(pool) => self.bin_by_column_parallel(bbox, anchors, &mut cols, pool),
+        }
+        debug_assert_eq!(self.start[nc], n as u32);
+        // Within a column by x. The previous order was sorted by the previous keys, which moved
+        // by at most a skin, so this is nearly sorted and the (adaptive, stable) sort is cheap.
+        // One column holds everything when dims == 1, and then every pair is a candidate
+        // anyway: no sort.
+        if dims > 1 {
+            let sort = |part: &mut [Entry], columns: std::ops::Range<usize>| {
+                let base = self.start[columns.start] as usize;
+                for c in columns {
+                    let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
+                    insertion_sort(&mut part[s - base..e - base]);
+                }
+            };
+            match pool {
+                None => sort(&mut self.sorted, 0..nc),
+                Some(pool) => {
+                    let parts = split_by_columns(&mut self.sorted, &self.start, pool);
+                    pool.install(|| {
+                        use rayon::prelude::*;
+                        parts.into_par_iter().for_each(|(cs, part)| sort(part, cs));
+                    });
+                }
+            }
+        }
+        // Unzip (sized first, then zipped iterators: one tight loop with no capacity checks).
+        order.resize(n, 0);
+        self.key.resize(n, 0.0);
+        self.col_of.resize(n, 0);
+        self.bin.resize(n, 0);
+        let (inv_bin, last) = (self.inv_bin, self.bins() - 1);
+        let unzip = |sorted: &[Entry],
+                     order: &mut [u32],
+                     key: &mut [f64],
+                     col: &mut [u32],
+                     bin: &mut [u16]| {
+            let outs = (order.iter_mut().zip(key)).zip(col.iter_mut().zip(bin));
+            for (e, ((o, k), (c, b))) in sorted.iter().zip(outs) {
+                (*o, *k, *c) = (e.slot, e.key, e.col);
+                *b = bin_index(e.key, inv_bin, last);
+            }
+        };
+        match pool {
+            None => unzip(
+                &self.sorted,
+                order,
+                &mut self.key,
+                &mut self.col_of,
+                &mut self.bin,
+            ),
+            Some(pool) => {
+                use rayon::prelude::*;
+                let chunk = n.div_ceil(pool.current_num_threads());
+                let outs = (order
+                    .par_chunks_mut(chunk)
+                    .zip(self.key.par_chunks_mut(chunk)))
+                .zip(
+                    self.col_of
+                        .par_chunks_mut(chunk)
+                        .zip(self.bin.par_chunks_mut(chunk)),
+                );
+                pool.install(|| {
+                    (self.sorted.par_chunks(chunk).zip(outs))
+                        .for_each(|(s, ((o, k), (c, b)))| unzip(s, o, k, c, b));
+                });
+            }
+        }
+        self.col_before = cols;
+    }
+
+    /// The counting sort by column of [`Self::rebuild`]: `start` and the entries of `sorted`
+    /// in column order, stable. Count into start[c], prefix-sum to column ends, then place
+    /// slots from the last to the first at --start[c]; that leaves start[c] at the column's
+    /// first slot and keeps the order stable.
+    fn bin_by_column(&mut self, bbox: &PeriodicBox, anchors: &[Vec3], cols: &mut Vec<u32>) {
+        let nc = self.dims * self.dims;
         self.start.clear();
         self.start.resize(nc + 1, 0);
-        let mut cols = std::mem::take(&mut self.col_before);
         cols.clear();
         cols.extend(anchors.iter().map(|a| self.column_of(bbox, *a)));
-        for &c in &cols {
+        for &c in cols.iter() {
             self.start[c as usize] += 1;
         }
         let mut sum = 0;
@@ -151,8 +232,6 @@ impl ColumnGrid {
             sum += *x;
             *x = sum;
         }
-        // Every entry is overwritten below: no need to clear the old ones first.
-        self.sorted.resize(n, Entry::default());
         for (k, &c) in cols.iter().enumerate().rev() {
             let end = &mut self.start[c as usize];
             *end -= 1;
@@ -162,30 +241,72 @@ impl ColumnGrid {
                 col: c,
             };
         }
-        debug_assert_eq!(self.start[nc], n as u32);
-        // Within a column by x. The previous order was sorted by the previous keys, which moved
-        // by at most a skin, so this is nearly sorted and the (adaptive, stable) sort is cheap.
-        // One column holds everything when dims == 1, and then every pair is a candidate
-        // anyway: no sort.
-        if dims > 1 {
-            for c in 0..nc {
-                let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
-                insertion_sort(&mut self.sorted[s..e]);
+    }
+
+    /// [`Self::bin_by_column`] on the threads of `pool`, the same result: the slots cut into
+    /// one chunk per thread, each chunk counted per column, and each chunk's slots placed, in
+    /// order, after those of the earlier chunks in their column.
+    fn bin_by_column_parallel(
+        &mut self,
+        bbox: &PeriodicBox,
+        anchors: &[Vec3],
+        cols: &mut Vec<u32>,
+        pool: &rayon::ThreadPool,
+    ) {
+        use rayon::prelude::*;
+        let nc = self.dims * self.dims;
+        let n = anchors.len();
+        let chunk = n.div_ceil(pool.current_num_threads());
+        cols.resize(n, 0);
+        let this = &*self;
+        let mut counts: Vec<Vec<u32>> = pool.install(|| {
+            (cols.par_chunks_mut(chunk).zip(anchors.par_chunks(chunk)))
+                .map(|(cs, anchors)| {
+                    let mut count = vec![0u32; nc];
+                    for (c, a) in cs.iter_mut().zip(anchors) {
+                        *c = this.column_of(bbox, *a);
+                        count[*c as usize] += 1;
+                    }
+                    count
+                })
+                .collect()
+        });
+        // Each chunk's first position in each column: after the earlier columns and, within
+        // the column, after the earlier chunks.
+        self.start.clear();
+        self.start.resize(nc + 1, 0);
+        let mut sum = 0;
+        for c in 0..nc {
+            self.start[c] = sum;
+            for count in counts.iter_mut() {
+                let here = count[c];
+                count[c] = sum;
+                sum += here;
             }
         }
-        // Unzip (sized first, then zipped iterators: one tight loop with no capacity checks).
-        order.resize(n, 0);
-        self.key.resize(n, 0.0);
-        self.col_of.resize(n, 0);
-        self.bin.resize(n, 0);
-        let (inv_bin, last) = (self.inv_bin, self.bins() - 1);
-        let outs =
-            (order.iter_mut().zip(&mut self.key)).zip(self.col_of.iter_mut().zip(&mut self.bin));
-        for (e, ((o, k), (c, b))) in self.sorted.iter().zip(outs) {
-            (*o, *k, *c) = (e.slot, e.key, e.col);
-            *b = bin_index(e.key, inv_bin, last);
-        }
-        self.col_before = cols;
+        self.start[nc] = sum;
+        let out = SharedEntries(self.sorted.as_mut_ptr(), n);
+        pool.install(|| {
+            (cols.par_chunks(chunk).zip(counts.par_iter_mut()))
+                .enumerate()
+                .for_each(|(k, (cs, next))| {
+                    let first = k * chunk;
+                    for (i, &c) in cs.iter().enumerate() {
+                        let at = &mut next[c as usize];
+                        let slot = first + i;
+                        let entry = Entry {
+                            key: bbox.wrap_coord(anchors[slot][0]),
+                            slot: slot as u32,
+                            col: c,
+                        };
+                        // SAFETY: the positions handed out by the chunks' counters are
+                        // disjoint (each column's range split among the chunks by their
+                        // counts) and below n.
+                        unsafe { out.write(*at as usize, entry) };
+                        *at += 1;
+                    }
+                });
+        });
     }
 
     /// Slot range of column c as binned at the last rebuild.
@@ -345,6 +466,47 @@ impl ColumnGrid {
     }
 }
 
+/// Fewest slots for which a rebuild runs on the pool's threads (handing work to them has a
+/// fixed cost of some microseconds).
+pub const PARALLEL_MIN_SLOTS: usize = 1 << 15;
+
+/// The entries of a parallel counting sort, written by several threads at disjoint positions.
+struct SharedEntries(*mut Entry, usize);
+
+// SAFETY: the threads write disjoint positions (see `bin_by_column_parallel`).
+unsafe impl Sync for SharedEntries {}
+
+impl SharedEntries {
+    /// # Safety
+    /// `at < len`, and no other thread writes or reads position `at` meanwhile.
+    #[inline(always)]
+    unsafe fn write(&self, at: usize, e: Entry) {
+        debug_assert!(at < self.1);
+        // SAFETY: the caller's contract.
+        unsafe { self.0.add(at).write(e) };
+    }
+}
+
+/// `sorted` cut at column boundaries into about 4 parts per thread of `pool`: (columns,
+/// their entries).
+fn split_by_columns<'a>(
+    sorted: &'a mut [Entry],
+    start: &[u32],
+    pool: &rayon::ThreadPool,
+) -> Vec<(std::ops::Range<usize>, &'a mut [Entry])> {
+    let nc = start.len() - 1;
+    let parts = (4 * pool.current_num_threads()).min(nc.max(1));
+    let mut out = Vec::with_capacity(parts);
+    let mut rest = sorted;
+    for k in 1..=parts {
+        let (c0, c1) = ((k - 1) * nc / parts, k * nc / parts);
+        let (part, tail) = rest.split_at_mut((start[c1] - start[c0]) as usize);
+        out.push((c0..c1, part));
+        rest = tail;
+    }
+    out
+}
+
 /// x-bin of a key, `floor(x inv_bin)` clamped to `0..=last` (below 2^16, see [`MAX_DIMS`]).
 #[inline(always)]
 fn bin_index(x: f64, inv_bin: f64, last: usize) -> u16 {
@@ -395,7 +557,7 @@ pub fn min_pair_distance(state: &State) -> f64 {
     let mut grid = ColumnGrid::default();
     let (dims, _) = ColumnGrid::layout(&bbox, 0.5);
     let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, &state.pos, &mut order);
+    grid.rebuild(&bbox, dims, &state.pos, &mut order, None);
     let mut best = f64::INFINITY;
     for s in 0..state.len() {
         let i = order[s] as usize;

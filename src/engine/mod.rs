@@ -288,7 +288,7 @@ impl Engine {
     /// Stream every record to time `t`, wrap it into the box, copy it back into the state (in
     /// slot order) and set the state's clock.
     fn write_back(&mut self, state: &mut State, t: f64) {
-        record::write_back(&self.recs, state, t);
+        record::write_back(&self.recs, state, t, self.pool.as_deref());
     }
 
     /// Choose the substep's end and skin from the rms speed (of the state at a call's first
@@ -354,7 +354,13 @@ impl Engine {
         self.synced = first;
         let (bbox, dims, n) = (state.bbox, self.grid.dims, state.len());
         if first {
-            self.grid.rebuild(&bbox, dims, &state.pos, &mut self.order);
+            self.grid.rebuild(
+                &bbox,
+                dims,
+                &state.pos,
+                &mut self.order,
+                self.pool.as_deref(),
+            );
             // Every record is filled by the sweep before it is read (`sweep::Gather`).
             if self.recs.len() != n {
                 huge::reserve_huge(&mut self.recs, n);
@@ -368,8 +374,13 @@ impl Engine {
             self.scratch_a.clear();
             self.scratch_a
                 .extend(self.recs.iter().map(|r| axpy(r.pos, r.vel, now - r.t)));
-            self.grid
-                .rebuild(&bbox, dims, &self.scratch_a, &mut self.order);
+            self.grid.rebuild(
+                &bbox,
+                dims,
+                &self.scratch_a,
+                &mut self.order,
+                self.pool.as_deref(),
+            );
             huge::reserve_huge(&mut self.scratch_r, n);
             let recs = &self.recs;
             self.scratch_r.extend(self.order.iter().map(|&o| Record {

@@ -9,6 +9,7 @@
 //! array. The records are gathered from the state at the first rebuild of a call (that gather
 //! *is* the reordering) and written back, streamed to the call's end, at its end.
 
+use super::columns::PARALLEL_MIN_SLOTS;
 use super::pair_mut;
 use super::predict::stream;
 use crate::collision::collide;
@@ -68,13 +69,32 @@ pub fn collide_records(
 }
 
 /// Stream every record to time `t`, wrap it into the box and copy it back into the state (in
-/// slot order), and set the state's clock.
-pub fn write_back(recs: &[Record], state: &mut State, t: f64) {
+/// slot order), and set the state's clock; in chunks on the threads of `pool` for
+/// [`PARALLEL_MIN_SLOTS`] records or more (the same result).
+pub fn write_back(recs: &[Record], state: &mut State, t: f64, pool: Option<&rayon::ThreadPool>) {
     let bbox = state.bbox;
-    for (s, r) in recs.iter().enumerate() {
-        state.pos[s] = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
-        state.vel[s] = r.vel;
-        state.id[s] = r.id;
+    let copy = |recs: &[Record], pos: &mut [Vec3], vel: &mut [Vec3], id: &mut [u32]| {
+        let outs = pos.iter_mut().zip(vel.iter_mut().zip(id));
+        for (r, (p, (v, i))) in recs.iter().zip(outs) {
+            *p = bbox.wrap(axpy(r.pos, r.vel, t - r.t));
+            *v = r.vel;
+            *i = r.id;
+        }
+    };
+    let n = recs.len();
+    let (pos, vel, id) = (&mut state.pos[..n], &mut state.vel[..n], &mut state.id[..n]);
+    match pool.filter(|_| n >= PARALLEL_MIN_SLOTS) {
+        None => copy(recs, pos, vel, id),
+        Some(pool) => {
+            use rayon::prelude::*;
+            let chunk = n.div_ceil(pool.current_num_threads());
+            let outs = pos
+                .par_chunks_mut(chunk)
+                .zip(vel.par_chunks_mut(chunk).zip(id.par_chunks_mut(chunk)));
+            pool.install(|| {
+                (recs.par_chunks(chunk).zip(outs)).for_each(|(r, (p, (v, i)))| copy(r, p, v, i));
+            });
+        }
     }
     state.time = t;
 }

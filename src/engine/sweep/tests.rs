@@ -61,7 +61,7 @@ fn pairs_within_reach_are_listed_once() {
         assert!(dims >= 4);
         let mut grid = ColumnGrid::default();
         let mut order = Vec::new();
-        grid.rebuild(&bbox, dims, &anchors, &mut order);
+        grid.rebuild(&bbox, dims, &anchors, &mut order, None);
         let at = |s: usize| anchors[order[s] as usize];
         let mut listed = Listed::default();
         list_pairs(&grid, 0..dims, &mut Scratch::default(), &mut listed);
@@ -99,7 +99,7 @@ fn parallel_sweep_equals_sequential() {
     let (dims, _) = ColumnGrid::layout(&bbox, 0.8);
     let mut grid = ColumnGrid::default();
     let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, &pos, &mut order);
+    grid.rebuild(&bbox, dims, &pos, &mut order, None);
     let recs: Vec<Record> = order
         .iter()
         .map(|&o| Record::new(pos[o as usize], vel[o as usize], 0.0, o))
@@ -132,6 +132,49 @@ fn parallel_sweep_equals_sequential() {
     }
 }
 
+/// A rebuild on 2 or 3 threads gives the one-thread grid exactly: the same permutation (with
+/// many equal keys, whose order the counting sort's stability decides), keys, bins and
+/// column starts, from a random order and again from the sorted one.
+#[test]
+fn parallel_rebuild_equals_sequential() {
+    use crate::engine::columns::PARALLEL_MIN_SLOTS;
+    let (length, n) = (120.0, PARALLEL_MIN_SLOTS + 7001);
+    let bbox = PeriodicBox::new(length);
+    let (mut pos, _) = random_gas(length, n, 5);
+    // x on a grid of 1/8: ~1000 slots share each key.
+    for p in &mut pos {
+        p[0] = (p[0] * 8.0).floor() / 8.0;
+    }
+    let (dims, _) = ColumnGrid::layout(&bbox, 0.8);
+    let grid_of = |pos: &[Vec3], threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (mut grid, mut order) = (ColumnGrid::default(), Vec::new());
+        grid.rebuild(&bbox, dims, pos, &mut order, (threads > 1).then_some(&pool));
+        (order, grid.start, grid.key, grid.bin, grid.col_of)
+    };
+    let one = grid_of(&pos, 1);
+    let sorted: Vec<Vec3> = one.0.iter().map(|&o| pos[o as usize]).collect();
+    let one_sorted = grid_of(&sorted, 1);
+    // Stable: slots already in order stay where they are.
+    assert!(
+        one_sorted
+            .0
+            .iter()
+            .enumerate()
+            .all(|(k, &o)| o as usize == k)
+    );
+    for threads in [2, 3] {
+        assert!(grid_of(&pos, threads) == one, "{threads} threads");
+        assert!(
+            grid_of(&sorted, threads) == one_sorted,
+            "{threads} threads, sorted"
+        );
+    }
+}
+
 /// A fused sweep (records gathered from the state plane by plane) gives the same earliest
 /// events as a sweep over records gathered beforehand, fills every record, and its near pairs
 /// are exactly the pairs whose separation is within the column width (brute force), as are
@@ -145,7 +188,7 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
     let (dims, _) = ColumnGrid::layout(&bbox, 0.6);
     let mut grid = ColumnGrid::default();
     let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, &pos, &mut order);
+    grid.rebuild(&bbox, dims, &pos, &mut order, None);
     let (now, end, skin) = (1.0, 1.5, 0.6);
     // Beforehand: records and escapes first, then the sweep.
     let mut recs: Vec<Record> = order

@@ -384,6 +384,6 @@ impl SweptEngine {
     /// Stream every record to time `t`, wrap it into the box, copy it back into the state (in
     /// slot order) and set the state's clock.
     fn write_back(&mut self, state: &mut State, t: f64) {
-        record::write_back(&self.recs, state, t);
+        record::write_back(&self.recs, state, t, self.pool.as_deref());
     }
 }
