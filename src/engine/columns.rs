@@ -18,6 +18,7 @@
 //! its new column; its old entry stays in the sorted list with the old key (visiting it again is
 //! harmless: a pair time is exact for any pair, and callers only take minima).
 
+use super::disjoint::DisjointWrites;
 use crate::geometry::{PeriodicBox, Vec3};
 use crate::state::State;
 
@@ -285,7 +286,7 @@ impl ColumnGrid {
             }
         }
         self.start[nc] = sum;
-        let out = SharedEntries(self.sorted.as_mut_ptr(), n);
+        let out = DisjointWrites::new(&mut self.sorted);
         pool.install(|| {
             (cols.par_chunks(chunk).zip(counts.par_iter_mut()))
                 .enumerate()
@@ -469,23 +470,6 @@ impl ColumnGrid {
 /// Fewest slots for which a rebuild runs on the pool's threads (handing work to them has a
 /// fixed cost of some microseconds).
 pub const PARALLEL_MIN_SLOTS: usize = 1 << 15;
-
-/// The entries of a parallel counting sort, written by several threads at disjoint positions.
-struct SharedEntries(*mut Entry, usize);
-
-// SAFETY: the threads write disjoint positions (see `bin_by_column_parallel`).
-unsafe impl Sync for SharedEntries {}
-
-impl SharedEntries {
-    /// # Safety
-    /// `at < len`, and no other thread writes or reads position `at` meanwhile.
-    #[inline(always)]
-    unsafe fn write(&self, at: usize, e: Entry) {
-        debug_assert!(at < self.1);
-        // SAFETY: the caller's contract.
-        unsafe { self.0.add(at).write(e) };
-    }
-}
 
 /// `sorted` cut at column boundaries into about 4 parts per thread of `pool`: (columns,
 /// their entries).

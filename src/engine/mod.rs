@@ -24,6 +24,7 @@
 
 mod calendar;
 pub mod columns;
+mod disjoint;
 mod events;
 mod free_flight;
 mod huge;

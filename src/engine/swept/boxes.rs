@@ -16,7 +16,7 @@
 //! The fill's entries of such a particle stay (visiting them again is harmless: the pair
 //! times are exact, and callers take minima).
 
-use super::bucket::{BUCKETS_PER_BIN, sort_columns};
+use super::bucket::{BUCKETS_PER_BIN, scatter_parallel, sort_columns};
 use super::entry::{
     ColumnEntry, EntryBase, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into,
     first_common,
@@ -138,6 +138,8 @@ pub struct BoxColumns {
     spans: Vec<[i32; 4]>,
     /// The fill's counts per (column, x-bucket).
     counts: Vec<u32>,
+    /// A parallel fill's counts, one array per thread.
+    chunk_counts: Vec<Vec<u32>>,
 }
 
 impl BoxColumns {
@@ -246,31 +248,57 @@ impl BoxColumns {
         // The columns of each box, found once for both passes.
         let mut spans = std::mem::take(&mut self.spans);
         spans.clear();
-        spans.extend(boxes.iter().map(|b| column_span(self.inv_width, b)));
+        let inv_width = self.inv_width;
+        let span = |b: &SweptBox| column_span(inv_width, b);
+        match pool {
+            Some(pool) if boxes.len() >= PARALLEL_MIN_ENTRIES / 2 => {
+                use rayon::prelude::*;
+                pool.install(|| spans.par_extend(boxes.par_iter().map(span)));
+            }
+            _ => spans.extend(boxes.iter().map(span)),
+        }
         let mut counts = std::mem::take(&mut self.counts);
-        counts.clear();
-        counts.resize(nc * nb, 0);
-        for (b, &span) in boxes.iter().zip(&spans) {
-            let k = bucket(b);
-            for_each_column_of(dims, width, span, |c, _, _| counts[c * nb + k] += 1);
-        }
-        let mut sum = 0;
-        for x in counts.iter_mut() {
-            sum += *x;
-            *x = sum;
-        }
-        // From the last slot back, each entry at the end of its (column, bucket), which
-        // leaves every count at its bucket's start.
         let entries = &mut self.entries;
-        entries.resize(sum as usize, ColumnEntry::default());
-        for (s, b) in boxes.iter().enumerate().rev() {
-            let (entry, k) = (EntryBase::new(s, b, self.length), bucket(b));
-            for_each_column_of(dims, width, spans[s], |c, flags, corner| {
-                let at = &mut counts[c * nb + k];
-                *at -= 1;
-                entries[*at as usize] = entry.at(flags, corner);
-            });
-        }
+        let (geometry, length) = ((dims, width, nb), self.length);
+        let sum = match pool.filter(|_| boxes.len() >= PARALLEL_MIN_ENTRIES / 2) {
+            None => {
+                counts.clear();
+                counts.resize(nc * nb, 0);
+                for (b, &span) in boxes.iter().zip(&spans) {
+                    let k = bucket(b);
+                    for_each_column_of(dims, width, span, |c, _, _| counts[c * nb + k] += 1);
+                }
+                let mut sum = 0;
+                for x in counts.iter_mut() {
+                    sum += *x;
+                    *x = sum;
+                }
+                // From the last slot back, each entry at the end of its (column, bucket),
+                // which leaves every count at its bucket's start.
+                entries.resize(sum as usize, ColumnEntry::default());
+                for (s, b) in boxes.iter().enumerate().rev() {
+                    let (entry, k) = (EntryBase::new(s, b, length), bucket(b));
+                    for_each_column_of(dims, width, spans[s], |c, flags, corner| {
+                        let at = &mut counts[c * nb + k];
+                        *at -= 1;
+                        entries[*at as usize] = entry.at(flags, corner);
+                    });
+                }
+                sum
+            }
+            Some(pool) => {
+                let chunk_counts = &mut self.chunk_counts;
+                let boxes = (boxes, &spans[..], length);
+                scatter_parallel(
+                    boxes,
+                    geometry,
+                    bucket,
+                    (&mut counts, chunk_counts),
+                    entries,
+                    pool,
+                )
+            }
+        };
         let start = &mut self.start;
         start.clear();
         start.extend((0..nc).map(|c| counts[c * nb]));
@@ -483,7 +511,7 @@ fn for_each_column(
 
 /// [`for_each_column`] from a box's [`column_span`].
 #[inline(always)]
-fn for_each_column_of(
+pub(super) fn for_each_column_of(
     dims: usize,
     width: f64,
     [y0, y1, z0, z1]: [i32; 4],

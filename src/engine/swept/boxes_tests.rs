@@ -105,18 +105,25 @@ fn pairs_and_queries_match_brute_force() {
 /// ranges overlap (found here by brute force over the columns) and none elsewhere, every
 /// column is sorted by lower x, every query-table bin holds exactly the entries whose lower
 /// x lies in it (to the bucket's rounding), and each column's largest extent is its entries'
-/// largest. Runs once without and once with a two-thread pool (the same layout).
+/// largest. Runs once without and once with a two-thread pool (the same layout, entry for
+/// entry, with equal keys among them).
 #[test]
 fn fill_layout_matches_its_definition() {
     let (length, dims) = (36.0, 6);
     let mut rnd = uniform(123456789);
-    let boxes: Vec<SweptBox> = (0..50_000)
+    let mut boxes: Vec<SweptBox> = (0..50_000)
         .map(|_| {
             let p = [0, 1, 2].map(|_| rnd() * length * 3.0 - length);
             let v = [0, 1, 2].map(|_| 6.0 * rnd() - 3.0);
             SweptBox::new(p, v, 1.0 + rnd(), length)
         })
         .collect();
+    // Every 7th box of the second half a copy of one in the first: equal keys, whose order
+    // (by slot) the sorts' stability decides, across the threads' chunks.
+    let half = boxes.len() / 2;
+    for s in (half..boxes.len()).step_by(7) {
+        boxes[s] = boxes[s - half];
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()

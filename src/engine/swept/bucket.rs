@@ -1,7 +1,11 @@
-//! The fill's per-column insertion sort, on a pool's threads for large fills.
+//! The fill's counting sort and per-column insertion sort on a pool's threads, for large
+//! fills.
 
-use super::entry::ColumnEntry;
+use super::SweptBox;
+use super::boxes::for_each_column_of;
+use super::entry::{ColumnEntry, EntryBase};
 use crate::engine::columns::insertion_sort_by_key;
+use crate::engine::disjoint::DisjointWrites;
 
 /// Buckets of the fill's counting sort per query-table bin.
 pub(super) const BUCKETS_PER_BIN: usize = 2;
@@ -48,4 +52,69 @@ pub(super) fn sort_columns(
             .into_par_iter()
             .for_each(|(c0, part, ext)| sort(part, c0, ext));
     });
+}
+
+/// The fill's counting sort of the boxes' entries by (column, x-bucket) on the threads of
+/// `pool`, the same result as the sequential one: the slots cut into one chunk per thread,
+/// each chunk counted on its own, and each chunk's entries placed, in slot order, after the
+/// earlier chunks' in every (column, bucket). Leaves in `counts` each bucket's first entry
+/// (as the sequential scatter does) and returns the number of entries.
+///
+/// `boxes`: the boxes, their column spans and the box length; `(dims, width, nb)`: columns a
+/// side, their side, buckets per column; `bucket`: a box's bucket in its columns.
+pub(super) fn scatter_parallel(
+    (boxes, spans, length): (&[SweptBox], &[[i32; 4]], f64),
+    (dims, width, nb): (usize, f64, usize),
+    bucket: impl Fn(&SweptBox) -> usize + Sync,
+    (counts, chunk_counts): (&mut Vec<u32>, &mut Vec<Vec<u32>>),
+    entries: &mut Vec<ColumnEntry>,
+    pool: &rayon::ThreadPool,
+) -> u32 {
+    use rayon::prelude::*;
+    let keys = dims * dims * nb;
+    let chunk = boxes.len().div_ceil(pool.current_num_threads()).max(1);
+    let chunks = boxes.len().div_ceil(chunk);
+    chunk_counts.resize_with(chunks, Vec::new);
+    let count = |(k, own): (usize, &mut Vec<u32>)| {
+        own.clear();
+        own.resize(keys, 0);
+        let range = k * chunk..((k + 1) * chunk).min(boxes.len());
+        for (b, &span) in boxes[range.clone()].iter().zip(&spans[range]) {
+            let x = bucket(b);
+            for_each_column_of(dims, width, span, |c, _, _| own[c * nb + x] += 1);
+        }
+    };
+    pool.install(|| chunk_counts.par_iter_mut().enumerate().for_each(count));
+    // Each chunk's first position in each (column, bucket): after the earlier keys and, within
+    // the key, after the earlier chunks.
+    counts.clear();
+    counts.resize(keys, 0);
+    let mut sum = 0;
+    for (key, first) in counts.iter_mut().enumerate() {
+        *first = sum;
+        for own in chunk_counts.iter_mut() {
+            let here = own[key];
+            own[key] = sum;
+            sum += here;
+        }
+    }
+    entries.resize(sum as usize, ColumnEntry::default());
+    let out = DisjointWrites::new(entries);
+    let scatter = |(k, next): (usize, &mut Vec<u32>)| {
+        let first = k * chunk;
+        let range = first..((k + 1) * chunk).min(boxes.len());
+        for (i, b) in boxes[range].iter().enumerate() {
+            let s = first + i;
+            let (entry, x) = (EntryBase::new(s, b, length), bucket(b));
+            for_each_column_of(dims, width, spans[s], |c, flags, corner| {
+                let at = &mut next[c * nb + x];
+                // SAFETY: the chunks' counters hand out disjoint positions: each key's range
+                // split among the chunks by their counts.
+                unsafe { out.write(*at as usize, entry.at(flags, corner)) };
+                *at += 1;
+            });
+        }
+    };
+    pool.install(|| chunk_counts.par_iter_mut().enumerate().for_each(scatter));
+    sum
 }

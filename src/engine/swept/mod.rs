@@ -359,11 +359,20 @@ impl SweptEngine {
         }
         self.unsorted_substeps += 1;
         self.boxes.clear();
-        self.boxes.extend(
-            self.recs
-                .iter()
-                .map(|r| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)),
-        );
+        let sweep_box =
+            |r: &Record| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length);
+        match self
+            .pool
+            .as_deref()
+            .filter(|_| n >= boxes::PARALLEL_MIN_ENTRIES / 2)
+        {
+            None => self.boxes.extend(self.recs.iter().map(sweep_box)),
+            Some(pool) => {
+                use rayon::prelude::*;
+                let (recs, boxes) = (&self.recs, &mut self.boxes);
+                pool.install(|| boxes.par_extend(recs.par_iter().map(sweep_box)));
+            }
+        }
         self.cols.fill(&self.boxes, self.pool.as_deref());
         self.stats.entries += self.cols.len() as u64;
 
