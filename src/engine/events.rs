@@ -3,7 +3,7 @@
 
 use std::cmp::Ordering;
 
-use super::columns::NONE;
+use super::columns::{NONE, insertion_sort_by};
 use super::predict::pair_time;
 use super::prefetch::prefetch_line;
 use super::record::collide_records;
@@ -52,6 +52,38 @@ impl Ord for Event {
     }
 }
 
+/// Sort events whose times lie in `[now, end]` ascending in their order (the latest time
+/// first): a counting pass over ~one time bucket per event, a scatter, and an insertion sort
+/// that finds them nearly in place. Events are totally ordered, so this is the order of any
+/// sort. (Shared with the swept-box engine.)
+pub(super) fn sort_by_time(
+    events: &mut Vec<Event>,
+    counts: &mut Vec<u32>,
+    scratch: &mut Vec<Event>,
+    (now, end): (f64, f64),
+) {
+    let nb = events.len().max(1);
+    let scale = nb as f64 / (end - now).max(f64::MIN_POSITIVE);
+    let bucket = |e: &Event| (((end - e.time) * scale) as usize).min(nb - 1);
+    counts.clear();
+    counts.resize(nb + 1, 0);
+    for e in events.iter() {
+        counts[bucket(e) + 1] += 1;
+    }
+    for k in 1..=nb {
+        counts[k] += counts[k - 1];
+    }
+    scratch.clear();
+    scratch.resize(events.len(), Event::default());
+    for e in events.iter() {
+        let k = &mut counts[bucket(e)];
+        scratch[*k as usize] = *e;
+        *k += 1;
+    }
+    insertion_sort_by(scratch, |a, b| a > b);
+    std::mem::swap(events, scratch);
+}
+
 impl Engine {
     /// Pop and execute events until the window's end.
     pub(super) fn run_events(
@@ -64,13 +96,24 @@ impl Engine {
         let e = self.config.restitution;
         let limit = (self.config.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
-        while let Some(ev) = self.heap.pop() {
-            // The records the next event will read, while this one is executed.
+        loop {
+            // The earlier of the sweep's schedule and the re-predictions' heap: the order of
+            // one heap holding both.
+            let from_schedule = match (self.schedule.last(), self.heap.peek()) {
+                (Some(a), Some(b)) => a > b,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => break,
+            };
+            let ev = if from_schedule {
+                self.schedule.pop()
+            } else {
+                self.heap.pop()
+            }
+            .expect("an event");
+            self.prefetch_schedule();
             if let Some(next) = self.heap.peek() {
                 prefetch_line(&self.recs[next.owner as usize]);
-                if next.partner < ESCAPE {
-                    prefetch_line(&self.recs[next.partner as usize]);
-                }
             }
             let i = ev.owner as usize;
             if self.recs[i].count != ev.owner_count {
@@ -154,6 +197,49 @@ impl Engine {
                 let end = &mut start[i as usize];
                 *end -= 1;
                 self.near_list[*end as usize] = j;
+            }
+        }
+    }
+
+    /// Software pipeline over the scheduled events, while one runs (each is a chain of
+    /// misses at N = 5e5, where the records do not fit in the cache): the records of the
+    /// event 4 ahead, the bounds of its slots' near lists 3 ahead, the lists 2 ahead, the
+    /// records of the listed candidates 1 ahead (each load issued after the one it depends on
+    /// was hinted an event earlier). No effect on results.
+    #[inline(always)]
+    fn prefetch_schedule(&self) {
+        let len = self.schedule.len();
+        let slots = |back: usize| {
+            let ev = self.schedule[len - back];
+            let partner = (ev.partner < ESCAPE).then_some(ev.partner as usize);
+            [Some(ev.owner as usize), partner].into_iter().flatten()
+        };
+        if len >= 4 {
+            for s in slots(4) {
+                prefetch_line(&self.recs[s]);
+            }
+        }
+        if self.near_start.is_empty() {
+            return;
+        }
+        if len >= 3 {
+            for s in slots(3) {
+                prefetch_line(&self.near_start[s]);
+            }
+        }
+        if len >= 2 {
+            for s in slots(2) {
+                if let Some(first) = self.near_list.get(self.near_start[s] as usize) {
+                    prefetch_line(first);
+                }
+            }
+        }
+        if len >= 1 {
+            for s in slots(1) {
+                let (a, b) = (self.near_start[s] as usize, self.near_start[s + 1] as usize);
+                for &k in &self.near_list[a..b] {
+                    prefetch_line(&self.recs[k as usize]);
+                }
             }
         }
     }

@@ -9,7 +9,8 @@
 //!   cell-crossing events exist: the only bookkeeping event is the rare *escape* of a particle
 //!   that reaches the edge of its skin (faster than assumed, or sped up by a collision), which
 //!   re-anchors it into its new column.
-//! - One pending event per particle in a binary heap with lazy invalidation by counters
+//! - One pending event per particle, lazily invalidated by counters: the sweep's events sorted
+//!   once (the event loop hints the data of those a few ahead), the later ones in a binary heap
 //!   (`events.rs`: the execution, and the re-prediction after an event).
 //! - Positions are streamed lazily; only collisions and the step end move them (escapes and
 //!   substep boundaries do not), so the arithmetic is the same as the brute-force reference's.
@@ -191,7 +192,14 @@ pub struct Engine {
     scratch_a: Vec<Vec3>,
     /// The candidates of one prediction.
     cands: Vec<u32>,
+    /// The sweep's events, sorted once with the earliest last (so that the event loop can
+    /// hint the data of the events a few ahead), and the heap of the events predicted after
+    /// it; the event loop pops the earlier of the two. With the bucket counts and the sorted
+    /// copy of the schedule's sort.
+    schedule: Vec<Event>,
     heap: BinaryHeap<Event>,
+    schedule_counts: Vec<u32>,
+    schedule_scratch: Vec<Event>,
     skin: f64,
     /// Every slot's local time equals the substep start (the first substep of a call).
     synced: bool,
@@ -491,7 +499,7 @@ impl Engine {
             }
         }
         self.index_near(n, first);
-        let mut events = std::mem::take(&mut self.heap).into_vec();
+        let events = &mut self.schedule;
         events.clear();
         for k in 0..n {
             if self.best_p[k] != NONE {
@@ -504,7 +512,10 @@ impl Engine {
                 });
             }
         }
-        self.heap = BinaryHeap::from(events);
+        // In heap order, the earliest (the greatest) last.
+        let scratch = (&mut self.schedule_counts, &mut self.schedule_scratch);
+        events::sort_by_time(events, scratch.0, scratch.1, (now, win.end));
+        self.heap.clear();
     }
 }
 

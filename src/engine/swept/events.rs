@@ -2,8 +2,8 @@
 //! loop, and the re-predictions after an event.
 
 use super::{SweptBox, SweptEngine};
-use crate::engine::columns::{NONE, insertion_sort_by};
-use crate::engine::events::Event;
+use crate::engine::columns::NONE;
+use crate::engine::events::{Event, sort_by_time};
 use crate::engine::predict::pair_time;
 use crate::engine::prefetch::prefetch_line;
 use crate::engine::record::collide_records;
@@ -75,38 +75,6 @@ fn sweep_parallel(
         }
     }
     tests
-}
-
-/// Sort events whose times lie in `[now, end]` ascending in their order (the latest time
-/// first): a counting pass over ~one time bucket per event, a scatter, and an insertion sort
-/// that finds them nearly in place. Events are totally ordered, so this is the order of any
-/// sort.
-fn sort_by_time(
-    events: &mut Vec<Event>,
-    counts: &mut Vec<u32>,
-    scratch: &mut Vec<Event>,
-    (now, end): (f64, f64),
-) {
-    let nb = events.len().max(1);
-    let scale = nb as f64 / (end - now).max(f64::MIN_POSITIVE);
-    let bucket = |e: &Event| (((end - e.time) * scale) as usize).min(nb - 1);
-    counts.clear();
-    counts.resize(nb + 1, 0);
-    for e in events.iter() {
-        counts[bucket(e) + 1] += 1;
-    }
-    for k in 1..=nb {
-        counts[k] += counts[k - 1];
-    }
-    scratch.clear();
-    scratch.resize(events.len(), Event::default());
-    for e in events.iter() {
-        let k = &mut counts[bucket(e)];
-        scratch[*k as usize] = *e;
-        *k += 1;
-    }
-    insertion_sort_by(scratch, |a, b| a > b);
-    std::mem::swap(events, scratch);
 }
 
 impl SweptEngine {
