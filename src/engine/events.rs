@@ -2,6 +2,7 @@
 //! counters; their execution, and the re-prediction of the slots an event changed.
 
 use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 use super::columns::{NONE, insertion_sort_by};
 use super::predict::pair_time;
@@ -84,6 +85,20 @@ pub(super) fn sort_by_time(
     std::mem::swap(events, scratch);
 }
 
+/// The earlier of a sorted schedule's last event and a heap's top, removed: the order of one
+/// heap holding both. (Shared with the swept-box engine.)
+#[inline(always)]
+pub(super) fn pop_earliest(
+    schedule: &mut Vec<Event>,
+    heap: &mut BinaryHeap<Event>,
+) -> Option<Event> {
+    match (schedule.last(), heap.peek()) {
+        (Some(a), Some(b)) if a > b => schedule.pop(),
+        (Some(_), None) => schedule.pop(),
+        _ => heap.pop(),
+    }
+}
+
 impl Engine {
     /// Pop and execute events until the window's end.
     pub(super) fn run_events(
@@ -96,21 +111,7 @@ impl Engine {
         let e = self.config.restitution;
         let limit = (self.config.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
-        loop {
-            // The earlier of the sweep's schedule and the re-predictions' heap: the order of
-            // one heap holding both.
-            let from_schedule = match (self.schedule.last(), self.heap.peek()) {
-                (Some(a), Some(b)) => a > b,
-                (Some(_), None) => true,
-                (None, Some(_)) => false,
-                (None, None) => break,
-            };
-            let ev = if from_schedule {
-                self.schedule.pop()
-            } else {
-                self.heap.pop()
-            }
-            .expect("an event");
+        while let Some(ev) = pop_earliest(&mut self.schedule, &mut self.heap) {
             self.prefetch_schedule();
             if let Some(next) = self.heap.peek() {
                 prefetch_line(&self.recs[next.owner as usize]);

@@ -3,7 +3,7 @@
 
 use super::{SweptBox, SweptEngine};
 use crate::engine::columns::NONE;
-use crate::engine::events::{Event, sort_by_time};
+use crate::engine::events::{Event, pop_earliest, sort_by_time};
 use crate::engine::predict::pair_time;
 use crate::engine::prefetch::prefetch_line;
 use crate::engine::record::collide_records;
@@ -148,21 +148,7 @@ impl SweptEngine {
         let e = self.config.restitution;
         let limit = (self.config.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
-        loop {
-            // The earlier of the sweep's schedule and the re-predictions' heap: the order of
-            // one heap holding both.
-            let from_schedule = match (self.schedule.last(), self.heap.peek()) {
-                (Some(a), Some(b)) => a > b,
-                (Some(_), None) => true,
-                (None, Some(_)) => false,
-                (None, None) => break,
-            };
-            let ev = if from_schedule {
-                self.schedule.pop()
-            } else {
-                self.heap.pop()
-            }
-            .expect("an event");
+        while let Some(ev) = pop_earliest(&mut self.schedule, &mut self.heap) {
             // Software pipeline over the scheduled events, while this one runs: the records
             // of the event 4 ahead, the query tables at the collision point 2 ahead (whose
             // records came in two rounds ago), the sorted entries there 1 ahead.
