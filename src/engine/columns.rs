@@ -354,11 +354,21 @@ impl ColumnGrid {
         self.arrival_head[col as usize] = (self.arrivals.len() - 1) as u32;
     }
 
-    /// The column at (y, z) + (dy, dz), periodic.
+    /// The column at (y, z) + (dy, dz), periodic, for |dy|, |dz| <= 1 (a compare and an add
+    /// per axis rather than a division: the predictions call this 9 times each).
     #[inline(always)]
     fn offset(&self, y: usize, z: usize, dy: isize, dz: isize) -> usize {
         let d = self.dims as isize;
-        let w = |a: usize, o: isize| (a as isize + o).rem_euclid(d) as usize;
+        let w = |a: usize, o: isize| {
+            let k = a as isize + o;
+            (if k < 0 {
+                k + d
+            } else if k >= d {
+                k - d
+            } else {
+                k
+            }) as usize
+        };
         w(z, dz) * self.dims + w(y, dy)
     }
 
