@@ -35,17 +35,18 @@
 //! pair time. After a collision both slots' queries run before the two registrations, so that
 //! the candidates' record misses overlap the registrations.
 //!
-//! With `config.threads` > 1 the whole call runs on a thread pool; the fill's per-column sorts
-//! and the sweep run on its threads (chunks of columns; the sweep's contact times are folded
-//! in one thread), for fills of at least [`boxes::PARALLEL_MIN_ENTRIES`] entries; the results
-//! are the one-thread ones bit for bit.
+//! With `config.threads` > 1 the whole call runs on a thread pool; the fill (the boxes, their
+//! column spans, the counting sort: chunks of slots, and the per-column sorts: chunks of
+//! columns) and the sweep (chunks of columns; its contact times are folded in one thread) run
+//! on its threads, for fills of at least [`boxes::PARALLEL_MIN_ENTRIES`] entries (half as many
+//! boxes); the results are the one-thread ones bit for bit.
 //!
 //! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core
 //! development machine, one thread): 3.3 us per collision at N = 1e5 and 3.85 at 5e5
 //! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
 //! splits a collision into the fill (~1.07 us: boxes, entries, sorts), the sweep (~0.84) and
 //! the events (~1.31: two re-predictions, two registrations). Two threads (`--threads 2`):
-//! 3.2 and 3.35.
+//! 2.85 and 3.05 (the events stay on one).
 
 mod boxes;
 mod bucket;
