@@ -120,7 +120,7 @@ fn same_sequence_as_free_flight_engine() {
 
 /// N = 50000 (fills of more than `PARALLEL_MIN_ENTRIES` entries, so the sorts and the sweep
 /// run on the pool), inelastic and kicked: 2 threads give the 1-thread collision sequence and
-/// final state bit for bit.
+/// final state bit for bit, in the same slot order.
 #[test]
 fn two_threads_give_the_one_thread_sequence() {
     let start = gas(50_000, VelocityLaw::Uniform { half_width: 1.0 }, 5);
@@ -146,7 +146,8 @@ fn two_threads_give_the_one_thread_sequence() {
         "fills too small for the threads"
     );
     assert_same_log("1 and 2 threads", &one.log, &two.log);
-    assert_eq!(by_id(&s1), by_id(&s2), "final states differ");
+    // The whole state, slot order included (the records' sorts are stable on both).
+    assert!(s1 == s2, "final states differ");
     assert_eq!(one.stats, two.stats);
 }
 
