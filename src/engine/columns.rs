@@ -18,9 +18,12 @@
 //! its new column; its old entry stays in the sorted list with the old key (visiting it again is
 //! harmless: a pair time is exact for any pair, and callers only take minima).
 
-use super::disjoint::DisjointWrites;
 use crate::geometry::{PeriodicBox, Vec3};
 use crate::state::State;
+
+#[path = "columns_parallel.rs"]
+mod parallel;
+use parallel::split_by_columns;
 
 /// Marks "no slot" in the linked lists.
 pub const NONE: u32 = u32::MAX;
@@ -244,72 +247,6 @@ impl ColumnGrid {
         }
     }
 
-    /// [`Self::bin_by_column`] on the threads of `pool`, the same result: the slots cut into
-    /// one chunk per thread, each chunk counted per column, and each chunk's slots placed, in
-    /// order, after those of the earlier chunks in their column.
-    fn bin_by_column_parallel(
-        &mut self,
-        bbox: &PeriodicBox,
-        anchors: &[Vec3],
-        cols: &mut Vec<u32>,
-        pool: &rayon::ThreadPool,
-    ) {
-        use rayon::prelude::*;
-        let nc = self.dims * self.dims;
-        let n = anchors.len();
-        let chunk = n.div_ceil(pool.current_num_threads());
-        cols.resize(n, 0);
-        let this = &*self;
-        let mut counts: Vec<Vec<u32>> = pool.install(|| {
-            (cols.par_chunks_mut(chunk).zip(anchors.par_chunks(chunk)))
-                .map(|(cs, anchors)| {
-                    let mut count = vec![0u32; nc];
-                    for (c, a) in cs.iter_mut().zip(anchors) {
-                        *c = this.column_of(bbox, *a);
-                        count[*c as usize] += 1;
-                    }
-                    count
-                })
-                .collect()
-        });
-        // Each chunk's first position in each column: after the earlier columns and, within
-        // the column, after the earlier chunks.
-        self.start.clear();
-        self.start.resize(nc + 1, 0);
-        let mut sum = 0;
-        for c in 0..nc {
-            self.start[c] = sum;
-            for count in counts.iter_mut() {
-                let here = count[c];
-                count[c] = sum;
-                sum += here;
-            }
-        }
-        self.start[nc] = sum;
-        let out = DisjointWrites::new(&mut self.sorted);
-        pool.install(|| {
-            (cols.par_chunks(chunk).zip(counts.par_iter_mut()))
-                .enumerate()
-                .for_each(|(k, (cs, next))| {
-                    let first = k * chunk;
-                    for (i, &c) in cs.iter().enumerate() {
-                        let at = &mut next[c as usize];
-                        let slot = first + i;
-                        let entry = Entry {
-                            key: bbox.wrap_coord(anchors[slot][0]),
-                            slot: slot as u32,
-                            col: c,
-                        };
-                        // SAFETY: the positions handed out by the chunks' counters are
-                        // disjoint (each column's range split among the chunks by their
-                        // counts) and below n.
-                        unsafe { out.write(*at as usize, entry) };
-                        *at += 1;
-                    }
-                });
-        });
-    }
-
     /// Slot range of column c as binned at the last rebuild.
     #[inline(always)]
     pub fn range(&self, c: usize) -> (usize, usize) {
@@ -480,26 +417,6 @@ impl ColumnGrid {
 /// Fewest slots for which a rebuild runs on the pool's threads (handing work to them has a
 /// fixed cost of some microseconds).
 pub const PARALLEL_MIN_SLOTS: usize = 1 << 15;
-
-/// `sorted` cut at column boundaries into about 4 parts per thread of `pool`: (columns,
-/// their entries).
-fn split_by_columns<'a>(
-    sorted: &'a mut [Entry],
-    start: &[u32],
-    pool: &rayon::ThreadPool,
-) -> Vec<(std::ops::Range<usize>, &'a mut [Entry])> {
-    let nc = start.len() - 1;
-    let parts = (4 * pool.current_num_threads()).min(nc.max(1));
-    let mut out = Vec::with_capacity(parts);
-    let mut rest = sorted;
-    for k in 1..=parts {
-        let (c0, c1) = ((k - 1) * nc / parts, k * nc / parts);
-        let (part, tail) = rest.split_at_mut((start[c1] - start[c0]) as usize);
-        out.push((c0..c1, part));
-        rest = tail;
-    }
-    out
-}
 
 /// x-bin of a key, `floor(x inv_bin)` clamped to `0..=last` (below 2^16, see [`MAX_DIMS`]).
 #[inline(always)]

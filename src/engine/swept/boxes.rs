@@ -16,7 +16,7 @@
 //! The fill's entries of such a particle stay (visiting them again is harmless: the pair
 //! times are exact, and callers take minima).
 
-use super::bucket::{BUCKETS_PER_BIN, scatter_parallel, sort_columns};
+use super::bucket::{BUCKETS_PER_BIN, scatter_parallel, scatter_sequential, sort_columns};
 use super::entry::{
     ColumnEntry, EntryBase, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into,
     first_common,
@@ -260,43 +260,12 @@ impl BoxColumns {
         let mut counts = std::mem::take(&mut self.counts);
         let entries = &mut self.entries;
         let (geometry, length) = ((dims, width, nb), self.length);
-        let sum = match pool.filter(|_| boxes.len() >= PARALLEL_MIN_ENTRIES / 2) {
-            None => {
-                counts.clear();
-                counts.resize(nc * nb, 0);
-                for (b, &span) in boxes.iter().zip(&spans) {
-                    let k = bucket(b);
-                    for_each_column_of(dims, width, span, |c, _, _| counts[c * nb + k] += 1);
-                }
-                let mut sum = 0;
-                for x in counts.iter_mut() {
-                    sum += *x;
-                    *x = sum;
-                }
-                // From the last slot back, each entry at the end of its (column, bucket),
-                // which leaves every count at its bucket's start.
-                entries.resize(sum as usize, ColumnEntry::default());
-                for (s, b) in boxes.iter().enumerate().rev() {
-                    let (entry, k) = (EntryBase::new(s, b, length), bucket(b));
-                    for_each_column_of(dims, width, spans[s], |c, flags, corner| {
-                        let at = &mut counts[c * nb + k];
-                        *at -= 1;
-                        entries[*at as usize] = entry.at(flags, corner);
-                    });
-                }
-                sum
-            }
+        let boxes = (boxes, &spans[..], length);
+        let sum = match pool.filter(|_| boxes.0.len() >= PARALLEL_MIN_ENTRIES / 2) {
+            None => scatter_sequential(boxes, geometry, bucket, &mut counts, entries),
             Some(pool) => {
-                let chunk_counts = &mut self.chunk_counts;
-                let boxes = (boxes, &spans[..], length);
-                scatter_parallel(
-                    boxes,
-                    geometry,
-                    bucket,
-                    (&mut counts, chunk_counts),
-                    entries,
-                    pool,
-                )
+                let counts = (&mut counts, &mut self.chunk_counts);
+                scatter_parallel(boxes, geometry, bucket, counts, entries, pool)
             }
         };
         let start = &mut self.start;

@@ -1,5 +1,5 @@
-//! The fill's counting sort and per-column insertion sort on a pool's threads, for large
-//! fills.
+//! The fill's counting sort (sequential, or on a pool's threads for large fills) and its
+//! per-column insertion sort.
 
 use super::SweptBox;
 use super::boxes::for_each_column_of;
@@ -52,6 +52,40 @@ pub(super) fn sort_columns(
             .into_par_iter()
             .for_each(|(c0, part, ext)| sort(part, c0, ext));
     });
+}
+
+/// The fill's counting sort of the boxes' entries by (column, x-bucket), stable in slot order:
+/// count, prefix-sum, then each entry placed from the last slot back at the end of its
+/// (column, bucket), which leaves in `counts` each bucket's first entry. Returns the number of
+/// entries. The arguments are those of [`scatter_parallel`].
+pub(super) fn scatter_sequential(
+    (boxes, spans, length): (&[SweptBox], &[[i32; 4]], f64),
+    (dims, width, nb): (usize, f64, usize),
+    bucket: impl Fn(&SweptBox) -> usize,
+    counts: &mut Vec<u32>,
+    entries: &mut Vec<ColumnEntry>,
+) -> u32 {
+    counts.clear();
+    counts.resize(dims * dims * nb, 0);
+    for (b, &span) in boxes.iter().zip(spans) {
+        let k = bucket(b);
+        for_each_column_of(dims, width, span, |c, _, _| counts[c * nb + k] += 1);
+    }
+    let mut sum = 0;
+    for x in counts.iter_mut() {
+        sum += *x;
+        *x = sum;
+    }
+    entries.resize(sum as usize, ColumnEntry::default());
+    for (s, b) in boxes.iter().enumerate().rev() {
+        let (entry, k) = (EntryBase::new(s, b, length), bucket(b));
+        for_each_column_of(dims, width, spans[s], |c, flags, corner| {
+            let at = &mut counts[c * nb + k];
+            *at -= 1;
+            entries[*at as usize] = entry.at(flags, corner);
+        });
+    }
+    sum
 }
 
 /// The fill's counting sort of the boxes' entries by (column, x-bucket) on the threads of
