@@ -99,11 +99,11 @@ fn inelastic_long_steps() {
 
 /// 2 threads give the 1-thread collision sequence and final state bit for bit: at N = 3000
 /// (the parallel sweep, one substep per call), and at N = 40000 (also the parallel rebuild and
-/// write-back, from `granular::engine::columns::PARALLEL_MIN_SLOTS` = 32768 slots), with
+/// write-back, from `granular::engine::PARALLEL_MIN_SLOTS` = 32768 slots), with
 /// several substeps per call.
 #[test]
 fn multithreaded_sweep_gives_the_same_sequence() {
-    let big = granular::engine::columns::PARALLEL_MIN_SLOTS + 7232;
+    let big = granular::engine::PARALLEL_MIN_SLOTS + 7232;
     for (n, steps, h, substeps) in [(3000, 150, 0.3, 1), (big, 4, 3.0, 3)] {
         let cfg = InitConfig {
             n,

@@ -114,7 +114,7 @@ impl ColumnGrid {
     /// Set up for `anchors.len()` slots with the given layout: the permutation `order` (new slot
     /// -> old slot) that sorts slots by column and, within a column, by anchor x (stable, so
     /// ties keep the previous order and the result depends only on the history), and the keys
-    /// and columns of the new slots. On the threads of `pool` for [`PARALLEL_MIN_SLOTS`] slots
+    /// and columns of the new slots. On the threads of `pool` for [`super::PARALLEL_MIN_SLOTS`] slots
     /// or more: the same result.
     pub fn rebuild(
         &mut self,
@@ -141,7 +141,7 @@ impl ColumnGrid {
         }
         self.touched.clear();
         self.arrivals.clear();
-        let pool = pool.filter(|_| n >= PARALLEL_MIN_SLOTS);
+        let pool = super::pool_for(pool, n);
         let mut cols = std::mem::take(&mut self.col_before);
         // Every entry is overwritten below: no need to clear the old ones first.
         self.sorted.resize(n, Entry::default());
@@ -413,10 +413,6 @@ impl ColumnGrid {
         [main, wrapped]
     }
 }
-
-/// Fewest slots for which a rebuild runs on the pool's threads (handing work to them has a
-/// fixed cost of some microseconds).
-pub const PARALLEL_MIN_SLOTS: usize = 1 << 15;
 
 /// x-bin of a key, `floor(x inv_bin)` clamped to `0..=last` (below 2^16, see [`MAX_DIMS`]).
 #[inline(always)]

@@ -1,5 +1,6 @@
-//! A slice that several threads write at disjoint positions: the scatter of a parallel
-//! counting sort, where each thread's positions come from its own counters.
+//! The parts shared by the parallel counting sorts (the column grid's and the swept fill's):
+//! each chunk's first positions, and a slice that several threads write at disjoint
+//! positions.
 
 /// Raw access to a slice for writes at positions that no two threads share.
 pub(in crate::engine) struct DisjointWrites<T> {
@@ -30,4 +31,21 @@ impl<T> DisjointWrites<T> {
         // SAFETY: in bounds (checked), and no other thread touches `at` (the caller's contract).
         unsafe { self.ptr.add(at).write(value) };
     }
+}
+
+/// Turn each chunk's counts per key (`counts[chunk][key]`) into the chunk's first position for
+/// that key: after the smaller keys and, within a key, after the earlier chunks (so that
+/// chunks placing their items in order give the sequential stable sort). Writes each key's
+/// first position into `first` (as long as the keys) and returns the item count.
+pub(in crate::engine) fn chunk_offsets(counts: &mut [Vec<u32>], first: &mut [u32]) -> u32 {
+    let mut sum = 0;
+    for (key, f) in first.iter_mut().enumerate() {
+        *f = sum;
+        for count in counts.iter_mut() {
+            let here = count[key];
+            count[key] = sum;
+            sum += here;
+        }
+    }
+    sum
 }

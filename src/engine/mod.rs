@@ -537,6 +537,19 @@ fn checked_sum_of_speed2<'a>(vel: impl Iterator<Item = &'a Vec3>) -> Result<f64,
     Ok(sum_v2)
 }
 
+/// Fewest particles for which a call's passes over all of them (the column grid's counting
+/// sort, the swept boxes and their fill's counting sort, the write-back) run on the pool's
+/// threads: handing work to them costs some microseconds.
+pub const PARALLEL_MIN_SLOTS: usize = 1 << 15;
+
+/// `pool` where a pass has at least [`PARALLEL_MIN_SLOTS`] items to split, else none.
+pub(crate) fn pool_for(
+    pool: Option<&rayon::ThreadPool>,
+    items: usize,
+) -> Option<&rayon::ThreadPool> {
+    pool.filter(|_| items >= PARALLEL_MIN_SLOTS)
+}
+
 /// An engine's thread pool: `threads` threads, or none for one (shared, so that a call can
 /// run on it while the engine that holds it is borrowed).
 pub(crate) fn thread_pool(threads: usize) -> Option<Arc<rayon::ThreadPool>> {

@@ -9,7 +9,6 @@
 //! array. The records are gathered from the state at the first rebuild of a call (that gather
 //! *is* the reordering) and written back, streamed to the call's end, at its end.
 
-use super::columns::PARALLEL_MIN_SLOTS;
 use super::pair_mut;
 use super::predict::stream;
 use crate::collision::collide;
@@ -70,7 +69,7 @@ pub fn collide_records(
 
 /// Stream every record to time `t`, wrap it into the box and copy it back into the state (in
 /// slot order), and set the state's clock; in chunks on the threads of `pool` for
-/// [`PARALLEL_MIN_SLOTS`] records or more (the same result).
+/// [`super::PARALLEL_MIN_SLOTS`] records or more (the same result).
 pub fn write_back(recs: &[Record], state: &mut State, t: f64, pool: Option<&rayon::ThreadPool>) {
     let bbox = state.bbox;
     let copy = |recs: &[Record], pos: &mut [Vec3], vel: &mut [Vec3], id: &mut [u32]| {
@@ -83,7 +82,7 @@ pub fn write_back(recs: &[Record], state: &mut State, t: f64, pool: Option<&rayo
     };
     let n = recs.len();
     let (pos, vel, id) = (&mut state.pos[..n], &mut state.vel[..n], &mut state.id[..n]);
-    match pool.filter(|_| n >= PARALLEL_MIN_SLOTS) {
+    match super::pool_for(pool, n) {
         None => copy(recs, pos, vel, id),
         Some(pool) => {
             use rayon::prelude::*;

@@ -137,11 +137,12 @@ fn parallel_sweep_equals_sequential() {
 /// column starts, from a random order and again from the sorted one.
 #[test]
 fn parallel_rebuild_equals_sequential() {
-    use crate::engine::columns::PARALLEL_MIN_SLOTS;
+    use crate::engine::PARALLEL_MIN_SLOTS;
     let (length, n) = (120.0, PARALLEL_MIN_SLOTS + 7001);
     let bbox = PeriodicBox::new(length);
     let (mut pos, _) = random_gas(length, n, 5);
-    // x on a grid of 1/8: ~1000 slots share each key.
+    // x on a grid of 1/8: 960 values for ~40000 slots in ~2100 columns, so that many columns
+    // hold equal keys.
     for p in &mut pos {
         p[0] = (p[0] * 8.0).floor() / 8.0;
     }

@@ -21,6 +21,7 @@ use super::entry::{
     ColumnEntry, EntryBase, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into,
     first_common,
 };
+use crate::engine::pool_for;
 use crate::engine::prefetch::prefetch_line;
 use crate::geometry::{PeriodicBox, Vec3};
 
@@ -250,18 +251,20 @@ impl BoxColumns {
         spans.clear();
         let inv_width = self.inv_width;
         let span = |b: &SweptBox| column_span(inv_width, b);
-        match pool {
-            Some(pool) if boxes.len() >= PARALLEL_MIN_ENTRIES / 2 => {
+        // The passes over the boxes on the threads when there are enough of them.
+        let pool_boxes = pool_for(pool, boxes.len());
+        match pool_boxes {
+            Some(pool) => {
                 use rayon::prelude::*;
                 pool.install(|| spans.par_extend(boxes.par_iter().map(span)));
             }
-            _ => spans.extend(boxes.iter().map(span)),
+            None => spans.extend(boxes.iter().map(span)),
         }
         let mut counts = std::mem::take(&mut self.counts);
         let entries = &mut self.entries;
         let (geometry, length) = ((dims, width, nb), self.length);
         let boxes = (boxes, &spans[..], length);
-        let sum = match pool.filter(|_| boxes.0.len() >= PARALLEL_MIN_ENTRIES / 2) {
+        let sum = match pool_boxes {
             None => scatter_sequential(boxes, geometry, bucket, &mut counts, entries),
             Some(pool) => {
                 let counts = (&mut counts, &mut self.chunk_counts);

@@ -5,7 +5,7 @@ use super::SweptBox;
 use super::boxes::for_each_column_of;
 use super::entry::{ColumnEntry, EntryBase};
 use crate::engine::columns::insertion_sort_by_key;
-use crate::engine::disjoint::DisjointWrites;
+use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
 
 /// Buckets of the fill's counting sort per query-table bin.
 pub(super) const BUCKETS_PER_BIN: usize = 2;
@@ -119,19 +119,9 @@ pub(super) fn scatter_parallel(
         }
     };
     pool.install(|| chunk_counts.par_iter_mut().enumerate().for_each(count));
-    // Each chunk's first position in each (column, bucket): after the earlier keys and, within
-    // the key, after the earlier chunks.
     counts.clear();
     counts.resize(keys, 0);
-    let mut sum = 0;
-    for (key, first) in counts.iter_mut().enumerate() {
-        *first = sum;
-        for own in chunk_counts.iter_mut() {
-            let here = own[key];
-            own[key] = sum;
-            sum += here;
-        }
-    }
+    let sum = chunk_offsets(chunk_counts, counts);
     entries.resize(sum as usize, ColumnEntry::default());
     let out = DisjointWrites::new(entries);
     let scatter = |(k, next): (usize, &mut Vec<u32>)| {

@@ -38,8 +38,9 @@
 //! With `config.threads` > 1 the whole call runs on a thread pool; the fill (the boxes, their
 //! column spans, the counting sort: chunks of slots, and the per-column sorts: chunks of
 //! columns) and the sweep (chunks of columns; its contact times are folded in one thread) run
-//! on its threads, for fills of at least [`boxes::PARALLEL_MIN_ENTRIES`] entries (half as many
-//! boxes); the results are the one-thread ones bit for bit.
+//! on its threads (the passes over the boxes from [`super::PARALLEL_MIN_SLOTS`] boxes, the
+//! sorts and the sweep from [`boxes::PARALLEL_MIN_ENTRIES`] entries); the results are the
+//! one-thread ones bit for bit.
 //!
 //! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core
 //! development machine, one thread): 3.3 us per collision at N = 1e5 and 3.85 at 5e5
@@ -60,8 +61,8 @@ use super::events::Event;
 use super::huge::reserve_huge;
 use super::record::{self, Record};
 use super::{
-    CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, run_on,
-    thread_pool,
+    CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, pool_for,
+    run_on, thread_pool,
 };
 use crate::geometry::axpy;
 use crate::state::State;
@@ -362,11 +363,7 @@ impl SweptEngine {
         self.boxes.clear();
         let sweep_box =
             |r: &Record| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length);
-        match self
-            .pool
-            .as_deref()
-            .filter(|_| n >= boxes::PARALLEL_MIN_ENTRIES / 2)
-        {
+        match pool_for(self.pool.as_deref(), n) {
             None => self.boxes.extend(self.recs.iter().map(sweep_box)),
             Some(pool) => {
                 use rayon::prelude::*;
