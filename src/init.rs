@@ -96,15 +96,7 @@ pub fn initial_state(cfg: &InitConfig) -> Result<State, InitError> {
         Placement::Random => random_positions(cfg, &bbox, phi)?,
         Placement::Lattice => lattice_positions(cfg, &bbox, phi)?,
     };
-    let mut state = State {
-        bbox,
-        pos,
-        vel: random_velocities(cfg),
-        id: (0..cfg.n as u32).collect(),
-        time: 0.0,
-        collisions: 0,
-        energy_dissipated: 0.0,
-    };
+    let mut state = State::new(bbox, pos, random_velocities(cfg));
     state.remove_mean_velocity();
     Ok(state)
 }

@@ -27,6 +27,22 @@ pub struct State {
 }
 
 impl State {
+    /// N particles at `pos` with velocities `vel` (equal lengths), ids `0..N` in slot order, at
+    /// time 0 with the counters at 0.
+    pub fn new(bbox: PeriodicBox, pos: Vec<Vec3>, vel: Vec<Vec3>) -> Self {
+        assert_eq!(pos.len(), vel.len(), "one velocity per position");
+        let n = pos.len() as u32;
+        Self {
+            bbox,
+            pos,
+            vel,
+            id: (0..n).collect(),
+            time: 0.0,
+            collisions: 0,
+            energy_dissipated: 0.0,
+        }
+    }
+
     /// Number of particles N.
     pub fn len(&self) -> usize {
         self.pos.len()

@@ -30,7 +30,30 @@ fn compare(n: usize, e: f64, steps_per_free_time: f64, kicked: bool, seed: u64) 
         placement: Placement::Random,
         seed,
     };
-    let start = initial_state(&cfg).unwrap();
+    let change = |s: &mut State, step| {
+        if kicked {
+            perturb(s, step)
+        }
+    };
+    compare_from(
+        initial_state(&cfg).unwrap(),
+        e,
+        steps_per_free_time,
+        kicked,
+        change,
+    );
+}
+
+/// [`compare`] from a given state, with `change` applied to both engines' states before every
+/// step; returns the fast engine's counters.
+fn compare_from(
+    start: State,
+    e: f64,
+    steps_per_free_time: f64,
+    kicked: bool,
+    change: impl Fn(&mut State, u64),
+) -> granular::engine::EngineStats {
+    let n = start.len();
     let free_time = 1.0 / omega_maxwell(0.02, 1.0);
     let h = free_time / steps_per_free_time;
     let mut fast_state = start.clone();
@@ -43,10 +66,8 @@ fn compare(n: usize, e: f64, steps_per_free_time: f64, kicked: bool, seed: u64) 
     let mut reference = ReferenceEngine::new(e);
     let mut step = 0;
     while reference.log.len() < MIN_COLLISIONS {
-        if kicked {
-            perturb(&mut fast_state, step);
-            perturb(&mut ref_state, step);
-        }
+        change(&mut fast_state, step);
+        change(&mut ref_state, step);
         fast.advance(&mut fast_state, h).unwrap();
         reference.advance(&mut ref_state, h);
         step += 1;
@@ -71,6 +92,7 @@ fn compare(n: usize, e: f64, steps_per_free_time: f64, kicked: bool, seed: u64) 
         fast_state.min_pair_distance() > 1.0 - 1e-9,
         "{label}: overlap"
     );
+    fast.stats
 }
 
 #[test]
@@ -95,6 +117,89 @@ fn inelastic_short_steps() {
 fn inelastic_long_steps() {
     compare(256, 0.8, 0.25, false, 7);
     compare(100, 0.8, 0.2, true, 8);
+}
+
+/// Every tenth particle (by id) set to speed 5.5 before every step, the others (from a
+/// Gaussian at T = 1) capped at speed 2: the rms speed stays within 1.74..2.57, so the skin is
+/// set by it (two rms speeds times h = 0.15, between the 0.5 floor and the 1-diameter cap) and
+/// the fast ones, above two rms speeds and below four, would leave a skin centred where they
+/// start. They are anchored at their midpoints, predict from the grid and
+/// join the arrivals. The sequence is still the reference's, and they seldom escape.
+#[test]
+fn fast_particles_anchored_at_midpoints() {
+    let boost = |s: &mut State, _step| {
+        for (v, &id) in s.vel.iter_mut().zip(&s.id) {
+            let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            let target = if id % 10 == 0 { 5.5 } else { speed.min(2.0) };
+            if speed > 0.0 {
+                *v = v.map(|c| c * (target / speed));
+            }
+        }
+    };
+    for (n, e, seed) in [(256, 1.0, 11), (200, 0.8, 12)] {
+        let cfg = InitConfig {
+            n,
+            density: 0.02,
+            velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+            placement: Placement::Random,
+            seed,
+        };
+        // h = 0.15: the free time at T = 1 is ~6.7, so ~45 steps per free time.
+        let free_time = 1.0 / omega_maxwell(0.02, 1.0);
+        let stats = compare_from(
+            initial_state(&cfg).unwrap(),
+            e,
+            free_time / 0.15,
+            true,
+            boost,
+        );
+        assert!(
+            stats.midpoints > 5 * stats.substeps,
+            "N = {n}: {} midpoint slots in {} substeps",
+            stats.midpoints,
+            stats.substeps
+        );
+        assert!(
+            stats.escapes < stats.midpoints / 20,
+            "N = {n}: {} escapes for {} midpoint slots",
+            stats.escapes,
+            stats.midpoints
+        );
+    }
+}
+
+/// The case the arrivals are for: a slow particle j, hit by k at t = 0.11, then meets a fast one
+/// i whose position was beyond j's near-list reach (the column width 2) at the rebuild,
+/// though its midpoint anchor was within it. j's near list lacks i; only the arrivals around
+/// j (where i is listed from the start) show it to j's prediction. 37 particles at rest far
+/// away set the rms speed, so that the skin is the 0.5 floor and i (speed 0.9, h = 1) is a
+/// midpoint slot. Without the arrivals j and i would pass through each other.
+#[test]
+fn a_slow_slot_finds_a_midpoint_slot_its_near_list_lacks() {
+    let bbox = granular::geometry::PeriodicBox::new(20.0);
+    let mut pos = vec![[5.0, 10.0, 10.0], [6.05, 10.0, 10.0], [8.25, 10.0, 10.0]];
+    let mut vel = vec![[0.45, 0.0, 0.0], [0.0; 3], [-0.9, 0.0, 0.0]];
+    for k in 0..37 {
+        pos.push([1.0 + 2.5 * (k % 7) as f64, 2.0, 1.0 + 2.5 * (k / 7) as f64]);
+        vel.push([0.0; 3]);
+    }
+    let start = State::new(bbox, pos, vel);
+    let (mut fast_state, mut ref_state) = (start.clone(), start);
+    let mut fast = Engine::new(EngineConfig {
+        record_collisions: true,
+        ..Default::default()
+    });
+    let mut reference = ReferenceEngine::new(1.0);
+    fast.advance(&mut fast_state, 1.0).unwrap();
+    reference.advance(&mut ref_state, 1.0);
+    let ids: Vec<_> = reference.log.iter().map(|c| c.ids).collect();
+    assert_eq!(ids, [(0, 1), (1, 2)], "the scene is not the one meant");
+    assert_eq!(fast.stats.midpoints, 1, "particle 2 is not a midpoint slot");
+    assert_eq!(fast.log.len(), 2, "{:?}", fast.log);
+    for (a, b) in fast.log.iter().zip(&reference.log) {
+        assert_eq!(a.ids, b.ids);
+        assert!((a.time - b.time).abs() < 1e-9);
+    }
 }
 
 /// 2 threads give the 1-thread collision sequence and final state bit for bit: at N = 3000
@@ -134,6 +239,7 @@ fn multithreaded_sweep_gives_the_same_sequence() {
             stats1.substeps >= substeps * steps,
             "N = {n}: too few substeps"
         );
+        assert!(stats1.midpoints > 0, "N = {n}: no midpoint slots");
         assert_eq!(log1, log2, "N = {n}");
         assert_eq!(stats1, stats2, "N = {n}");
         assert_eq!(s1, s2, "N = {n}");

@@ -107,16 +107,7 @@ fn elastic_collision_rate_matches_enskog() {
 }
 
 fn state_of(length: f64, pos: Vec<Vec3>, vel: Vec<Vec3>) -> State {
-    let n = pos.len();
-    State {
-        bbox: PeriodicBox::new(length),
-        pos,
-        vel,
-        id: (0..n as u32).collect(),
-        time: 0.0,
-        collisions: 0,
-        energy_dissipated: 0.0,
-    }
+    State::new(PeriodicBox::new(length), pos, vel)
 }
 
 /// Particles exactly on cell faces, edges and box corners, moving along the grid lines and

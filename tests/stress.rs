@@ -12,16 +12,7 @@ use granular::state::State;
 use granular::theory::omega_maxwell;
 
 fn state_of(length: f64, pos: Vec<Vec3>, vel: Vec<Vec3>) -> State {
-    let n = pos.len();
-    State {
-        bbox: PeriodicBox::new(length),
-        pos,
-        vel,
-        id: (0..n as u32).collect(),
-        time: 0.0,
-        collisions: 0,
-        energy_dissipated: 0.0,
-    }
+    State::new(PeriodicBox::new(length), pos, vel)
 }
 
 /// A Maxwellian gas of temperature `t` (Philox seed `seed`).

@@ -46,12 +46,44 @@ pub const BINS_PER_WIDTH: usize = 2;
 const MAX_DIMS: usize = 1 << 15;
 const _: () = assert!(BINS_PER_WIDTH * MAX_DIMS <= 1 << 16);
 
-/// A slot as the counting sort moves it: its key, where it came from, and its column.
+/// A slot as the counting sort moves it: its key, where it came from, and its column (with
+/// [`SHIFTED`] set where its anchor is shifted).
 #[derive(Clone, Copy, Debug, Default)]
 struct Entry {
     key: f64,
     slot: u32,
     col: u32,
+}
+
+/// The bit of a binned column index that marks a shifted anchor (column indices stay below
+/// `MAX_DIMS^2 = 2^30`).
+const SHIFTED: u32 = 1 << 31;
+
+/// Where [`ColumnGrid::rebuild`] bins each slot: at `at[k]`, except the slots listed in
+/// `shifted` (ascending, each with a velocity v), at `at[k] + v half`; the rebuild records
+/// which in [`ColumnGrid::shifted`].
+#[derive(Clone, Copy)]
+pub struct Anchors<'a> {
+    pub at: &'a [Vec3],
+    pub shifted: &'a [(u32, Vec3)],
+    pub half: f64,
+}
+
+impl<'a> Anchors<'a> {
+    /// Every slot at `at[k]`.
+    pub fn at(at: &'a [Vec3]) -> Self {
+        Self {
+            at,
+            shifted: &[],
+            half: 0.0,
+        }
+    }
+
+    /// The anchor of slot k, listed in `shifted` with velocity v.
+    #[inline(always)]
+    fn shifted_anchor(&self, k: usize, v: Vec3) -> Vec3 {
+        crate::geometry::axpy(self.at[k], v, self.half)
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -73,15 +105,28 @@ pub struct ColumnGrid {
     pub bin: Vec<u16>,
     /// Column of each slot now (changes when a particle is re-anchored).
     pub col_of: Vec<u32>,
+    /// 1 where the slot was binned at a shifted anchor ([`Anchors`]), else 0.
+    pub shifted: Vec<u8>,
+    /// The slots binned at shifted anchors, ascending, as arrivals whose `next` is their
+    /// column (see [`Self::arrive_shifted`]).
+    shifted_slots: Vec<Arrival>,
     /// Head of each column's list of re-anchored arrivals, into `arrivals`.
     arrival_head: Vec<u32>,
-    /// (slot, next) nodes of the arrival lists; append-only within a substep.
-    arrivals: Vec<(u32, u32)>,
+    /// The nodes of the arrival lists; append-only within a substep.
+    arrivals: Vec<Arrival>,
     /// Columns whose `arrival_head` must be cleared at the next rebuild.
     touched: Vec<u32>,
     /// Scratch for the counting sort: the entries in column order, and the old columns.
     sorted: Vec<Entry>,
     col_before: Vec<u32>,
+}
+
+/// A node of a column's list of arrivals: the slot, its anchor's x-bin, the next node.
+#[derive(Clone, Copy, Debug)]
+struct Arrival {
+    slot: u32,
+    bin: u32,
+    next: u32,
 }
 
 impl ColumnGrid {
@@ -120,7 +165,7 @@ impl ColumnGrid {
         &mut self,
         bbox: &PeriodicBox,
         dims: usize,
-        anchors: &[Vec3],
+        anchors: Anchors<'_>,
         order: &mut Vec<u32>,
         pool: Option<&rayon::ThreadPool>,
     ) {
@@ -130,7 +175,7 @@ impl ColumnGrid {
         self.inv_width = 1.0 / self.width;
         self.inv_bin = (BINS_PER_WIDTH * dims) as f64 / bbox.length;
         let nc = dims * dims;
-        let n = anchors.len();
+        let n = anchors.at.len();
         if self.arrival_head.len() != nc {
             self.arrival_head.clear();
             self.arrival_head.resize(nc, NONE);
@@ -178,25 +223,39 @@ impl ColumnGrid {
         self.key.resize(n, 0.0);
         self.col_of.resize(n, 0);
         self.bin.resize(n, 0);
+        self.shifted.resize(n, 0);
         let (inv_bin, last) = (self.inv_bin, self.bins() - 1);
-        let unzip = |sorted: &[Entry],
-                     order: &mut [u32],
-                     key: &mut [f64],
-                     col: &mut [u32],
-                     bin: &mut [u16]| {
-            let outs = (order.iter_mut().zip(key)).zip(col.iter_mut().zip(bin));
-            for (e, ((o, k), (c, b))) in sorted.iter().zip(outs) {
-                (*o, *k, *c) = (e.slot, e.key, e.col);
+        // Also lists the shifted slots (with their columns and bins) for `arrive_shifted`.
+        let unzip = |first: usize,
+                     sorted: &[Entry],
+                     (order, key): (&mut [u32], &mut [f64]),
+                     (col, bin, shifted): (&mut [u32], &mut [u16], &mut [u8]),
+                     list: &mut Vec<Arrival>| {
+            let outs =
+                (order.iter_mut().zip(key)).zip(col.iter_mut().zip(bin.iter_mut().zip(shifted)));
+            for (k, (e, ((o, x), (c, (b, s))))) in sorted.iter().zip(outs).enumerate() {
+                (*o, *x, *c) = (e.slot, e.key, e.col & !SHIFTED);
                 *b = bin_index(e.key, inv_bin, last);
+                *s = (e.col >> 31) as u8;
+                if e.col & SHIFTED != 0 {
+                    let (slot, col, bin) = ((first + k) as u32, *c, *b as u32);
+                    list.push(Arrival {
+                        slot,
+                        bin,
+                        next: col,
+                    });
+                }
             }
         };
+        let mut list = std::mem::take(&mut self.shifted_slots);
+        list.clear();
         match pool {
             None => unzip(
+                0,
                 &self.sorted,
-                order,
-                &mut self.key,
-                &mut self.col_of,
-                &mut self.bin,
+                (order, &mut self.key),
+                (&mut self.col_of, &mut self.bin, &mut self.shifted),
+                &mut list,
             ),
             Some(pool) => {
                 use rayon::prelude::*;
@@ -205,16 +264,26 @@ impl ColumnGrid {
                     .par_chunks_mut(chunk)
                     .zip(self.key.par_chunks_mut(chunk)))
                 .zip(
-                    self.col_of
-                        .par_chunks_mut(chunk)
-                        .zip(self.bin.par_chunks_mut(chunk)),
+                    self.col_of.par_chunks_mut(chunk).zip(
+                        self.bin
+                            .par_chunks_mut(chunk)
+                            .zip(self.shifted.par_chunks_mut(chunk)),
+                    ),
                 );
-                pool.install(|| {
+                let lists: Vec<Vec<Arrival>> = pool.install(|| {
                     (self.sorted.par_chunks(chunk).zip(outs))
-                        .for_each(|(s, ((o, k), (c, b)))| unzip(s, o, k, c, b));
+                        .enumerate()
+                        .map(|(k, (s, ((o, x), (c, (b, f)))))| {
+                            let mut list = Vec::new();
+                            unzip(k * chunk, s, (o, x), (c, b, f), &mut list);
+                            list
+                        })
+                        .collect()
                 });
+                list.extend(lists.into_iter().flatten());
             }
         }
+        self.shifted_slots = list;
         self.col_before = cols;
     }
 
@@ -222,28 +291,67 @@ impl ColumnGrid {
     /// in column order, stable. Count into start[c], prefix-sum to column ends, then place
     /// slots from the last to the first at --start[c]; that leaves start[c] at the column's
     /// first slot and keeps the order stable.
-    fn bin_by_column(&mut self, bbox: &PeriodicBox, anchors: &[Vec3], cols: &mut Vec<u32>) {
+    fn bin_by_column(&mut self, bbox: &PeriodicBox, anchors: Anchors<'_>, cols: &mut Vec<u32>) {
         let nc = self.dims * self.dims;
         self.start.clear();
         self.start.resize(nc + 1, 0);
         cols.clear();
-        cols.extend(anchors.iter().map(|a| self.column_of(bbox, *a)));
+        cols.resize(anchors.at.len(), 0);
+        self.bin_columns(bbox, anchors, 0, cols);
         for &c in cols.iter() {
-            self.start[c as usize] += 1;
+            self.start[(c & !SHIFTED) as usize] += 1;
         }
         let mut sum = 0;
         for x in self.start.iter_mut() {
             sum += *x;
             *x = sum;
         }
+        let mut shifted = anchors.shifted.iter().rev();
         for (k, &c) in cols.iter().enumerate().rev() {
-            let end = &mut self.start[c as usize];
+            let end = &mut self.start[(c & !SHIFTED) as usize];
             *end -= 1;
+            let x = if c & SHIFTED != 0 {
+                let &(_, v) = shifted.next().expect("a shifted slot is listed");
+                anchors.shifted_anchor(k, v)[0]
+            } else {
+                anchors.at[k][0]
+            };
             self.sorted[*end as usize] = Entry {
-                key: bbox.wrap_coord(anchors[k][0]),
+                key: bbox.wrap_coord(x),
                 slot: k as u32,
                 col: c,
             };
+        }
+    }
+
+    /// The columns of slots `first..first + cols.len()` of `anchors` into `cols`, with
+    /// [`SHIFTED`] set for the shifted ones: one pass over the positions, which shifts the
+    /// listed slots (a few) as it reaches them.
+    #[inline(always)]
+    fn bin_columns(
+        &self,
+        bbox: &PeriodicBox,
+        anchors: Anchors<'_>,
+        first: usize,
+        cols: &mut [u32],
+    ) {
+        let at = &anchors.at[first..first + cols.len()];
+        let lo = anchors
+            .shifted
+            .partition_point(|(m, _)| (*m as usize) < first);
+        let mut shifted = anchors.shifted[lo..].iter().peekable();
+        let mut next = shifted
+            .peek()
+            .map_or(usize::MAX, |(m, _)| *m as usize - first);
+        for (k, (c, a)) in cols.iter_mut().zip(at).enumerate() {
+            *c = self.column_of(bbox, *a);
+            if k == next {
+                let &(_, v) = shifted.next().expect("peeked");
+                *c = self.column_of(bbox, anchors.shifted_anchor(first + k, v)) | SHIFTED;
+                next = shifted
+                    .peek()
+                    .map_or(usize::MAX, |(m, _)| *m as usize - first);
+            }
         }
     }
 
@@ -280,15 +388,35 @@ impl ColumnGrid {
         }
     }
 
-    /// Record that `slot` was re-anchored into column `col`.
-    pub fn arrive(&mut self, slot: u32, col: u32) {
+    /// Record that `slot` was (re-)anchored into column `col` at an anchor of x-bin `bin`.
+    pub fn arrive(&mut self, slot: u32, col: u32, bin: u16) {
         self.col_of[slot as usize] = col;
         let head = self.arrival_head[col as usize];
         if head == NONE {
             self.touched.push(col);
         }
-        self.arrivals.push((slot, head));
+        self.arrivals.push(Arrival {
+            slot,
+            bin: bin as u32,
+            next: head,
+        });
         self.arrival_head[col as usize] = (self.arrivals.len() - 1) as u32;
+    }
+
+    /// Make every slot binned at a shifted anchor at the last rebuild an arrival of its
+    /// column, in slot order.
+    pub fn arrive_shifted(&mut self) {
+        let list = std::mem::take(&mut self.shifted_slots);
+        for a in &list {
+            self.arrive(a.slot, a.next, a.bin as u16);
+        }
+        self.shifted_slots = list;
+    }
+
+    /// The x-bin of an x in `[0, L)` (the bins of `bin` and of the sweep's tables).
+    #[inline(always)]
+    pub fn bin_of(&self, x: f64) -> u16 {
+        bin_index(x, self.inv_bin, self.bins() - 1)
     }
 
     /// The column at (y, z) + (dy, dz), periodic, for |dy|, |dz| <= 1 (a compare and an add
@@ -351,13 +479,15 @@ impl ColumnGrid {
         }
     }
 
-    /// Calls `f(slot)` for every slot whose anchor may be within `reach` of an anchor at x in
-    /// the 9 columns around column c: the window `[x - reach, x + reach]` (periodic) of each
-    /// sorted list, plus the arrivals of the 9 columns. A slot that has since left is visited
-    /// too (and an arrival may be visited twice); harmless, see the module docs.
+    /// Calls `f(slot)` for every slot whose anchor may be within `reach` of an anchor at x
+    /// (wrapped into the box) in the 9 columns around column c: the window `[x - reach, x +
+    /// reach]` (periodic) of each sorted list, plus the arrivals of the 9 columns within the
+    /// x-bins around x's (see [`Self::for_each_arrival`]). A slot that has since left is
+    /// visited too (and an arrival may be visited twice); harmless, see the module docs.
     #[inline(always)]
     pub fn for_each_candidate(&self, c: u32, x: f64, mut f: impl FnMut(u32)) {
         let (cols, count) = self.neighbour_columns(c);
+        let ix = self.bin_of(x);
         for &cc in &cols[..count] {
             let (s, e) = self.range(cc);
             if self.dims == 1 {
@@ -367,30 +497,40 @@ impl ColumnGrid {
                     (a as u32..b as u32).for_each(&mut f);
                 }
             }
-            self.arrivals_of(cc, &mut f);
+            self.arrivals_of(cc, ix, &mut f);
         }
     }
 
-    /// Calls `f(slot)` for every slot re-anchored into one of the 9 columns around column c
-    /// since the last rebuild (and still there).
+    /// Calls `f(slot)` for every slot (re-)anchored since the last rebuild into one of the 9
+    /// columns around column c (and still there) whose anchor's x-bin is within
+    /// [`BINS_PER_WIDTH`] of `ix` (periodic): those whose anchor may be within `reach` of an
+    /// anchor of bin `ix`, as in the sweep's windows.
     #[inline(always)]
-    pub fn for_each_arrival(&self, c: u32, mut f: impl FnMut(u32)) {
+    pub fn for_each_arrival(&self, c: u32, ix: u16, mut f: impl FnMut(u32)) {
         let (cols, count) = self.neighbour_columns(c);
         for &cc in &cols[..count] {
-            self.arrivals_of(cc, &mut f);
+            self.arrivals_of(cc, ix, &mut f);
         }
     }
 
-    /// The arrivals of column cc that are still there.
+    /// The arrivals of column cc that are still there, with anchors' x-bins near `ix`.
     #[inline(always)]
-    fn arrivals_of(&self, cc: usize, f: &mut impl FnMut(u32)) {
+    fn arrivals_of(&self, cc: usize, ix: u16, f: &mut impl FnMut(u32)) {
+        let nb = self.bins() as u32;
         let mut node = self.arrival_head[cc];
         while node != NONE {
-            let (slot, next) = self.arrivals[node as usize];
-            if self.col_of[slot as usize] == cc as u32 {
-                f(slot);
+            let a = self.arrivals[node as usize];
+            // The bins' periodic distance, without a division: (bin - ix) mod nb.
+            let ahead = if a.bin >= ix as u32 {
+                a.bin - ix as u32
+            } else {
+                a.bin + nb - ix as u32
+            };
+            let near = ahead <= BINS_PER_WIDTH as u32 || ahead + BINS_PER_WIDTH as u32 >= nb;
+            if (near || self.dims == 1) && self.col_of[a.slot as usize] == cc as u32 {
+                f(a.slot);
             }
-            node = next;
+            node = a.next;
         }
     }
 
@@ -464,7 +604,7 @@ pub fn min_pair_distance(state: &State) -> f64 {
     let mut grid = ColumnGrid::default();
     let (dims, _) = ColumnGrid::layout(&bbox, 0.5);
     let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, &state.pos, &mut order, None);
+    grid.rebuild(&bbox, dims, Anchors::at(&state.pos), &mut order, None);
     let mut best = f64::INFINITY;
     for s in 0..state.len() {
         let i = order[s] as usize;

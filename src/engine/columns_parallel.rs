@@ -1,9 +1,9 @@
 //! The column grid's rebuild on a pool's threads: the counting sort by column and the cut of
 //! the sorted entries for the per-column sorts (see [`ColumnGrid::rebuild`]).
 
-use super::{ColumnGrid, Entry};
+use super::{Anchors, ColumnGrid, Entry, SHIFTED};
 use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
-use crate::geometry::{PeriodicBox, Vec3};
+use crate::geometry::PeriodicBox;
 
 impl ColumnGrid {
     /// [`Self::bin_by_column`] on the threads of `pool`, the same result: the slots cut into
@@ -12,25 +12,25 @@ impl ColumnGrid {
     pub(super) fn bin_by_column_parallel(
         &mut self,
         bbox: &PeriodicBox,
-        anchors: &[Vec3],
+        anchors: Anchors<'_>,
         cols: &mut Vec<u32>,
         pool: &rayon::ThreadPool,
     ) {
         use rayon::prelude::*;
         let nc = self.dims * self.dims;
-        let n = anchors.len();
+        let n = anchors.at.len();
         let chunk = n.div_ceil(pool.current_num_threads());
         cols.resize(n, 0);
         let this = &*self;
         // Each chunk's counts are its own allocation, zeroed by the thread that counts into
         // them: reusing arrays kept between rebuilds measured 4 ns per slot slower at N = 5e5.
         let mut counts: Vec<Vec<u32>> = pool.install(|| {
-            (cols.par_chunks_mut(chunk).zip(anchors.par_chunks(chunk)))
-                .map(|(cs, anchors)| {
+            (cols.par_chunks_mut(chunk).enumerate())
+                .map(|(k, cs)| {
+                    this.bin_columns(bbox, anchors, k * chunk, cs);
                     let mut count = vec![0u32; nc];
-                    for (c, a) in cs.iter_mut().zip(anchors) {
-                        *c = this.column_of(bbox, *a);
-                        count[*c as usize] += 1;
+                    for &c in cs.iter() {
+                        count[(c & !SHIFTED) as usize] += 1;
                     }
                     count
                 })
@@ -45,11 +45,21 @@ impl ColumnGrid {
                 .enumerate()
                 .for_each(|(k, (cs, next))| {
                     let first = k * chunk;
+                    let lo = anchors
+                        .shifted
+                        .partition_point(|(m, _)| (*m as usize) < first);
+                    let mut shifted = anchors.shifted[lo..].iter();
                     for (i, &c) in cs.iter().enumerate() {
-                        let at = &mut next[c as usize];
+                        let at = &mut next[(c & !SHIFTED) as usize];
                         let slot = first + i;
+                        let x = if c & SHIFTED != 0 {
+                            let &(_, v) = shifted.next().expect("a shifted slot is listed");
+                            anchors.shifted_anchor(slot, v)[0]
+                        } else {
+                            anchors.at[slot][0]
+                        };
                         let entry = Entry {
-                            key: bbox.wrap_coord(anchors[slot][0]),
+                            key: bbox.wrap_coord(x),
                             slot: slot as u32,
                             col: c,
                         };

@@ -130,7 +130,8 @@ impl Engine {
                     self.anchor_kind[i] = REANCHORED;
                 }
                 let col = self.grid.column_of(&bbox, a);
-                self.grid.arrive(i as u32, col);
+                let bin = self.grid.bin_of(bbox.wrap_coord(a[0]));
+                self.grid.arrive(i as u32, col, bin);
                 self.grid.prefetch_candidates(col);
                 self.predict(&bbox, i, ev.time, win);
                 continue;
@@ -249,7 +250,7 @@ impl Engine {
     /// keys of the grid's windows.
     #[inline(always)]
     fn prefetch_prediction(&self, i: usize) {
-        if !self.near_start.is_empty() && self.anchor_kind[i] != REANCHORED {
+        if self.near_list_holds(i) {
             prefetch_line(&self.near_start[i]);
         } else {
             self.grid.prefetch_candidates(self.grid.col_of[i]);
@@ -273,19 +274,20 @@ impl Engine {
         // In a first substep, a slot still at its first anchor takes its near list (every
         // slot whose first anchor is within reach of its own) and the arrivals around it;
         // else the grid's windows.
+        let near_list_holds = self.near_list_holds(i);
         let cands = &mut self.cands;
         cands.clear();
         let col = self.grid.col_of[i];
-        if !self.near_start.is_empty() && self.anchor_kind[i] != REANCHORED {
+        let x = bbox.wrap_coord(anchor[0]);
+        if near_list_holds {
             let (s, e) = (self.near_start[i] as usize, self.near_start[i + 1] as usize);
             cands.extend_from_slice(&self.near_list[s..e]);
-            self.grid.for_each_arrival(col, |k| {
+            self.grid.for_each_arrival(col, self.grid.bin_of(x), |k| {
                 if k as usize != i {
                     cands.push(k);
                 }
             });
         } else {
-            let x = bbox.wrap_coord(anchor[0]);
             self.grid.for_each_candidate(col, x, |k| {
                 if k as usize != i {
                     cands.push(k);

@@ -29,6 +29,7 @@ mod disjoint;
 mod events;
 mod free_flight;
 mod huge;
+mod midpoint;
 pub mod predict;
 mod prefetch;
 pub mod record;
@@ -44,7 +45,7 @@ use std::time::Instant;
 
 use crate::geometry::{Vec3, axpy};
 use crate::state::State;
-use columns::{ColumnGrid, NONE};
+use columns::{Anchors, ColumnGrid, NONE};
 use events::Event;
 use record::Record;
 
@@ -130,6 +131,9 @@ pub struct EngineStats {
     pub substeps: u64,
     pub collisions: u64,
     pub escapes: u64,
+    /// Slots anchored at their free-flight midpoints (the particles fast enough to leave a
+    /// skin centred where they start), summed over first substeps.
+    pub midpoints: u64,
     /// Popped events whose partner had changed (re-predicted) or whose owner had (discarded).
     pub stale_events: u64,
     pub pair_tests: u64,
@@ -177,9 +181,13 @@ pub struct Engine {
     recs: Vec<Record>,
     /// Where each slot was binned (its skin's centre); see [`Engine::anchor_of`].
     anchor: Vec<Vec3>,
-    /// In a call's first substep, where slot i's anchor is: [`AT_RECORD`], [`PINNED`] or
-    /// [`REANCHORED`].
+    /// In a call's first substep, where slot i's anchor is: [`AT_RECORD`], [`MIDPOINT`],
+    /// [`PINNED`] or [`REANCHORED`].
     anchor_kind: Vec<u8>,
+    /// Half the first substep's length (the midpoint anchors' shift is `vel half`).
+    half: f64,
+    /// The first substep's midpoint slots (by state index).
+    midpoints: midpoint::MidpointSet,
     /// A first substep's near pairs (anchors within the column width; listed by the sweep,
     /// in each thread's scratch) as lists per slot: `near_list[near_start[i]..near_start[i +
     /// 1]]`. Empty `near_start` when the substep has none.
@@ -210,10 +218,16 @@ pub struct Engine {
 
 /// Slot i's anchor is its record's position (it has not moved since the rebuild).
 const AT_RECORD: u8 = 0;
+/// Slot i's anchor is its record's midpoint `pos + vel half` (it has not moved since the
+/// rebuild; see [`midpoint`]); its near list does not hold, and it is one of its column's
+/// arrivals. The grid's [`ColumnGrid::shifted`] flags are these kinds.
+const MIDPOINT: u8 = 1;
+const _: () = assert!(AT_RECORD == 0 && MIDPOINT == 1);
 /// Slot i's anchor is in `anchor[i]`, kept there before its record first moved.
-const PINNED: u8 = 1;
-/// Slot i escaped and was re-anchored: `anchor[i]`, and its near list no longer holds.
-const REANCHORED: u8 = 2;
+const PINNED: u8 = 2;
+/// Slot i was re-anchored (it escaped, or it was a midpoint slot whose record moved):
+/// `anchor[i]`; its near list does not hold, and it is one of its column's arrivals.
+const REANCHORED: u8 = 3;
 
 /// What one substep sees: the end of its window and the live skin.
 #[derive(Clone, Copy)]
@@ -311,7 +325,8 @@ impl Engine {
     ) -> Result<Window, EngineError> {
         let bbox = state.bbox;
         let sum_v2 = if first {
-            checked_sum_speed2(state)?
+            let (bound, out) = (self.midpoints.bound(), &mut self.midpoints.candidates);
+            checked_sum_speed2_collecting(state, bound, out)?
         } else {
             checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel))?
         };
@@ -363,22 +378,29 @@ impl Engine {
         self.synced = first;
         let (bbox, dims, n) = (state.bbox, self.grid.dims, state.len());
         if first {
-            self.grid.rebuild(
-                &bbox,
-                dims,
-                &state.pos,
-                &mut self.order,
-                self.pool.as_deref(),
-            );
+            let h = win.end - now;
+            self.midpoints.mark(&state.vel, h, win.skin);
+            self.stats.midpoints += self.midpoints.members().len() as u64;
+            let anchors = Anchors {
+                at: &state.pos,
+                shifted: self.midpoints.members(),
+                half: 0.5 * h,
+            };
+            let pool = self.pool.as_deref();
+            self.grid
+                .rebuild(&bbox, dims, anchors, &mut self.order, pool);
+            self.half = 0.5 * h;
             // Every record is filled by the sweep before it is read (`sweep::Gather`).
             if self.recs.len() != n {
                 huge::reserve_huge(&mut self.recs, n);
                 self.recs.resize(n, Record::default());
             }
-            // The anchors are the records' positions: set only as they move (`pin_anchor`).
+            // The anchors are the records' positions or midpoints: set only as they move
+            // (`pin_anchor`). The grid's flags are AT_RECORD or MIDPOINT (its buffer takes the
+            // old kinds, which its next rebuild overwrites).
             self.anchor.resize(n, [0.0; 3]);
-            self.anchor_kind.clear();
-            self.anchor_kind.resize(n, AT_RECORD);
+            std::mem::swap(&mut self.anchor_kind, &mut self.grid.shifted);
+            self.grid.arrive_shifted();
         } else {
             self.scratch_a.clear();
             self.scratch_a
@@ -386,7 +408,7 @@ impl Engine {
             self.grid.rebuild(
                 &bbox,
                 dims,
-                &self.scratch_a,
+                Anchors::at(&self.scratch_a),
                 &mut self.order,
                 self.pool.as_deref(),
             );
@@ -406,24 +428,47 @@ impl Engine {
     }
 
     /// Slot i's anchor. In a call's first substep every particle is binned where its record
-    /// starts, so the anchor is the record's position until the record moves or escapes
-    /// ([`Self::pin_anchor`]): no anchor array is written or read for the others.
+    /// starts or at its midpoint, so the anchor follows from the record until the record
+    /// moves or escapes ([`Self::pin_anchor`]): no anchor array is written or read for the
+    /// others.
     #[inline(always)]
     fn anchor_of(&self, i: usize) -> Vec3 {
-        if self.synced && self.anchor_kind[i] == AT_RECORD {
-            self.recs[i].pos
-        } else {
-            self.anchor[i]
+        if self.synced {
+            match self.anchor_kind[i] {
+                AT_RECORD => return self.recs[i].pos,
+                MIDPOINT => {
+                    return midpoint::midpoint(self.recs[i].pos, self.recs[i].vel, self.half);
+                }
+                _ => {}
+            }
         }
+        self.anchor[i]
     }
 
     /// Keep slot i's anchor before its record moves (first substep only; no-op after).
     #[inline(always)]
     fn pin_anchor(&mut self, i: usize) {
-        if self.synced && self.anchor_kind[i] == AT_RECORD {
-            self.anchor[i] = self.recs[i].pos;
-            self.anchor_kind[i] = PINNED;
+        if self.synced {
+            match self.anchor_kind[i] {
+                AT_RECORD => {
+                    self.anchor[i] = self.recs[i].pos;
+                    self.anchor_kind[i] = PINNED;
+                }
+                MIDPOINT => {
+                    self.anchor[i] =
+                        midpoint::midpoint(self.recs[i].pos, self.recs[i].vel, self.half);
+                    self.anchor_kind[i] = REANCHORED;
+                }
+                _ => {}
+            }
         }
+    }
+
+    /// Whether slot i's near list holds (it is still at its first anchor, which is where it
+    /// started): then its predictions read the list and the arrivals, else the grid.
+    #[inline(always)]
+    fn near_list_holds(&self, i: usize) -> bool {
+        !self.near_start.is_empty() && matches!(self.anchor_kind[i], AT_RECORD | PINNED)
     }
 
     /// Earliest event of every slot before the window's end, then the heap.
@@ -454,6 +499,8 @@ impl Engine {
             vel: &state.vel,
             id: &state.id,
             order: &self.order,
+            // Before any event the kinds are the grid's flags: AT_RECORD (0) or MIDPOINT (1).
+            midpoint: &self.anchor_kind,
             skin: win.skin,
         };
         let window = (now, win.end);
@@ -522,6 +569,28 @@ impl Engine {
 /// Sum of v^2 over all particles, refusing a non-finite velocity (both engines check at entry).
 pub(crate) fn checked_sum_speed2(state: &State) -> Result<f64, EngineError> {
     checked_sum_of_speed2(state.vel.iter())
+}
+
+/// [`checked_sum_speed2`], collecting (ascending) the slots with v^2 above `bound`, with their
+/// velocities, in `out`.
+fn checked_sum_speed2_collecting(
+    state: &State,
+    bound: f64,
+    out: &mut Vec<(u32, Vec3)>,
+) -> Result<f64, EngineError> {
+    out.clear();
+    let mut sum_v2 = 0.0;
+    for (slot, v) in state.vel.iter().enumerate() {
+        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        if !v2.is_finite() {
+            return Err(EngineError::NonFiniteVelocity { slot });
+        }
+        sum_v2 += v2;
+        if v2 > bound {
+            out.push((slot as u32, *v));
+        }
+    }
+    Ok(sum_v2)
 }
 
 /// Sum of v^2 over velocities, refusing a non-finite one (the error names its slot).

@@ -6,6 +6,7 @@ use super::Sink;
 use super::prefilter::Filter;
 use crate::engine::columns::NONE;
 use crate::engine::events::ESCAPE;
+use crate::engine::midpoint::midpoint_escape;
 use crate::engine::predict::{pair_time, pair_time_synchronised};
 use crate::engine::prefetch::prefetch_line;
 use crate::engine::record::Record;
@@ -77,6 +78,26 @@ pub fn escape_or_end(v: Vec3, now: f64, end: f64, skin: f64) -> (f64, u32) {
     (end, NONE)
 }
 
+/// The first event of a slot in a call's first substep before any pair test: as
+/// [`escape_or_end`], or for a slot anchored at its midpoint ([`crate::engine::midpoint`]) its
+/// escape from that skin, which it does not leave (unless round-off puts it at the edge).
+#[inline(always)]
+pub fn first_event(
+    pos: Vec3,
+    vel: Vec3,
+    midpoint: bool,
+    (now, end): (f64, f64),
+    skin: f64,
+) -> (f64, u32) {
+    if midpoint {
+        return match midpoint_escape(pos, vel, (now, end), skin) {
+            Some(te) => (te, ESCAPE),
+            None => (end, NONE),
+        };
+    }
+    escape_or_end(vel, now, end, skin)
+}
+
 /// Where a fused sweep takes its records from: the state's arrays, in the rebuild's order.
 ///
 /// Filling the records plane by plane just before the listing first reads them (rather than
@@ -89,13 +110,17 @@ pub struct Gather<'a> {
     pub id: &'a [u32],
     /// New slot -> index in the state's arrays.
     pub order: &'a [u32],
-    /// The substep's skin D (for the escapes).
+    /// 1 where a new slot is anchored at its midpoint (the grid's [`ColumnGrid::shifted`]).
+    ///
+    /// [`ColumnGrid::shifted`]: crate::engine::columns::ColumnGrid::shifted
+    pub midpoint: &'a [u8],
+    /// The substep's skin D (for the escapes, [`first_event`]).
     pub skin: f64,
 }
 
 impl Gather<'_> {
     /// Fill the records of the new slots `first..` (as many as `recs` holds) and their first
-    /// events (escapes, [`escape_or_end`]) for the window `now..end`.
+    /// events (escapes, [`first_event`]) for the window `now..end`.
     pub fn fill(
         &self,
         first: usize,
@@ -108,8 +133,10 @@ impl Gather<'_> {
             .zip(best_t.iter_mut().zip(best_p.iter_mut()));
         for (k, (r, (t, p))) in outs.enumerate() {
             let o = self.order[first + k] as usize;
-            *r = Record::new(self.pos[o], self.vel[o], now, self.id[o]);
-            (*t, *p) = escape_or_end(self.vel[o], now, end, self.skin);
+            let (pos, vel) = (self.pos[o], self.vel[o]);
+            *r = Record::new(pos, vel, now, self.id[o]);
+            let midpoint = self.midpoint[first + k] != 0;
+            (*t, *p) = first_event(pos, vel, midpoint, (now, end), self.skin);
         }
     }
 }

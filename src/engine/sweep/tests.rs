@@ -1,7 +1,7 @@
 //! Tests of the sweep: coverage of the pair lists and the parallel sweep.
 
 use super::*;
-use crate::engine::columns::NONE;
+use crate::engine::columns::{Anchors, NONE};
 use crate::engine::record::records;
 use crate::geometry::{PeriodicBox, Vec3, norm2, sub};
 use crate::philox::{PhiloxRng, Stream};
@@ -61,7 +61,7 @@ fn pairs_within_reach_are_listed_once() {
         assert!(dims >= 4);
         let mut grid = ColumnGrid::default();
         let mut order = Vec::new();
-        grid.rebuild(&bbox, dims, &anchors, &mut order, None);
+        grid.rebuild(&bbox, dims, Anchors::at(&anchors), &mut order, None);
         let at = |s: usize| anchors[order[s] as usize];
         let mut listed = Listed::default();
         list_pairs(&grid, 0..dims, &mut Scratch::default(), &mut listed);
@@ -99,7 +99,7 @@ fn parallel_sweep_equals_sequential() {
     let (dims, _) = ColumnGrid::layout(&bbox, 0.8);
     let mut grid = ColumnGrid::default();
     let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, &pos, &mut order, None);
+    grid.rebuild(&bbox, dims, Anchors::at(&pos), &mut order, None);
     let recs: Vec<Record> = order
         .iter()
         .map(|&o| Record::new(pos[o as usize], vel[o as usize], 0.0, o))
@@ -153,7 +153,13 @@ fn parallel_rebuild_equals_sequential() {
             .build()
             .unwrap();
         let (mut grid, mut order) = (ColumnGrid::default(), Vec::new());
-        grid.rebuild(&bbox, dims, pos, &mut order, (threads > 1).then_some(&pool));
+        grid.rebuild(
+            &bbox,
+            dims,
+            Anchors::at(pos),
+            &mut order,
+            (threads > 1).then_some(&pool),
+        );
         (order, grid.start, grid.key, grid.bin, grid.col_of)
     };
     let one = grid_of(&pos, 1);
@@ -189,7 +195,7 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
     let (dims, _) = ColumnGrid::layout(&bbox, 0.6);
     let mut grid = ColumnGrid::default();
     let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, &pos, &mut order, None);
+    grid.rebuild(&bbox, dims, Anchors::at(&pos), &mut order, None);
     let (now, end, skin) = (1.0, 1.5, 0.6);
     // Beforehand: records and escapes first, then the sweep.
     let mut recs: Vec<Record> = order
@@ -219,6 +225,7 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
         vel: &vel,
         id: &id,
         order: &order,
+        midpoint: &grid.shifted,
         skin,
     };
     let mut scratch = Scratch::default();
