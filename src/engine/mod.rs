@@ -8,7 +8,9 @@
 //!   earliest event *before the substep's end* is found by one half-shell sweep. No
 //!   cell-crossing events exist: the only bookkeeping event is the rare *escape* of a particle
 //!   that reaches the edge of its skin (faster than assumed, or sped up by a collision), which
-//!   re-anchors it into its new column.
+//!   re-anchors it into its new column. In a call's first substep a particle fast enough to
+//!   reach it is binned at its free-flight midpoint instead ([`midpoint`]), which it does not
+//!   leave.
 //! - One pending event per particle, lazily invalidated by counters: the sweep's events sorted
 //!   once (the event loop hints the data of those a few ahead), the later ones in a binary heap
 //!   (`events.rs`: the execution, and the re-prediction after an event).
@@ -33,6 +35,7 @@ mod midpoint;
 pub mod predict;
 mod prefetch;
 pub mod record;
+mod substep;
 mod sweep;
 mod swept;
 
@@ -45,9 +48,11 @@ use std::time::Instant;
 
 use crate::geometry::{Vec3, axpy};
 use crate::state::State;
-use columns::{Anchors, ColumnGrid, NONE};
+use columns::{ColumnGrid, NONE};
 use events::Event;
 use record::Record;
+use substep::REANCHORED;
+pub(crate) use substep::checked_sum_speed2;
 
 /// Parameters of the engine.
 #[derive(Clone, Debug, PartialEq)]
@@ -59,7 +64,8 @@ pub struct EngineConfig {
     /// benchmark is fastest at n = 0.02.
     pub max_skin: f64,
     /// The speed, in units of the rms speed, that may cross the skin in one substep without an
-    /// escape event. 2 leaves ~0.7% of a Maxwellian gas escaping per full-length substep.
+    /// escape event. 2 leaves ~0.7% of a Maxwellian gas faster: binned at their midpoints in a
+    /// call's first substep (up to twice that speed), escaping in the later ones.
     pub skin_speeds: f64,
     /// Smallest column side (diameters). Columns narrower than the skin needs cost more in
     /// bookkeeping than they save in pair tests; see `granular bench engine`.
@@ -216,19 +222,6 @@ pub struct Engine {
     sweep_scratch: Vec<sweep::Scratch>,
 }
 
-/// Slot i's anchor is its record's position (it has not moved since the rebuild).
-const AT_RECORD: u8 = 0;
-/// Slot i's anchor is its record's midpoint `pos + vel half` (it has not moved since the
-/// rebuild; see [`midpoint`]); its near list does not hold, and it is one of its column's
-/// arrivals. The grid's [`ColumnGrid::shifted`] flags are these kinds.
-const MIDPOINT: u8 = 1;
-const _: () = assert!(AT_RECORD == 0 && MIDPOINT == 1);
-/// Slot i's anchor is in `anchor[i]`, kept there before its record first moved.
-const PINNED: u8 = 2;
-/// Slot i was re-anchored (it escaped, or it was a midpoint slot whose record moved):
-/// `anchor[i]`; its near list does not hold, and it is one of its column's arrivals.
-const REANCHORED: u8 = 3;
-
 /// What one substep sees: the end of its window and the live skin.
 #[derive(Clone, Copy)]
 struct Window {
@@ -312,163 +305,6 @@ impl Engine {
     /// slot order) and set the state's clock.
     fn write_back(&mut self, state: &mut State, t: f64) {
         record::write_back(&self.recs, state, t, self.pool.as_deref());
-    }
-
-    /// Choose the substep's end and skin from the rms speed (of the state at a call's first
-    /// substep, of the records after).
-    fn plan_substep(
-        &mut self,
-        state: &State,
-        first: bool,
-        now: f64,
-        t_final: f64,
-    ) -> Result<Window, EngineError> {
-        let bbox = state.bbox;
-        let sum_v2 = if first {
-            let (bound, out) = (self.midpoints.bound(), &mut self.midpoints.candidates);
-            checked_sum_speed2_collecting(state, bound, out)?
-        } else {
-            checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel))?
-        };
-        let v_rms = (sum_v2 / state.len() as f64).sqrt();
-        let (dims_max, _) = ColumnGrid::layout(&bbox, self.config.max_skin);
-        let skin_cap = if dims_max == 1 {
-            self.config
-                .max_skin
-                .min(ColumnGrid::single_cell_max_skin(&bbox))
-        } else {
-            self.config.max_skin
-        };
-        let remaining = t_final - now;
-        let speed = self.config.skin_speeds * v_rms;
-        let mut h_sub = if speed > 0.0 {
-            skin_cap / speed
-        } else {
-            remaining
-        };
-        // Split what is left evenly rather than leaving a sliver of a last substep.
-        if h_sub < remaining {
-            h_sub = remaining / (remaining / h_sub).ceil();
-        }
-        let end = if h_sub >= remaining {
-            t_final
-        } else {
-            now + h_sub
-        };
-        let wanted = (speed * (end - now))
-            .max(0.5 * (self.config.min_cell_width - 1.0))
-            .min(skin_cap);
-        let (dims, width) = ColumnGrid::layout(&bbox, wanted);
-        // Use all the room the integer column count leaves, less a hair for round-off.
-        let skin = if dims == 1 {
-            ColumnGrid::single_cell_max_skin(&bbox)
-        } else {
-            0.5 * (width - 1.0) - 1e-9
-        };
-        self.grid.dims = dims;
-        Ok(Window { end, skin })
-    }
-
-    /// Anchor every particle where it is now, bin, and gather the records in the new slot
-    /// order (column, then x): from the state at a call's first substep, where everyone is at
-    /// `now` and the anchors are the positions, else from the records themselves. At a call's
-    /// first substep the gather itself is left to the sweep ([`sweep::Gather`]).
-    fn rebuild(&mut self, state: &State, first: bool, now: f64, win: Window) {
-        self.skin = win.skin;
-        self.synced = first;
-        let (bbox, dims, n) = (state.bbox, self.grid.dims, state.len());
-        if first {
-            let h = win.end - now;
-            self.midpoints.mark(&state.vel, h, win.skin);
-            self.stats.midpoints += self.midpoints.members().len() as u64;
-            let anchors = Anchors {
-                at: &state.pos,
-                shifted: self.midpoints.members(),
-                half: 0.5 * h,
-            };
-            let pool = self.pool.as_deref();
-            self.grid
-                .rebuild(&bbox, dims, anchors, &mut self.order, pool);
-            self.half = 0.5 * h;
-            // Every record is filled by the sweep before it is read (`sweep::Gather`).
-            if self.recs.len() != n {
-                huge::reserve_huge(&mut self.recs, n);
-                self.recs.resize(n, Record::default());
-            }
-            // The anchors are the records' positions or midpoints: set only as they move
-            // (`pin_anchor`). The grid's flags are AT_RECORD or MIDPOINT (its buffer takes the
-            // old kinds, which its next rebuild overwrites).
-            self.anchor.resize(n, [0.0; 3]);
-            std::mem::swap(&mut self.anchor_kind, &mut self.grid.shifted);
-            self.grid.arrive_shifted();
-        } else {
-            self.scratch_a.clear();
-            self.scratch_a
-                .extend(self.recs.iter().map(|r| axpy(r.pos, r.vel, now - r.t)));
-            self.grid.rebuild(
-                &bbox,
-                dims,
-                Anchors::at(&self.scratch_a),
-                &mut self.order,
-                self.pool.as_deref(),
-            );
-            huge::reserve_huge(&mut self.scratch_r, n);
-            let recs = &self.recs;
-            self.scratch_r.extend(self.order.iter().map(|&o| Record {
-                count: 0,
-                ..recs[o as usize]
-            }));
-            std::mem::swap(&mut self.recs, &mut self.scratch_r);
-            let anchors = &self.scratch_a;
-            huge::reserve_huge(&mut self.anchor, n);
-            self.anchor
-                .extend(self.order.iter().map(|&o| anchors[o as usize]));
-        }
-        self.heap.clear();
-    }
-
-    /// Slot i's anchor. In a call's first substep every particle is binned where its record
-    /// starts or at its midpoint, so the anchor follows from the record until the record
-    /// moves or escapes ([`Self::pin_anchor`]): no anchor array is written or read for the
-    /// others.
-    #[inline(always)]
-    fn anchor_of(&self, i: usize) -> Vec3 {
-        if self.synced {
-            match self.anchor_kind[i] {
-                AT_RECORD => return self.recs[i].pos,
-                MIDPOINT => {
-                    return midpoint::midpoint(self.recs[i].pos, self.recs[i].vel, self.half);
-                }
-                _ => {}
-            }
-        }
-        self.anchor[i]
-    }
-
-    /// Keep slot i's anchor before its record moves (first substep only; no-op after).
-    #[inline(always)]
-    fn pin_anchor(&mut self, i: usize) {
-        if self.synced {
-            match self.anchor_kind[i] {
-                AT_RECORD => {
-                    self.anchor[i] = self.recs[i].pos;
-                    self.anchor_kind[i] = PINNED;
-                }
-                MIDPOINT => {
-                    self.anchor[i] =
-                        midpoint::midpoint(self.recs[i].pos, self.recs[i].vel, self.half);
-                    self.anchor_kind[i] = REANCHORED;
-                }
-                _ => {}
-            }
-        }
-    }
-
-    /// Whether slot i's near list holds (it is still at its first anchor, which is where it
-    /// started): then its predictions read the list and the arrivals, else the grid.
-    #[inline(always)]
-    fn near_list_holds(&self, i: usize) -> bool {
-        !self.near_start.is_empty() && matches!(self.anchor_kind[i], AT_RECORD | PINNED)
     }
 
     /// Earliest event of every slot before the window's end, then the heap.
@@ -564,46 +400,6 @@ impl Engine {
         events::sort_by_time(events, scratch.0, scratch.1, (now, win.end));
         self.heap.clear();
     }
-}
-
-/// Sum of v^2 over all particles, refusing a non-finite velocity (both engines check at entry).
-pub(crate) fn checked_sum_speed2(state: &State) -> Result<f64, EngineError> {
-    checked_sum_of_speed2(state.vel.iter())
-}
-
-/// [`checked_sum_speed2`], collecting (ascending) the slots with v^2 above `bound`, with their
-/// velocities, in `out`.
-fn checked_sum_speed2_collecting(
-    state: &State,
-    bound: f64,
-    out: &mut Vec<(u32, Vec3)>,
-) -> Result<f64, EngineError> {
-    out.clear();
-    let mut sum_v2 = 0.0;
-    for (slot, v) in state.vel.iter().enumerate() {
-        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        if !v2.is_finite() {
-            return Err(EngineError::NonFiniteVelocity { slot });
-        }
-        sum_v2 += v2;
-        if v2 > bound {
-            out.push((slot as u32, *v));
-        }
-    }
-    Ok(sum_v2)
-}
-
-/// Sum of v^2 over velocities, refusing a non-finite one (the error names its slot).
-fn checked_sum_of_speed2<'a>(vel: impl Iterator<Item = &'a Vec3>) -> Result<f64, EngineError> {
-    let mut sum_v2 = 0.0;
-    for (slot, v) in vel.enumerate() {
-        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        if !v2.is_finite() {
-            return Err(EngineError::NonFiniteVelocity { slot });
-        }
-        sum_v2 += v2;
-    }
-    Ok(sum_v2)
 }
 
 /// Fewest particles for which a call's passes over all of them (the column grid's counting
