@@ -335,8 +335,7 @@ impl Engine {
             vel: &state.vel,
             id: &state.id,
             order: &self.order,
-            // Before any event the kinds are the grid's flags: AT_RECORD (0) or MIDPOINT (1).
-            midpoint: &self.anchor_kind,
+            midpoint: &self.grid.shifted,
             skin: win.skin,
         };
         let window = (now, win.end);

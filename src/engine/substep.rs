@@ -104,10 +104,10 @@ impl Engine {
                 self.recs.resize(n, Record::default());
             }
             // The anchors are the records' positions or midpoints: set only as they move
-            // (`pin_anchor`). The grid's flags are AT_RECORD or MIDPOINT (its buffer takes the
-            // old kinds, which its next rebuild overwrites).
+            // (`pin_anchor`). The grid's flags are AT_RECORD or MIDPOINT.
             self.anchor.resize(n, [0.0; 3]);
-            std::mem::swap(&mut self.anchor_kind, &mut self.grid.shifted);
+            self.anchor_kind.clear();
+            self.anchor_kind.extend_from_slice(&self.grid.shifted);
             self.grid.arrive_shifted();
         } else {
             self.scratch_a.clear();
