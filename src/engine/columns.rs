@@ -193,10 +193,30 @@ impl ColumnGrid {
             Some(pool) => self.bin_by_column_parallel(bbox, anchors, &mut cols, pool),
         }
         debug_assert_eq!(self.start[nc], n as u32);
-        // Then within a column by x, and unzipped. The previous order was sorted by the previous
-        // keys, which moved by at most a skin, so this is nearly sorted and the (adaptive,
-        // stable) sort is cheap. One column holds everything when dims == 1, and then every
-        // pair is a candidate anyway: no sort.
+        // Within a column by x. The previous order was sorted by the previous keys, which moved
+        // by at most a skin, so this is nearly sorted and the (adaptive, stable) sort is cheap.
+        // One column holds everything when dims == 1, and then every pair is a candidate
+        // anyway: no sort.
+        if dims > 1 {
+            let sort = |part: &mut [Entry], columns: std::ops::Range<usize>| {
+                let base = self.start[columns.start] as usize;
+                for c in columns {
+                    let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
+                    insertion_sort(&mut part[s - base..e - base]);
+                }
+            };
+            match pool {
+                None => sort(&mut self.sorted, 0..nc),
+                Some(pool) => {
+                    let parts = split_by_columns(&mut self.sorted, &self.start, pool);
+                    pool.install(|| {
+                        use rayon::prelude::*;
+                        parts.into_par_iter().for_each(|(cs, part)| sort(part, cs));
+                    });
+                }
+            }
+        }
+        // Unzip (sized first, then zipped iterators: one tight loop with no capacity checks).
         order.resize(n, 0);
         self.key.resize(n, 0.0);
         self.col_of.resize(n, 0);
@@ -228,42 +248,15 @@ impl ColumnGrid {
         let mut list = std::mem::take(&mut self.shifted_slots);
         list.clear();
         match pool {
-            None => {
-                // Column by column: each sorted column is unzipped while it is in L1.
-                let Self {
-                    start,
-                    sorted,
-                    key,
-                    col_of,
-                    bin,
-                    shifted,
-                    ..
-                } = self;
-                for c in 0..nc {
-                    let (s, e) = (start[c] as usize, start[c + 1] as usize);
-                    if dims > 1 {
-                        insertion_sort(&mut sorted[s..e]);
-                    }
-                    let outs = (&mut order[s..e], &mut key[s..e]);
-                    let more = (&mut col_of[s..e], &mut bin[s..e], &mut shifted[s..e]);
-                    unzip(s, &sorted[s..e], outs, more, &mut list);
-                }
-            }
+            None => unzip(
+                0,
+                &self.sorted,
+                (order, &mut self.key),
+                (&mut self.col_of, &mut self.bin, &mut self.shifted),
+                &mut list,
+            ),
             Some(pool) => {
                 use rayon::prelude::*;
-                if dims > 1 {
-                    let start = &self.start;
-                    let parts = split_by_columns(&mut self.sorted, start, pool);
-                    pool.install(|| {
-                        parts.into_par_iter().for_each(|(columns, part)| {
-                            let base = start[columns.start] as usize;
-                            for c in columns {
-                                let (s, e) = (start[c] as usize, start[c + 1] as usize);
-                                insertion_sort(&mut part[s - base..e - base]);
-                            }
-                        });
-                    });
-                }
                 let chunk = n.div_ceil(pool.current_num_threads());
                 let outs = (order
                     .par_chunks_mut(chunk)
@@ -300,7 +293,7 @@ impl ColumnGrid {
         let nc = self.dims * self.dims;
         self.start.clear();
         self.start.resize(nc + 1, 0);
-        // Every entry is overwritten: no need to clear the old ones first.
+        cols.clear();
         cols.resize(anchors.at.len(), 0);
         self.bin_columns(bbox, anchors, 0, cols);
         for &c in cols.iter() {
