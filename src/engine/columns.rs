@@ -291,14 +291,13 @@ impl ColumnGrid {
     /// first slot and keeps the order stable.
     fn bin_by_column(&mut self, bbox: &PeriodicBox, anchors: Anchors<'_>, cols: &mut Vec<u32>) {
         let nc = self.dims * self.dims;
-        self.start.clear();
-        self.start.resize(nc + 1, 0);
-        cols.clear();
+        let mut start = std::mem::take(&mut self.start);
+        start.clear();
+        start.resize(nc + 1, 0);
+        // Every entry is overwritten: no need to clear the old ones first.
         cols.resize(anchors.at.len(), 0);
-        self.bin_columns(bbox, anchors, 0, cols);
-        for &c in cols.iter() {
-            self.start[(c & !SHIFTED) as usize] += 1;
-        }
+        self.bin_columns(bbox, anchors, 0, cols, &mut start);
+        self.start = start;
         let mut sum = 0;
         for x in self.start.iter_mut() {
             sum += *x;
@@ -323,8 +322,8 @@ impl ColumnGrid {
     }
 
     /// The columns of slots `first..first + cols.len()` of `anchors` into `cols`, with
-    /// [`SHIFTED`] set for the shifted ones: one pass over the positions, which shifts the
-    /// listed slots (a few) as it reaches them.
+    /// [`SHIFTED`] set for the shifted ones, each counted in `count`: one pass over the
+    /// positions, which shifts the listed slots (a few) as it reaches them.
     #[inline(always)]
     fn bin_columns(
         &self,
@@ -332,6 +331,7 @@ impl ColumnGrid {
         anchors: Anchors<'_>,
         first: usize,
         cols: &mut [u32],
+        count: &mut [u32],
     ) {
         let at = &anchors.at[first..first + cols.len()];
         let lo = anchors
@@ -350,6 +350,7 @@ impl ColumnGrid {
                     .peek()
                     .map_or(usize::MAX, |(m, _)| *m as usize - first);
             }
+            count[(*c & !SHIFTED) as usize] += 1;
         }
     }
 

@@ -27,11 +27,8 @@ impl ColumnGrid {
         let mut counts: Vec<Vec<u32>> = pool.install(|| {
             (cols.par_chunks_mut(chunk).enumerate())
                 .map(|(k, cs)| {
-                    this.bin_columns(bbox, anchors, k * chunk, cs);
                     let mut count = vec![0u32; nc];
-                    for &c in cs.iter() {
-                        count[(c & !SHIFTED) as usize] += 1;
-                    }
+                    this.bin_columns(bbox, anchors, k * chunk, cs, &mut count);
                     count
                 })
                 .collect()
