@@ -9,8 +9,8 @@
 //!   cell-crossing events exist: the only bookkeeping event is the rare *escape* of a particle
 //!   that reaches the edge of its skin (faster than assumed, or sped up by a collision), which
 //!   re-anchors it into its new column. In a call's first substep a particle fast enough to
-//!   reach it is binned at its free-flight midpoint instead ([`midpoint`]), which it does not
-//!   leave.
+//!   reach it is binned at its free-flight midpoint instead (`engine/midpoint.rs`), which it
+//!   does not leave.
 //! - One pending event per particle, lazily invalidated by counters: the sweep's events sorted
 //!   once (the event loop hints the data of those a few ahead), the later ones in a binary heap
 //!   (`events.rs`: the execution, and the re-prediction after an event).
