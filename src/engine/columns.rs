@@ -117,9 +117,9 @@ pub struct ColumnGrid {
     pub col_of: Vec<u32>,
     /// 1 where the slot was binned at a shifted anchor ([`Anchors`]), else 0.
     pub shifted: Vec<u8>,
-    /// The slots binned at shifted anchors, ascending, as arrivals whose `next` is their
-    /// column (see [`Self::arrive_shifted`]).
-    shifted_slots: Vec<Arrival>,
+    /// The slots binned at shifted anchors, ascending: (slot, column, x-bin), for
+    /// [`Self::arrive_shifted`].
+    shifted_slots: Vec<(u32, u32, u16)>,
     /// Head of each column's list of re-anchored arrivals, into `arrivals`.
     arrival_head: Vec<u32>,
     /// The nodes of the arrival lists; append-only within a substep.
@@ -158,11 +158,11 @@ impl ColumnGrid {
         (c(r[2]) * d + c(r[1])) as u32
     }
 
-    /// Set up for `anchors.len()` slots with the given layout: the permutation `order` (new slot
-    /// -> old slot) that sorts slots by column and, within a column, by anchor x (stable, so
-    /// ties keep the previous order and the result depends only on the history), and the keys
-    /// and columns of the new slots. On the threads of `pool` for [`super::PARALLEL_MIN_SLOTS`] slots
-    /// or more: the same result.
+    /// Set up for `anchors.at.len()` slots with the given layout: the permutation `order` (new
+    /// slot -> old slot) that sorts slots by column and, within a column, by anchor x (stable,
+    /// so ties keep the previous order and the result depends only on the history), and the
+    /// keys, columns, bins and shifted flags of the new slots. On the threads of `pool` for
+    /// [`super::PARALLEL_MIN_SLOTS`] slots or more: the same result.
     pub fn rebuild(
         &mut self,
         bbox: &PeriodicBox,
@@ -232,7 +232,7 @@ impl ColumnGrid {
                      sorted: &[Entry],
                      (order, key): (&mut [u32], &mut [f64]),
                      (col, bin, shifted): (&mut [u32], &mut [u16], &mut [u8]),
-                     list: &mut Vec<Arrival>| {
+                     list: &mut Vec<(u32, u32, u16)>| {
             let outs =
                 (order.iter_mut().zip(key)).zip(col.iter_mut().zip(bin.iter_mut().zip(shifted)));
             for (k, (e, ((o, x), (c, (b, s))))) in sorted.iter().zip(outs).enumerate() {
@@ -240,12 +240,7 @@ impl ColumnGrid {
                 *b = bin_index(e.key, inv_bin, last);
                 *s = (e.col >> 31) as u8;
                 if e.col & SHIFTED != 0 {
-                    let (slot, col, bin) = ((first + k) as u32, *c, *b as u32);
-                    list.push(Arrival {
-                        slot,
-                        bin,
-                        next: col,
-                    });
+                    list.push(((first + k) as u32, *c, *b));
                 }
             }
         };
@@ -272,7 +267,7 @@ impl ColumnGrid {
                             .zip(self.shifted.par_chunks_mut(chunk)),
                     ),
                 );
-                let lists: Vec<Vec<Arrival>> = pool.install(|| {
+                let lists: Vec<Vec<_>> = pool.install(|| {
                     (self.sorted.par_chunks(chunk).zip(outs))
                         .enumerate()
                         .map(|(k, (s, ((o, x), (c, (b, f)))))| {
@@ -342,18 +337,11 @@ impl ColumnGrid {
             .shifted
             .partition_point(|(m, _)| (*m as usize) < first);
         let mut shifted = anchors.shifted[lo..].iter().peekable();
-        let mut next = shifted
-            .peek()
-            .map_or(usize::MAX, |(m, _)| *m as usize - first);
-        for (k, (c, a)) in cols.iter_mut().zip(at).enumerate() {
-            *c = self.column_of(bbox, *a);
-            if k == next {
-                let &(_, v) = shifted.next().expect("peeked");
-                *c = self.column_of(bbox, anchors.shifted_anchor(first + k, v)) | SHIFTED;
-                next = shifted
-                    .peek()
-                    .map_or(usize::MAX, |(m, _)| *m as usize - first);
-            }
+        for (k, (c, a)) in (first..).zip(cols.iter_mut().zip(at)) {
+            *c = match shifted.next_if(|(m, _)| *m as usize == k) {
+                Some(&(_, v)) => self.column_of(bbox, anchors.shifted_anchor(k, v)) | SHIFTED,
+                None => self.column_of(bbox, *a),
+            };
             count[(*c & !SHIFTED) as usize] += 1;
         }
     }

@@ -7,9 +7,9 @@ use super::{BINS_PER_WIDTH, ColumnGrid, NONE, bin_index};
 /// A node of a column's list of arrivals: the slot, its anchor's x-bin, the next node.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Arrival {
-    pub(super) slot: u32,
-    pub(super) bin: u32,
-    pub(super) next: u32,
+    slot: u32,
+    bin: u32,
+    next: u32,
 }
 
 impl ColumnGrid {
@@ -32,8 +32,8 @@ impl ColumnGrid {
     /// column, in slot order.
     pub fn arrive_shifted(&mut self) {
         let list = std::mem::take(&mut self.shifted_slots);
-        for a in &list {
-            self.arrive(a.slot, a.next, a.bin as u16);
+        for &(slot, col, bin) in &list {
+            self.arrive(slot, col, bin);
         }
         self.shifted_slots = list;
     }
@@ -128,7 +128,7 @@ impl ColumnGrid {
                 a.bin + nb - ix as u32
             };
             let near = ahead <= BINS_PER_WIDTH as u32 || ahead + BINS_PER_WIDTH as u32 >= nb;
-            if (near || self.dims == 1) && self.col_of[a.slot as usize] == cc as u32 {
+            if near && self.col_of[a.slot as usize] == cc as u32 {
                 f(a.slot);
             }
             node = a.next;

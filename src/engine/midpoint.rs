@@ -3,9 +3,10 @@
 //!
 //! Anchored where it starts, a particle with |v| h > D reaches the edge of its skin before the
 //! substep's end, and its escape then re-anchors it with a search of the grid's 9 columns around
-//! its new anchor: at N = 5e5 their keys and records are in memory, not in cache, and an escape
-//! cost ~1.4 us (~9 ns per particle-step in a kicked run, where ~0.7% of the particles are that
-//! fast). Anchored at its free-flight midpoint `r + v h / 2`, it stays within |v| h / 2 of its
+//! its new anchor: at N = 5e5 their keys and records are in memory, not in cache. In a kicked
+//! run ~0.7% of the particles are that fast, and nearly all escapes were theirs (`granular
+//! bench engine --n 500000 --kick-dt 1.0 --work 1e7`: 64026 escapes in 20 steps before this,
+//! 259 after; the events 13.4 -> 8.7 ns per particle-step). Anchored at its free-flight midpoint `r + v h / 2`, it stays within |v| h / 2 of its
 //! anchor during the substep, so for |v| h <= 2 D within the skin: it escapes only if a
 //! collision speeds it up.
 //!

@@ -5,7 +5,7 @@
 use super::columns::{Anchors, ColumnGrid};
 use super::record::Record;
 use super::{Engine, EngineError, Window, huge, midpoint};
-use crate::geometry::{Vec3, axpy};
+use crate::geometry::{Vec3, axpy, norm2};
 use crate::state::State;
 
 /// Slot i's anchor is its record's position (it has not moved since the rebuild).
@@ -33,10 +33,16 @@ impl Engine {
     ) -> Result<Window, EngineError> {
         let bbox = state.bbox;
         let sum_v2 = if first {
+            // The pass also collects the midpoint candidates (see `MidpointSet`).
             let (bound, out) = (self.midpoints.bound(), &mut self.midpoints.candidates);
-            checked_sum_speed2_collecting(state, bound, out)?
+            out.clear();
+            checked_sum_of_speed2(state.vel.iter(), |slot, v2, v| {
+                if v2 > bound {
+                    out.push((slot as u32, *v));
+                }
+            })?
         } else {
-            checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel))?
+            checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel), |_, _, _| {})?
         };
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
         let (dims_max, _) = ColumnGrid::layout(&bbox, self.config.max_skin);
@@ -182,40 +188,23 @@ impl Engine {
 
 /// Sum of v^2 over all particles, refusing a non-finite velocity (both engines check at entry).
 pub(crate) fn checked_sum_speed2(state: &State) -> Result<f64, EngineError> {
-    checked_sum_of_speed2(state.vel.iter())
+    checked_sum_of_speed2(state.vel.iter(), |_, _, _| {})
 }
 
-/// [`checked_sum_speed2`], collecting (ascending) the slots with v^2 above `bound`, with their
-/// velocities, in `out`.
-fn checked_sum_speed2_collecting(
-    state: &State,
-    bound: f64,
-    out: &mut Vec<(u32, Vec3)>,
+/// Sum of v^2 over velocities, refusing a non-finite one (the error names its slot); `each`
+/// sees every (slot, v^2, velocity) on the way.
+fn checked_sum_of_speed2<'a>(
+    vel: impl Iterator<Item = &'a Vec3>,
+    mut each: impl FnMut(usize, f64, &Vec3),
 ) -> Result<f64, EngineError> {
-    out.clear();
-    let mut sum_v2 = 0.0;
-    for (slot, v) in state.vel.iter().enumerate() {
-        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        if !v2.is_finite() {
-            return Err(EngineError::NonFiniteVelocity { slot });
-        }
-        sum_v2 += v2;
-        if v2 > bound {
-            out.push((slot as u32, *v));
-        }
-    }
-    Ok(sum_v2)
-}
-
-/// Sum of v^2 over velocities, refusing a non-finite one (the error names its slot).
-fn checked_sum_of_speed2<'a>(vel: impl Iterator<Item = &'a Vec3>) -> Result<f64, EngineError> {
     let mut sum_v2 = 0.0;
     for (slot, v) in vel.enumerate() {
-        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        let v2 = norm2(*v);
         if !v2.is_finite() {
             return Err(EngineError::NonFiniteVelocity { slot });
         }
         sum_v2 += v2;
+        each(slot, v2, v);
     }
     Ok(sum_v2)
 }

@@ -3,7 +3,7 @@
 use super::*;
 use crate::engine::columns::{Anchors, NONE};
 use crate::engine::record::records;
-use crate::geometry::{PeriodicBox, Vec3, norm2, sub};
+use crate::geometry::{PeriodicBox, Vec3, axpy, norm2, sub};
 use crate::philox::{PhiloxRng, Stream};
 use rand::Rng;
 use std::collections::HashSet;
@@ -132,6 +132,29 @@ fn parallel_sweep_equals_sequential() {
     }
 }
 
+/// A fresh grid rebuilt from `anchors` on `threads` threads (1: sequentially): the
+/// permutation and the grid.
+fn rebuilt(
+    bbox: &PeriodicBox,
+    dims: usize,
+    anchors: Anchors<'_>,
+    threads: usize,
+) -> (Vec<u32>, ColumnGrid) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let (mut grid, mut order) = (ColumnGrid::default(), Vec::new());
+    grid.rebuild(
+        bbox,
+        dims,
+        anchors,
+        &mut order,
+        (threads > 1).then_some(&pool),
+    );
+    (order, grid)
+}
+
 /// A rebuild on 2 or 3 threads gives the one-thread grid exactly: the same permutation (with
 /// many equal keys, whose order the counting sort's stability decides), keys, bins and
 /// column starts, from a random order and again from the sorted one.
@@ -148,18 +171,7 @@ fn parallel_rebuild_equals_sequential() {
     }
     let (dims, _) = ColumnGrid::layout(&bbox, 0.8);
     let grid_of = |pos: &[Vec3], threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        let (mut grid, mut order) = (ColumnGrid::default(), Vec::new());
-        grid.rebuild(
-            &bbox,
-            dims,
-            Anchors::at(pos),
-            &mut order,
-            (threads > 1).then_some(&pool),
-        );
+        let (order, grid) = rebuilt(&bbox, dims, Anchors::at(pos), threads);
         (order, grid.start, grid.key, grid.bin, grid.col_of)
     };
     let one = grid_of(&pos, 1);
@@ -179,6 +191,51 @@ fn parallel_rebuild_equals_sequential() {
             grid_of(&sorted, threads) == one_sorted,
             "{threads} threads, sorted"
         );
+    }
+}
+
+/// The same with shifted anchors (every 37th slot, by up to 0.6 diameters a coordinate, so
+/// that many change column): the threads' chunks split the shifted list where they split the
+/// slots. Each shifted slot's key and column are those of its shifted anchor.
+#[test]
+fn parallel_rebuild_with_shifted_anchors_equals_sequential() {
+    use crate::engine::PARALLEL_MIN_SLOTS;
+    let (length, n) = (120.0, PARALLEL_MIN_SLOTS + 7001);
+    let bbox = PeriodicBox::new(length);
+    let (pos, vel) = random_gas(length, n, 6);
+    let half = 0.3;
+    let shifted: Vec<(u32, Vec3)> = (0..n as u32)
+        .step_by(37)
+        .map(|k| (k, vel[k as usize].map(|c| 2.0 * c)))
+        .collect();
+    let (dims, _) = ColumnGrid::layout(&bbox, 0.8);
+    let anchors = Anchors {
+        at: &pos,
+        shifted: &shifted,
+        half,
+    };
+    let grid_of = |threads: usize| rebuilt(&bbox, dims, anchors, threads);
+    let (order, grid) = grid_of(1);
+    let mut moved = 0;
+    for (s, &o) in order.iter().enumerate() {
+        let listed = shifted.binary_search_by_key(&o, |&(k, _)| k);
+        assert_eq!(grid.shifted[s] != 0, listed.is_ok(), "slot {s}");
+        if let Ok(m) = listed {
+            let a = axpy(pos[o as usize], shifted[m].1, half);
+            assert_eq!(grid.key[s], bbox.wrap_coord(a[0]), "slot {s}");
+            assert_eq!(grid.col_of[s], grid.column_of(&bbox, a), "slot {s}");
+            moved += (grid.column_of(&bbox, pos[o as usize]) != grid.col_of[s]) as usize;
+        }
+    }
+    assert!(
+        moved > shifted.len() / 10,
+        "{moved} shifted slots changed column"
+    );
+    let fields =
+        |(order, g): (Vec<u32>, ColumnGrid)| (order, g.start, g.key, g.bin, g.col_of, g.shifted);
+    let one = fields((order, grid));
+    for threads in [2, 3] {
+        assert!(fields(grid_of(threads)) == one, "{threads} threads");
     }
 }
 
