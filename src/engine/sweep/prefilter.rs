@@ -61,8 +61,9 @@ impl Filter {
     /// `contact_time_before` (after the same minimum image) with a horizon larger than any the
     /// exact test uses, so it never drops a pair the exact test would keep. Rounding aside,
     /// the test `q <= 0 or q^2 < h^2 disc` only gets weaker as h grows (b < 0). Also marks in
-    /// `near` the pairs whose separation is at most `reach`. Written as plain loops over arrays
-    /// so that the compiler vectorises them.
+    /// `near` the pairs whose separation is at most `reach`. Two pairs at a time straight from
+    /// the records on x86-64 ([`mark_pairs_sse41`]: no copy of the batch into lanes), else
+    /// plain loops over arrays that the compiler vectorises; both give the same marks.
     pub fn mark(
         &mut self,
         bbox: &PeriodicBox,
@@ -72,19 +73,45 @@ impl Filter {
         reach: f64,
     ) {
         let n = batch.len();
+        let c = SyncedTest::new(bbox, horizon, reach);
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
+        {
+            self.keep.resize(n, false);
+            self.near.resize(n, false);
+            let pairs = n / 2 * 2;
+            // SAFETY: SSE4.1 is enabled at compile time (the cfg above).
+            unsafe {
+                mark_pairs_sse41(
+                    &c,
+                    recs,
+                    &batch[..pairs],
+                    &mut self.keep[..pairs],
+                    &mut self.near[..pairs],
+                )
+            };
+            if pairs < n {
+                let (a, b) = batch[pairs];
+                let (ra, rb) = (&recs[a as usize], &recs[b as usize]);
+                let d = [0, 1, 2].map(|k| ra.pos[k] - rb.pos[k]);
+                let w = [0, 1, 2].map(|k| ra.vel[k] - rb.vel[k]);
+                (self.keep[pairs], self.near[pairs]) = c.marks(d, w);
+            }
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
+        self.mark_lanes(recs, batch, &c);
+    }
+
+    /// [`Self::mark`] through the structure-of-arrays lanes, one pair at a time.
+    #[cfg_attr(
+        all(target_arch = "x86_64", target_feature = "sse4.1"),
+        allow(dead_code)
+    )]
+    fn mark_lanes(&mut self, recs: &[Record], batch: &[(u32, u32)], c: &SyncedTest) {
+        let n = batch.len();
         self.gather(recs, batch, |r| r.pos);
-        let (l, il) = (bbox.length, 1.0 / bbox.length);
-        let hl = horizon * (1.0 + 1e-6);
-        let near_gap = reach * reach - 1.0;
         let ([dx, dy, dz], [wx, wy, wz], keep, near) = self.lanes(n);
         for k in 0..n {
-            let [x, y, z] = [dx[k], dy[k], dz[k]].map(|d| d - l * (d * il).round_ties_even());
-            let b = x * wx[k] + y * wy[k] + z * wz[k];
-            let gap = x * x + y * y + z * z - 1.0;
-            let disc = b * b - (wx[k] * wx[k] + wy[k] * wy[k] + wz[k] * wz[k]) * gap;
-            let q = gap + hl * b;
-            keep[k] = (b < 0.0) & (disc >= 0.0) & ((q <= 0.0) | (q * q < hl * hl * disc));
-            near[k] = gap <= near_gap;
+            (keep[k], near[k]) = c.marks([dx[k], dy[k], dz[k]], [wx[k], wy[k], wz[k]]);
         }
     }
 
@@ -133,5 +160,190 @@ impl Filter {
             let (cx, cy, cz) = (x + wx[k] * s, y + wy[k] * s, z + wz[k] * s);
             keep[k] = cx * cx + cy * cy + cz * cz <= reach2;
         }
+    }
+}
+
+/// The constants of the synchronised prefilter ([`Filter::mark`]).
+struct SyncedTest {
+    /// The box length and its inverse (the minimum image).
+    l: f64,
+    il: f64,
+    /// The horizon, widened by a relative 1e-6.
+    hl: f64,
+    /// `reach^2 - 1`: a pair with `|d|^2 - 1` at most this is near.
+    near_gap: f64,
+}
+
+impl SyncedTest {
+    fn new(bbox: &PeriodicBox, horizon: f64, reach: f64) -> Self {
+        Self {
+            l: bbox.length,
+            il: 1.0 / bbox.length,
+            hl: horizon * (1.0 + 1e-6),
+            near_gap: reach * reach - 1.0,
+        }
+    }
+
+    /// (keep, near) of one pair with separation `d` (before the minimum image) and relative
+    /// velocity `w`: the arithmetic [`mark_pairs_sse41`] does two lanes at a time.
+    #[inline(always)]
+    fn marks(&self, d: Vec3, w: Vec3) -> (bool, bool) {
+        let (l, il, hl) = (self.l, self.il, self.hl);
+        let [x, y, z] = d.map(|d| d - l * (d * il).round_ties_even());
+        let b = x * w[0] + y * w[1] + z * w[2];
+        let gap = x * x + y * y + z * z - 1.0;
+        let disc = b * b - (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) * gap;
+        let q = gap + hl * b;
+        let keep = (b < 0.0) & (disc >= 0.0) & ((q <= 0.0) | (q * q < hl * hl * disc));
+        (keep, gap <= self.near_gap)
+    }
+}
+
+/// [`SyncedTest::marks`] for an even number of pairs, two at a time, read straight from the
+/// records: each record's position and velocity are three aligned 16-byte loads, the two
+/// pairs' differences are transposed into x, y, z lanes by unpacks, and the marks come out of
+/// the compares' sign bits. The same operations in the same order as the scalar test (no FMA),
+/// so the same marks bit for bit. Replaces copying every pair into six arrays and reading them
+/// back (the gather was half of the prefilter's time).
+///
+/// # Safety
+/// Needs SSE4.1 (`_mm_round_pd`).
+#[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
+#[target_feature(enable = "sse4.1")]
+unsafe fn mark_pairs_sse41(
+    c: &SyncedTest,
+    recs: &[Record],
+    batch: &[(u32, u32)],
+    keep: &mut [bool],
+    near: &mut [bool],
+) {
+    use std::arch::x86_64::*;
+    debug_assert!(
+        batch.len().is_multiple_of(2) && keep.len() == batch.len() && near.len() == batch.len()
+    );
+    // A record's first 48 bytes, position then velocity, as three aligned (f64, f64) lanes.
+    const _: () =
+        assert!(std::mem::offset_of!(Record, pos) == 0 && std::mem::offset_of!(Record, vel) == 24);
+    #[inline(always)]
+    unsafe fn lanes(r: &Record) -> [__m128d; 3] {
+        let p = (r as *const Record).cast::<f64>();
+        // SAFETY: `Record` is repr(C) and 64-byte aligned, pos at byte 0 and vel at 24 (the
+        // assertion above): the loads at bytes 0, 16 and 32 are aligned and inside it.
+        unsafe { [_mm_load_pd(p), _mm_load_pd(p.add(2)), _mm_load_pd(p.add(4))] }
+    }
+    let (l, il, hl) = (_mm_set1_pd(c.l), _mm_set1_pd(c.il), _mm_set1_pd(c.hl));
+    let (one, zero) = (_mm_set1_pd(1.0), _mm_setzero_pd());
+    let hl2 = _mm_set1_pd(c.hl * c.hl);
+    let near_gap = _mm_set1_pd(c.near_gap);
+    let outs = keep.chunks_exact_mut(2).zip(near.chunks_exact_mut(2));
+    for (pair, (keep, near)) in batch.chunks_exact(2).zip(outs) {
+        let (a0, b0, a1, b1) = (
+            &recs[pair[0].0 as usize],
+            &recs[pair[0].1 as usize],
+            &recs[pair[1].0 as usize],
+            &recs[pair[1].1 as usize],
+        );
+        // SAFETY: the loads read inside the records (see `lanes`); SSE4.1 is enabled.
+        unsafe {
+            let ([p0, q0, s0], [p0b, q0b, s0b]) = (lanes(a0), lanes(b0));
+            let ([p1, q1, s1], [p1b, q1b, s1b]) = (lanes(a1), lanes(b1));
+            // Pair k's (dx, dy), (dz, wx), (wy, wz).
+            let (e0, f0, g0) = (
+                _mm_sub_pd(p0, p0b),
+                _mm_sub_pd(q0, q0b),
+                _mm_sub_pd(s0, s0b),
+            );
+            let (e1, f1, g1) = (
+                _mm_sub_pd(p1, p1b),
+                _mm_sub_pd(q1, q1b),
+                _mm_sub_pd(s1, s1b),
+            );
+            let image = |d: __m128d| {
+                let k = _mm_round_pd::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(
+                    _mm_mul_pd(d, il),
+                );
+                _mm_sub_pd(d, _mm_mul_pd(l, k))
+            };
+            let x = image(_mm_unpacklo_pd(e0, e1));
+            let y = image(_mm_unpackhi_pd(e0, e1));
+            let z = image(_mm_unpacklo_pd(f0, f1));
+            let (wx, wy, wz) = (
+                _mm_unpackhi_pd(f0, f1),
+                _mm_unpacklo_pd(g0, g1),
+                _mm_unpackhi_pd(g0, g1),
+            );
+            let dot = |a: [__m128d; 3], b: [__m128d; 3]| {
+                _mm_add_pd(
+                    _mm_add_pd(_mm_mul_pd(a[0], b[0]), _mm_mul_pd(a[1], b[1])),
+                    _mm_mul_pd(a[2], b[2]),
+                )
+            };
+            let b = dot([x, y, z], [wx, wy, wz]);
+            let gap = _mm_sub_pd(dot([x, y, z], [x, y, z]), one);
+            let w2 = dot([wx, wy, wz], [wx, wy, wz]);
+            let disc = _mm_sub_pd(_mm_mul_pd(b, b), _mm_mul_pd(w2, gap));
+            let q = _mm_add_pd(gap, _mm_mul_pd(hl, b));
+            let within = _mm_or_pd(
+                _mm_cmple_pd(q, zero),
+                _mm_cmplt_pd(_mm_mul_pd(q, q), _mm_mul_pd(hl2, disc)),
+            );
+            let kept = _mm_and_pd(
+                _mm_and_pd(_mm_cmplt_pd(b, zero), _mm_cmpge_pd(disc, zero)),
+                within,
+            );
+            let k = _mm_movemask_pd(kept);
+            let m = _mm_movemask_pd(_mm_cmple_pd(gap, near_gap));
+            keep[0] = k & 1 != 0;
+            keep[1] = k & 2 != 0;
+            near[0] = m & 1 != 0;
+            near[1] = m & 2 != 0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Filter, SyncedTest};
+    use crate::engine::record::Record;
+    use crate::geometry::PeriodicBox;
+    use crate::philox::{PhiloxRng, Stream};
+    use rand::Rng;
+
+    /// The synchronised prefilter's marks equal those of the plain lanes, pair for pair, for
+    /// random pairs within 2.5 in each axis in a small box (some across its edge, so that the
+    /// minimum image matters) and
+    /// batches of every parity; and both kinds of mark occur and fail to.
+    #[test]
+    fn two_lane_marks_equal_the_plain_ones() {
+        let bbox = PeriodicBox::new(12.0);
+        let mut rng = PhiloxRng::new(3, Stream::Test);
+        let mut u = |a: f64, b: f64| a + (b - a) * rng.random::<f64>();
+        // Record 2k + 1 within 2.5 of record 2k in each axis, wrapped into the box.
+        let mut recs = Vec::new();
+        for _ in 0..2000 {
+            let pos = [u(0.0, 12.0), u(0.0, 12.0), u(0.0, 12.0)];
+            let near = bbox.wrap(pos.map(|x| x + u(-2.5, 2.5)));
+            for p in [pos, near] {
+                let vel = [u(-2.0, 2.0), u(-2.0, 2.0), u(-2.0, 2.0)];
+                recs.push(Record::new(p, vel, 0.0, 0));
+            }
+        }
+        let pairs: Vec<(u32, u32)> = (0..recs.len() as u32 / 2)
+            .map(|k| (2 * k, 2 * k + 1))
+            .collect();
+        let (mut kept, mut near) = (0, 0);
+        for len in [0, 1, 2, 3, 511, 512, pairs.len()] {
+            let batch = &pairs[..len];
+            let mut filter = Filter::default();
+            filter.mark(&bbox, &recs, batch, 0.7, 2.2);
+            let (keep, is_near) = (filter.keep[..len].to_vec(), filter.near[..len].to_vec());
+            filter.mark_lanes(&recs, batch, &SyncedTest::new(&bbox, 0.7, 2.2));
+            assert_eq!(keep, filter.keep[..len], "keep, {len} pairs");
+            assert_eq!(is_near, filter.near[..len], "near, {len} pairs");
+            kept = keep.iter().filter(|&&k| k).count();
+            near = is_near.iter().filter(|&&k| k).count();
+        }
+        assert!(kept > 100 && kept < pairs.len() / 2, "kept {kept}");
+        assert!(near > 100 && near < pairs.len() / 2, "near {near}");
     }
 }
