@@ -112,6 +112,26 @@ impl PeriodicBox {
     }
 }
 
+/// `(x as usize).min(last)` for every x below 2^63 (NaN and negative x give 0, as `as` does),
+/// in one truncating conversion and two selects: `as` saturates with a longer sequence of
+/// compares and fix-ups (the synchronised engine's rebuild, which bins every particle, costs
+/// ~15% less: `granular bench engine --n 500000 --kick-dt 1.0`).
+#[inline(always)]
+pub fn truncate_to_index(x: f64, last: usize) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttsd_si64, _mm_set_sd};
+        // SAFETY: SSE2 is part of x86-64. The conversion gives i64::MIN for NaN and for
+        // |x| >= 2^63, which the first select maps to 0.
+        let k = unsafe { _mm_cvttsd_si64(_mm_set_sd(x)) };
+        (k.max(0) as usize).min(last)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        (x as usize).min(last)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,6 +149,19 @@ mod tests {
         for x in [-1e-17, -292.4, 292.4, 584.8 + 1e-13, 1.5] {
             let y = b.wrap_coord(x);
             assert!((0.0..292.4).contains(&y), "{x} -> {y}");
+        }
+    }
+
+    #[test]
+    fn truncate_to_index_is_a_clamped_cast() {
+        let xs = [
+            -3.5, -1.0, -0.7, -0.0, 0.0, 0.3, 1.0, 1.999, 2.0, 6.5, 7.0, 7.2, 1e9, 2f64.powi(62),
+            -1e300, f64::NAN, f64::MIN_POSITIVE,
+        ];
+        for x in xs {
+            for last in [0, 1, 6, 7, usize::MAX] {
+                assert_eq!(truncate_to_index(x, last), (x as usize).min(last), "{x} {last}");
+            }
         }
     }
 }

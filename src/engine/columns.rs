@@ -21,7 +21,7 @@
 //! its column from the start. The arrivals a search visits are filtered by x-bin, as the sorted
 //! lists are by their windows.
 
-use crate::geometry::{PeriodicBox, Vec3};
+use crate::geometry::{PeriodicBox, Vec3, truncate_to_index};
 use crate::state::State;
 
 #[path = "columns_parallel.rs"]
@@ -154,7 +154,7 @@ impl ColumnGrid {
     #[inline(always)]
     pub fn column_of(&self, bbox: &PeriodicBox, r: Vec3) -> u32 {
         let d = self.dims;
-        let c = |x: f64| ((bbox.wrap_coord(x) * self.inv_width) as usize).min(d - 1);
+        let c = |x: f64| truncate_to_index(bbox.wrap_coord(x) * self.inv_width, d - 1);
         (c(r[2]) * d + c(r[1])) as u32
     }
 
@@ -404,7 +404,7 @@ impl ColumnGrid {
 /// x-bin of a key, `floor(x inv_bin)` clamped to `0..=last` (below 2^16, see [`MAX_DIMS`]).
 #[inline(always)]
 fn bin_index(x: f64, inv_bin: f64, last: usize) -> u16 {
-    ((x * inv_bin) as usize).min(last) as u16
+    truncate_to_index(x * inv_bin, last) as u16
 }
 
 /// Smallest pair distance of a synchronised state, by a fresh column grid of side >= 2.

@@ -10,7 +10,7 @@ use super::prefetch::prefetch_line;
 use super::record::collide_records;
 use super::{CollisionRecord, Engine, EngineError, REANCHORED, Window};
 use crate::collision::escape_time;
-use crate::geometry::{PeriodicBox, axpy, sub};
+use crate::geometry::{PeriodicBox, axpy, sub, truncate_to_index};
 use crate::state::State;
 
 /// Partner code of an escape event (the owner reaches the edge of its skin).
@@ -65,7 +65,7 @@ pub(super) fn sort_by_time(
 ) {
     let nb = events.len().max(1);
     let scale = nb as f64 / (end - now).max(f64::MIN_POSITIVE);
-    let bucket = |e: &Event| (((end - e.time) * scale) as usize).min(nb - 1);
+    let bucket = |e: &Event| truncate_to_index((end - e.time) * scale, nb - 1);
     counts.clear();
     counts.resize(nb + 1, 0);
     for e in events.iter() {

@@ -23,7 +23,7 @@ use super::entry::{
 };
 use crate::engine::pool_for;
 use crate::engine::prefetch::prefetch_line;
-use crate::geometry::{PeriodicBox, Vec3};
+use crate::geometry::{PeriodicBox, Vec3, truncate_to_index};
 
 /// Fewest entries for which the fill's sorts and the sweep run on the pool's threads.
 pub const PARALLEL_MIN_ENTRIES: usize = 1 << 16;
@@ -160,8 +160,8 @@ impl BoxColumns {
     fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32, [f64; 2])) {
         let xb = self.xbins;
         // lo_x is in [0, L) and the x range shorter than L / 2: one wrap at most.
-        let k0 = (b.lo[0] * self.inv_xbin) as usize;
-        let k1 = ((b.lo[0] + b.ext[0]) * self.inv_xbin) as usize;
+        let k0 = truncate_to_index(b.lo[0] * self.inv_xbin, usize::MAX);
+        let k1 = truncate_to_index((b.lo[0] + b.ext[0]) * self.inv_xbin, usize::MAX);
         self.for_each_column(b, |c, flags, corner| {
             for k in k0..=k1 {
                 let fx = if k == k0 { FIRST_X } else { 0 };
@@ -175,7 +175,7 @@ impl BoxColumns {
     #[inline(always)]
     pub fn column_at(&self, bbox: &PeriodicBox, p: Vec3) -> usize {
         let d = self.dims;
-        let k = |x: f64| ((bbox.wrap_coord(x) * self.inv_width) as usize).min(d - 1);
+        let k = |x: f64| truncate_to_index(bbox.wrap_coord(x) * self.inv_width, d - 1);
         k(p[2]) * d + k(p[1])
     }
 
@@ -183,7 +183,7 @@ impl BoxColumns {
     #[inline(always)]
     fn query_bin(&self, bbox: &PeriodicBox, p: Vec3) -> (usize, f64, usize) {
         let x = bbox.wrap_coord(p[0]);
-        let bin = ((x * QUERY_BINS as f64 / self.length) as usize).min(QUERY_BINS - 1);
+        let bin = truncate_to_index(x * QUERY_BINS as f64 / self.length, QUERY_BINS - 1);
         (self.column_at(bbox, p), x, bin)
     }
 
@@ -198,7 +198,7 @@ impl BoxColumns {
             prefetch_line(&self.bins[c * row + k]);
         }
         prefetch_line(&self.start[c]);
-        let k = ((x * self.inv_xbin) as usize).min(self.xbins - 1);
+        let k = truncate_to_index(x * self.inv_xbin, self.xbins - 1);
         if let Some(e) = self.extra[c * self.xbins + k].first() {
             prefetch_line(e);
         }
@@ -245,7 +245,7 @@ impl BoxColumns {
         // x-buckets per column: ~one entry each at the default layout.
         let nb = QUERY_BINS * BUCKETS_PER_BIN;
         let scale = nb as f64 / self.length;
-        let bucket = |b: &SweptBox| ((b.lo[0] * scale) as usize).min(nb - 1);
+        let bucket = |b: &SweptBox| truncate_to_index(b.lo[0] * scale, nb - 1);
         // The columns of each box, found once for both passes.
         let mut spans = std::mem::take(&mut self.spans);
         spans.clear();
@@ -406,8 +406,8 @@ impl BoxColumns {
         let bin_scale = QUERY_BINS as f64 / length;
         let xb = self.xbins;
         let (k0, k1) = (
-            (qlo * self.inv_xbin) as usize,
-            (hi * self.inv_xbin) as usize,
+            truncate_to_index(qlo * self.inv_xbin, usize::MAX),
+            truncate_to_index(hi * self.inv_xbin, usize::MAX),
         );
         self.for_each_column(q, |c, qtag, corner| {
             let qe = qbase.at(0, corner);

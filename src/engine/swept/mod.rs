@@ -64,7 +64,7 @@ use super::{
     CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, pool_for,
     run_on, thread_pool,
 };
-use crate::geometry::axpy;
+use crate::geometry::{axpy, truncate_to_index};
 use crate::state::State;
 use boxes::BoxColumns;
 pub use boxes::SweptBox;
@@ -294,7 +294,7 @@ impl SweptEngine {
         self.order.clear();
         self.order.extend((self.recs.iter()).map(|r| {
             let p = axpy(r.pos, r.vel, now - r.t);
-            let k = ((bbox.wrap_coord(p[0]) * inv_x) as usize).min(xb - 1);
+            let k = truncate_to_index(bbox.wrap_coord(p[0]) * inv_x, xb - 1);
             (cols.column_at(&bbox, p) * xb + k) as u32
         }));
         let start = &mut self.column_start;
