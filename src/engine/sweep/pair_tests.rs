@@ -98,6 +98,13 @@ pub fn first_event(
     escape_or_end(vel, now, end, skin)
 }
 
+/// How many slots ahead [`Gather::fill`] hints the state's position and velocity lines. The
+/// state is in the last call's slot order, so the gather runs nearly in order but jumps
+/// where particles changed columns, which the hardware prefetcher does not follow: at N = 5e5
+/// the hints take the sweep from 58-61 to 56.6-57.6 ns per particle-step (`granular bench
+/// engine --n 500000 --kick-dt 1.0`, alternating; 16 ahead gained less).
+const FILL_AHEAD: usize = 48;
+
 /// Where a fused sweep takes its records from: the state's arrays, in the rebuild's order.
 ///
 /// Filling the records plane by plane just before the listing first reads them (rather than
@@ -131,7 +138,12 @@ impl Gather<'_> {
         let outs = recs
             .iter_mut()
             .zip(best_t.iter_mut().zip(best_p.iter_mut()));
+        let ahead = &self.order[(first + FILL_AHEAD).min(self.order.len())..];
         for (k, (r, (t, p))) in outs.enumerate() {
+            if let Some(&o) = ahead.get(k) {
+                prefetch_line(&self.pos[o as usize]);
+                prefetch_line(&self.vel[o as usize]);
+            }
             let o = self.order[first + k] as usize;
             let (pos, vel) = (self.pos[o], self.vel[o]);
             *r = Record::new(pos, vel, now, self.id[o]);
