@@ -47,6 +47,12 @@ pub struct Scratch {
     pub(super) spill_p: Vec<u32>,
 }
 
+const _: () = assert!(
+    std::mem::size_of::<(u32, u32)>() == 8
+        && std::mem::offset_of!((u32, u32), 0) == 0
+        && std::mem::offset_of!((u32, u32), 1) == 4
+);
+
 /// The listed pairs of one batch.
 struct PairList<'a> {
     items: &'a mut Vec<(u32, u32)>,
@@ -61,6 +67,18 @@ impl PairList<'_> {
         if count <= UNROLL {
             // Copy UNROLL pairs whatever the count and keep `count` of them: no branch on it.
             let dst = &mut self.items[self.len..self.len + UNROLL];
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::arch::x86_64::*;
+                const _: () = assert!(UNROLL == 2);
+                // SAFETY: SSE2 is part of x86-64; `dst` is 16 bytes, and the pairs' layout is
+                // (first, second), 4 bytes each (asserted).
+                unsafe {
+                    let v = _mm_set_epi32((lo + 1) as i32, a as i32, lo as i32, a as i32);
+                    _mm_storeu_si128(dst.as_mut_ptr().cast(), v);
+                }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
             for (k, d) in dst.iter_mut().enumerate() {
                 *d = (a as u32, (lo + k) as u32);
             }
