@@ -32,7 +32,8 @@ mod search;
 mod sorts;
 use parallel::split_by_columns;
 use search::Arrival;
-use sorts::{insertion_sort, prefix_sum};
+use sorts::insertion_sort;
+pub(in crate::engine) use sorts::prefix_sum;
 pub(in crate::engine) use sorts::{insertion_sort_by, insertion_sort_by_key};
 
 /// Marks "no slot" in the linked lists.

@@ -46,7 +46,7 @@ pub(in crate::engine) fn insertion_sort_by<T: Copy>(v: &mut [T], greater: impl F
 /// inclusive scan). Four lanes at a time on x86-64 (each bin table is ~2 dims + 1 entries, and
 /// a scalar scan is one dependent add and one store per entry).
 #[inline(always)]
-pub(super) fn prefix_sum(row: &mut [u32], first: u32) {
+pub(in crate::engine) fn prefix_sum(row: &mut [u32], first: u32) {
     let mut sum = first;
     let mut rest: &mut [u32] = row;
     #[cfg(target_arch = "x86_64")]

@@ -4,7 +4,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use super::columns::{NONE, insertion_sort_by};
+use super::columns::{NONE, insertion_sort_by, prefix_sum};
 use super::predict::pair_time;
 use super::prefetch::prefetch_line;
 use super::record::collide_records;
@@ -179,26 +179,26 @@ impl Engine {
         }
         let start = &mut self.near_start;
         start.resize(n + 1, 0);
-        let all = || {
-            self.sweep_scratch
-                .iter()
-                .flat_map(|s| &s.near.pairs[..s.near.len])
-        };
-        for &(a, b) in all() {
-            start[a as usize] += 1;
-            start[b as usize] += 1;
+        // Plain loops over each scratch's pairs: with a flattening iterator, and an inner loop
+        // over both orders, the scatter below took 1.7x as long.
+        for s in &self.sweep_scratch {
+            for &(a, b) in &s.near.pairs[..s.near.len] {
+                start[a as usize] += 1;
+                start[b as usize] += 1;
+            }
         }
-        let mut sum = 0;
-        for x in start.iter_mut() {
-            sum += *x;
-            *x = sum;
-        }
+        prefix_sum(start, 0);
+        let sum = start[n];
         self.near_list.resize(sum as usize, 0);
-        for &(a, b) in all() {
-            for (i, j) in [(a, b), (b, a)] {
-                let end = &mut start[i as usize];
-                *end -= 1;
-                self.near_list[*end as usize] = j;
+        let list = &mut self.near_list[..];
+        for s in &self.sweep_scratch {
+            for &(a, b) in &s.near.pairs[..s.near.len] {
+                let ea = start[a as usize] - 1;
+                start[a as usize] = ea;
+                let eb = start[b as usize] - 1;
+                start[b as usize] = eb;
+                list[ea as usize] = b;
+                list[eb as usize] = a;
             }
         }
     }

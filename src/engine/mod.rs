@@ -383,12 +383,12 @@ impl Engine {
         self.index_near(n, first);
         let events = &mut self.schedule;
         events.clear();
-        for k in 0..n {
-            if self.best_p[k] != NONE {
+        for (k, (&t, &p)) in self.best_t.iter().zip(&self.best_p).enumerate() {
+            if p != NONE {
                 events.push(Event {
-                    time: self.best_t[k].max(now),
+                    time: t.max(now),
                     owner: k as u32,
-                    partner: self.best_p[k],
+                    partner: p,
                     owner_count: 0,
                     partner_count: 0,
                 });
