@@ -155,12 +155,31 @@ mod tests {
     #[test]
     fn truncate_to_index_is_a_clamped_cast() {
         let xs = [
-            -3.5, -1.0, -0.7, -0.0, 0.0, 0.3, 1.0, 1.999, 2.0, 6.5, 7.0, 7.2, 1e9, 2f64.powi(62),
-            -1e300, f64::NAN, f64::MIN_POSITIVE,
+            -3.5,
+            -1.0,
+            -0.7,
+            -0.0,
+            0.0,
+            0.3,
+            1.0,
+            1.999,
+            2.0,
+            6.5,
+            7.0,
+            7.2,
+            1e9,
+            2f64.powi(62),
+            -1e300,
+            f64::NAN,
+            f64::MIN_POSITIVE,
         ];
         for x in xs {
             for last in [0, 1, 6, 7, usize::MAX] {
-                assert_eq!(truncate_to_index(x, last), (x as usize).min(last), "{x} {last}");
+                assert_eq!(
+                    truncate_to_index(x, last),
+                    (x as usize).min(last),
+                    "{x} {last}"
+                );
             }
         }
     }
