@@ -4,7 +4,8 @@
 //! Two passes per column, so that the pair tests run in a long loop without data-dependent
 //! branches (a window holds ~0.5 slots on average, and a loop over it would mispredict its exit
 //! every time): first the candidate pairs are listed, as slot ranges found in the x-bin tables
-//! (`ColumnGrid::plane_bin_table`) and copied 4 at a time; then they are tested. A slot's
+//! (`ColumnGrid::plane_bin_table`) and copied two pairs at a time (one 16-byte store, kept as
+//! many as the range holds); then they are tested (`prefilter.rs`). A slot's
 //! candidates are those after it in its own column within the window, and the windows of the 4
 //! forward columns (`ColumnGrid::forward_columns`).
 
