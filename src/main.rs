@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use granular::bench::{EngineBenchOptions, EngineKind, run_engine};
+use granular::bench::{EngineBenchOptions, EngineKind, Versus, run_engine, run_versus};
 use granular::run::{Control, RunOptions, run_scene};
 use granular::scene::Scene;
 use granular::stages::Backend;
@@ -170,6 +170,12 @@ struct EngineBenchArgs {
     /// substep; comma-separated); default its own.
     #[arg(long, value_delimiter = ',')]
     reach: Vec<f64>,
+    /// Compare, side by side in one run, with an engine whose KEY is VALUE: `cell-width=W`
+    /// (swept, free-flight), `reach=R` (swept), `min-cell-width=W` or `max-skin=D` (synced).
+    /// The two engines take turns on copies of the same start; prints one comparison row per
+    /// measurement instead of the usual one.
+    #[arg(long, value_name = "KEY=VALUE")]
+    versus: Option<Versus>,
     /// Print JSON lines only.
     #[arg(long)]
     json: bool,
@@ -367,6 +373,11 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
     } else {
         args.engine.clone()
     };
+    if let Some(versus) = args.versus {
+        for &engine in &engines {
+            versus.check(engine).map_err(anyhow::Error::msg)?;
+        }
+    }
     let widths: Vec<Option<f64>> = if args.cell_width.is_empty() {
         vec![None]
     } else {
@@ -391,7 +402,7 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                     .iter()
                     .flat_map(|w| reaches.iter().map(move |r| (w, r)))
                 {
-                    let row = run_engine(&EngineBenchOptions {
+                    let opts = EngineBenchOptions {
                         n,
                         threads,
                         kick_dt: args.kick_dt,
@@ -400,7 +411,31 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                         engine,
                         cell_width,
                         reach,
-                    });
+                    };
+                    if let Some(versus) = args.versus {
+                        let row = run_versus(&opts, versus);
+                        println!("{}", serde_json::to_string(&row)?);
+                        if !args.json {
+                            eprintln!(
+                                "n={} mode={} engine={:?} threads={}: {:.4} against {:.4} {} with {:?}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds)",
+                                row.n,
+                                row.mode,
+                                row.engine,
+                                row.threads,
+                                row.cost,
+                                row.versus_cost,
+                                row.unit,
+                                row.versus,
+                                row.ratio,
+                                row.round_ratio_median,
+                                row.round_ratio_quartiles[0],
+                                row.round_ratio_quartiles[1],
+                                row.rounds
+                            );
+                        }
+                        continue;
+                    }
+                    let row = run_engine(&opts);
                     println!("{}", serde_json::to_string(&row)?);
                     if !args.json {
                         eprintln!(

@@ -84,8 +84,13 @@ pub const DEFAULT_REACH: f64 = 2.0;
 /// reach 2 (`--cell-width ...`, same build): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5;
 /// again with the reach scan's second build: 5: 4.01, 6: 3.92, 8: 3.99; and at 2c02e01
 /// (N = 1e5 / 5e5, as for the reach): 5: 3.46-3.50 / 3.92-3.95, 6: 3.27-3.36 / 3.79-3.93,
-/// 7: 3.23-3.28 / 3.83-3.87, 8: 3.26-3.30 / 3.94-3.96 (7 and 6 within the noise).
-pub const DEFAULT_COLUMN_WIDTH: f64 = 6.0;
+/// 7: 3.23-3.28 / 3.83-3.87, 8: 3.26-3.30 / 3.94-3.96 (7 and 6 within the noise; an AMD
+/// EPYC machine, 512 KiB of L2 a core). On an Intel Xeon one (2 MiB of L2 a core), side by side
+/// in one run (`granular bench engine --n 10000,100000,500000 --work 3e6 --versus
+/// cell-width=6`, from a build with 7), 6 costs 3.7% / 6.0% / 2.9% more than 7 at N = 1e4 / 1e5
+/// / 5e5; 8 costs -2.4% / +1.0% (N = 1e5 / 5e5) and 9 -2.1% / -0.2%: 7 is the side that is no
+/// slower on either machine.
+pub const DEFAULT_COLUMN_WIDTH: f64 = 7.0;
 
 /// The records are sorted by column and x-bin every this many substeps (a particle moves ~`reach`
 /// per substep, so the order stays good for a few; sorting costs about a third of a fill).

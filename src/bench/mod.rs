@@ -22,6 +22,9 @@ use crate::stages::{KickParams, NoiseLaw};
 use crate::state::State;
 use crate::theory::omega_maxwell;
 
+mod versus;
+pub use versus::{Versus, VersusRow, run_versus};
+
 /// Number density of both modes (the study's).
 pub const DENSITY: f64 = 0.02;
 
@@ -214,14 +217,23 @@ pub fn run_engine(opts: &EngineBenchOptions) -> EngineBenchRow {
     }
 }
 
-fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
-    let mut s = start(opts.n, 1.0, opts.seed);
+/// The elastic mode's start: a Maxwellian gas at T = 1 and the engine configuration.
+fn elastic_setup(opts: &EngineBenchOptions) -> (State, EngineConfig) {
+    let s = start(opts.n, 1.0, opts.seed);
     let config = EngineConfig {
         threads: opts.threads,
         ..Default::default()
     };
+    (s, config)
+}
+
+/// The elastic mode's warm-up (two time units, from the initial Maxwellian).
+const ELASTIC_WARM_UP: f64 = 2.0;
+
+fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
+    let (mut s, config) = elastic_setup(opts);
     let mut eng = AnyEngine::new(opts, config);
-    eng.advance(&mut s, 2.0).expect("warm-up");
+    eng.advance(&mut s, ELASTIC_WARM_UP).expect("warm-up");
     let before = eng.work();
     let c0 = s.collisions;
     let target = opts.work as u64;
@@ -288,7 +300,9 @@ fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
     }
 }
 
-fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
+/// The kicked mode's start (e = 0.9, at the temperature where `dt` is 1/40 of the mean free
+/// time), its engine configuration and the kick amplitude that holds that temperature.
+fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, EngineConfig, f64) {
     let e = 0.9;
     // The temperature at which dt is 1/40 of the mean free time 1 / omega_M(T).
     let sqrt_t = 1.0 / (40.0 * dt * omega_maxwell(DENSITY, 1.0));
@@ -296,22 +310,35 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     // The r that balances the cooling there: (r/12) = (1 - e^2)/3 omega_M(T) T.
     let r = 12.0 * (1.0 - e * e) / 3.0 * omega_maxwell(DENSITY, temperature) * temperature;
     let amplitude = (r * dt).sqrt();
-    let mut s = start(opts.n, temperature, opts.seed);
+    let s = start(opts.n, temperature, opts.seed);
     let config = EngineConfig {
         restitution: e,
         threads: opts.threads,
         ..Default::default()
     };
+    (s, config, amplitude)
+}
+
+/// Kicked steps before the measurement.
+const KICKED_WARM_UP_STEPS: u64 = 10;
+
+/// The kicked steps a measurement runs: `work` particle-steps, at least 5 steps.
+fn kicked_steps(opts: &EngineBenchOptions) -> u64 {
+    ((opts.work / opts.n as f64).ceil() as u64).max(5)
+}
+
+fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
+    let (mut s, config, amplitude) = kicked_setup(opts, dt);
     let mut eng = AnyEngine::new(opts, config);
-    for step in 0..10 {
+    for step in 0..KICKED_WARM_UP_STEPS {
         kick_uniform(&mut s, opts.seed, step, amplitude);
         eng.advance(&mut s, dt).expect("warm-up");
     }
-    let steps = ((opts.work / opts.n as f64).ceil() as u64).max(5);
+    let steps = kicked_steps(opts);
     let before = eng.work();
     let c0 = s.collisions;
     let (mut t_engine, mut t_kick) = (0.0, 0.0);
-    for step in 10..10 + steps {
+    for step in KICKED_WARM_UP_STEPS..KICKED_WARM_UP_STEPS + steps {
         let t = Instant::now();
         kick_uniform(&mut s, opts.seed, step, amplitude);
         let t_mid = Instant::now();

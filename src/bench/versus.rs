@@ -1,0 +1,370 @@
+//! `granular bench engine --versus KEY=VALUE`: one engine parameter against another, side by
+//! side in one run.
+//!
+//! Two engines, the second with the parameter changed, advance two copies of the same start,
+//! taking turns call by call (elastic) or step by step (kicked), the order swapped every round,
+//! so that the slow drifts of a shared machine (other tenants, clocks) hit both alike. Timing
+//! one build after another on such a machine mixes those drifts into the ratio (runs of the
+//! same build differ by 10-20% there); taking turns leaves them in the spread of the rounds'
+//! ratios, which the row reports. Both engines are exact, so both runs give the same
+//! collisions (the row says so): a parameter changes the cost, never the physics.
+
+use std::str::FromStr;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::{
+    AnyEngine, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind, KICKED_WARM_UP_STEPS,
+    elastic_chunk, elastic_setup, kick_uniform, kicked_setup, kicked_steps,
+};
+use crate::bench::DENSITY;
+use crate::engine::EngineConfig;
+use crate::theory::omega_maxwell;
+
+/// Calls per elastic-mode chunk: short turns, so that a drift of the machine's speed falls on
+/// both engines (a turn at N = 1e5 is ~0.1 s).
+const TURNS_PER_CHUNK: f64 = 8.0;
+
+/// The parameter the second engine of a comparison changes (the first keeps the options').
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "parameter", content = "value", rename_all = "kebab-case")]
+pub enum Versus {
+    /// The swept-box engine's column side or the free-flight engine's cell side (diameters).
+    CellWidth(f64),
+    /// The swept-box engine's substep reach (diameters travelled at the rms speed).
+    Reach(f64),
+    /// The synchronised engine's smallest column side ([`EngineConfig::min_cell_width`]).
+    MinCellWidth(f64),
+    /// The synchronised engine's skin bound ([`EngineConfig::max_skin`], diameters).
+    MaxSkin(f64),
+}
+
+const KEYS: &str =
+    "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin (synced)";
+
+impl FromStr for Versus {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (key, value) = s
+            .split_once('=')
+            .ok_or_else(|| format!("`{s}` is not KEY=VALUE (e.g. cell-width=6); keys: {KEYS}"))?;
+        let v: f64 = value
+            .parse()
+            .map_err(|_| format!("`{s}`: the value `{value}` is not a number"))?;
+        let (kind, least): (fn(f64) -> Self, f64) = match key {
+            "cell-width" => (Self::CellWidth, 1.0),
+            "reach" => (Self::Reach, 0.0),
+            "min-cell-width" => (Self::MinCellWidth, 1.0),
+            "max-skin" => (Self::MaxSkin, 0.0),
+            _ => return Err(format!("`{s}`: unknown key `{key}`; keys: {KEYS}")),
+        };
+        if !(v.is_finite() && v > least) {
+            return Err(format!(
+                "`{s}`: {key} must be a finite number above {least}"
+            ));
+        }
+        Ok(kind(v))
+    }
+}
+
+impl Versus {
+    /// Whether the parameter is one of `engine`'s, or which engines it belongs to.
+    pub fn check(&self, engine: EngineKind) -> Result<(), String> {
+        use EngineKind::{FreeFlight, Swept, Synced};
+        let (name, fits) = match self {
+            Self::CellWidth(_) => ("cell-width", matches!(engine, Swept | FreeFlight)),
+            Self::Reach(_) => ("reach", engine == Swept),
+            Self::MinCellWidth(_) => ("min-cell-width", engine == Synced),
+            Self::MaxSkin(_) => ("max-skin", engine == Synced),
+        };
+        if fits {
+            Ok(())
+        } else {
+            Err(format!(
+                "--versus {name} is not a parameter of the {engine:?} engine; keys: {KEYS}"
+            ))
+        }
+    }
+
+    /// The second engine's options and configuration.
+    fn apply(&self, opts: &mut EngineBenchOptions, config: &mut EngineConfig) {
+        match *self {
+            Self::CellWidth(w) => opts.cell_width = Some(w),
+            Self::Reach(r) => opts.reach = Some(r),
+            Self::MinCellWidth(w) => config.min_cell_width = w,
+            Self::MaxSkin(d) => config.max_skin = d,
+        }
+    }
+}
+
+/// A comparison of two engines that differ in one parameter.
+#[derive(Clone, Debug, Serialize)]
+pub struct VersusRow {
+    pub n: usize,
+    pub mode: &'static str,
+    pub engine: EngineKind,
+    pub threads: usize,
+    /// The second engine's parameter (the first runs with the options' values).
+    pub versus: Versus,
+    /// `us_per_collision` (elastic) or `ns_per_particle_step` (kicked, engine only).
+    pub unit: &'static str,
+    /// The first engine's cost and the second's, in `unit`.
+    pub cost: f64,
+    pub versus_cost: f64,
+    /// `versus_cost / cost`.
+    pub ratio: f64,
+    /// Median and quartiles of the rounds' ratios (their spread is the noise of one round).
+    pub round_ratio_median: f64,
+    pub round_ratio_quartiles: [f64; 2],
+    /// Rounds: turns of each engine (calls, or kicked steps).
+    pub rounds: usize,
+    pub collisions: u64,
+    pub versus_collisions: u64,
+}
+
+/// Time one turn of `advance`, in seconds.
+fn timed(advance: impl FnOnce()) -> f64 {
+    let t = Instant::now();
+    advance();
+    t.elapsed().as_secs_f64()
+}
+
+/// Median and quartiles of `r`.
+fn quartiles(mut r: Vec<f64>) -> (f64, [f64; 2]) {
+    r.sort_by(f64::total_cmp);
+    let at = |q: usize| r[(q * (r.len() - 1)) / 4];
+    (at(2), [at(1), at(3)])
+}
+
+/// Run the comparison of `opts`' engine with the one `versus` changes (checked by
+/// [`Versus::check`] first).
+pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
+    let mut opts_b = opts.clone();
+    let (mut a, mut b, costs) = match opts.kick_dt {
+        None => {
+            let (s, config) = elastic_setup(opts);
+            let mut config_b = config.clone();
+            versus.apply(&mut opts_b, &mut config_b);
+            let (ea, eb) = (
+                AnyEngine::new(opts, config),
+                AnyEngine::new(&opts_b, config_b),
+            );
+            ((ea, s.clone()), (eb, s), elastic_turns(opts))
+        }
+        Some(dt) => {
+            let (s, config, amplitude) = kicked_setup(opts, dt);
+            let mut config_b = config.clone();
+            versus.apply(&mut opts_b, &mut config_b);
+            let (ea, eb) = (
+                AnyEngine::new(opts, config),
+                AnyEngine::new(&opts_b, config_b),
+            );
+            ((ea, s.clone()), (eb, s), kicked_turns(opts, dt, amplitude))
+        }
+    };
+    let c0 = a.1.collisions;
+    let (ta, tb, rounds) = costs.run(&mut a, &mut b);
+    let (ca, cb) = (a.1.collisions - c0, b.1.collisions - c0);
+    let (unit, scale_a, scale_b) = match opts.kick_dt {
+        None => ("us_per_collision", 1e6 / ca as f64, 1e6 / cb as f64),
+        Some(_) => {
+            let ps = (rounds.len() * opts.n) as f64;
+            ("ns_per_particle_step", 1e9 / ps, 1e9 / ps)
+        }
+    };
+    let (median, q) = quartiles(rounds.iter().map(|&(x, y)| y / x).collect());
+    VersusRow {
+        n: opts.n,
+        mode: if opts.kick_dt.is_some() {
+            "kicked"
+        } else {
+            "elastic"
+        },
+        engine: opts.engine,
+        threads: opts.threads,
+        versus,
+        unit,
+        cost: ta * scale_a,
+        versus_cost: tb * scale_b,
+        ratio: (tb * scale_b) / (ta * scale_a),
+        round_ratio_median: median,
+        round_ratio_quartiles: q,
+        rounds: rounds.len(),
+        collisions: ca,
+        versus_collisions: cb,
+    }
+}
+
+/// How the two engines take turns.
+enum Turns {
+    /// Calls of `h` until the first engine has done `work` collisions.
+    Elastic { h: f64, work: u64 },
+    /// Kicked steps of `dt`, the same kicks on both copies.
+    Kicked {
+        dt: f64,
+        amplitude: f64,
+        seed: u64,
+        steps: u64,
+    },
+}
+
+fn elastic_turns(opts: &EngineBenchOptions) -> Turns {
+    let chunk = elastic_chunk(opts.engine) / omega_maxwell(DENSITY, 1.0);
+    Turns::Elastic {
+        h: chunk / TURNS_PER_CHUNK,
+        work: opts.work as u64,
+    }
+}
+
+fn kicked_turns(opts: &EngineBenchOptions, dt: f64, amplitude: f64) -> Turns {
+    Turns::Kicked {
+        dt,
+        amplitude,
+        seed: opts.seed,
+        steps: kicked_steps(opts),
+    }
+}
+
+type Run = (AnyEngine, crate::state::State);
+
+impl Turns {
+    /// Warm both up, then take turns; returns both engines' total times and each round's
+    /// costs (elastic: seconds per collision; kicked: seconds).
+    fn run(&self, a: &mut Run, b: &mut Run) -> (f64, f64, Vec<(f64, f64)>) {
+        let (mut ta, mut tb, mut rounds) = (0.0, 0.0, Vec::new());
+        match *self {
+            Turns::Elastic { h, work } => {
+                for (e, s) in [&mut *a, &mut *b] {
+                    e.advance(s, ELASTIC_WARM_UP).expect("warm-up");
+                }
+                let c0 = a.1.collisions;
+                while a.1.collisions - c0 < work {
+                    let (ca, cb) = (a.1.collisions, b.1.collisions);
+                    let (x, y) = self.turn(rounds.len(), a, b, |(e, s)| {
+                        e.advance(s, h).expect("elastic run")
+                    });
+                    let (da, db) = ((a.1.collisions - ca) as f64, (b.1.collisions - cb) as f64);
+                    (ta, tb) = (ta + x, tb + y);
+                    rounds.push((x / da.max(1.0), y / db.max(1.0)));
+                }
+            }
+            Turns::Kicked {
+                dt,
+                amplitude,
+                seed,
+                steps,
+            } => {
+                let warm = KICKED_WARM_UP_STEPS;
+                for step in 0..warm + steps {
+                    for (_, s) in [&mut *a, &mut *b] {
+                        kick_uniform(s, seed, step, amplitude);
+                    }
+                    let (x, y) = self.turn(step as usize, a, b, |(e, s)| {
+                        e.advance(s, dt).expect("kicked run")
+                    });
+                    if step >= warm {
+                        (ta, tb) = (ta + x, tb + y);
+                        rounds.push((x, y));
+                    }
+                }
+            }
+        }
+        (ta, tb, rounds)
+    }
+
+    /// One round: both engines' turns, the first one first in even rounds; their times.
+    fn turn(&self, round: usize, a: &mut Run, b: &mut Run, go: impl Fn(&mut Run)) -> (f64, f64) {
+        if round.is_multiple_of(2) {
+            let x = timed(|| go(a));
+            (x, timed(|| go(b)))
+        } else {
+            let y = timed(|| go(b));
+            (timed(|| go(a)), y)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts(engine: EngineKind, kick_dt: Option<f64>, work: f64) -> EngineBenchOptions {
+        EngineBenchOptions {
+            n: 3000,
+            threads: 1,
+            kick_dt,
+            work,
+            seed: 3,
+            engine,
+            cell_width: None,
+            reach: None,
+        }
+    }
+
+    #[test]
+    fn keys_parse_and_bad_ones_say_why() {
+        assert_eq!("cell-width=6".parse(), Ok(Versus::CellWidth(6.0)));
+        assert_eq!("max-skin=0.5".parse(), Ok(Versus::MaxSkin(0.5)));
+        assert_eq!(
+            "width=6".parse::<Versus>(),
+            Err(format!("`width=6`: unknown key `width`; keys: {KEYS}"))
+        );
+        assert_eq!(
+            "reach".parse::<Versus>(),
+            Err(format!(
+                "`reach` is not KEY=VALUE (e.g. cell-width=6); keys: {KEYS}"
+            ))
+        );
+        assert_eq!(
+            "cell-width=0.5".parse::<Versus>(),
+            Err("`cell-width=0.5`: cell-width must be a finite number above 1".to_string())
+        );
+        assert_eq!(
+            "reach=x".parse::<Versus>(),
+            Err("`reach=x`: the value `x` is not a number".to_string())
+        );
+        assert_eq!(
+            Versus::Reach(2.0).check(EngineKind::Synced),
+            Err(format!(
+                "--versus reach is not a parameter of the Synced engine; keys: {KEYS}"
+            ))
+        );
+    }
+
+    #[test]
+    fn each_key_changes_its_own_parameter() {
+        let base = opts(EngineKind::Swept, None, 1.0);
+        for (v, w, r, m, d) in [
+            (Versus::CellWidth(9.0), Some(9.0), None, 2.0, 1.0),
+            (Versus::Reach(3.0), None, Some(3.0), 2.0, 1.0),
+            (Versus::MinCellWidth(3.0), None, None, 3.0, 1.0),
+            (Versus::MaxSkin(0.5), None, None, 2.0, 0.5),
+        ] {
+            let (mut o, mut c) = (base.clone(), EngineConfig::default());
+            v.apply(&mut o, &mut c);
+            assert_eq!((o.cell_width, o.reach), (w, r), "{v:?}");
+            assert_eq!((c.min_cell_width, c.max_skin), (m, d), "{v:?}");
+        }
+    }
+
+    /// Both engines are exact: other columns give the same collisions (elastic), other
+    /// minimum column sides the same collisions (kicked).
+    #[test]
+    fn a_parameter_changes_the_cost_never_the_collisions() {
+        let row = run_versus(&opts(EngineKind::Swept, None, 3e4), Versus::CellWidth(9.0));
+        assert!(row.collisions >= 30_000, "{row:?}");
+        assert_eq!(row.collisions, row.versus_collisions, "{row:?}");
+        assert!(row.cost > 0.0 && row.versus_cost > 0.0 && row.ratio.is_finite());
+        let q = row.round_ratio_quartiles;
+        assert!(q[0] <= row.round_ratio_median && row.round_ratio_median <= q[1]);
+        let row = run_versus(
+            &opts(EngineKind::Synced, Some(1.0), 3e4),
+            Versus::MinCellWidth(3.0),
+        );
+        assert_eq!(row.rounds, 10);
+        assert!(row.collisions > 0, "{row:?}");
+        assert_eq!(row.collisions, row.versus_collisions, "{row:?}");
+    }
+}
