@@ -8,6 +8,11 @@
 //! same build differ by 10-20% there); taking turns leaves them in the spread of the rounds'
 //! ratios, which the row reports. Both engines are exact, so both runs give the same
 //! collisions (the row says so): a parameter changes the cost, never the physics.
+//!
+//! The costs themselves are above a lone run's: at every turn each engine finds its data
+//! evicted from the caches by the other's (kicked at N = 1e5 on the Intel development
+//! machine: ~118 ns per particle-step here against ~85 alone). The ratio is what the
+//! comparison measures; `granular bench engine` without `--versus` measures the cost.
 
 use std::str::FromStr;
 use std::time::Instant;
