@@ -417,7 +417,7 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                         println!("{}", serde_json::to_string(&row)?);
                         if !args.json {
                             eprintln!(
-                                "n={} mode={} engine={:?} threads={}: {:.4} against {:.4} {} with {:?}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds)",
+                                "n={} mode={} engine={:?} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds)",
                                 row.n,
                                 row.mode,
                                 row.engine,

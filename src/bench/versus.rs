@@ -74,6 +74,19 @@ impl FromStr for Versus {
     }
 }
 
+impl std::fmt::Display for Versus {
+    /// As given on the command line: `cell-width=6`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (key, v) = match *self {
+            Self::CellWidth(v) => ("cell-width", v),
+            Self::Reach(v) => ("reach", v),
+            Self::MinCellWidth(v) => ("min-cell-width", v),
+            Self::MaxSkin(v) => ("max-skin", v),
+        };
+        write!(f, "{key}={v}")
+    }
+}
+
 impl Versus {
     /// Whether the parameter is one of `engine`'s, or which engines it belongs to.
     pub fn check(&self, engine: EngineKind) -> Result<(), String> {
@@ -312,6 +325,14 @@ mod tests {
     fn keys_parse_and_bad_ones_say_why() {
         assert_eq!("cell-width=6".parse(), Ok(Versus::CellWidth(6.0)));
         assert_eq!("max-skin=0.5".parse(), Ok(Versus::MaxSkin(0.5)));
+        for key in [
+            "cell-width=6",
+            "reach=2.5",
+            "min-cell-width=3",
+            "max-skin=0.75",
+        ] {
+            assert_eq!(key.parse::<Versus>().unwrap().to_string(), key);
+        }
         assert_eq!(
             "width=6".parse::<Versus>(),
             Err(format!("`width=6`: unknown key `width`; keys: {KEYS}"))
