@@ -42,12 +42,14 @@
 //! sorts and the sweep from [`boxes::PARALLEL_MIN_ENTRIES`] entries); the results are the
 //! one-thread ones bit for bit.
 //!
-//! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core
-//! development machine, one thread): 3.3 us per collision at N = 1e5 and 3.85 at 5e5
-//! against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its `phase_us_per_collision`
-//! splits a collision into the fill (~1.07 us: boxes, entries, sorts), the sweep (~0.84) and
-//! the events (~1.31: two re-predictions, two registrations). Two threads (`--threads 2`):
-//! 2.85 and 3.05 (the events stay on one).
+//! Cost (`granular bench engine --n 100000,500000 --work 2e6 --engine swept`, the 2-core AMD
+//! development machine, one thread, columns of 6): 3.3 us per collision at N = 1e5 and 3.85
+//! at 5e5 against 8.1 and 11.3 for the free-flight engine; at N = 1e5 its
+//! `phase_us_per_collision` splits a collision into the fill (~1.07 us: boxes, entries,
+//! sorts), the sweep (~0.84) and the events (~1.31: two re-predictions, two registrations).
+//! Two threads (`--threads 2`): 2.85 and 3.05 (the events stay on one). On the Intel
+//! machine of the latest round, columns of 7: 2.9-4.1 and 4.2-5.1 us, drifting with the
+//! machine's neighbours (README, performance).
 
 mod boxes;
 mod bucket;
