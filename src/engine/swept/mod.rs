@@ -66,7 +66,7 @@ use super::{
     CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, pool_for,
     run_on, thread_pool,
 };
-use crate::geometry::{axpy, truncate_to_index};
+use crate::geometry::{Vec3, axpy, truncate_to_index};
 use crate::state::State;
 use boxes::BoxColumns;
 pub use boxes::SweptBox;
@@ -340,12 +340,7 @@ impl SweptEngine {
             self.recs[s as usize].count = 0;
         }
         self.collided.clear();
-        let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
-        for r in &self.recs {
-            let v = r.vel;
-            sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            v_max = v_max.max(v[0].abs()).max(v[1].abs()).max(v[2].abs());
-        }
+        let (sum_v2, v_max) = speeds(&self.recs);
         let v_rms = (sum_v2 / n as f64).sqrt();
         let remaining = t_final - now;
         let mut h = if v_rms > 0.0 {
@@ -399,5 +394,70 @@ impl SweptEngine {
     /// slot order) and set the state's clock.
     fn write_back(&mut self, state: &mut State, t: f64) {
         record::write_back(&self.recs, state, t, self.pool.as_deref());
+    }
+}
+
+/// The sum of the records' v^2 (in slot order, one running sum: the substep's length depends
+/// on its last bit) and their largest velocity component. The maximum runs in two chains,
+/// each taking a record's largest component at once: one chain of three NaN-aware maxima per
+/// record (`v_max.max(a).max(b).max(c)`) was what this pass waited on. A maximum is exact in
+/// any order, so the result is the same bit for bit; side by side (`granular bench engine
+/// --versus`, a run-time switch between the two loops, `--work 6e6`, the Intel machine) the
+/// elastic benchmark took 1.7% / 1.8-3.3% / 2.1% less at N = 1e4 / 1e5 / 5e5.
+fn speeds(recs: &[Record]) -> (f64, f64) {
+    let largest = |v: Vec3| v[0].abs().max(v[1].abs()).max(v[2].abs());
+    let (mut sum_v2, mut m0, mut m1) = (0.0, 0.0f64, 0.0f64);
+    let pairs = recs.chunks_exact(2);
+    let rest = pairs.remainder();
+    for p in pairs {
+        let (a, b) = (p[0].vel, p[1].vel);
+        sum_v2 += a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+        sum_v2 += b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
+        m0 = m0.max(largest(a));
+        m1 = m1.max(largest(b));
+    }
+    for r in rest {
+        let v = r.vel;
+        sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        m0 = m0.max(largest(v));
+    }
+    (sum_v2, m0.max(m1))
+}
+
+#[cfg(test)]
+mod speeds_tests {
+    use super::*;
+
+    /// The two-chain pass gives the one-chain loop's sum and maximum bit for bit, for even and
+    /// odd counts, with the largest component anywhere.
+    #[test]
+    fn speeds_equal_the_plain_loop_bit_for_bit() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut draw = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for n in [1, 2, 7, 100, 101] {
+            let recs: Vec<Record> = (0..n)
+                .map(|k| {
+                    let v = [draw(), draw() * 3.0, draw()];
+                    Record::new([0.0; 3], v, 0.0, k)
+                })
+                .collect();
+            let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
+            for r in &recs {
+                let v = r.vel;
+                sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                v_max = v_max.max(v[0].abs()).max(v[1].abs()).max(v[2].abs());
+            }
+            let (s, m) = speeds(&recs);
+            assert_eq!(
+                (s.to_bits(), m.to_bits()),
+                (sum_v2.to_bits(), v_max.to_bits()),
+                "n = {n}"
+            );
+        }
     }
 }
