@@ -412,47 +412,19 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                         cell_width,
                         reach,
                     };
-                    if let Some(versus) = args.versus {
-                        let row = run_versus(&opts, versus);
-                        println!("{}", serde_json::to_string(&row)?);
-                        if !args.json {
-                            eprintln!(
-                                "n={} mode={} engine={:?} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds)",
-                                row.n,
-                                row.mode,
-                                row.engine,
-                                row.threads,
-                                row.cost,
-                                row.versus_cost,
-                                row.unit,
-                                row.versus,
-                                row.ratio,
-                                row.round_ratio_median,
-                                row.round_ratio_quartiles[0],
-                                row.round_ratio_quartiles[1],
-                                row.rounds
-                            );
+                    let (json, summary) = match args.versus {
+                        Some(versus) => {
+                            let row = run_versus(&opts, versus);
+                            (serde_json::to_string(&row)?, row.summary())
                         }
-                        continue;
-                    }
-                    let row = run_engine(&opts);
-                    println!("{}", serde_json::to_string(&row)?);
+                        None => {
+                            let row = run_engine(&opts);
+                            (serde_json::to_string(&row)?, row.summary())
+                        }
+                    };
+                    println!("{json}");
                     if !args.json {
-                        eprintln!(
-                            "n={} mode={} engine={:?} threads={}{}{}: {:.2} us/collision{}",
-                            row.n,
-                            row.mode,
-                            row.engine,
-                            row.threads,
-                            row.cell_width
-                                .map(|w| format!(" cell={w}"))
-                                .unwrap_or_default(),
-                            row.reach.map(|r| format!(" reach={r}")).unwrap_or_default(),
-                            row.us_per_collision,
-                            row.ns_per_particle_step
-                                .map(|x| format!(", {x:.1} ns/particle-step"))
-                                .unwrap_or_default()
-                        );
+                        eprintln!("{summary}");
                     }
                 }
             }

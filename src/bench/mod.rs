@@ -161,6 +161,29 @@ pub struct EngineBenchRow {
     pub wall_s: f64,
 }
 
+impl EngineBenchRow {
+    /// One human-readable line (the JSON row is the record).
+    pub fn summary(&self) -> String {
+        format!(
+            "n={} mode={} engine={:?} threads={}{}{}: {:.2} us/collision{}",
+            self.n,
+            self.mode,
+            self.engine,
+            self.threads,
+            self.cell_width
+                .map(|w| format!(" cell={w}"))
+                .unwrap_or_default(),
+            self.reach
+                .map(|r| format!(" reach={r}"))
+                .unwrap_or_default(),
+            self.us_per_collision,
+            self.ns_per_particle_step
+                .map(|x| format!(", {x:.1} ns/particle-step"))
+                .unwrap_or_default()
+        )
+    }
+}
+
 /// Options of one engine benchmark.
 #[derive(Clone, Debug)]
 pub struct EngineBenchOptions {

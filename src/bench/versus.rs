@@ -5,14 +5,15 @@
 //! taking turns call by call (elastic) or step by step (kicked), the order swapped every round,
 //! so that the slow drifts of a shared machine (other tenants, clocks) hit both alike. Timing
 //! one build after another on such a machine mixes those drifts into the ratio (runs of the
-//! same build differ by 10-20% there); taking turns leaves them in the spread of the rounds'
-//! ratios, which the row reports. Both engines are exact, so both runs give the same
+//! same build differ by 10-40% on the Intel development machine); taking turns leaves them in
+//! the spread of the rounds' ratios, which the row reports. Both engines are exact, so both runs give the same
 //! collisions (the row says so): a parameter changes the cost, never the physics.
 //!
 //! The costs themselves are above a lone run's: at every turn each engine finds its data
 //! evicted from the caches by the other's (kicked at N = 1e5 on the Intel development
-//! machine: ~118 ns per particle-step here against ~85 alone). The ratio is what the
-//! comparison measures; `granular bench engine` without `--versus` measures the cost.
+//! machine: 117-120 ns per particle-step with `--kick-dt 1.0 --work 3e7 --versus max-skin=1`,
+//! 76-90 alone with `--kick-dt 1.0 --work 1e7`). The ratio is what the comparison measures;
+//! `granular bench engine` without `--versus` measures the cost.
 
 use std::str::FromStr;
 use std::time::Instant;
@@ -20,11 +21,11 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{
-    AnyEngine, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind, KICKED_WARM_UP_STEPS,
+    AnyEngine, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind, KICKED_WARM_UP_STEPS,
     elastic_chunk, elastic_setup, kick_uniform, kicked_setup, kicked_steps,
 };
-use crate::bench::DENSITY;
 use crate::engine::EngineConfig;
+use crate::state::State;
 use crate::theory::omega_maxwell;
 
 /// Calls per elastic-mode chunk: short turns, so that a drift of the machine's speed falls on
@@ -77,27 +78,27 @@ impl FromStr for Versus {
 impl std::fmt::Display for Versus {
     /// As given on the command line: `cell-width=6`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (key, v) = match *self {
-            Self::CellWidth(v) => ("cell-width", v),
-            Self::Reach(v) => ("reach", v),
-            Self::MinCellWidth(v) => ("min-cell-width", v),
-            Self::MaxSkin(v) => ("max-skin", v),
-        };
+        let (key, v, _) = self.parts();
         write!(f, "{key}={v}")
     }
 }
 
 impl Versus {
+    /// The command-line key, the value and the engines the parameter belongs to.
+    fn parts(&self) -> (&'static str, f64, &'static [EngineKind]) {
+        use EngineKind::{FreeFlight, Swept, Synced};
+        match *self {
+            Self::CellWidth(v) => ("cell-width", v, &[Swept, FreeFlight]),
+            Self::Reach(v) => ("reach", v, &[Swept]),
+            Self::MinCellWidth(v) => ("min-cell-width", v, &[Synced]),
+            Self::MaxSkin(v) => ("max-skin", v, &[Synced]),
+        }
+    }
+
     /// Whether the parameter is one of `engine`'s, or which engines it belongs to.
     pub fn check(&self, engine: EngineKind) -> Result<(), String> {
-        use EngineKind::{FreeFlight, Swept, Synced};
-        let (name, fits) = match self {
-            Self::CellWidth(_) => ("cell-width", matches!(engine, Swept | FreeFlight)),
-            Self::Reach(_) => ("reach", engine == Swept),
-            Self::MinCellWidth(_) => ("min-cell-width", engine == Synced),
-            Self::MaxSkin(_) => ("max-skin", engine == Synced),
-        };
-        if fits {
+        let (name, _, engines) = self.parts();
+        if engines.contains(&engine) {
             Ok(())
         } else {
             Err(format!(
@@ -142,6 +143,28 @@ pub struct VersusRow {
     pub versus_collisions: u64,
 }
 
+impl VersusRow {
+    /// One human-readable line (the JSON row is the record).
+    pub fn summary(&self) -> String {
+        format!(
+            "n={} mode={} engine={:?} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds)",
+            self.n,
+            self.mode,
+            self.engine,
+            self.threads,
+            self.cost,
+            self.versus_cost,
+            self.unit,
+            self.versus,
+            self.ratio,
+            self.round_ratio_median,
+            self.round_ratio_quartiles[0],
+            self.round_ratio_quartiles[1],
+            self.rounds
+        )
+    }
+}
+
 /// Time one turn of `advance`, in seconds.
 fn timed(advance: impl FnOnce()) -> f64 {
     let t = Instant::now();
@@ -159,31 +182,22 @@ fn quartiles(mut r: Vec<f64>) -> (f64, [f64; 2]) {
 /// Run the comparison of `opts`' engine with the one `versus` changes (checked by
 /// [`Versus::check`] first).
 pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
-    let mut opts_b = opts.clone();
-    let (mut a, mut b, costs) = match opts.kick_dt {
+    let (s, config, turns) = match opts.kick_dt {
         None => {
             let (s, config) = elastic_setup(opts);
-            let mut config_b = config.clone();
-            versus.apply(&mut opts_b, &mut config_b);
-            let (ea, eb) = (
-                AnyEngine::new(opts, config),
-                AnyEngine::new(&opts_b, config_b),
-            );
-            ((ea, s.clone()), (eb, s), elastic_turns(opts))
+            (s, config, elastic_turns(opts))
         }
         Some(dt) => {
             let (s, config, amplitude) = kicked_setup(opts, dt);
-            let mut config_b = config.clone();
-            versus.apply(&mut opts_b, &mut config_b);
-            let (ea, eb) = (
-                AnyEngine::new(opts, config),
-                AnyEngine::new(&opts_b, config_b),
-            );
-            ((ea, s.clone()), (eb, s), kicked_turns(opts, dt, amplitude))
+            (s, config, kicked_turns(opts, dt, amplitude))
         }
     };
+    let (mut opts_b, mut config_b) = (opts.clone(), config.clone());
+    versus.apply(&mut opts_b, &mut config_b);
+    let mut a = (AnyEngine::new(opts, config), s.clone());
+    let mut b = (AnyEngine::new(&opts_b, config_b), s);
     let c0 = a.1.collisions;
-    let (ta, tb, rounds) = costs.run(&mut a, &mut b);
+    let (ta, tb, rounds) = turns.run(&mut a, &mut b);
     let (ca, cb) = (a.1.collisions - c0, b.1.collisions - c0);
     let (unit, scale_a, scale_b) = match opts.kick_dt {
         None => ("us_per_collision", 1e6 / ca as f64, 1e6 / cb as f64),
@@ -245,7 +259,7 @@ fn kicked_turns(opts: &EngineBenchOptions, dt: f64, amplitude: f64) -> Turns {
     }
 }
 
-type Run = (AnyEngine, crate::state::State);
+type Run = (AnyEngine, State);
 
 impl Turns {
     /// Warm both up, then take turns; returns both engines' total times and each round's
@@ -260,7 +274,7 @@ impl Turns {
                 let c0 = a.1.collisions;
                 while a.1.collisions - c0 < work {
                     let (ca, cb) = (a.1.collisions, b.1.collisions);
-                    let (x, y) = self.turn(rounds.len(), a, b, |(e, s)| {
+                    let (x, y) = turn(rounds.len(), a, b, |(e, s)| {
                         e.advance(s, h).expect("elastic run")
                     });
                     let (da, db) = ((a.1.collisions - ca) as f64, (b.1.collisions - cb) as f64);
@@ -279,7 +293,7 @@ impl Turns {
                     for (_, s) in [&mut *a, &mut *b] {
                         kick_uniform(s, seed, step, amplitude);
                     }
-                    let (x, y) = self.turn(step as usize, a, b, |(e, s)| {
+                    let (x, y) = turn(step as usize, a, b, |(e, s)| {
                         e.advance(s, dt).expect("kicked run")
                     });
                     if step >= warm {
@@ -291,16 +305,16 @@ impl Turns {
         }
         (ta, tb, rounds)
     }
+}
 
-    /// One round: both engines' turns, the first one first in even rounds; their times.
-    fn turn(&self, round: usize, a: &mut Run, b: &mut Run, go: impl Fn(&mut Run)) -> (f64, f64) {
-        if round.is_multiple_of(2) {
-            let x = timed(|| go(a));
-            (x, timed(|| go(b)))
-        } else {
-            let y = timed(|| go(b));
-            (timed(|| go(a)), y)
-        }
+/// One round: both engines' turns, the first one first in even rounds; their times.
+fn turn(round: usize, a: &mut Run, b: &mut Run, go: impl Fn(&mut Run)) -> (f64, f64) {
+    if round.is_multiple_of(2) {
+        let x = timed(|| go(a));
+        (x, timed(|| go(b)))
+    } else {
+        let y = timed(|| go(b));
+        (timed(|| go(a)), y)
     }
 }
 
@@ -362,11 +376,16 @@ mod tests {
     #[test]
     fn each_key_changes_its_own_parameter() {
         let base = opts(EngineKind::Swept, None, 1.0);
+        let EngineConfig {
+            min_cell_width: m0,
+            max_skin: d0,
+            ..
+        } = EngineConfig::default();
         for (v, w, r, m, d) in [
-            (Versus::CellWidth(9.0), Some(9.0), None, 2.0, 1.0),
-            (Versus::Reach(3.0), None, Some(3.0), 2.0, 1.0),
-            (Versus::MinCellWidth(3.0), None, None, 3.0, 1.0),
-            (Versus::MaxSkin(0.5), None, None, 2.0, 0.5),
+            (Versus::CellWidth(9.0), Some(9.0), None, m0, d0),
+            (Versus::Reach(3.0), None, Some(3.0), m0, d0),
+            (Versus::MinCellWidth(3.0), None, None, 3.0, d0),
+            (Versus::MaxSkin(0.5), None, None, m0, 0.5),
         ] {
             let (mut o, mut c) = (base.clone(), EngineConfig::default());
             v.apply(&mut o, &mut c);
