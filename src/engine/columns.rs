@@ -33,8 +33,8 @@ mod sorts;
 use parallel::split_by_columns;
 use search::Arrival;
 use sorts::insertion_sort;
+pub(in crate::engine) use sorts::insertion_sort_by;
 pub(in crate::engine) use sorts::prefix_sum;
-pub(in crate::engine) use sorts::{insertion_sort_by, insertion_sort_by_key};
 
 /// Marks "no slot" in the linked lists.
 pub const NONE: u32 = u32::MAX;

@@ -1,7 +1,9 @@
 //! The neighbour structure of the swept-box engine: every particle's *swept box* (the
 //! axis-aligned box its sphere sweeps over the rest of the substep) entered into every column
 //! along x that the box's y and z ranges overlap; within a column the entries are sorted by the
-//! box's lower x.
+//! box's lower x. An entry holds the box's ranges on a grid of 2^16 steps per box length,
+//! rounded outward ([`super::entry`]): every filter below passes every pair of overlapping
+//! boxes, and may pass boxes a grid step apart.
 //!
 //! The guarantee: two spheres can touch in the substep only if their swept boxes overlap (the
 //! contact point lies in both), and two boxes that overlap share a column. Each pair of boxes
@@ -18,8 +20,7 @@
 
 use super::bucket::{BUCKETS_PER_BIN, scatter_parallel, scatter_sequential, sort_columns};
 use super::entry::{
-    ColumnEntry, EntryBase, FIRST_X, FIRST_Y, FIRST_Z, SLOT_MASK, arcs_overlap, compact_into,
-    first_common,
+    ColumnEntry, FIRST_X, FIRST_Y, FIRST_Z, GRID_STEPS, Grid, SLOT_MASK, compact_into, first_common,
 };
 use crate::engine::pool_for;
 use crate::engine::prefetch::prefetch_line;
@@ -50,6 +51,15 @@ const MIN_XBINS: usize = 8;
 /// 6a659f7 with 256 buckets a column): 64 bins 1.74 / 2.32 at N = 1e5 / 5e5, 128 bins 1.71 /
 /// 2.15, 256 bins 1.73 / 2.19.
 pub(super) const QUERY_BINS: usize = 128;
+
+/// Grid steps per box length, as a u32 (an unwrapped x end passes it where it wraps).
+const GRID: u32 = GRID_STEPS as u32;
+
+/// A grid step's query-table bin is its top bits: `QUERY_BINS` = 2^(16 - BIN_SHIFT).
+const BIN_SHIFT: u32 = 16 - QUERY_BINS.trailing_zeros();
+
+/// A grid step's fill bucket is its top bits: `QUERY_BINS * BUCKETS_PER_BIN` buckets.
+const BUCKET_SHIFT: u32 = BIN_SHIFT - BUCKETS_PER_BIN.trailing_zeros();
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
 /// far below anything physical.
@@ -84,27 +94,6 @@ impl SweptBox {
         }
         Self { lo, ext }
     }
-
-    /// Whether the y and z ranges of two boxes overlap (periodic; tests).
-    #[cfg(test)]
-    pub fn overlaps_yz(&self, other: &Self, length: f64) -> bool {
-        let inv = 1.0 / length;
-        arcs_overlap(
-            self.lo[1],
-            self.ext[1],
-            other.lo[1],
-            other.ext[1],
-            length,
-            inv,
-        ) && arcs_overlap(
-            self.lo[2],
-            self.ext[2],
-            other.lo[2],
-            other.ext[2],
-            length,
-            inv,
-        )
-    }
 }
 
 /// The columns of the swept boxes.
@@ -116,11 +105,13 @@ pub struct BoxColumns {
     pub width: f64,
     inv_width: f64,
     length: f64,
-    /// `start[c]..start[c + 1]`: the entries of column c, sorted by `lo_x`.
+    /// The entries' grid.
+    grid: Grid,
+    /// `start[c]..start[c + 1]`: the entries of column c, sorted by their x grid step.
     start: Vec<u32>,
     entries: Vec<ColumnEntry>,
-    /// Largest x extent of each column's sorted entries.
-    col_ext_max: Vec<f32>,
+    /// Largest x extent (grid steps) of each column's sorted entries.
+    col_ext_max: Vec<u16>,
     /// Per column, `QUERY_BINS + 1` offsets into the column: bin k (of the box length cut
     /// into `QUERY_BINS`) holds the entries `bins[k]..bins[k + 1]` (lower x in the bin).
     bins: Vec<u32>,
@@ -134,7 +125,7 @@ pub struct BoxColumns {
     /// Cells whose `extra` must be cleared.
     touched: Vec<u32>,
     /// The cells of a box being registered.
-    scratch: Vec<(usize, u32, [f64; 2])>,
+    scratch: Vec<(usize, u32)>,
     /// The fill's column spans of the boxes ([`column_span`]).
     spans: Vec<[i32; 4]>,
     /// The fill's counts per (column, x-bucket).
@@ -152,21 +143,22 @@ impl BoxColumns {
         self.inv_width = 1.0 / self.width;
         self.xbins = ((length / EXTRA_BIN_LENGTH).round() as usize).max(MIN_XBINS);
         self.inv_xbin = self.xbins as f64 / length;
+        self.grid = Grid::new(length);
     }
 
-    /// Calls `f(cell, tag bits, column corner)` for every cell of the registered boxes that
-    /// box `b` overlaps.
+    /// Calls `f(cell, tag bits)` for every cell of the registered boxes that box `b`
+    /// overlaps.
     #[inline(always)]
-    fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32, [f64; 2])) {
+    fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32)) {
         let xb = self.xbins;
         // lo_x is in [0, L) and the x range shorter than L / 2: one wrap at most.
         let k0 = truncate_to_index(b.lo[0] * self.inv_xbin, usize::MAX);
         let k1 = truncate_to_index((b.lo[0] + b.ext[0]) * self.inv_xbin, usize::MAX);
-        self.for_each_column(b, |c, flags, corner| {
+        self.for_each_column(b, |c, flags| {
             for k in k0..=k1 {
                 let fx = if k == k0 { FIRST_X } else { 0 };
                 let k = if k >= xb { k - xb } else { k };
-                f(c * xb + k, flags | fx, corner);
+                f(c * xb + k, flags | fx);
             }
         });
     }
@@ -221,17 +213,17 @@ impl BoxColumns {
         }
     }
 
-    /// Calls `f(column, tag bits, corner)` for every column a box's y and z ranges overlap.
+    /// Calls `f(column, tag bits)` for every column a box's y and z ranges overlap.
     #[inline(always)]
-    fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32, [f64; 2])) {
-        for_each_column(self.dims, (self.width, self.inv_width), b, f)
+    fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32)) {
+        for_each_column(self.dims, self.inv_width, b, f)
     }
 
     /// Enter every slot's box: one counting sort of the entries by (column, x-bucket), stable
     /// in slot order, whose counts also give the query tables; then an insertion sort of each
     /// column by lower x, which finds the entries nearly in place. Empties the extra lists.
     pub fn fill(&mut self, boxes: &[SweptBox], pool: Option<&rayon::ThreadPool>) {
-        let (dims, width) = (self.dims, self.width);
+        let dims = self.dims;
         let nc = dims * dims;
         if self.extra.len() != nc * self.xbins {
             self.extra.clear();
@@ -242,10 +234,11 @@ impl BoxColumns {
             }
         }
         self.touched.clear();
-        // x-buckets per column: ~one entry each at the default layout.
+        // x-buckets per column: ~one entry each at the default layout; a box's bucket is the
+        // top bits of its x grid step.
         let nb = QUERY_BINS * BUCKETS_PER_BIN;
-        let scale = nb as f64 / self.length;
-        let bucket = |b: &SweptBox| truncate_to_index(b.lo[0] * scale, nb - 1);
+        let grid = self.grid;
+        let bucket = |b: &SweptBox| (grid.step(b.lo[0]) >> BUCKET_SHIFT) as usize;
         // The columns of each box, found once for both passes.
         let mut spans = std::mem::take(&mut self.spans);
         spans.clear();
@@ -262,8 +255,8 @@ impl BoxColumns {
         }
         let mut counts = std::mem::take(&mut self.counts);
         let entries = &mut self.entries;
-        let (geometry, length) = ((dims, width, nb), self.length);
-        let boxes = (boxes, &spans[..], length);
+        let geometry = (dims, nb);
+        let boxes = (boxes, &spans[..], grid);
         let sum = match pool_boxes {
             None => scatter_sequential(boxes, geometry, bucket, &mut counts, entries),
             Some(pool) => {
@@ -286,7 +279,7 @@ impl BoxColumns {
         }
         // Threads pay only for large fills (handing work to them has a fixed cost).
         let pool = pool.filter(|_| sum as usize >= PARALLEL_MIN_ENTRIES);
-        self.col_ext_max.resize(nc, 0.0);
+        self.col_ext_max.resize(nc, 0);
         sort_columns(entries, start, &mut self.col_ext_max, pool);
         self.counts = counts;
         self.spans = spans;
@@ -303,7 +296,7 @@ impl BoxColumns {
     }
 
     /// Calls `f(i, j)` once for every pair of slots whose boxes overlap (within the entries'
-    /// margins), in their first common column (tests; the sweeps take them in batches).
+    /// grid rounding), in their first common column (tests; the sweeps take them in batches).
     #[cfg(test)]
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize)) {
         self.for_each_batch_in(0..self.columns(), |batch| {
@@ -314,7 +307,7 @@ impl BoxColumns {
     }
 
     /// Hands `f`, in batches, every pair of slots whose boxes overlap (within the entries'
-    /// margins) and whose first common column is in `columns`, once. The pairs are listed
+    /// grid rounding) and whose first common column is in `columns`, once. The pairs are listed
     /// without a branch on the filters.
     pub fn for_each_batch_in(
         &self,
@@ -322,7 +315,6 @@ impl BoxColumns {
         mut f: impl FnMut(&[(u32, u32)]),
     ) {
         const BATCH: usize = 256;
-        let length = self.length;
         let mut batch: Vec<(u32, u32)> = Vec::with_capacity(2 * BATCH);
         let mut flush = |batch: &mut Vec<(u32, u32)>| {
             f(batch);
@@ -331,7 +323,7 @@ impl BoxColumns {
         for c in columns {
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             for (a, ea) in col.iter().enumerate() {
-                let hi = ea.lo_x + ea.ext_x as f64;
+                let hi = ea.hi_x();
                 let si = ea.tag & SLOT_MASK;
                 // Room for the pairs of this slot: those after it within its x range, and
                 // where the range wraps past L, those from the column's start.
@@ -342,15 +334,15 @@ impl BoxColumns {
                     batch.truncate(k + ea.pairs_with(eb) as usize);
                 };
                 for eb in &col[a + 1..] {
-                    if eb.lo_x > hi {
+                    if eb.lo[0] as u32 > hi {
                         break;
                     }
                     push(eb);
                 }
-                if hi >= length {
-                    let hi = hi - length;
+                if hi >= GRID {
+                    let hi = hi - GRID;
                     for eb in &col[..a] {
-                        if eb.lo_x > hi {
+                        if eb.lo[0] as u32 > hi {
                             break;
                         }
                         push(eb);
@@ -371,62 +363,48 @@ impl BoxColumns {
     /// (without this, a cluster colliding many times in one substep, as in an inelastic
     /// collapse, would grow its lists, and every query, without bound).
     pub fn register(&mut self, s: usize, previous: Option<&SweptBox>, b: &SweptBox) {
-        let entry = EntryBase::new(s, b, self.length);
+        let entry = self.grid.entry(s, b);
         let mut cols = std::mem::take(&mut self.scratch);
         if let Some(old) = previous {
             cols.clear();
-            self.for_each_cell(old, |c, flags, corner| cols.push((c, flags, corner)));
-            for &(c, _, _) in &cols {
+            self.for_each_cell(old, |c, flags| cols.push((c, flags)));
+            for &(c, _) in &cols {
                 self.extra[c].retain(|e| (e.tag & SLOT_MASK) as usize != s);
             }
         }
         cols.clear();
-        self.for_each_cell(b, |c, flags, corner| cols.push((c, flags, corner)));
-        for &(c, flags, corner) in &cols {
+        self.for_each_cell(b, |c, flags| cols.push((c, flags)));
+        for &(c, flags) in &cols {
             let list = &mut self.extra[c];
             if list.is_empty() {
                 self.touched.push(c as u32);
             }
-            list.push(entry.at(flags, corner));
+            list.push(entry.at(flags));
         }
         self.scratch = cols;
     }
 
-    /// Append to `out` the slot of every entry whose box overlaps `q` (within the margins) in
+    /// Append to `out` the slot of every entry whose box overlaps `q` (within the grid rounding) in
     /// their first common column (sorted lists and extra lists). A slot may come more than
     /// once (its old entries), and `q`'s own slot too.
     #[inline(always)]
     pub fn query(&self, q: &SweptBox, out: &mut Vec<u32>) {
-        let length = self.length;
-        let inv = 1.0 / length;
-        let qbase = EntryBase::new(0, q, length);
-        let (qlo, qext) = (q.lo[0], q.ext[0]);
-        let hi = qlo + qext;
+        let qe = self.grid.entry(0, q);
         let row = QUERY_BINS + 1;
-        let bin_scale = QUERY_BINS as f64 / length;
         let xb = self.xbins;
         let (k0, k1) = (
-            truncate_to_index(qlo * self.inv_xbin, usize::MAX),
-            truncate_to_index(hi * self.inv_xbin, usize::MAX),
+            truncate_to_index(q.lo[0] * self.inv_xbin, usize::MAX),
+            truncate_to_index((q.lo[0] + q.ext[0]) * self.inv_xbin, usize::MAX),
         );
-        self.for_each_column(q, |c, qtag, corner| {
-            let qe = qbase.at(0, corner);
-            let keep = |e: &ColumnEntry| {
-                first_common(e.tag, qtag)
-                    & arcs_overlap(qlo, qext, e.lo_x, e.ext_x as f64, length, inv)
-                    & qe.overlaps_yz(e)
-            };
+        self.for_each_column(q, |c, qtag| {
+            let keep = |e: &ColumnEntry| first_common(e.tag, qtag) & qe.overlaps(e);
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             let table = &self.bins[c * row..(c + 1) * row];
-            // The bins of the window [lo, hi] (unwrapped; shorter than the box), as up to two
-            // runs of wrapped bins.
-            // Widened by a hair: an entry's bin comes from its bucket, computed with another
-            // rounding.
-            let lo = qlo - self.col_ext_max[c] as f64 - 1e-6;
-            let runs = bin_runs(
-                (lo * bin_scale).floor() as i64,
-                ((hi + 1e-6) * bin_scale).floor() as i64,
-            );
+            // The bins of the window of lower x from the query's less the column's longest
+            // x extent to the query's end (grid steps, unwrapped; shorter than the box), as up
+            // to two runs of wrapped bins.
+            let lo = qe.lo[0] as i64 - self.col_ext_max[c] as i64;
+            let runs = bin_runs(lo >> BIN_SHIFT, qe.hi_x() as i64 >> BIN_SHIFT);
             for (s, e) in runs.map(|(a, z)| (table[a] as usize, table[z] as usize)) {
                 compact_into(out, &col[s..e], keep);
             }
@@ -468,26 +446,19 @@ fn column_span(inv_width: f64, b: &SweptBox) -> [i32; 4] {
     ]
 }
 
-/// Calls `f(column, tag bits, corner)` for every column of `dims^2` (side `width`, whose
-/// inverse is `inv_width`) that a box's y and z ranges overlap; `corner` is the column's
-/// lowest (y, z) in the box's frame.
+/// Calls `f(column, tag bits)` for every column of `dims^2` (whose side's inverse is
+/// `inv_width`) that a box's y and z ranges overlap.
 #[inline(always)]
-fn for_each_column(
-    dims: usize,
-    (width, inv_width): (f64, f64),
-    b: &SweptBox,
-    f: impl FnMut(usize, u32, [f64; 2]),
-) {
-    for_each_column_of(dims, width, column_span(inv_width, b), f)
+fn for_each_column(dims: usize, inv_width: f64, b: &SweptBox, f: impl FnMut(usize, u32)) {
+    for_each_column_of(dims, column_span(inv_width, b), f)
 }
 
 /// [`for_each_column`] from a box's [`column_span`].
 #[inline(always)]
 pub(super) fn for_each_column_of(
     dims: usize,
-    width: f64,
     [y0, y1, z0, z1]: [i32; 4],
-    mut f: impl FnMut(usize, u32, [f64; 2]),
+    mut f: impl FnMut(usize, u32),
 ) {
     let d = dims as i32;
     // A box starts within a box length below 0 and ends within two above: the wrapped index
@@ -506,11 +477,7 @@ pub(super) fn for_each_column_of(
         let fz = if z == z0 { FIRST_Z } else { 0 };
         for y in y0..=y1 {
             let fy = if y == y0 { FIRST_Y } else { 0 };
-            f(
-                (row + wrap(y)) as usize,
-                fy | fz,
-                [y as f64 * width, z as f64 * width],
-            );
+            f((row + wrap(y)) as usize, fy | fz);
         }
     }
 }

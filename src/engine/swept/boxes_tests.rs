@@ -12,8 +12,9 @@ fn uniform(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
-/// Random boxes: `for_each_pair` reports exactly the pairs whose boxes overlap in x and
-/// share a column, once each; `query` finds every box overlapping the query (brute force).
+/// Random boxes: `for_each_pair` reports every pair whose boxes overlap, once, and no pair
+/// twice or farther apart than the grid's rounding; `query` finds every box overlapping the
+/// query (brute force).
 #[test]
 fn pairs_and_queries_match_brute_force() {
     let length = 20.0;
@@ -36,12 +37,16 @@ fn pairs_and_queries_match_brute_force() {
     };
     let overlap =
         |a: &SweptBox, b: &SweptBox| (0..3).all(|k| meets(a.lo[k], a.ext[k], b.lo[k], b.ext[k]));
-    let mut found = std::collections::BTreeMap::new();
-    cols.for_each_pair(|i, j| {
-        if boxes[i].overlaps_yz(&boxes[j], length) {
-            *found.entry((i.min(j), i.max(j))).or_insert(0) += 1;
+    // A margin above the grid's rounding (two steps of L / 2^16 per range, 6e-4 here).
+    let widened = |b: &SweptBox| {
+        let m = 1e-3;
+        SweptBox {
+            lo: b.lo.map(|x| x - m),
+            ext: b.ext.map(|e| e + 2.0 * m),
         }
-    });
+    };
+    let mut found = std::collections::BTreeMap::new();
+    cols.for_each_pair(|i, j| *found.entry((i.min(j), i.max(j))).or_insert(0) += 1);
     let mut expected = 0;
     for i in 0..boxes.len() {
         for j in i + 1..boxes.len() {
@@ -51,7 +56,13 @@ fn pairs_and_queries_match_brute_force() {
             }
         }
     }
-    assert_eq!(found.len(), expected);
+    for (&(i, j), &count) in &found {
+        assert_eq!(count, 1, "pair {i} {j} reported {count} times");
+        assert!(
+            overlap(&widened(&boxes[i]), &boxes[j]),
+            "pair {i} {j} reported, its boxes apart"
+        );
+    }
     assert!(expected > 200, "{expected} pairs");
     // Queries, with half of the boxes re-registered (random velocities: some boxes span
     // several cells, some wrap) and a third of those registered a second time (the first
@@ -69,13 +80,6 @@ fn pairs_and_queries_match_brute_force() {
             registered[s] = Some(b);
         }
     }
-    let widened = |b: &SweptBox| {
-        let m = 1e-3;
-        SweptBox {
-            lo: b.lo.map(|x| x - m),
-            ext: b.ext.map(|e| e + 2.0 * m),
-        }
-    };
     let mut multi_cell = 0;
     for i in 0..boxes.len() {
         let q = registered[i].unwrap_or(fill_boxes[i]);
@@ -103,9 +107,9 @@ fn pairs_and_queries_match_brute_force() {
 /// The fill's layout against its definition, for a dense fill of random boxes (some wrapping,
 /// some spanning two or three columns): each box has one entry in every column its y and z
 /// ranges overlap (found here by brute force over the columns) and none elsewhere, every
-/// column is sorted by lower x, every query-table bin holds exactly the entries whose lower
-/// x lies in it (to the bucket's rounding), and each column's largest extent is its entries'
-/// largest. Runs once without and once with a two-thread pool (the same layout, entry for
+/// column is sorted by lower x (grid step), every query-table bin holds exactly the entries
+/// whose lower x step lies in it, each entry's ranges hold its box's, and each column's
+/// largest extent is its entries' largest. Runs once without and once with a two-thread pool (the same layout, entry for
 /// entry, with equal keys among them).
 #[test]
 fn fill_layout_matches_its_definition() {
@@ -184,21 +188,36 @@ fn fill_layout_matches_its_definition() {
         for c in 0..dims * dims {
             let col = &cols.entries[cols.start[c] as usize..cols.start[c + 1] as usize];
             assert!(
-                col.windows(2).all(|w| w[0].lo_x <= w[1].lo_x),
+                col.windows(2).all(|w| w[0].lo[0] <= w[1].lo[0]),
                 "column {c} unsorted"
             );
             let table = &cols.bins[c * row..(c + 1) * row];
             assert_eq!((table[0], table[QUERY_BINS] as usize), (0, col.len()));
             for k in 0..QUERY_BINS {
                 for e in &col[table[k] as usize..table[k + 1] as usize] {
-                    let bin = e.lo_x * QUERY_BINS as f64 / length;
-                    assert!(
-                        bin >= k as f64 - 1e-9 && bin < (k + 1) as f64 + 1e-9,
-                        "column {c}: an entry at bin {bin} in table bin {k}"
+                    // The bin as a fraction of the box length, from the step's value alone.
+                    let bin = (e.lo[0] as f64 / GRID_STEPS * QUERY_BINS as f64).floor();
+                    assert_eq!(
+                        bin, k as f64,
+                        "column {c}: an entry of bin {bin} in bin {k}"
                     );
                 }
             }
-            let ext = col.iter().fold(0.0f32, |m, e| m.max(e.ext_x));
+            // Each entry's grid ranges hold its box's (the box's wrapped lower ends).
+            let step = length / GRID_STEPS;
+            for e in col {
+                let b = &boxes[(e.tag & SLOT_MASK) as usize];
+                for a in 0..3 {
+                    // The box starts within a step above the entry's start (periodic) and
+                    // ends within two below the entry's end.
+                    let q0 = e.lo[a] as f64 * step;
+                    let d = (b.lo[a] - q0).rem_euclid(length);
+                    let over = e.ext[a] as f64 * step - (d + b.ext[a]);
+                    assert!(d < step, "range {a} of {b:?} starts {d} above {e:?}");
+                    assert!((0.0..2.0 * step).contains(&over), "{b:?} {e:?}: {over}");
+                }
+            }
+            let ext = col.iter().fold(0, |m, e| m.max(e.ext[0]));
             assert_eq!(cols.col_ext_max[c], ext, "column {c}");
         }
         layouts.push((

@@ -3,8 +3,8 @@
 
 use super::SweptBox;
 use super::boxes::for_each_column_of;
-use super::entry::{ColumnEntry, EntryBase};
-use crate::engine::columns::insertion_sort_by_key;
+use super::entry::{ColumnEntry, Grid};
+use crate::engine::columns::insertion_sort_by;
 use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
 
 /// Buckets of the fill's counting sort per query-table bin.
@@ -17,11 +17,11 @@ pub(super) const BUCKETS_PER_BIN: usize = 2;
 pub(super) fn sort_columns(
     entries: &mut [ColumnEntry],
     start: &[u32],
-    ext_max: &mut [f32],
+    ext_max: &mut [u16],
     pool: Option<&rayon::ThreadPool>,
 ) {
     let nc = start.len() - 1;
-    let sort = |part: &mut [ColumnEntry], c0: usize, ext_max: &mut [f32]| {
+    let sort = |part: &mut [ColumnEntry], c0: usize, ext_max: &mut [u16]| {
         let base = start[c0] as usize;
         for (k, m) in ext_max.iter_mut().enumerate() {
             let (s, e) = (
@@ -29,8 +29,8 @@ pub(super) fn sort_columns(
                 start[c0 + k + 1] as usize - base,
             );
             let column = &mut part[s..e];
-            insertion_sort_by_key(column, |e| e.lo_x);
-            *m = column.iter().fold(0.0f32, |m, e| m.max(e.ext_x));
+            insertion_sort_by(column, |a, b| a.lo[0] > b.lo[0]);
+            *m = column.iter().fold(0, |m, e| m.max(e.ext[0]));
         }
     };
     let Some(pool) = pool else {
@@ -59,8 +59,8 @@ pub(super) fn sort_columns(
 /// (column, bucket), which leaves in `counts` each bucket's first entry. Returns the number of
 /// entries. The arguments are those of [`scatter_parallel`].
 pub(super) fn scatter_sequential(
-    (boxes, spans, length): (&[SweptBox], &[[i32; 4]], f64),
-    (dims, width, nb): (usize, f64, usize),
+    (boxes, spans, grid): (&[SweptBox], &[[i32; 4]], Grid),
+    (dims, nb): (usize, usize),
     bucket: impl Fn(&SweptBox) -> usize,
     counts: &mut Vec<u32>,
     entries: &mut Vec<ColumnEntry>,
@@ -69,7 +69,7 @@ pub(super) fn scatter_sequential(
     counts.resize(dims * dims * nb, 0);
     for (b, &span) in boxes.iter().zip(spans) {
         let k = bucket(b);
-        for_each_column_of(dims, width, span, |c, _, _| counts[c * nb + k] += 1);
+        for_each_column_of(dims, span, |c, _| counts[c * nb + k] += 1);
     }
     let mut sum = 0;
     for x in counts.iter_mut() {
@@ -78,11 +78,11 @@ pub(super) fn scatter_sequential(
     }
     entries.resize(sum as usize, ColumnEntry::default());
     for (s, b) in boxes.iter().enumerate().rev() {
-        let (entry, k) = (EntryBase::new(s, b, length), bucket(b));
-        for_each_column_of(dims, width, spans[s], |c, flags, corner| {
+        let (entry, k) = (grid.entry(s, b), bucket(b));
+        for_each_column_of(dims, spans[s], |c, flags| {
             let at = &mut counts[c * nb + k];
             *at -= 1;
-            entries[*at as usize] = entry.at(flags, corner);
+            entries[*at as usize] = entry.at(flags);
         });
     }
     sum
@@ -94,11 +94,11 @@ pub(super) fn scatter_sequential(
 /// earlier chunks' in every (column, bucket). Leaves in `counts` each bucket's first entry
 /// (as the sequential scatter does) and returns the number of entries.
 ///
-/// `boxes`: the boxes, their column spans and the box length; `(dims, width, nb)`: columns a
-/// side, their side, buckets per column; `bucket`: a box's bucket in its columns.
+/// `boxes`: the boxes, their column spans and the grid of the entries; `(dims, nb)`: columns a
+/// side, buckets per column; `bucket`: a box's bucket in its columns.
 pub(super) fn scatter_parallel(
-    (boxes, spans, length): (&[SweptBox], &[[i32; 4]], f64),
-    (dims, width, nb): (usize, f64, usize),
+    (boxes, spans, grid): (&[SweptBox], &[[i32; 4]], Grid),
+    (dims, nb): (usize, usize),
     bucket: impl Fn(&SweptBox) -> usize + Sync,
     (counts, chunk_counts): (&mut Vec<u32>, &mut Vec<Vec<u32>>),
     entries: &mut Vec<ColumnEntry>,
@@ -115,7 +115,7 @@ pub(super) fn scatter_parallel(
         let range = k * chunk..((k + 1) * chunk).min(boxes.len());
         for (b, &span) in boxes[range.clone()].iter().zip(&spans[range]) {
             let x = bucket(b);
-            for_each_column_of(dims, width, span, |c, _, _| own[c * nb + x] += 1);
+            for_each_column_of(dims, span, |c, _| own[c * nb + x] += 1);
         }
     };
     pool.install(|| chunk_counts.par_iter_mut().enumerate().for_each(count));
@@ -129,12 +129,12 @@ pub(super) fn scatter_parallel(
         let range = first..((k + 1) * chunk).min(boxes.len());
         for (i, b) in boxes[range].iter().enumerate() {
             let s = first + i;
-            let (entry, x) = (EntryBase::new(s, b, length), bucket(b));
-            for_each_column_of(dims, width, spans[s], |c, flags, corner| {
+            let (entry, x) = (grid.entry(s, b), bucket(b));
+            for_each_column_of(dims, spans[s], |c, flags| {
                 let at = &mut next[c * nb + x];
                 // SAFETY: the chunks' counters hand out disjoint positions: each key's range
                 // split among the chunks by their counts.
-                unsafe { out.write(*at as usize, entry.at(flags, corner)) };
+                unsafe { out.write(*at as usize, entry.at(flags)) };
                 *at += 1;
             });
         }

@@ -1,5 +1,14 @@
 //! A column's entry of a swept box, and the branch-free filters on entries: the periodic
-//! overlap of two ranges and the first-common-column rule (see [`super::boxes`]).
+//! overlap of two quantised ranges and the first-common-column rule (see [`super::boxes`]).
+//!
+//! An entry holds its box's three ranges on a grid of 2^16 steps per box length: each range
+//! as its first step and its length in steps, both rounded outward, so that it contains the
+//! exact range. Coordinates then wrap with the grid (u16 arithmetic is modulo the box
+//! length), two ranges overlap periodically iff one's start lies within the other, and an
+//! entry is 16 bytes (half the f64/f32 one it replaced; the fill writes, sorts and sweeps
+//! them, the queries read them). The filters built on it are conservative: two boxes that
+//! overlap always pass; boxes a grid step apart may pass too (at N = 1e5, L = 171 diameters,
+//! a step is 0.0026 diameters), and their exact pair time then says they do not meet.
 
 use super::boxes::SweptBox;
 
@@ -12,91 +21,98 @@ pub(super) const FIRST_X: u32 = 1 << 29;
 /// The slot part of a tag.
 pub const SLOT_MASK: u32 = (1 << 29) - 1;
 
-/// Whether `[a, a + ea]` and `[b, b + eb]` overlap on a circle of length `length` (`inv` its
-/// inverse): their centres' nearest-image distance is at most the half sum of the extents
-/// (each arc is shorter than half the circle). No branch: the filters run on streams of
-/// entries where a branch would mispredict half the time.
+/// Grid steps per box length.
+pub(super) const GRID_STEPS: f64 = 65536.0;
+
+/// Whether the quantised ranges `a .. a + ea` and `b .. b + eb` overlap on the grid's
+/// circle: one starts within the other (exact for closed arcs with integer ends). No branch:
+/// the filters run on streams of entries where a branch would mispredict half the time.
 #[inline(always)]
-pub(super) fn arcs_overlap(a: f64, ea: f64, b: f64, eb: f64, length: f64, inv: f64) -> bool {
-    let c = (b - a) + 0.5 * (eb - ea);
-    let c = c - length * (c * inv).round_ties_even();
-    c.abs() <= 0.5 * (ea + eb)
+pub(super) fn arcs_overlap(a: u16, ea: u16, b: u16, eb: u16) -> bool {
+    (b.wrapping_sub(a) <= ea) | (a.wrapping_sub(b) <= eb)
 }
 
-/// One entry of a column: the box's lower x (in `[0, L)`), its x extent (f32, rounded up),
-/// the tag (slot and first-column flags), and its y and z ranges in f32 (widened by
-/// [`YZ_MARGIN`] on each side) relative to the column's corner, so that the pair filters
-/// read the column alone and compare plain intervals: every box of a column lies within
-/// `L - width` of its corner (a box spans at most half the columns), so two of them overlap
-/// periodically iff their relative ranges overlap.
-#[derive(Clone, Copy, Debug, Default)]
+/// One entry of a column: the box's x, y and z ranges on the grid (start, length), and the
+/// tag (slot and first-column flags).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(C)]
 pub struct ColumnEntry {
-    pub lo_x: f64,
-    pub ext_x: f32,
+    /// `[x, y, z]`: each range's first grid step (modulo 2^16).
+    pub lo: [u16; 3],
+    /// `[x, y, z]`: each range's length in grid steps (rounded up; below 2^15).
+    pub ext: [u16; 3],
     pub tag: u32,
-    /// `[lo_y, lo_z, hi_y, hi_z]`, relative to the column's corner.
-    pub yz: [f32; 4],
 }
 
-/// A box's entry before its column is known: its y and z ranges in f64, widened.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct EntryBase {
-    lo_x: f64,
-    ext_x: f32,
-    slot: u32,
-    /// `[lo_y, lo_z, hi_y, hi_z]` in the box's frame.
-    yz: [f64; 4],
+/// The grid of a box length: steps per unit length.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Grid {
+    scale: f64,
 }
 
-impl EntryBase {
-    /// The entry base of slot `s`'s box.
-    #[inline(always)]
-    pub(super) fn new(s: usize, b: &SweptBox, length: f64) -> Self {
-        let m = YZ_MARGIN * length;
+impl Grid {
+    /// The grid of a box of side `length`.
+    pub(super) fn new(length: f64) -> Self {
         Self {
-            lo_x: b.lo[0],
-            ext_x: x_extent(b.ext[0]),
-            slot: s as u32,
-            yz: [
-                b.lo[1] - m,
-                b.lo[2] - m,
-                b.lo[1] + b.ext[1] + m,
-                b.lo[2] + b.ext[2] + m,
-            ],
+            scale: GRID_STEPS / length,
         }
     }
 
-    /// The entry in the column whose corner is at `corner` (y, z; in the box's frame) with
-    /// the tag bits `flags`.
+    /// Slot `s`'s entry for box `b`, without column flags. Each range's start is rounded
+    /// down and its end up (the box's round-off pad is far above the f64 error of the
+    /// products), so the grid range contains the exact one.
     #[inline(always)]
-    pub(super) fn at(&self, flags: u32, corner: [f64; 2]) -> ColumnEntry {
-        let [cy, cz] = corner;
-        ColumnEntry {
-            lo_x: self.lo_x,
-            ext_x: self.ext_x,
-            tag: self.slot | flags,
-            yz: [
-                (self.yz[0] - cy) as f32,
-                (self.yz[1] - cz) as f32,
-                (self.yz[2] - cy) as f32,
-                (self.yz[3] - cz) as f32,
-            ],
+    pub(super) fn entry(&self, s: usize, b: &SweptBox) -> ColumnEntry {
+        let mut lo = [0u16; 3];
+        let mut ext = [0u16; 3];
+        for a in 0..3 {
+            let first = (b.lo[a] * self.scale).floor();
+            let last = ((b.lo[a] + b.ext[a]) * self.scale).ceil();
+            // Truncating the i64 to u16 takes it modulo the grid: a periodic coordinate.
+            lo[a] = first as i64 as u16;
+            ext[a] = (last - first) as u16;
         }
+        ColumnEntry {
+            lo,
+            ext,
+            tag: s as u32,
+        }
+    }
+
+    /// The grid step at or below `x` (any image).
+    #[inline(always)]
+    pub(super) fn step(&self, x: f64) -> u16 {
+        (x * self.scale).floor() as i64 as u16
     }
 }
-
-/// The widening of an entry's f32 y and z ranges, relative to the box length: far above
-/// the f32 round-off of coordinates up to a box length (~1e-7 of L), so the ranges always
-/// contain the exact ones.
-const YZ_MARGIN: f64 = 1e-5;
 
 impl ColumnEntry {
-    /// Whether the y and z ranges of two entries of one column overlap, without a branch.
+    /// The entry in a column whose tag bits are `flags`.
     #[inline(always)]
-    pub(super) fn overlaps_yz(&self, other: &Self) -> bool {
-        let (a, b) = (&self.yz, &other.yz);
-        (a[0] <= b[2]) & (a[1] <= b[3]) & (b[0] <= a[2]) & (b[1] <= a[3])
+    pub(super) fn at(&self, flags: u32) -> Self {
+        Self {
+            tag: self.tag | flags,
+            ..*self
+        }
+    }
+
+    /// The end of the x range, unwrapped (it may pass 2^16).
+    #[inline(always)]
+    pub(super) fn hi_x(&self) -> u32 {
+        self.lo[0] as u32 + self.ext[0] as u32
+    }
+
+    /// Whether the y and z ranges of two entries overlap, without a branch.
+    #[inline(always)]
+    pub(super) fn overlaps_yz(&self, o: &Self) -> bool {
+        arcs_overlap(self.lo[1], self.ext[1], o.lo[1], o.ext[1])
+            & arcs_overlap(self.lo[2], self.ext[2], o.lo[2], o.ext[2])
+    }
+
+    /// Whether all three ranges of two entries overlap, without a branch.
+    #[inline(always)]
+    pub(super) fn overlaps(&self, o: &Self) -> bool {
+        arcs_overlap(self.lo[0], self.ext[0], o.lo[0], o.ext[0]) & self.overlaps_yz(o)
     }
 
     /// Whether two entries of one column are a pair to test there: first common column, and
@@ -132,8 +148,60 @@ pub(super) fn compact_into(
     out.truncate(k);
 }
 
-/// An x extent as the f32 of an entry, never smaller than the f64.
-#[inline(always)]
-fn x_extent(ext: f64) -> f32 {
-    (ext * (1.0 + 1e-6)) as f32
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The grid arcs against the exact periodic overlap of the f64 ranges they round: every
+    /// pair of ranges that overlaps passes, and a pair that passes lies within two grid steps
+    /// of overlapping (random ranges, some wrapping, some touching to within round-off).
+    #[test]
+    fn grid_arcs_contain_the_exact_ranges() {
+        let length = 37.5;
+        let grid = Grid::new(length);
+        let step = length / GRID_STEPS;
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut draw = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Some periodic image of one range meets the other (independent of the grid).
+        let gap = |a: f64, ea: f64, b: f64, eb: f64| {
+            (-3..=3)
+                .map(|k| {
+                    let b = b + k as f64 * length;
+                    (b - (a + ea)).max(a - (b + eb))
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (mut overlapping, mut near) = (0, 0);
+        for k in 0..200_000 {
+            let a = draw() * 3.0 * length - length;
+            let ea = draw() * 0.4 * length;
+            let mut b = draw() * 3.0 * length - length;
+            let eb = draw() * 0.4 * length;
+            if k % 4 == 0 {
+                // b starts where a ends, to within a grid step.
+                b = a + ea + (draw() - 0.5) * 2.0 * step;
+            }
+            let boxes = [(a, ea), (b, eb)].map(|(lo, e)| SweptBox {
+                lo: [lo, lo, lo],
+                ext: [e, e, e],
+            });
+            let [qa, qb] = [0, 1].map(|k| grid.entry(k, &boxes[k]));
+            let passes = arcs_overlap(qa.lo[0], qa.ext[0], qb.lo[0], qb.ext[0]);
+            let g = gap(a, ea, b, eb);
+            if g <= 0.0 {
+                overlapping += 1;
+                assert!(passes, "overlapping {a} {ea} / {b} {eb} missed");
+            } else if passes {
+                near += 1;
+                assert!(g < 2.0 * step, "{a} {ea} / {b} {eb} {g} apart passed");
+            }
+            assert!(qa.overlaps(&qb) == passes);
+        }
+        assert!(overlapping > 10_000 && near > 100, "{overlapping} {near}");
+    }
 }
