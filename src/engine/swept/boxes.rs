@@ -18,7 +18,9 @@
 //! The fill's entries of such a particle stay (visiting them again is harmless: the pair
 //! times are exact, and callers take minima).
 
-use super::bucket::{BUCKETS_PER_BIN, scatter_parallel, scatter_sequential, sort_columns};
+use super::bucket::{
+    BUCKETS_PER_BIN, FillGeometry, Placed, scatter_parallel, scatter_sequential, sort_columns,
+};
 use super::entry::{
     ColumnEntry, FIRST_X, FIRST_Y, FIRST_Z, GRID_STEPS, Grid, SLOT_MASK, compact_into, first_common,
 };
@@ -126,8 +128,8 @@ pub struct BoxColumns {
     touched: Vec<u32>,
     /// The cells of a box being registered.
     scratch: Vec<(usize, u32)>,
-    /// The fill's column spans of the boxes ([`column_span`]).
-    spans: Vec<[i32; 4]>,
+    /// The fill's placed boxes: entries without column flags, and column spans.
+    placed: Vec<Placed>,
     /// The fill's counts per (column, x-bucket).
     counts: Vec<u32>,
     /// A parallel fill's counts, one array per thread.
@@ -219,10 +221,16 @@ impl BoxColumns {
         for_each_column(self.dims, self.inv_width, b, f)
     }
 
-    /// Enter every slot's box: one counting sort of the entries by (column, x-bucket), stable
-    /// in slot order, whose counts also give the query tables; then an insertion sort of each
-    /// column by lower x, which finds the entries nearly in place. Empties the extra lists.
-    pub fn fill(&mut self, boxes: &[SweptBox], pool: Option<&rayon::ThreadPool>) {
+    /// Enter every slot's box (`box_of(s)` for the slots `0..n`): one counting sort of the
+    /// entries by (column, x-bucket), stable in slot order, whose counts also give the query
+    /// tables; then an insertion sort of each column by lower x, which finds the entries
+    /// nearly in place. Empties the extra lists.
+    pub fn fill(
+        &mut self,
+        n: usize,
+        box_of: impl Fn(usize) -> SweptBox + Sync,
+        pool: Option<&rayon::ThreadPool>,
+    ) {
         let dims = self.dims;
         let nc = dims * dims;
         if self.extra.len() != nc * self.xbins {
@@ -234,34 +242,23 @@ impl BoxColumns {
             }
         }
         self.touched.clear();
-        // x-buckets per column: ~one entry each at the default layout; a box's bucket is the
-        // top bits of its x grid step.
+        // x-buckets per column: ~one entry each at the default layout.
         let nb = QUERY_BINS * BUCKETS_PER_BIN;
-        let grid = self.grid;
-        let bucket = |b: &SweptBox| (grid.step(b.lo[0]) >> BUCKET_SHIFT) as usize;
-        // The columns of each box, found once for both passes.
-        let mut spans = std::mem::take(&mut self.spans);
-        spans.clear();
-        let inv_width = self.inv_width;
-        let span = |b: &SweptBox| column_span(inv_width, b);
-        // The passes over the boxes on the threads when there are enough of them.
-        let pool_boxes = pool_for(pool, boxes.len());
-        match pool_boxes {
-            Some(pool) => {
-                use rayon::prelude::*;
-                pool.install(|| spans.par_extend(boxes.par_iter().map(span)));
-            }
-            None => spans.extend(boxes.iter().map(span)),
-        }
+        let geo = FillGeometry {
+            grid: self.grid,
+            inv_width: self.inv_width,
+            dims,
+            buckets: nb,
+            shift: BUCKET_SHIFT,
+        };
         let mut counts = std::mem::take(&mut self.counts);
-        let entries = &mut self.entries;
-        let geometry = (dims, nb);
-        let boxes = (boxes, &spans[..], grid);
-        let sum = match pool_boxes {
-            None => scatter_sequential(boxes, geometry, bucket, &mut counts, entries),
+        let (entries, placed) = (&mut self.entries, &mut self.placed);
+        // The passes over the boxes on the threads when there are enough of them.
+        let sum = match pool_for(pool, n) {
+            None => scatter_sequential((n, box_of), geo, placed, &mut counts, entries),
             Some(pool) => {
                 let counts = (&mut counts, &mut self.chunk_counts);
-                scatter_parallel(boxes, geometry, bucket, counts, entries, pool)
+                scatter_parallel((n, box_of), geo, placed, counts, entries, pool)
             }
         };
         let start = &mut self.start;
@@ -282,7 +279,12 @@ impl BoxColumns {
         self.col_ext_max.resize(nc, 0);
         sort_columns(entries, start, &mut self.col_ext_max, pool);
         self.counts = counts;
-        self.spans = spans;
+    }
+
+    /// [`Self::fill`] from a slice of boxes (tests).
+    #[cfg(test)]
+    pub fn fill_boxes(&mut self, boxes: &[SweptBox], pool: Option<&rayon::ThreadPool>) {
+        self.fill(boxes.len(), |s| boxes[s], pool)
     }
 
     /// Entries in the sorted lists (the fill's work).
@@ -436,7 +438,7 @@ fn bin_runs(k0: i64, k1: i64) -> [(usize, usize); 2] {
 /// The columns (unwrapped y and z indices, first and last) that a box's y and z ranges
 /// overlap, with columns of side `1 / inv_width`.
 #[inline(always)]
-fn column_span(inv_width: f64, b: &SweptBox) -> [i32; 4] {
+pub(super) fn column_span(inv_width: f64, b: &SweptBox) -> [i32; 4] {
     let k = |x: f64| (x * inv_width).floor() as i32;
     [
         k(b.lo[1]),

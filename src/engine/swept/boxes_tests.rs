@@ -27,7 +27,7 @@ fn pairs_and_queries_match_brute_force() {
     }
     let mut cols = BoxColumns::default();
     cols.layout(8, length);
-    cols.fill(&boxes, None);
+    cols.fill_boxes(&boxes, None);
     // Independent of `arcs_overlap`: some periodic image of one interval meets the other.
     let meets = |a: f64, ea: f64, b: f64, eb: f64| {
         (-2..=2).any(|k| {
@@ -144,7 +144,7 @@ fn fill_layout_matches_its_definition() {
     for pool in [None, Some(&pool)] {
         let mut cols = BoxColumns::default();
         cols.layout(dims, length);
-        cols.fill(&boxes, pool);
+        cols.fill_boxes(&boxes, pool);
         assert!(
             cols.len() >= PARALLEL_MIN_ENTRIES,
             "too few entries for the pool"

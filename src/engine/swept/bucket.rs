@@ -2,7 +2,7 @@
 //! per-column insertion sort.
 
 use super::SweptBox;
-use super::boxes::for_each_column_of;
+use super::boxes::{column_span, for_each_column_of};
 use super::entry::{ColumnEntry, Grid};
 use crate::engine::columns::insertion_sort_by;
 use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
@@ -54,68 +54,108 @@ pub(super) fn sort_columns(
     });
 }
 
-/// The fill's counting sort of the boxes' entries by (column, x-bucket), stable in slot order:
-/// count, prefix-sum, then each entry placed from the last slot back at the end of its
-/// (column, bucket), which leaves in `counts` each bucket's first entry. Returns the number of
-/// entries. The arguments are those of [`scatter_parallel`].
+/// A box as the fill places it: its entry without column flags, and its column span
+/// ([`column_span`]); 32 bytes, written once and read once per fill.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Placed {
+    pub entry: ColumnEntry,
+    pub span: [i32; 4],
+}
+
+/// How the fill cuts the box: the entries' grid, the inverse column side, columns a side and
+/// x-buckets per column (a power of two: a bucket is the top bits of an x grid step, shifted
+/// right by `shift`).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct FillGeometry {
+    pub grid: Grid,
+    pub inv_width: f64,
+    pub dims: usize,
+    pub buckets: usize,
+    pub shift: u32,
+}
+
+impl FillGeometry {
+    /// Slot s's box placed.
+    #[inline(always)]
+    fn place(&self, s: usize, b: &SweptBox) -> Placed {
+        Placed {
+            entry: self.grid.entry(s, b),
+            span: column_span(self.inv_width, b),
+        }
+    }
+
+    /// The counting sort's key of a placed box in column c.
+    #[inline(always)]
+    fn key(&self, c: usize, p: &Placed) -> usize {
+        c * self.buckets + (p.entry.lo[0] >> self.shift) as usize
+    }
+}
+
+/// The fill's counting sort of the boxes' entries by (column, x-bucket), stable in slot order,
+/// in two passes: each slot's box (`box_of(s)`) placed and its keys counted in one pass over
+/// the slots, then after the prefix sum each entry put from the last slot back at the end of
+/// its (column, bucket), which leaves in `counts` each bucket's first entry. Returns the
+/// number of entries. (One pass reads the records and writes 32 bytes a slot, the other reads
+/// those: at N = 1e5 they stream a third of what boxes, spans and counts in separate passes
+/// did.)
 pub(super) fn scatter_sequential(
-    (boxes, spans, grid): (&[SweptBox], &[[i32; 4]], Grid),
-    (dims, nb): (usize, usize),
-    bucket: impl Fn(&SweptBox) -> usize,
+    (n, box_of): (usize, impl Fn(usize) -> SweptBox),
+    geo: FillGeometry,
+    placed: &mut Vec<Placed>,
     counts: &mut Vec<u32>,
     entries: &mut Vec<ColumnEntry>,
 ) -> u32 {
     counts.clear();
-    counts.resize(dims * dims * nb, 0);
-    for (b, &span) in boxes.iter().zip(spans) {
-        let k = bucket(b);
-        for_each_column_of(dims, span, |c, _| counts[c * nb + k] += 1);
-    }
+    counts.resize(geo.dims * geo.dims * geo.buckets, 0);
+    placed.clear();
+    placed.extend((0..n).map(|s| {
+        let p = geo.place(s, &box_of(s));
+        for_each_column_of(geo.dims, p.span, |c, _| counts[geo.key(c, &p)] += 1);
+        p
+    }));
     let mut sum = 0;
     for x in counts.iter_mut() {
         sum += *x;
         *x = sum;
     }
     entries.resize(sum as usize, ColumnEntry::default());
-    for (s, b) in boxes.iter().enumerate().rev() {
-        let (entry, k) = (grid.entry(s, b), bucket(b));
-        for_each_column_of(dims, spans[s], |c, flags| {
-            let at = &mut counts[c * nb + k];
+    for p in placed.iter().rev() {
+        for_each_column_of(geo.dims, p.span, |c, flags| {
+            let at = &mut counts[geo.key(c, p)];
             *at -= 1;
-            entries[*at as usize] = entry.at(flags);
+            entries[*at as usize] = p.entry.at(flags);
         });
     }
     sum
 }
 
 /// The fill's counting sort of the boxes' entries by (column, x-bucket) on the threads of
-/// `pool`, the same result as the sequential one: the slots cut into one chunk per thread,
-/// each chunk counted on its own, and each chunk's entries placed, in slot order, after the
-/// earlier chunks' in every (column, bucket). Leaves in `counts` each bucket's first entry
-/// (as the sequential scatter does) and returns the number of entries.
-///
-/// `boxes`: the boxes, their column spans and the grid of the entries; `(dims, nb)`: columns a
-/// side, buckets per column; `bucket`: a box's bucket in its columns.
+/// `pool`, the same result as the sequential one: the boxes placed in parallel, the slots cut
+/// into one chunk per thread, each chunk counted on its own, and each chunk's entries placed,
+/// in slot order, after the earlier chunks' in every (column, bucket). Leaves in `counts`
+/// each bucket's first entry (as the sequential scatter does) and returns the number of
+/// entries. The arguments are those of [`scatter_sequential`], and the per-thread counts.
 pub(super) fn scatter_parallel(
-    (boxes, spans, grid): (&[SweptBox], &[[i32; 4]], Grid),
-    (dims, nb): (usize, usize),
-    bucket: impl Fn(&SweptBox) -> usize + Sync,
+    (n, box_of): (usize, impl Fn(usize) -> SweptBox + Sync),
+    geo: FillGeometry,
+    placed: &mut Vec<Placed>,
     (counts, chunk_counts): (&mut Vec<u32>, &mut Vec<Vec<u32>>),
     entries: &mut Vec<ColumnEntry>,
     pool: &rayon::ThreadPool,
 ) -> u32 {
     use rayon::prelude::*;
-    let keys = dims * dims * nb;
-    let chunk = boxes.len().div_ceil(pool.current_num_threads()).max(1);
-    let chunks = boxes.len().div_ceil(chunk);
+    let keys = geo.dims * geo.dims * geo.buckets;
+    placed.clear();
+    pool.install(|| placed.par_extend((0..n).into_par_iter().map(|s| geo.place(s, &box_of(s)))));
+    let placed = &placed[..];
+    let chunk = n.div_ceil(pool.current_num_threads()).max(1);
+    let chunks = n.div_ceil(chunk);
     chunk_counts.resize_with(chunks, Vec::new);
     let count = |(k, own): (usize, &mut Vec<u32>)| {
         own.clear();
         own.resize(keys, 0);
-        let range = k * chunk..((k + 1) * chunk).min(boxes.len());
-        for (b, &span) in boxes[range.clone()].iter().zip(&spans[range]) {
-            let x = bucket(b);
-            for_each_column_of(dims, span, |c, _| own[c * nb + x] += 1);
+        for p in &placed[k * chunk..((k + 1) * chunk).min(n)] {
+            for_each_column_of(geo.dims, p.span, |c, _| own[geo.key(c, p)] += 1);
         }
     };
     pool.install(|| chunk_counts.par_iter_mut().enumerate().for_each(count));
@@ -125,16 +165,12 @@ pub(super) fn scatter_parallel(
     entries.resize(sum as usize, ColumnEntry::default());
     let out = DisjointWrites::new(entries);
     let scatter = |(k, next): (usize, &mut Vec<u32>)| {
-        let first = k * chunk;
-        let range = first..((k + 1) * chunk).min(boxes.len());
-        for (i, b) in boxes[range].iter().enumerate() {
-            let s = first + i;
-            let (entry, x) = (grid.entry(s, b), bucket(b));
-            for_each_column_of(dims, spans[s], |c, flags| {
-                let at = &mut next[c * nb + x];
+        for p in &placed[k * chunk..((k + 1) * chunk).min(n)] {
+            for_each_column_of(geo.dims, p.span, |c, flags| {
+                let at = &mut next[geo.key(c, p)];
                 // SAFETY: the chunks' counters hand out disjoint positions: each key's range
                 // split among the chunks by their counts.
-                unsafe { out.write(*at as usize, entry.at(flags)) };
+                unsafe { out.write(*at as usize, p.entry.at(flags)) };
                 *at += 1;
             });
         }

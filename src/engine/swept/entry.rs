@@ -34,8 +34,8 @@ pub(super) fn arcs_overlap(a: u16, ea: u16, b: u16, eb: u16) -> bool {
 
 /// One entry of a column: the box's x, y and z ranges on the grid (start, length), and the
 /// tag (slot and first-column flags).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(16))]
 pub struct ColumnEntry {
     /// `[x, y, z]`: each range's first grid step (modulo 2^16).
     pub lo: [u16; 3],
@@ -78,22 +78,18 @@ impl Grid {
             tag: s as u32,
         }
     }
-
-    /// The grid step at or below `x` (any image).
-    #[inline(always)]
-    pub(super) fn step(&self, x: f64) -> u16 {
-        (x * self.scale).floor() as i64 as u16
-    }
 }
 
 impl ColumnEntry {
     /// The entry in a column whose tag bits are `flags`.
     #[inline(always)]
     pub(super) fn at(&self, flags: u32) -> Self {
-        Self {
-            tag: self.tag | flags,
-            ..*self
-        }
+        // As four words, so that the entry moves as one 16-byte value (field by field, its
+        // 6-byte arrays went through the stack in pieces that the store could not forward:
+        // a fifth of the fill's time at N = 1e5).
+        let mut words: [u32; 4] = bytemuck::cast(*self);
+        words[3] |= flags;
+        bytemuck::cast(words)
     }
 
     /// The end of the x range, unwrapped (it may pass 2^16).

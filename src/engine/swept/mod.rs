@@ -63,8 +63,8 @@ use super::events::Event;
 use super::huge::reserve_huge;
 use super::record::{self, Record};
 use super::{
-    CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, pool_for,
-    run_on, thread_pool,
+    CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, run_on,
+    thread_pool,
 };
 use crate::geometry::{Vec3, axpy, truncate_to_index};
 use crate::state::State;
@@ -144,8 +144,6 @@ pub struct SweptEngine {
     /// Every collision (time, ids) when `config.record_collisions`.
     pub log: Vec<CollisionRecord>,
     recs: Vec<Record>,
-    /// Each slot's box in the substep's fill.
-    boxes: Vec<SweptBox>,
     /// The slots that collided in the substep: their collision counters, which tell whether
     /// a slot registered a box in the substep, are reset at the next one.
     collided: Vec<u32>,
@@ -186,7 +184,6 @@ impl SweptEngine {
             phases: PhaseTimes::default(),
             log: Vec::new(),
             recs: Vec::new(),
-            boxes: Vec::new(),
             collided: Vec::new(),
             cols: BoxColumns::default(),
             best_t: Vec::new(),
@@ -362,18 +359,12 @@ impl SweptEngine {
             self.unsorted_substeps = 0;
         }
         self.unsorted_substeps += 1;
-        self.boxes.clear();
-        let sweep_box =
-            |r: &Record| SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length);
-        match pool_for(self.pool.as_deref(), n) {
-            None => self.boxes.extend(self.recs.iter().map(sweep_box)),
-            Some(pool) => {
-                use rayon::prelude::*;
-                let (recs, boxes) = (&self.recs, &mut self.boxes);
-                pool.install(|| boxes.par_extend(recs.par_iter().map(sweep_box)));
-            }
-        }
-        self.cols.fill(&self.boxes, self.pool.as_deref());
+        let recs = &self.recs;
+        let sweep_box = |s: usize| {
+            let r = &recs[s];
+            SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)
+        };
+        self.cols.fill(n, sweep_box, self.pool.as_deref());
         self.stats.entries += self.cols.len() as u64;
 
         let t2 = Instant::now();
