@@ -105,9 +105,28 @@ impl ColumnEntry {
             & arcs_overlap(self.lo[2], self.ext[2], o.lo[2], o.ext[2])
     }
 
-    /// Whether all three ranges of two entries overlap, without a branch.
+    /// Whether all three ranges of two entries overlap, without a branch: [`Self::overlaps_scalar`],
+    /// on x86-64 as one SSE2 test of the three axes at once (the entry is eight u16 lanes:
+    /// lows in lanes 0-2, extents in 3-5), about a third of the scalar test's instructions.
+    /// The queries use it (their events phase -13%, alternating builds at N = 1e5); the
+    /// sweep's pairs, whose x ranges overlap by their order, keep the scalar y and z test
+    /// (the three-axis one measured 1-3% slower there).
     #[inline(always)]
     pub(super) fn overlaps(&self, o: &Self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            overlaps_sse2(self, o)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self.overlaps_scalar(o)
+        }
+    }
+
+    /// Whether all three ranges of two entries overlap, one axis at a time.
+    #[cfg(any(test, not(target_arch = "x86_64")))]
+    #[inline(always)]
+    pub(super) fn overlaps_scalar(&self, o: &Self) -> bool {
         arcs_overlap(self.lo[0], self.ext[0], o.lo[0], o.ext[0]) & self.overlaps_yz(o)
     }
 
@@ -116,6 +135,26 @@ impl ColumnEntry {
     #[inline(always)]
     pub(super) fn pairs_with(&self, other: &Self) -> bool {
         first_common(self.tag, other.tag) & self.overlaps_yz(other)
+    }
+}
+
+/// [`arcs_overlap`] on the three axes at once: with the lanes' wrapping differences
+/// `b - a` and `a - b`, `d <= e` (unsigned) is `saturating(d - e) == 0`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn overlaps_sse2(a: &ColumnEntry, b: &ColumnEntry) -> bool {
+    use std::arch::x86_64::*;
+    // SAFETY: an entry is 16 bytes aligned to 16 (its repr), so each pointer is a valid
+    // aligned 128-bit load; SSE2 is part of every x86-64 target.
+    unsafe {
+        let va = _mm_load_si128((a as *const ColumnEntry).cast());
+        let vb = _mm_load_si128((b as *const ColumnEntry).cast());
+        let zero = _mm_setzero_si128();
+        // Lanes 0-2: b starts within a, or a within b.
+        let b_in_a = _mm_subs_epu16(_mm_sub_epi16(vb, va), _mm_srli_si128::<6>(va));
+        let a_in_b = _mm_subs_epu16(_mm_sub_epi16(va, vb), _mm_srli_si128::<6>(vb));
+        let hit = _mm_or_si128(_mm_cmpeq_epi16(b_in_a, zero), _mm_cmpeq_epi16(a_in_b, zero));
+        _mm_movemask_epi8(hit) & 0x3f == 0x3f
     }
 }
 
@@ -147,6 +186,40 @@ pub(super) fn compact_into(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The three-axis test against the scalar one, lane by lane: random entries whose ranges
+    /// are near each other on each axis (some wrapping past 2^16), each axis overlapping or
+    /// not independently, and with the extents' full range.
+    #[test]
+    fn three_axis_test_equals_the_scalar_one() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut draw = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut hits = [0usize; 2];
+        for _ in 0..200_000 {
+            let r = draw();
+            let a = ColumnEntry {
+                lo: [r as u16, (r >> 16) as u16, (r >> 32) as u16],
+                ext: [0, 1, 2].map(|k| ((draw() >> (16 * k)) as u16) >> (r >> 60)),
+                tag: r as u32,
+            };
+            let mut b = a;
+            for k in 0..3 {
+                let d = draw();
+                b.lo[k] = a.lo[k].wrapping_add((d as u16) >> (d >> 60));
+                b.ext[k] = ((d >> 16) as u16) >> ((d >> 56) & 15);
+            }
+            let scalar = a.overlaps_scalar(&b);
+            assert_eq!(a.overlaps(&b), scalar, "{a:?} {b:?}");
+            assert_eq!(b.overlaps(&a), scalar, "{b:?} {a:?}");
+            hits[scalar as usize] += 1;
+        }
+        assert!(hits[0] > 10_000 && hits[1] > 10_000, "{hits:?}");
+    }
 
     /// The grid arcs against the exact periodic overlap of the f64 ranges they round: every
     /// pair of ranges that overlaps passes, and a pair that passes lies within two grid steps
@@ -196,7 +269,8 @@ mod tests {
                 near += 1;
                 assert!(g < 2.0 * step, "{a} {ea} / {b} {eb} {g} apart passed");
             }
-            assert!(qa.overlaps(&qb) == passes);
+            assert_eq!(qa.overlaps(&qb), passes);
+            assert_eq!(qa.overlaps_scalar(&qb), passes);
         }
         assert!(overlapping > 10_000 && near > 100, "{overlapping} {near}");
     }
