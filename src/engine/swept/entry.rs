@@ -192,13 +192,7 @@ mod tests {
     /// not independently, and with the extents' full range.
     #[test]
     fn three_axis_test_equals_the_scalar_one() {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut draw = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
+        let mut draw = super::super::xorshift(0x9e37_79b9_7f4a_7c15);
         let mut hits = [0usize; 2];
         for _ in 0..200_000 {
             let r = draw();
@@ -229,13 +223,8 @@ mod tests {
         let length = 37.5;
         let grid = Grid::new(length);
         let step = length / GRID_STEPS;
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut draw = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = super::super::xorshift(0x2545_f491_4f6c_dd1d);
+        let mut draw = || (next() >> 11) as f64 / (1u64 << 53) as f64;
         // Some periodic image of one range meets the other (independent of the grid).
         let gap = |a: f64, ea: f64, b: f64, eb: f64| {
             (-3..=3)

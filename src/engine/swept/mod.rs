@@ -415,6 +415,18 @@ fn speeds(recs: &[Record]) -> (f64, f64) {
     (sum_v2, m0.max(m1))
 }
 
+/// A xorshift64 stream of test data from `seed` (unit tests of this engine only).
+#[cfg(test)]
+pub(super) fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+    let mut x = seed;
+    move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    }
+}
+
 #[cfg(test)]
 mod speeds_tests {
     use super::*;
@@ -423,13 +435,8 @@ mod speeds_tests {
     /// odd counts, with the largest component anywhere.
     #[test]
     fn speeds_equal_the_plain_loop_bit_for_bit() {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut draw = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut draw = || (next() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
         for n in [1, 2, 7, 100, 101] {
             let recs: Vec<Record> = (0..n)
                 .map(|k| {
