@@ -191,7 +191,9 @@ impl SweptEngine {
                 let r = &self.recs[s];
                 (r.count != 0).then(|| SweptBox::new(r.pos, r.vel, end - r.t, bbox.length))
             });
+            let before = [self.recs[i].vel, self.recs[j].vel];
             state.energy_dissipated += collide_records(&mut self.recs, i, j, t, &bbox, e);
+            self.track_speeds((i, j), before);
             for s in [i, j] {
                 if self.recs[s].count == 1 {
                     self.collided.push(s as u32);

@@ -169,6 +169,11 @@ pub struct SweptEngine {
     fallback: Option<Engine>,
     /// Substeps since the records were last sorted.
     unsorted_substeps: usize,
+    /// The records' sum of v^2 and a bound on their largest velocity component at the
+    /// substep's start: exact after a sort of the records (its pass reads every velocity),
+    /// kept by the collisions in between ([`SweptEngine::track_speeds`]), so that no
+    /// substep reads all records for them.
+    speeds: (f64, f64),
     /// The sweep's threads (`config.threads` > 1).
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
@@ -200,6 +205,7 @@ impl SweptEngine {
             sorted: Vec::new(),
             fallback: None,
             unsorted_substeps: 0,
+            speeds: (0.0, 0.0),
             pool,
         }
     }
@@ -285,18 +291,24 @@ impl SweptEngine {
         let t = state.time;
         self.recs
             .extend((0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])));
+        self.speeds = speeds(&self.recs);
     }
 
     /// Sort the records by the column (y, z) of their positions at `now` and, within a column,
     /// by x-bin ([`RECORD_XBINS`]; a stable counting sort), so that a column's boxes are
-    /// neighbours in memory, nearly in x order.
+    /// neighbours in memory, nearly in x order. Sets the exact speeds on the way (the sum in
+    /// slot order, as [`speeds`] takes it).
     fn sort_records(&mut self, state: &State, now: f64) {
         let (bbox, d) = (state.bbox, self.cols.dims);
         let cols = &self.cols;
         let xb = RECORD_XBINS;
         let inv_x = xb as f64 / bbox.length;
+        let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
         self.order.clear();
         self.order.extend((self.recs.iter()).map(|r| {
+            let v = r.vel;
+            sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            v_max = v_max.max(largest_component(v));
             let p = axpy(r.pos, r.vel, now - r.t);
             let k = truncate_to_index(bbox.wrap_coord(p[0]) * inv_x, xb - 1);
             (cols.column_at(&bbox, p) * xb + k) as u32
@@ -318,6 +330,20 @@ impl SweptEngine {
             *at += 1;
         }
         std::mem::swap(&mut self.recs, &mut self.sorted);
+        self.speeds = (sum_v2, v_max);
+    }
+
+    /// Keep the speeds through a collision of slots i and j whose velocities were `before`:
+    /// the sum of v^2 changed by the pair's change, and the bound raised to their new largest
+    /// component (the bound stays above the largest component until the next sort makes it
+    /// exact again; a bound above it only shortens a substep).
+    pub(super) fn track_speeds(&mut self, (i, j): (usize, usize), before: [Vec3; 2]) {
+        let v2 = |v: Vec3| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        let (vi, vj) = (self.recs[i].vel, self.recs[j].vel);
+        let (sum_v2, v_max) = &mut self.speeds;
+        *sum_v2 += (v2(vi) + v2(vj)) - (v2(before[0]) + v2(before[1]));
+        *sum_v2 = sum_v2.max(0.0);
+        *v_max = v_max.max(largest_component(vi).max(largest_component(vj)));
     }
 
     /// The longest box extent a substep allows (diameters): a quarter of the box plus sigma / 2
@@ -337,7 +363,16 @@ impl SweptEngine {
             self.recs[s as usize].count = 0;
         }
         self.collided.clear();
-        let (sum_v2, v_max) = speeds(&self.recs);
+        // The records' sort first: it makes the speeds exact.
+        if self.unsorted_substeps >= SORT_EVERY {
+            self.sort_records(state, now);
+            self.unsorted_substeps = 0;
+        }
+        self.unsorted_substeps += 1;
+        let t_sort = Instant::now();
+        let (sum_v2, v_max) = self.speeds;
+        #[cfg(test)]
+        speeds_tests::check_kept_speeds(&self.recs, self.speeds);
         let v_rms = (sum_v2 / n as f64).sqrt();
         let remaining = t_final - now;
         let mut h = if v_rms > 0.0 {
@@ -354,11 +389,6 @@ impl SweptEngine {
         }
         let end = if h >= remaining { t_final } else { now + h };
         let t1 = Instant::now();
-        if self.unsorted_substeps >= SORT_EVERY {
-            self.sort_records(state, now);
-            self.unsorted_substeps = 0;
-        }
-        self.unsorted_substeps += 1;
         let recs = &self.recs;
         let sweep_box = |s: usize| {
             let r = &recs[s];
@@ -373,8 +403,8 @@ impl SweptEngine {
         let result = self.run_events(state, now, end, ext_max);
         let t4 = Instant::now();
         let p = &mut self.phases;
-        p.plan += (t1 - t0).as_secs_f64();
-        p.rebuild += (t2 - t1).as_secs_f64();
+        p.plan += (t1 - t_sort).as_secs_f64();
+        p.rebuild += (t2 - t1 + (t_sort - t0)).as_secs_f64();
         p.sweep += (t3 - t2).as_secs_f64();
         p.events += (t4 - t3).as_secs_f64();
         self.stats.substeps += 1;
@@ -388,15 +418,22 @@ impl SweptEngine {
     }
 }
 
+/// The largest of a velocity's components in magnitude.
+#[inline(always)]
+fn largest_component(v: Vec3) -> f64 {
+    v[0].abs().max(v[1].abs()).max(v[2].abs())
+}
+
 /// The sum of the records' v^2 (in slot order, one running sum: the substep's length depends
-/// on its last bit) and their largest velocity component. The maximum runs in two chains,
+/// on its last bit) and their largest velocity component, at a call's start (later the
+/// records' sort takes the same sum, and the collisions keep it). The maximum runs in two chains,
 /// each taking a record's largest component at once: one chain of three NaN-aware maxima per
 /// record (`v_max.max(a).max(b).max(c)`) was what this pass waited on. A maximum is exact in
 /// any order, so the result is the same bit for bit; side by side (`granular bench engine
 /// --versus`, a run-time switch between the two loops, `--work 6e6`, the Intel machine) the
 /// elastic benchmark took 1.7% / 1.8-3.3% / 2.1% less at N = 1e4 / 1e5 / 5e5.
 fn speeds(recs: &[Record]) -> (f64, f64) {
-    let largest = |v: Vec3| v[0].abs().max(v[1].abs()).max(v[2].abs());
+    let largest = largest_component;
     let (mut sum_v2, mut m0, mut m1) = (0.0, 0.0f64, 0.0f64);
     let pairs = recs.chunks_exact(2);
     let rest = pairs.remainder();
@@ -430,6 +467,52 @@ pub(super) fn xorshift(seed: u64) -> impl FnMut() -> u64 {
 #[cfg(test)]
 mod speeds_tests {
     use super::*;
+    use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    /// Substeps whose kept speeds were checked (all tests of this build).
+    static CHECKED: AtomicU64 = AtomicU64::new(0);
+
+    /// At every substep of a test build: the kept bound is at least the records' largest
+    /// velocity component, and the kept sum of v^2 the exact one to round-off.
+    pub(super) fn check_kept_speeds(recs: &[Record], (sum_v2, v_max): (f64, f64)) {
+        let (exact_sum, exact_max) = speeds(recs);
+        assert!(v_max >= exact_max, "bound {v_max} below {exact_max}");
+        let tolerance = 1e-12 * exact_sum + f64::MIN_POSITIVE;
+        assert!(
+            (sum_v2 - exact_sum).abs() <= tolerance,
+            "kept sum {sum_v2}, exact {exact_sum}"
+        );
+        CHECKED.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The kept speeds through substeps with and without a sort of the records, elastic and
+    /// inelastic, with velocities changed between calls (every substep checks them).
+    #[test]
+    fn kept_speeds_bound_the_records_speeds() {
+        for e in [1.0, 0.7] {
+            let mut state = initial_state(&InitConfig {
+                n: 3000,
+                density: 0.02,
+                velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+                placement: Placement::Random,
+                seed: 11,
+            })
+            .unwrap();
+            let mut engine = SweptEngine::new(EngineConfig {
+                restitution: e,
+                ..Default::default()
+            });
+            let before = CHECKED.load(Ordering::Relaxed);
+            for call in 0..8 {
+                engine.advance(&mut state, 5.0).unwrap();
+                // A particle made the fastest between calls.
+                state.vel[call * 7] = [4.0, -3.0, 2.0];
+            }
+            assert!(engine.stats.collisions > 4000, "{:?}", engine.stats);
+            assert!(CHECKED.load(Ordering::Relaxed) - before >= 30);
+        }
+    }
 
     /// The two-chain pass gives the one-chain loop's sum and maximum bit for bit, for even and
     /// odd counts, with the largest component anywhere.
