@@ -65,7 +65,7 @@ const BUCKET_SHIFT: u32 = BIN_SHIFT - BUCKETS_PER_BIN.trailing_zeros();
 
 /// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
 /// far below anything physical.
-const PAD: f64 = 1e-9;
+pub(super) const PAD: f64 = 1e-9;
 
 /// A particle's swept box over `[t, end]`: `lo[a] .. lo[a] + ext[a]` along each axis a, with
 /// `ext[a] = sigma + |v_a| (end - t)` (plus a round-off pad). `lo[0]` is wrapped into `[0, L)`;
@@ -145,7 +145,7 @@ impl BoxColumns {
         self.inv_width = 1.0 / self.width;
         self.xbins = ((length / EXTRA_BIN_LENGTH).round() as usize).max(MIN_XBINS);
         self.inv_xbin = self.xbins as f64 / length;
-        self.grid = Grid::new(length);
+        self.grid = Grid::new(length, dims);
     }
 
     /// Calls `f(cell, tag bits)` for every cell of the registered boxes that box `b`
@@ -215,20 +215,26 @@ impl BoxColumns {
         }
     }
 
-    /// Calls `f(column, tag bits)` for every column a box's y and z ranges overlap.
+    /// Calls `f(column, tag bits)` for every column a box's y and z ranges overlap (on the
+    /// grid: [`Grid`]).
     #[inline(always)]
     fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32)) {
-        for_each_column(self.dims, self.inv_width, b, f)
+        for_each_column_of(self.dims, self.grid.span(&self.grid.entry(0, b)), f)
     }
 
-    /// Enter every slot's box (`box_of(s)` for the slots `0..n`): one counting sort of the
+    /// The entries' grid.
+    pub(super) fn grid(&self) -> Grid {
+        self.grid
+    }
+
+    /// Enter every slot's box (its entry `entry_of(s)` for the slots `0..n`): one counting sort of the
     /// entries by (column, x-bucket), stable in slot order, whose counts also give the query
     /// tables; then an insertion sort of each column by lower x, which finds the entries
     /// nearly in place. Empties the extra lists.
     pub fn fill(
         &mut self,
         n: usize,
-        box_of: impl Fn(usize) -> SweptBox + Sync,
+        entry_of: impl Fn(usize) -> ColumnEntry + Sync,
         pool: Option<&rayon::ThreadPool>,
     ) {
         let dims = self.dims;
@@ -246,7 +252,6 @@ impl BoxColumns {
         let nb = QUERY_BINS * BUCKETS_PER_BIN;
         let geo = FillGeometry {
             grid: self.grid,
-            inv_width: self.inv_width,
             dims,
             buckets: nb,
             shift: BUCKET_SHIFT,
@@ -255,10 +260,10 @@ impl BoxColumns {
         let (entries, placed) = (&mut self.entries, &mut self.placed);
         // The passes over the boxes on the threads when there are enough of them.
         let sum = match pool_for(pool, n) {
-            None => scatter_sequential((n, box_of), geo, placed, &mut counts, entries),
+            None => scatter_sequential((n, entry_of), geo, placed, &mut counts, entries),
             Some(pool) => {
                 let counts = (&mut counts, &mut self.chunk_counts);
-                scatter_parallel((n, box_of), geo, placed, counts, entries, pool)
+                scatter_parallel((n, entry_of), geo, placed, counts, entries, pool)
             }
         };
         let start = &mut self.start;
@@ -284,7 +289,8 @@ impl BoxColumns {
     /// [`Self::fill`] from a slice of boxes (tests).
     #[cfg(test)]
     pub fn fill_boxes(&mut self, boxes: &[SweptBox], pool: Option<&rayon::ThreadPool>) {
-        self.fill(boxes.len(), |s| boxes[s], pool)
+        let grid = self.grid;
+        self.fill(boxes.len(), |s| grid.entry(s, &boxes[s]), pool)
     }
 
     /// Entries in the sorted lists (the fill's work).
@@ -398,7 +404,7 @@ impl BoxColumns {
             truncate_to_index(q.lo[0] * self.inv_xbin, usize::MAX),
             truncate_to_index((q.lo[0] + q.ext[0]) * self.inv_xbin, usize::MAX),
         );
-        self.for_each_column(q, |c, qtag| {
+        for_each_column_of(self.dims, self.grid.span(&qe), |c, qtag| {
             let keep = |e: &ColumnEntry| first_common(e.tag, qtag) & qe.overlaps(e);
             let col = &self.entries[self.start[c] as usize..self.start[c + 1] as usize];
             let table = &self.bins[c * row..(c + 1) * row];
@@ -435,27 +441,7 @@ fn bin_runs(k0: i64, k1: i64) -> [(usize, usize); 2] {
     }
 }
 
-/// The columns (unwrapped y and z indices, first and last) that a box's y and z ranges
-/// overlap, with columns of side `1 / inv_width`.
-#[inline(always)]
-pub(super) fn column_span(inv_width: f64, b: &SweptBox) -> [i32; 4] {
-    let k = |x: f64| (x * inv_width).floor() as i32;
-    [
-        k(b.lo[1]),
-        k(b.lo[1] + b.ext[1]),
-        k(b.lo[2]),
-        k(b.lo[2] + b.ext[2]),
-    ]
-}
-
-/// Calls `f(column, tag bits)` for every column of `dims^2` (whose side's inverse is
-/// `inv_width`) that a box's y and z ranges overlap.
-#[inline(always)]
-fn for_each_column(dims: usize, inv_width: f64, b: &SweptBox, f: impl FnMut(usize, u32)) {
-    for_each_column_of(dims, column_span(inv_width, b), f)
-}
-
-/// [`for_each_column`] from a box's [`column_span`].
+/// Calls `f(column, tag bits)` for every column of a span ([`Grid::span`]) of `dims^2`.
 #[inline(always)]
 pub(super) fn for_each_column_of(
     dims: usize,

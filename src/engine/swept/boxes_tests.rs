@@ -167,11 +167,13 @@ fn fill_layout_matches_its_definition() {
             for c in 0..nc {
                 let expected = meets(ranges[0].0, ranges[0].1, c % dims)
                     && meets(ranges[1].0, ranges[1].1, c / dims);
-                // A box whose edge lies within round-off of a column's side may enter it or not.
+                // A box whose edge lies within two grid steps of a column's side may enter it
+                // or not (its columns are its grid ranges').
+                let near = 2.0 * length / GRID_STEPS;
                 let edge = |k: usize, (lo, ext): (f64, f64)| {
                     (-2..=2).any(|m| {
                         let side = k as f64 * width + m as f64 * length;
-                        (side - (lo + ext)).abs() < 1e-9 || (side + width - lo).abs() < 1e-9
+                        (side - (lo + ext)).abs() < near || (side + width - lo).abs() < near
                     })
                 };
                 if !(edge(c % dims, ranges[0]) || edge(c / dims, ranges[1])) {
@@ -229,4 +231,41 @@ fn fill_layout_matches_its_definition() {
         layouts.last_mut().unwrap().0.extend(tags);
     }
     assert_eq!(layouts[0], layouts[1], "the pool changed the layout");
+}
+
+/// The fill's entries (from a particle's motion, unwrapped positions up to a few box lengths
+/// away) hold the box [`SweptBox::new`] sweeps from the same motion: each range starts within
+/// a step above the entry's start (periodic) and ends within two steps below its end; where
+/// the two roundings agree, their columns ([`Grid::span`]) are those of the box's own entry.
+#[test]
+fn motion_entries_hold_their_boxes() {
+    let (length, dims) = (29.0, 5);
+    let grid = Grid::new(length, dims);
+    let step = length / GRID_STEPS;
+    let mut rnd = uniform(24681357);
+    let mut same = 0;
+    for s in 0..20_000 {
+        let p = [0, 1, 2].map(|_| (rnd() - 0.5) * 8.0 * length);
+        let v = [0, 1, 2].map(|_| 6.0 * rnd() - 3.0);
+        let h = 0.1 + rnd();
+        let e = grid.entry_of_motion(s, p, v, h);
+        let b = SweptBox::new(p, v, h, length);
+        for a in 0..3 {
+            let q0 = e.lo[a] as f64 * step;
+            let d = (b.lo[a] - q0).rem_euclid(length);
+            let over = e.ext[a] as f64 * step - (d + b.ext[a]);
+            assert!(d < step, "slot {s} axis {a}: {b:?} starts {d} above {e:?}");
+            assert!(
+                (0.0..2.0 * step).contains(&over),
+                "slot {s} axis {a}: {over}"
+            );
+        }
+        let own = grid.entry(s, &b);
+        if (e.lo, e.ext) == (own.lo, own.ext) {
+            same += 1;
+            assert_eq!(grid.span(&e), grid.span(&own), "slot {s}: {e:?} {own:?}");
+        }
+        assert_eq!(e.tag, s as u32);
+    }
+    assert!(same > 15_000, "{same} entries as the box's own");
 }

@@ -1,8 +1,7 @@
 //! The fill's counting sort (sequential, or on a pool's threads for large fills) and its
 //! per-column insertion sort.
 
-use super::SweptBox;
-use super::boxes::{column_span, for_each_column_of};
+use super::boxes::for_each_column_of;
 use super::entry::{ColumnEntry, Grid};
 use crate::engine::columns::insertion_sort_by;
 use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
@@ -55,32 +54,31 @@ pub(super) fn sort_columns(
 }
 
 /// A box as the fill places it: its entry without column flags, and its column span
-/// ([`column_span`]); 32 bytes, written once and read once per fill.
+/// ([`Grid::span`]); 32 bytes, written once and read once per fill.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Placed {
     pub entry: ColumnEntry,
     pub span: [i32; 4],
 }
 
-/// How the fill cuts the box: the entries' grid, the inverse column side, columns a side and
+/// How the fill cuts the box: the entries' grid (and its columns), columns a side and
 /// x-buckets per column (a power of two: a bucket is the top bits of an x grid step, shifted
 /// right by `shift`).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct FillGeometry {
     pub grid: Grid,
-    pub inv_width: f64,
     pub dims: usize,
     pub buckets: usize,
     pub shift: u32,
 }
 
 impl FillGeometry {
-    /// Slot s's box placed.
+    /// An entry placed.
     #[inline(always)]
-    fn place(&self, s: usize, b: &SweptBox) -> Placed {
+    fn place(&self, entry: ColumnEntry) -> Placed {
         Placed {
-            entry: self.grid.entry(s, b),
-            span: column_span(self.inv_width, b),
+            entry,
+            span: self.grid.span(&entry),
         }
     }
 
@@ -92,14 +90,14 @@ impl FillGeometry {
 }
 
 /// The fill's counting sort of the boxes' entries by (column, x-bucket), stable in slot order,
-/// in two passes: each slot's box (`box_of(s)`) placed and its keys counted in one pass over
+/// in two passes: each slot's entry (`entry_of(s)`) placed and its keys counted in one pass over
 /// the slots, then after the prefix sum each entry put from the last slot back at the end of
 /// its (column, bucket), which leaves in `counts` each bucket's first entry. Returns the
 /// number of entries. (One pass reads the records and writes 32 bytes a slot, the other reads
 /// those: at N = 1e5 they stream a third of what boxes, spans and counts in separate passes
 /// did.)
 pub(super) fn scatter_sequential(
-    (n, box_of): (usize, impl Fn(usize) -> SweptBox),
+    (n, entry_of): (usize, impl Fn(usize) -> ColumnEntry),
     geo: FillGeometry,
     placed: &mut Vec<Placed>,
     counts: &mut Vec<u32>,
@@ -109,7 +107,7 @@ pub(super) fn scatter_sequential(
     counts.resize(geo.dims * geo.dims * geo.buckets, 0);
     placed.clear();
     placed.extend((0..n).map(|s| {
-        let p = geo.place(s, &box_of(s));
+        let p = geo.place(entry_of(s));
         for_each_column_of(geo.dims, p.span, |c, _| counts[geo.key(c, &p)] += 1);
         p
     }));
@@ -136,7 +134,7 @@ pub(super) fn scatter_sequential(
 /// each bucket's first entry (as the sequential scatter does) and returns the number of
 /// entries. The arguments are those of [`scatter_sequential`], and the per-thread counts.
 pub(super) fn scatter_parallel(
-    (n, box_of): (usize, impl Fn(usize) -> SweptBox + Sync),
+    (n, entry_of): (usize, impl Fn(usize) -> ColumnEntry + Sync),
     geo: FillGeometry,
     placed: &mut Vec<Placed>,
     (counts, chunk_counts): (&mut Vec<u32>, &mut Vec<Vec<u32>>),
@@ -146,7 +144,7 @@ pub(super) fn scatter_parallel(
     use rayon::prelude::*;
     let keys = geo.dims * geo.dims * geo.buckets;
     placed.clear();
-    pool.install(|| placed.par_extend((0..n).into_par_iter().map(|s| geo.place(s, &box_of(s)))));
+    pool.install(|| placed.par_extend((0..n).into_par_iter().map(|s| geo.place(entry_of(s)))));
     let placed = &placed[..];
     let chunk = n.div_ceil(pool.current_num_threads()).max(1);
     let chunks = n.div_ceil(chunk);

@@ -10,7 +10,8 @@
 //! overlap always pass; boxes a grid step apart may pass too (at N = 1e5, L = 171 diameters,
 //! a step is 0.0026 diameters), and their exact pair time then says they do not meet.
 
-use super::boxes::SweptBox;
+use super::boxes::{PAD, SweptBox};
+use crate::geometry::Vec3;
 
 /// Tag bit: this column is the first of the box's y range.
 pub(super) const FIRST_Y: u32 = 1 << 31;
@@ -44,18 +45,50 @@ pub struct ColumnEntry {
     pub tag: u32,
 }
 
-/// The grid of a box length: steps per unit length.
+/// The grid of a box length (steps per unit length), and the columns cut on it: column k
+/// along y or z holds the grid steps g with `floor(g dims / 2^16) = k`, so that a range's
+/// columns follow from its grid steps alone, and two ranges that share a step share its
+/// column.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Grid {
     scale: f64,
+    dims: u64,
 }
 
 impl Grid {
-    /// The grid of a box of side `length`.
-    pub(super) fn new(length: f64) -> Self {
+    /// The grid of a box of side `length` with `dims` columns a side.
+    pub(super) fn new(length: f64, dims: usize) -> Self {
         Self {
             scale: GRID_STEPS / length,
+            dims: dims as u64,
         }
+    }
+
+    /// Slot `s`'s entry for the box its sphere sweeps from `p` (any image: the grid wraps)
+    /// with velocity `v` over a time `h`: the ranges of [`SweptBox::new`], rounded outward
+    /// onto the grid, without the wrap into the box (the fill's form of
+    /// [`Self::entry`]).
+    #[inline(always)]
+    pub(super) fn entry_of_motion(&self, s: usize, p: Vec3, v: Vec3, h: f64) -> ColumnEntry {
+        self.entry_of_ranges(s, |a| {
+            let d = v[a] * h;
+            let low = p[a] + d.min(0.0) - 0.5 - PAD;
+            (low, d.abs() + 1.0 + 2.0 * PAD)
+        })
+    }
+
+    /// The columns (y first and last, z first and last; each in `0..2 dims`, to be wrapped)
+    /// of an entry's y and z ranges.
+    #[inline(always)]
+    pub(super) fn span(&self, e: &ColumnEntry) -> [i32; 4] {
+        let column = |g: u32| ((g as u64 * self.dims) >> 16) as i32;
+        let (y, z) = (e.lo[1] as u32, e.lo[2] as u32);
+        [
+            column(y),
+            column(y + e.ext[1] as u32),
+            column(z),
+            column(z + e.ext[2] as u32),
+        ]
     }
 
     /// Slot `s`'s entry for box `b`, without column flags. Each range's start is rounded
@@ -63,11 +96,18 @@ impl Grid {
     /// products), so the grid range contains the exact one.
     #[inline(always)]
     pub(super) fn entry(&self, s: usize, b: &SweptBox) -> ColumnEntry {
+        self.entry_of_ranges(s, |a| (b.lo[a], b.ext[a]))
+    }
+
+    /// Slot `s`'s entry for the ranges `range(a) = (low, extent)` along the axes a.
+    #[inline(always)]
+    fn entry_of_ranges(&self, s: usize, range: impl Fn(usize) -> (f64, f64)) -> ColumnEntry {
         let mut lo = [0u16; 3];
         let mut ext = [0u16; 3];
         for a in 0..3 {
-            let first = (b.lo[a] * self.scale).floor();
-            let last = ((b.lo[a] + b.ext[a]) * self.scale).ceil();
+            let (low, extent) = range(a);
+            let first = (low * self.scale).floor();
+            let last = ((low + extent) * self.scale).ceil();
             // Truncating the i64 to u16 takes it modulo the grid: a periodic coordinate.
             lo[a] = first as i64 as u16;
             ext[a] = (last - first) as u16;
@@ -221,7 +261,7 @@ mod tests {
     #[test]
     fn grid_arcs_contain_the_exact_ranges() {
         let length = 37.5;
-        let grid = Grid::new(length);
+        let grid = Grid::new(length, 6);
         let step = length / GRID_STEPS;
         let mut next = super::super::xorshift(0x2545_f491_4f6c_dd1d);
         let mut draw = || (next() >> 11) as f64 / (1u64 << 53) as f64;

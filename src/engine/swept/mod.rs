@@ -389,12 +389,12 @@ impl SweptEngine {
         }
         let end = if h >= remaining { t_final } else { now + h };
         let t1 = Instant::now();
-        let recs = &self.recs;
-        let sweep_box = |s: usize| {
+        let (recs, grid) = (&self.recs, self.cols.grid());
+        let entry_of = |s: usize| {
             let r = &recs[s];
-            SweptBox::new(axpy(r.pos, r.vel, now - r.t), r.vel, end - now, length)
+            grid.entry_of_motion(s, axpy(r.pos, r.vel, now - r.t), r.vel, end - now)
         };
-        self.cols.fill(n, sweep_box, self.pool.as_deref());
+        self.cols.fill(n, entry_of, self.pool.as_deref());
         self.stats.entries += self.cols.len() as u64;
 
         let t2 = Instant::now();
