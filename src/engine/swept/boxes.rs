@@ -199,18 +199,23 @@ impl BoxColumns {
     }
 
     /// Hint the sorted entries a query from `p` reads first (the next event's; its table row
-    /// was hinted earlier): those of p's bin and its neighbours in p's column.
+    /// was hinted earlier): in p's column, from the bin of the window's start (p less the
+    /// column's longest x extent, where the query's reads begin) to the bin after p's (from
+    /// the bin before p's: -1.7% with `--versus`, `--work 6e6`, N = 1e5).
     #[inline(always)]
     pub fn prefetch_entries(&self, bbox: &PeriodicBox, p: Vec3) {
-        let (c, _, bin) = self.query_bin(bbox, p);
+        let (c, x, bin) = self.query_bin(bbox, p);
         let row = QUERY_BINS + 1;
         let table = &self.bins[c * row..(c + 1) * row];
+        let back = self.col_ext_max[c] as f64 * self.length / GRID_STEPS + 1.0;
+        let first = truncate_to_index((x - back).max(0.0) * QUERY_BINS as f64 / self.length, bin);
         let (lo, hi) = (
-            table[bin.saturating_sub(1)] as usize,
+            table[first] as usize,
             table[(bin + 2).min(QUERY_BINS)] as usize,
         );
         let base = self.start[c] as usize;
-        for k in (base + lo..base + hi).step_by(2) {
+        // Four entries a line.
+        for k in (base + lo..base + hi).step_by(4) {
             prefetch_line(&self.entries[k]);
         }
     }
