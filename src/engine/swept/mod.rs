@@ -90,9 +90,12 @@ pub const DEFAULT_REACH: f64 = 2.0;
 /// EPYC machine, 512 KiB of L2 a core). On an Intel Xeon one (2 MiB of L2 a core), side by side
 /// in one run (`granular bench engine --n 10000,100000,500000 --work 3e6 --versus
 /// cell-width=6`, from a build with 7), 6 costs 3.7% / 6.0% / 2.9% more than 7 at N = 1e4 / 1e5
-/// / 5e5; 8 costs -2.4% / +1.0% (N = 1e5 / 5e5) and 9 -2.1% / -0.2%: 7 is the side that is no
-/// slower on either machine.
-pub const DEFAULT_COLUMN_WIDTH: f64 = 7.0;
+/// / 5e5; 8 costs -2.4% / +1.0% (N = 1e5 / 5e5) and 9 -2.1% / -0.2%: 7 was the side that was
+/// no slower on either machine. With the 16-byte grid entries (cheaper to write, sort and
+/// scan, so longer lists cost less), from a build with 7 (`--versus cell-width=W`, `--work
+/// 6e6`, N = 1e5 / 5e5): 6 costs +3.3% / +0.6%, 8 -1.3% / -1.1%, 9 +1.0% / -3.6% (at
+/// `--work 1.2e7`, N = 1e5: -1.1%), 10 -1.3% / -3.5%: 9.
+pub const DEFAULT_COLUMN_WIDTH: f64 = 9.0;
 
 /// The records are sorted by column and x-bin every this many substeps (a particle moves ~`reach`
 /// per substep, so the order stays good for a few; sorting costs about a third of a fill).
