@@ -48,8 +48,11 @@
 //! `phase_us_per_collision` splits a collision into the fill (~1.07 us: boxes, entries,
 //! sorts), the sweep (~0.84) and the events (~1.31: two re-predictions, two registrations).
 //! Two threads (`--threads 2`): 2.85 and 3.05 (the events stay on one). On the Intel
-//! machine of the latest round, columns of 7: 2.9-4.1 and 4.2-5.1 us, drifting with the
-//! machine's neighbours (README, performance).
+//! machine of the latest rounds, with the 16-byte grid entries ([`entry`]) and columns of 9:
+//! 1.85-2.45 and 2.66-3.59 us at N = 1e5 and 5e5 (lone runs, drifting with the machine's
+//! neighbours; f4a017b, before those, gave 2.19-3.13 and 3.52-6.16 alternating with them),
+//! split at N = 1e5 into the fill 0.68, the sweep 0.49 and the events 0.67 (README,
+//! performance).
 
 mod boxes;
 mod bucket;
