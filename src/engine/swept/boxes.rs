@@ -63,8 +63,8 @@ const BIN_SHIFT: u32 = 16 - QUERY_BINS.trailing_zeros();
 /// A grid step's fill bucket is its top bits: `QUERY_BINS * BUCKETS_PER_BIN` buckets.
 const BUCKET_SHIFT: u32 = BIN_SHIFT - BUCKETS_PER_BIN.trailing_zeros();
 
-/// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3,
-/// far below anything physical.
+/// Round-off pad of a box (diameters): far above the error of its arithmetic at L ~ 1e3 (and
+/// so of the products that put its ranges on the entries' grid), far below anything physical.
 pub(super) const PAD: f64 = 1e-9;
 
 /// A particle's swept box over `[t, end]`: `lo[a] .. lo[a] + ext[a]` along each axis a, with
@@ -165,7 +165,9 @@ impl BoxColumns {
         });
     }
 
-    /// The column holding point `p` (any image) in `bbox` (the box of the layout).
+    /// The column holding point `p` (any image) in `bbox` (the box of the layout), from the
+    /// f64 coordinates: it may differ from the grid's column ([`Grid::span`]) within a grid
+    /// step of a side, which only the records' order and the hints use.
     #[inline(always)]
     pub fn column_at(&self, bbox: &PeriodicBox, p: Vec3) -> usize {
         let d = self.dims;
@@ -232,10 +234,10 @@ impl BoxColumns {
         self.grid
     }
 
-    /// Enter every slot's box (its entry `entry_of(s)` for the slots `0..n`): one counting sort of the
-    /// entries by (column, x-bucket), stable in slot order, whose counts also give the query
-    /// tables; then an insertion sort of each column by lower x, which finds the entries
-    /// nearly in place. Empties the extra lists.
+    /// Enter every slot's box (its entry `entry_of(s)` for the slots `0..n`): one counting
+    /// sort of the entries by (column, x-bucket), stable in slot order, whose counts also give
+    /// the query tables; then an insertion sort of each column by lower x, which finds the
+    /// entries nearly in place. Empties the extra lists.
     pub fn fill(
         &mut self,
         n: usize,

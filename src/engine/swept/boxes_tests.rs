@@ -109,8 +109,8 @@ fn pairs_and_queries_match_brute_force() {
 /// ranges overlap (found here by brute force over the columns) and none elsewhere, every
 /// column is sorted by lower x (grid step), every query-table bin holds exactly the entries
 /// whose lower x step lies in it, each entry's ranges hold its box's, and each column's
-/// largest extent is its entries' largest. Runs once without and once with a two-thread pool (the same layout, entry for
-/// entry, with equal keys among them).
+/// largest extent is its entries' largest. Runs once without and once with a two-thread pool
+/// (the same layout, entry for entry, with equal keys among them).
 #[test]
 fn fill_layout_matches_its_definition() {
     let (length, dims) = (36.0, 6);

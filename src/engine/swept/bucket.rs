@@ -90,12 +90,12 @@ impl FillGeometry {
 }
 
 /// The fill's counting sort of the boxes' entries by (column, x-bucket), stable in slot order,
-/// in two passes: each slot's entry (`entry_of(s)`) placed and its keys counted in one pass over
-/// the slots, then after the prefix sum each entry put from the last slot back at the end of
-/// its (column, bucket), which leaves in `counts` each bucket's first entry. Returns the
+/// in two passes: each slot's entry (`entry_of(s)`) placed and its keys counted in one pass
+/// over the slots, then after the prefix sum each entry put from the last slot back at the end
+/// of its (column, bucket), which leaves in `counts` each bucket's first entry. Returns the
 /// number of entries. (One pass reads the records and writes 32 bytes a slot, the other reads
-/// those: at N = 1e5 they stream a third of what boxes, spans and counts in separate passes
-/// did.)
+/// those: at N = 1e5 about half the bytes that boxes, spans, counts and scatter in four passes
+/// streamed.)
 pub(super) fn scatter_sequential(
     (n, entry_of): (usize, impl Fn(usize) -> ColumnEntry),
     geo: FillGeometry,

@@ -145,8 +145,8 @@ impl ColumnEntry {
             & arcs_overlap(self.lo[2], self.ext[2], o.lo[2], o.ext[2])
     }
 
-    /// Whether all three ranges of two entries overlap, without a branch: [`Self::overlaps_scalar`],
-    /// on x86-64 as one SSE2 test of the three axes at once (the entry is eight u16 lanes:
+    /// Whether all three ranges of two entries overlap, without a branch: the scalar test
+    /// (`overlaps_scalar`), on x86-64 as one SSE2 test of the three axes at once (the entry is eight u16 lanes:
     /// lows in lanes 0-2, extents in 3-5), about a third of the scalar test's instructions.
     /// The queries use it (their events phase -13%, alternating builds at N = 1e5); the
     /// sweep's pairs, whose x ranges overlap by their order, keep the scalar y and z test
