@@ -203,7 +203,9 @@ pub struct EngineBenchOptions {
     pub reach: Option<f64>,
 }
 
-fn start(n: usize, temperature: f64, seed: u64) -> State {
+/// A gas of N particles at the benchmarks' density, Gaussian velocities at `temperature`,
+/// random placement (also the swept engine's unit tests' start).
+pub(crate) fn start(n: usize, temperature: f64, seed: u64) -> State {
     initial_state(&InitConfig {
         n,
         density: DENSITY,

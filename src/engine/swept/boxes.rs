@@ -148,15 +148,15 @@ impl BoxColumns {
         self.grid = Grid::new(length, dims);
     }
 
-    /// Calls `f(cell, tag bits)` for every cell of the registered boxes that box `b`
-    /// overlaps.
+    /// Calls `f(cell, tag bits)` for every cell of the registered boxes that box `b` (whose
+    /// entry is `e`: its columns come from the grid ranges) overlaps.
     #[inline(always)]
-    fn for_each_cell(&self, b: &SweptBox, mut f: impl FnMut(usize, u32)) {
+    fn for_each_cell(&self, b: &SweptBox, e: &ColumnEntry, mut f: impl FnMut(usize, u32)) {
         let xb = self.xbins;
         // lo_x is in [0, L) and the x range shorter than L / 2: one wrap at most.
         let k0 = truncate_to_index(b.lo[0] * self.inv_xbin, usize::MAX);
         let k1 = truncate_to_index((b.lo[0] + b.ext[0]) * self.inv_xbin, usize::MAX);
-        self.for_each_column(b, |c, flags| {
+        for_each_column_of(self.dims, self.grid.span(e), |c, flags| {
             for k in k0..=k1 {
                 let fx = if k == k0 { FIRST_X } else { 0 };
                 let k = if k >= xb { k - xb } else { k };
@@ -220,13 +220,6 @@ impl BoxColumns {
         for k in (base + lo..base + hi).step_by(4) {
             prefetch_line(&self.entries[k]);
         }
-    }
-
-    /// Calls `f(column, tag bits)` for every column a box's y and z ranges overlap (on the
-    /// grid: [`Grid`]).
-    #[inline(always)]
-    fn for_each_column(&self, b: &SweptBox, f: impl FnMut(usize, u32)) {
-        for_each_column_of(self.dims, self.grid.span(&self.grid.entry(0, b)), f)
     }
 
     /// The entries' grid.
@@ -382,13 +375,14 @@ impl BoxColumns {
         let mut cols = std::mem::take(&mut self.scratch);
         if let Some(old) = previous {
             cols.clear();
-            self.for_each_cell(old, |c, flags| cols.push((c, flags)));
+            let old_entry = self.grid.entry(s, old);
+            self.for_each_cell(old, &old_entry, |c, flags| cols.push((c, flags)));
             for &(c, _) in &cols {
                 self.extra[c].retain(|e| (e.tag & SLOT_MASK) as usize != s);
             }
         }
         cols.clear();
-        self.for_each_cell(b, |c, flags| cols.push((c, flags)));
+        self.for_each_cell(b, &entry, |c, flags| cols.push((c, flags)));
         for &(c, flags) in &cols {
             let list = &mut self.extra[c];
             if list.is_empty() {

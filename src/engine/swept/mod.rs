@@ -297,7 +297,6 @@ impl SweptEngine {
         let t = state.time;
         self.recs
             .extend((0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])));
-        self.speeds = speeds(&self.recs);
     }
 
     /// Sort the records by the column (y, z) of their positions at `now` and, within a column,
@@ -431,13 +430,16 @@ fn largest_component(v: Vec3) -> f64 {
 }
 
 /// The sum of the records' v^2 (in slot order, one running sum: the substep's length depends
-/// on its last bit) and their largest velocity component, at a call's start (later the
-/// records' sort takes the same sum, and the collisions keep it). The maximum runs in two chains,
+/// on its last bit) and their largest velocity component: the tests' reference for the kept
+/// speeds (the engine takes the same sum in the records' sort, which every call's first
+/// substep runs, and keeps it through the collisions). The maximum runs in two chains,
 /// each taking a record's largest component at once: one chain of three NaN-aware maxima per
 /// record (`v_max.max(a).max(b).max(c)`) was what this pass waited on. A maximum is exact in
 /// any order, so the result is the same bit for bit; side by side (`granular bench engine
 /// --versus`, a run-time switch between the two loops, `--work 6e6`, the Intel machine) the
-/// elastic benchmark took 1.7% / 1.8-3.3% / 2.1% less at N = 1e4 / 1e5 / 5e5.
+/// elastic benchmark took 1.7% / 1.8-3.3% / 2.1% less at N = 1e4 / 1e5 / 5e5 when it ran
+/// every substep (f4a017b).
+#[cfg(test)]
 fn speeds(recs: &[Record]) -> (f64, f64) {
     let largest = largest_component;
     let (mut sum_v2, mut m0, mut m1) = (0.0, 0.0f64, 0.0f64);
@@ -473,7 +475,6 @@ pub(super) fn xorshift(seed: u64) -> impl FnMut() -> u64 {
 #[cfg(test)]
 mod speeds_tests {
     use super::*;
-    use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
     use std::sync::atomic::{AtomicU64, Ordering};
 
     /// Substeps whose kept speeds were checked (all tests of this build).
@@ -497,14 +498,7 @@ mod speeds_tests {
     #[test]
     fn kept_speeds_bound_the_records_speeds() {
         for e in [1.0, 0.7] {
-            let mut state = initial_state(&InitConfig {
-                n: 3000,
-                density: 0.02,
-                velocities: VelocityLaw::Gaussian { temperature: 1.0 },
-                placement: Placement::Random,
-                seed: 11,
-            })
-            .unwrap();
+            let mut state = crate::bench::start(3000, 1.0, 11);
             let mut engine = SweptEngine::new(EngineConfig {
                 restitution: e,
                 ..Default::default()
