@@ -32,14 +32,18 @@ mod events;
 mod free_flight;
 mod huge;
 mod midpoint;
+mod near_list;
 pub mod predict;
 mod prefetch;
+mod regime;
 pub mod record;
 mod substep;
 mod sweep;
 mod swept;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
+pub use near_list::NearListStats;
+pub use regime::Regime;
 pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
 
 use std::collections::BinaryHeap;
@@ -79,6 +83,9 @@ pub struct EngineConfig {
     pub threads: usize,
     /// Record every collision (time, ids) for tests.
     pub record_collisions: bool,
+    /// Which regime advances a call: [`Regime::Auto`] (the default) lets the engine choose
+    /// from the step, the speeds and the density; the others force one (tests, benchmarks).
+    pub regime: Regime,
 }
 
 impl Default for EngineConfig {
@@ -91,6 +98,7 @@ impl Default for EngineConfig {
             collapse_limit: 1000.0,
             threads: 1,
             record_collisions: false,
+            regime: Regime::Auto,
         }
     }
 }
@@ -220,6 +228,10 @@ pub struct Engine {
     pool: Option<Arc<rayon::ThreadPool>>,
     /// One sweep scratch per thread.
     sweep_scratch: Vec<sweep::Scratch>,
+    /// The near-list regime's list and scratch.
+    near: near_list::NearList,
+    /// The regime of the last call.
+    last_regime: Regime,
 }
 
 /// What one substep sees: the end of its window and the live skin.
@@ -257,6 +269,16 @@ impl Engine {
                 length: state.bbox.length,
             });
         }
+        if n > 1 && h > 0.0 {
+            let t0 = Instant::now();
+            let v_max = regime::max_speed(&state.vel)?;
+            self.phases.plan += t0.elapsed().as_secs_f64();
+            if let Some(skin) = self.near_list_skin(state, h, v_max) {
+                return self.advance_near_list(state, h, v_max, skin);
+            }
+        }
+        self.near.invalidate();
+        self.last_regime = Regime::Sweep;
         let t_start = state.time;
         let t_final = t_start + h;
         let mut now = t_start;

@@ -1,0 +1,131 @@
+//! Which regime of the synchronised engine advances a call, chosen by the engine from the step
+//! h, the largest speed and the density.
+//!
+//! - The *sweep* regime rebuilds its column grid and predicts every particle at every call
+//!   (and every substep of a long call): its cost per particle-step is about [`SWEEP_NS`]
+//!   whatever h is.
+//! - The *near-list* regime ([`super::near_list`]) keeps the pairs within `sigma + D` across
+//!   calls and rebuilds them only when the skin D is used up, after about
+//!   `K = D / (2 v_max h)` calls. Per particle-step it costs a list rebuild spread over K calls,
+//!   the listed pairs' tests (`n (2 pi / 3) (1 + D)^3` per particle) and two passes over the
+//!   particles (the largest speed, the streaming to the call's end).
+//!
+//! The engine takes the skin that minimises the near-list cost model below and the near-list
+//! regime wherever that cost is below the sweep's. The constants are one-thread figures of
+//! `granular bench engine --kick-dt ... --regime near-list,sweep` at n = 0.02 (N = 1e5-5e5).
+
+use super::near_list::{self, cells_per_side};
+use super::{Engine, EngineError};
+use crate::geometry::{Vec3, norm2};
+use crate::state::State;
+
+/// Cost of a sweep-regime call per particle (ns), for calls shorter than its substep.
+pub const SWEEP_NS: f64 = 70.0;
+/// Cost of a near-list rebuild per particle (ns): cell sort, slot reorder, pair search.
+pub const REBUILD_NS: f64 = 120.0;
+/// Cost of one listed pair's test per call (ns).
+pub const PAIR_NS: f64 = 8.0;
+/// Cost of the near-list regime's passes over all particles per call (ns).
+pub const PASSES_NS: f64 = 4.0;
+/// Smallest skin the near-list regime builds (diameters): below it the list's rebuilds
+/// outweigh anything its shorter pair list saves.
+pub const MIN_SKIN: f64 = 0.05;
+
+/// Which regime advances a call of [`Engine::advance`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Regime {
+    /// The engine chooses per call (the cost model of this module).
+    #[default]
+    Auto,
+    /// Column grid and full prediction at every call.
+    Sweep,
+    /// Near pairs kept across calls (where the box holds at least 3 cells of `sigma + D`;
+    /// elsewhere the sweep).
+    NearList,
+}
+
+/// Largest speed |v| of `vel`, refusing a non-finite velocity (the error names its slot).
+pub(super) fn max_speed(vel: &[Vec3]) -> Result<f64, EngineError> {
+    let mut m = 0.0f64;
+    for v in vel {
+        m = m.max(norm2(*v));
+    }
+    if !m.is_finite() {
+        let slot = vel.iter().position(|v| !norm2(*v).is_finite()).unwrap_or(0);
+        return Err(EngineError::NonFiniteVelocity { slot });
+    }
+    Ok(m.sqrt())
+}
+
+/// The near-list regime's modelled cost per particle-step (ns) with skin D, for a call of
+/// length h at largest speed `v_max` and density n.
+pub fn near_list_cost(skin: f64, v_max_h: f64, density: f64) -> f64 {
+    let pairs = density * (2.0 * std::f64::consts::PI / 3.0) * (1.0 + skin).powi(3);
+    REBUILD_NS * 2.0 * v_max_h / skin + PAIR_NS * pairs + PASSES_NS
+}
+
+/// The skin that minimises [`near_list_cost`] on `[lo, hi]` (the cost is convex in D: a
+/// golden-section search) and its cost.
+pub fn best_skin(v_max_h: f64, density: f64, lo: f64, hi: f64) -> (f64, f64) {
+    let f = |d: f64| near_list_cost(d, v_max_h, density);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (lo, hi);
+    for _ in 0..60 {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if f(c) < f(d) { b = d } else { a = c }
+    }
+    let d = 0.5 * (a + b);
+    (d, f(d))
+}
+
+impl Engine {
+    /// The skin of the near-list regime for this call, or `None` for the sweep regime.
+    pub(super) fn near_list_skin(&self, state: &State, h: f64, v_max: f64) -> Option<f64> {
+        // The largest skin whose cells still fit 3 to the box side.
+        let hi = state.bbox.length / near_list::MIN_CELLS as f64 - 1.0 - 1e-9;
+        let lo = MIN_SKIN;
+        if hi <= lo || cells_per_side(&state.bbox, lo) == 0 {
+            return None;
+        }
+        let (skin, cost) = best_skin(v_max * h, state.density(), lo, hi);
+        match self.config.regime {
+            Regime::Sweep => None,
+            Regime::NearList => Some(skin),
+            Regime::Auto => (cost < SWEEP_NS).then_some(skin),
+        }
+    }
+
+    /// One call in the near-list regime.
+    pub(super) fn advance_near_list(
+        &mut self,
+        state: &mut State,
+        h: f64,
+        v_max: f64,
+        skin: f64,
+    ) -> Result<(), EngineError> {
+        self.last_regime = Regime::NearList;
+        let call = near_list::Call {
+            skin,
+            restitution: self.config.restitution,
+            v_max,
+            collapse_limit: self.config.collapse_limit,
+            record: self.config.record_collisions,
+        };
+        let c0 = state.collisions;
+        let result = self.near.advance(state, h, call, &mut self.log, &mut self.phases);
+        self.stats.collisions += state.collisions - c0;
+        self.stats.substeps += 1;
+        result
+    }
+
+    /// The regime of the last call ([`Regime::Auto`] before the first).
+    pub fn last_regime(&self) -> Regime {
+        self.last_regime
+    }
+
+    /// The near-list regime's counters.
+    pub fn near_list_stats(&self) -> near_list::NearListStats {
+        self.near.stats
+    }
+}

@@ -1,0 +1,159 @@
+//! The synchronised engine's near-list regime (kicked steps much shorter than the mean free
+//! time) against the brute-force reference and against the sweep regime: the same collision
+//! sequence, pair for pair and bit for bit, with the study's real kick (Philox, uniform xi)
+//! and the centre-of-mass reset summed in id order, so that every engine sees the same
+//! velocities whatever order it keeps its slots in.
+
+mod common;
+
+use common::engines::{assert_same_log, by_id, gas};
+use granular::engine::{Engine, EngineConfig, Regime};
+use granular::init::VelocityLaw;
+use granular::reference::ReferenceEngine;
+use granular::stages::{KickParams, NoiseLaw, kick};
+use granular::state::State;
+use granular::theory::{heating_rate, omega_maxwell, steady_temperature};
+
+/// The study's kick of step `step` (uniform xi keyed by id), then the centre-of-mass reset
+/// with the mean summed in id order.
+fn kick_and_reset(state: &mut State, step: u64, amplitude: f64) {
+    let p = KickParams {
+        seed: 17,
+        step,
+        amplitude,
+        noise: NoiseLaw::Uniform,
+    };
+    kick::kick(&mut state.vel, &state.id, &p);
+    let mut by_id: Vec<(u32, [f64; 3])> = state.id.iter().copied().zip(state.vel.clone()).collect();
+    by_id.sort_by_key(|x| x.0);
+    let mut sum = [0.0; 3];
+    for (_, v) in &by_id {
+        for k in 0..3 {
+            sum[k] += v[k];
+        }
+    }
+    let mean = sum.map(|s| s / state.len() as f64);
+    for v in &mut state.vel {
+        for k in 0..3 {
+            v[k] -= mean[k];
+        }
+    }
+}
+
+/// The amplitude sqrt(r h) whose heating balances the cooling at e and T (energy balance at
+/// the Maxwellian rate, `r / 12 = (1 - e^2) / 3 omega_M T`); elastic runs get that of e = 0.8.
+fn balancing_amplitude(e: f64, temperature: f64, h: f64) -> f64 {
+    let e = e.min(0.8);
+    let r = 12.0 * (1.0 - e * e) / 3.0 * omega_maxwell(0.02, temperature) * temperature;
+    (r * h).sqrt()
+}
+
+fn engine(e: f64, regime: Regime) -> Engine {
+    Engine::new(EngineConfig {
+        restitution: e,
+        record_collisions: true,
+        regime,
+        ..Default::default()
+    })
+}
+
+/// N particles at T = 1, kicked every `free_times` mean free times, advanced by the near-list
+/// regime and by the reference until the reference has `min_collisions`: the same log, and
+/// the same positions and velocities by id, bit for bit.
+fn against_reference(n: usize, e: f64, free_times: f64, min_collisions: usize, seed: u64) {
+    let start = gas(n, VelocityLaw::Gaussian { temperature: 1.0 }, seed);
+    let h = free_times / omega_maxwell(0.02, 1.0);
+    let amplitude = balancing_amplitude(e, 1.0, h);
+    let (mut a, mut b) = (start.clone(), start);
+    let mut fast = engine(e, Regime::NearList);
+    let mut reference = ReferenceEngine::new(e);
+    let mut step = 0;
+    while reference.log.len() < min_collisions {
+        kick_and_reset(&mut a, step, amplitude);
+        kick_and_reset(&mut b, step, amplitude);
+        fast.advance(&mut a, h).unwrap();
+        reference.advance(&mut b, h);
+        assert_eq!(fast.last_regime(), Regime::NearList);
+        step += 1;
+    }
+    let label = format!("N={n} e={e} h={free_times} free times");
+    assert_same_log(&label, &fast.log, &reference.log);
+    assert_eq!(by_id(&a), by_id(&b), "{label}: states differ");
+    let stats = fast.near_list_stats();
+    assert!(stats.rebuilds >= 1, "{label}: {stats:?}");
+}
+
+#[test]
+fn near_list_matches_the_reference_for_short_steps() {
+    for (e, seed) in [(1.0, 1), (0.8, 2)] {
+        against_reference(64, e, 1e-4, 200, seed);
+        against_reference(128, e, 1e-3, 2000, seed);
+    }
+}
+
+#[test]
+fn near_list_matches_the_reference_for_long_steps() {
+    for (n, e, seed) in [(64, 1.0, 3), (64, 0.8, 4), (128, 0.8, 5), (256, 1.0, 6)] {
+        for free_times in [0.01, 0.1, 1.0] {
+            against_reference(n, e, free_times, 2000, seed);
+        }
+    }
+}
+
+/// The study's gas at N: e = 0.8 at its steady temperature (r = 0.001), kicked every dt by
+/// both regimes from one start for `steps` steps: the same collisions bit for bit, the same
+/// states by id, no pair closer than sigma (1 - 1e-9) after any step.
+fn near_list_against_sweep(n: usize, dt: f64, steps: u64) -> (u64, Engine) {
+    let e = 0.8;
+    let t_ss = steady_temperature(0.02, e, heating_rate(0.001, 10_000, false), 0.0, 0.0);
+    let amplitude = (0.001 * dt).sqrt();
+    let start = gas(n, VelocityLaw::Gaussian { temperature: t_ss }, 21);
+    let (mut a, mut b) = (start.clone(), start);
+    let mut near = engine(e, Regime::NearList);
+    let mut sweep = engine(e, Regime::Sweep);
+    let mut closest = f64::INFINITY;
+    for step in 0..steps {
+        kick_and_reset(&mut a, step, amplitude);
+        kick_and_reset(&mut b, step, amplitude);
+        near.advance(&mut a, dt).unwrap();
+        sweep.advance(&mut b, dt).unwrap();
+        if step % 64 == 0 {
+            closest = closest.min(a.min_pair_distance());
+        }
+    }
+    assert_eq!(near.last_regime(), Regime::NearList);
+    assert_eq!(sweep.last_regime(), Regime::Sweep);
+    assert_same_log("near list vs sweep", &near.log, &sweep.log);
+    assert_eq!(by_id(&a), by_id(&b), "states differ");
+    assert!(closest > 1.0 - 1e-9, "closest pair {closest}");
+    (a.collisions, near)
+}
+
+#[test]
+fn near_list_matches_the_sweep_regime_at_the_studys_step() {
+    let (collisions, near) = near_list_against_sweep(2000, 0.04, 6000);
+    assert!(collisions > 200, "{collisions}");
+    let stats = near.near_list_stats();
+    // A list lasts many steps: far fewer rebuilds than steps.
+    assert!(stats.rebuilds < 600, "{stats:?}");
+}
+
+#[test]
+fn the_engine_chooses_its_regime_from_the_step() {
+    let e = 0.8;
+    let t_ss = steady_temperature(0.02, e, heating_rate(0.001, 10_000, false), 0.0, 0.0);
+    let mut s = gas(10_000, VelocityLaw::Gaussian { temperature: t_ss }, 5);
+    let mut eng = Engine::new(EngineConfig {
+        restitution: e,
+        ..Default::default()
+    });
+    eng.advance(&mut s, 0.04).unwrap();
+    assert_eq!(eng.last_regime(), Regime::NearList, "the study's dt = 0.04");
+    eng.advance(&mut s, 10.0).unwrap();
+    assert_eq!(eng.last_regime(), Regime::Sweep, "a quarter of a mean free time");
+    // Back to short steps: a new list (the sweep reordered the slots).
+    let before = eng.near_list_stats().rebuilds;
+    eng.advance(&mut s, 0.04).unwrap();
+    assert_eq!(eng.last_regime(), Regime::NearList);
+    assert_eq!(eng.near_list_stats().rebuilds, before + 1);
+}
