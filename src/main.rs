@@ -7,6 +7,7 @@ use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use granular::bench::{EngineBenchOptions, EngineKind, Versus, run_engine, run_versus};
+use granular::engine::Regime;
 use granular::run::{Control, RunOptions, run_scene};
 use granular::scene::Scene;
 use granular::stages::Backend;
@@ -149,10 +150,21 @@ struct EngineBenchArgs {
     /// Thread counts (comma-separated).
     #[arg(long, value_delimiter = ',', default_values_t = vec![1])]
     threads: Vec<usize>,
-    /// Kick interval dt: runs the kicked mode (e = 0.9, dt = 1/40 of the mean free time).
-    /// Without it, the elastic mode.
-    #[arg(long)]
-    kick_dt: Option<f64>,
+    /// Kick intervals dt (comma-separated): run the kicked mode, the study's regime (the gas
+    /// at the steady temperature of `--e` and `--r`, kicked by the real CPU stages every dt;
+    /// 0.04 is the study's step). Without it, the elastic mode.
+    #[arg(long, value_delimiter = ',')]
+    kick_dt: Vec<f64>,
+    /// Restitution e of the kicked mode's gas.
+    #[arg(long, default_value_t = 0.8)]
+    e: f64,
+    /// Heating strength r of the kicked mode's thermostat (the study's).
+    #[arg(long, default_value_t = 0.001)]
+    r: f64,
+    /// Regimes of the synchronised engine (comma-separated): `auto` (its own choice per call),
+    /// `sweep` or `near-list`.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![Regime::Auto])]
+    regime: Vec<Regime>,
     /// Work per measurement: collisions (elastic) or particle-steps (kicked).
     #[arg(long, default_value_t = 2e6)]
     work: f64,
@@ -171,7 +183,8 @@ struct EngineBenchArgs {
     #[arg(long, value_delimiter = ',')]
     reach: Vec<f64>,
     /// Compare, side by side in one run, with an engine whose KEY is VALUE: `cell-width=W`
-    /// (swept, free-flight), `reach=R` (swept), `min-cell-width=W` or `max-skin=D` (synced).
+    /// (swept, free-flight), `reach=R` (swept), `min-cell-width=W`, `max-skin=D` or
+    /// `regime=sweep|near-list|auto` (synced).
     /// The two engines take turns on copies of the same start; prints one comparison row per
     /// measurement instead of the usual one.
     #[arg(long, value_name = "KEY=VALUE")]
@@ -365,7 +378,7 @@ fn bench_stages(args: &StagesBenchArgs) -> anyhow::Result<()> {
 
 fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
     let engines = if args.engine.is_empty() {
-        vec![if args.kick_dt.is_some() {
+        vec![if !args.kick_dt.is_empty() {
             EngineKind::Synced
         } else {
             EngineKind::Swept
@@ -383,8 +396,13 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
     } else {
         args.cell_width.iter().map(|&w| Some(w)).collect()
     };
+    let dts: Vec<Option<f64>> = if args.kick_dt.is_empty() {
+        vec![None]
+    } else {
+        args.kick_dt.iter().map(|&d| Some(d)).collect()
+    };
     for &n in &args.n {
-        for &engine in &engines {
+        for (&engine, &kick_dt) in engines.iter().flat_map(|e| dts.iter().map(move |d| (e, d))) {
             let (threads, widths) = match engine {
                 // The free-flight engine is sequential and the synced one has no cell width.
                 EngineKind::FreeFlight => (&[1][..], &widths[..]),
@@ -397,20 +415,28 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
             } else {
                 vec![None]
             };
-            for &threads in threads {
+            let regimes = match engine {
+                EngineKind::Synced => &args.regime[..],
+                _ => &[Regime::Auto][..],
+            };
+            for (&threads, &regime) in threads
+                .iter()
+                .flat_map(|t| regimes.iter().map(move |r| (t, r)))
+            {
                 for (&cell_width, &reach) in widths
                     .iter()
                     .flat_map(|w| reaches.iter().map(move |r| (w, r)))
                 {
                     let opts = EngineBenchOptions {
-                        n,
                         threads,
-                        kick_dt: args.kick_dt,
+                        kick_dt,
                         work: args.work,
-                        seed: 1,
-                        engine,
                         cell_width,
                         reach,
+                        restitution: args.e,
+                        r: args.r,
+                        regime,
+                        ..EngineBenchOptions::new(n, engine)
                     };
                     let (json, summary) = match args.versus {
                         Some(versus) => {

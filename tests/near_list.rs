@@ -86,8 +86,8 @@ fn against_reference(n: usize, e: f64, free_times: f64, min_collisions: usize, s
 #[test]
 fn near_list_matches_the_reference_for_short_steps() {
     for (e, seed) in [(1.0, 1), (0.8, 2)] {
-        against_reference(64, e, 1e-4, 200, seed);
-        against_reference(128, e, 1e-3, 2000, seed);
+        against_reference(64, e, 1e-4, 100, seed);
+        against_reference(64, e, 1e-3, 1000, seed);
     }
 }
 

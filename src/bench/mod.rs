@@ -3,10 +3,11 @@
 //! Two modes (issue 2):
 //! - `elastic`: a Maxwellian gas at T = 1, n = 0.02, advanced in long steps so the engine picks
 //!   its own substeps; cost per collision.
-//! - `kicked`: e = 0.9 at the temperature where the kick interval `dt` is 1/40 of the mean free
-//!   time, with the thermostat amplitude r that holds that temperature steady (energy balance),
-//!   every velocity kicked (uniform Philox noise, then the COM reset) every dt and everything
-//!   re-predicted; cost per particle-step, engine alone and with the kick.
+//! - `kicked`: the study's regime: e (default 0.8) at the steady temperature of the study's
+//!   thermostat r (default 0.001; energy balance with the hierarchy's a2, a3), every velocity
+//!   kicked every dt by the real CPU stages on one thread (Philox uniform xi, then the COM
+//!   reset), so that `--kick-dt 0.04` is the study's step, ~1/1000 of a mean free time at
+//!   e = 0.8; cost per particle-step, engine alone and with the stages.
 //!
 //! Either mode runs on either engine (`--engine synced,free-flight` measures both in one run):
 //! the synchronised [`Engine`] or the asynchronous [`FreeFlightEngine`] (built for unheated
@@ -16,11 +17,15 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::engine::{Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes, SweptEngine};
+use crate::engine::{
+    Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes, Regime, SweptEngine,
+};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use crate::stages::{KickParams, NoiseLaw};
+use crate::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 use crate::state::State;
-use crate::theory::omega_maxwell;
+use crate::theory::{
+    collision_frequency, heating_rate, omega_maxwell, steady_temperature, white_noise_sonine,
+};
 
 mod versus;
 pub use versus::{Versus, VersusRow, run_versus};
@@ -68,6 +73,8 @@ struct Work {
     pair_tests: u64,
     /// Column entries of the swept-box engine's fills.
     entries: u64,
+    /// Near-list rebuilds of the synchronised engine (at calls' starts and within calls).
+    rebuilds: u64,
 }
 
 impl AnyEngine {
@@ -105,8 +112,9 @@ impl AnyEngine {
                 phases: Some(e.phases),
                 substeps: e.stats.substeps,
                 escapes: e.stats.escapes,
-                pair_tests: e.stats.pair_tests,
+                pair_tests: e.stats.pair_tests + e.near_list_stats().pair_tests,
                 entries: 0,
+                rebuilds: e.near_list_stats().rebuilds + e.near_list_stats().inner_rebuilds,
             },
             Self::Free(e) => Work {
                 phases: None,
@@ -114,6 +122,7 @@ impl AnyEngine {
                 escapes: e.stats.crossings,
                 pair_tests: e.stats.pair_tests,
                 entries: 0,
+                rebuilds: 0,
             },
             Self::Swept(e) => Work {
                 phases: Some(e.phases),
@@ -121,7 +130,16 @@ impl AnyEngine {
                 escapes: e.stats.truncations,
                 pair_tests: e.stats.pair_tests,
                 entries: e.stats.entries,
+                rebuilds: 0,
             },
+        }
+    }
+
+    /// The synchronised engine's regime of the last call.
+    fn regime(&self) -> Option<Regime> {
+        match self {
+            Self::Synced(e) => Some(e.last_regime()),
+            _ => None,
         }
     }
 }
@@ -142,9 +160,19 @@ pub struct EngineBenchRow {
     pub us_per_collision: f64,
     /// Engine only, per particle and kick interval (kicked mode).
     pub ns_per_particle_step: Option<f64>,
-    /// Engine plus the CPU kick and COM reset (kicked mode).
+    /// Engine plus the CPU stages: Philox kick and COM reset (kicked mode).
     pub ns_per_particle_step_with_kick: Option<f64>,
     pub steps: u64,
+    /// Restitution e of the kicked mode's gas.
+    pub restitution: Option<f64>,
+    /// The stages timed with the engine (kicked mode): the real CPU stages.
+    pub stages: Option<String>,
+    /// Kicks per mean free time at the gas's temperature (kicked mode): 1 / (omega dt).
+    pub kicks_per_free_time: Option<f64>,
+    /// The regime the synchronised engine chose (its last call's).
+    pub regime: Option<Regime>,
+    /// Near-list rebuilds per kicked step (synchronised engine, kicked mode).
+    pub rebuilds_per_step: Option<f64>,
     /// Substeps (synchronised engine) or calls (free flight).
     pub substeps: u64,
     /// Escapes (synchronised engine) or cell crossings (free flight).
@@ -165,10 +193,11 @@ impl EngineBenchRow {
     /// One human-readable line (the JSON row is the record).
     pub fn summary(&self) -> String {
         format!(
-            "n={} mode={} engine={:?} threads={}{}{}: {:.2} us/collision{}",
+            "n={} mode={} engine={:?}{} threads={}{}{}: {:.2} us/collision{}{}",
             self.n,
             self.mode,
             self.engine,
+            self.regime.map(|r| format!(" ({r:?})")).unwrap_or_default(),
             self.threads,
             self.cell_width
                 .map(|w| format!(" cell={w}"))
@@ -179,6 +208,9 @@ impl EngineBenchRow {
             self.us_per_collision,
             self.ns_per_particle_step
                 .map(|x| format!(", {x:.1} ns/particle-step"))
+                .unwrap_or_default(),
+            self.ns_per_particle_step_with_kick
+                .map(|x| format!(" ({x:.1} with the stages)"))
                 .unwrap_or_default()
         )
     }
@@ -201,6 +233,31 @@ pub struct EngineBenchOptions {
     pub cell_width: Option<f64>,
     /// Substep reach of the swept-box engine; `None`: its default.
     pub reach: Option<f64>,
+    /// Restitution e of the kicked mode (default 0.8, the study's most inelastic).
+    pub restitution: f64,
+    /// Heating strength r of the kicked mode (default 0.001, the study's).
+    pub r: f64,
+    /// The synchronised engine's regime ([`Regime::Auto`]: its own choice).
+    pub regime: Regime,
+}
+
+impl EngineBenchOptions {
+    /// The defaults of `granular bench engine` for N particles and `engine`.
+    pub fn new(n: usize, engine: EngineKind) -> Self {
+        Self {
+            n,
+            threads: 1,
+            kick_dt: None,
+            work: 2e6,
+            seed: 1,
+            engine,
+            cell_width: None,
+            reach: None,
+            restitution: 0.8,
+            r: 0.001,
+            regime: Regime::Auto,
+        }
+    }
 }
 
 /// A gas of N particles at the benchmarks' density, Gaussian velocities at `temperature`,
@@ -216,22 +273,41 @@ pub(crate) fn start(n: usize, temperature: f64, seed: u64) -> State {
     .expect("benchmark initial state")
 }
 
-/// The cheap CPU kick of the benchmark: the study's uniform xi (the stages' own
-/// [`crate::stages::kick::xi`]), on one thread, then the COM reset.
-pub fn kick_uniform(state: &mut State, seed: u64, step: u64, amplitude: f64) {
-    let p = KickParams {
-        seed,
-        step,
-        amplitude,
-        noise: NoiseLaw::Uniform,
-    };
-    for (v, &id) in state.vel.iter_mut().zip(&state.id) {
-        let xi = crate::stages::kick::xi(&p, id);
-        for k in 0..3 {
-            v[k] += amplitude * xi[k];
+/// The kicked mode's thermostat: the real CPU stages on one thread (the study's uniform xi
+/// by Philox, then the COM reset), as a run's steps call them.
+pub struct Thermostat {
+    stages: CpuStages,
+    seed: u64,
+    amplitude: f64,
+}
+
+impl Thermostat {
+    /// Kicks of amplitude A = sqrt(r dt) keyed by `seed`.
+    pub fn new(seed: u64, amplitude: f64) -> Self {
+        Self {
+            stages: CpuStages::new(Some(1)).expect("a one-thread pool"),
+            seed,
+            amplitude,
         }
     }
-    state.remove_mean_velocity();
+
+    /// What the rows' `stages` field says.
+    pub fn describe(&self) -> String {
+        format!("{}: kick (uniform xi) + COM reset", self.stages.describe())
+    }
+
+    /// Kick step `step`, then the COM reset.
+    pub fn kick(&mut self, state: &mut State, step: u64) {
+        let p = KickParams {
+            seed: self.seed,
+            step,
+            amplitude: self.amplitude,
+            noise: NoiseLaw::Uniform,
+        };
+        self.stages
+            .step(&mut state.vel, &state.id, Some(&p), false)
+            .expect("CPU stages");
+    }
 }
 
 /// Run one engine benchmark.
@@ -282,6 +358,11 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         ns_per_particle_step: None,
         ns_per_particle_step_with_kick: None,
         steps: 0,
+        restitution: None,
+        stages: None,
+        kicks_per_free_time: None,
+        regime: None,
+        rebuilds_per_step: None,
         substeps: eng.work().substeps - before.substeps,
         escapes: eng.work().escapes - before.escapes,
         entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
@@ -325,20 +406,20 @@ fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
     }
 }
 
-/// The kicked mode's start (e = 0.9, at the temperature where `dt` is 1/40 of the mean free
-/// time), its engine configuration and the kick amplitude that holds that temperature.
-fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, EngineConfig, f64) {
-    let e = 0.9;
-    // The temperature at which dt is 1/40 of the mean free time 1 / omega_M(T).
-    let sqrt_t = 1.0 / (40.0 * dt * omega_maxwell(DENSITY, 1.0));
-    let temperature = sqrt_t * sqrt_t;
-    // The r that balances the cooling there: (r/12) = (1 - e^2)/3 omega_M(T) T.
-    let r = 12.0 * (1.0 - e * e) / 3.0 * omega_maxwell(DENSITY, temperature) * temperature;
-    let amplitude = (r * dt).sqrt();
+/// The kicked mode's start: e and r of the options, the gas at the steady temperature of that
+/// thermostat (energy balance with the hierarchy's a2, a3 where tabulated), its engine
+/// configuration and the kick amplitude sqrt(r dt).
+pub(crate) fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, EngineConfig, f64) {
+    let e = opts.restitution;
+    let a = white_noise_sonine(e).unwrap_or([0.0; 4]);
+    let heating = heating_rate(opts.r, opts.n, false);
+    let temperature = steady_temperature(DENSITY, e, heating, a[0], a[1]);
+    let amplitude = (opts.r * dt).sqrt();
     let s = start(opts.n, temperature, opts.seed);
     let config = EngineConfig {
         restitution: e,
         threads: opts.threads,
+        regime: opts.regime,
         ..Default::default()
     };
     (s, config, amplitude)
@@ -355,8 +436,9 @@ fn kicked_steps(opts: &EngineBenchOptions) -> u64 {
 fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let (mut s, config, amplitude) = kicked_setup(opts, dt);
     let mut eng = AnyEngine::new(opts, config);
+    let mut thermostat = Thermostat::new(opts.seed, amplitude);
     for step in 0..KICKED_WARM_UP_STEPS {
-        kick_uniform(&mut s, opts.seed, step, amplitude);
+        thermostat.kick(&mut s, step);
         eng.advance(&mut s, dt).expect("warm-up");
     }
     let steps = kicked_steps(opts);
@@ -365,7 +447,7 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let (mut t_engine, mut t_kick) = (0.0, 0.0);
     for step in KICKED_WARM_UP_STEPS..KICKED_WARM_UP_STEPS + steps {
         let t = Instant::now();
-        kick_uniform(&mut s, opts.seed, step, amplitude);
+        thermostat.kick(&mut s, step);
         let t_mid = Instant::now();
         eng.advance(&mut s, dt).expect("kicked run");
         t_engine += t_mid.elapsed().as_secs_f64();
@@ -386,6 +468,12 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         ns_per_particle_step: Some(t_engine * 1e9 / particle_steps),
         ns_per_particle_step_with_kick: Some((t_engine + t_kick) * 1e9 / particle_steps),
         steps,
+        restitution: Some(opts.restitution),
+        stages: Some(thermostat.describe()),
+        kicks_per_free_time: Some(1.0 / (collision_frequency(DENSITY, s.temperature(), 0.0) * dt)),
+        regime: eng.regime(),
+        rebuilds_per_step: (opts.engine == EngineKind::Synced)
+            .then(|| (eng.work().rebuilds - before.rebuilds) as f64 / steps as f64),
         substeps: eng.work().substeps - before.substeps,
         escapes: eng.work().escapes - before.escapes,
         entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),

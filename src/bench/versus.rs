@@ -22,9 +22,9 @@ use serde::Serialize;
 
 use super::{
     AnyEngine, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind, KICKED_WARM_UP_STEPS,
-    elastic_chunk, elastic_setup, kick_uniform, kicked_setup, kicked_steps,
+    Thermostat, elastic_chunk, elastic_setup, kicked_setup, kicked_steps,
 };
-use crate::engine::EngineConfig;
+use crate::engine::{EngineConfig, Regime};
 use crate::state::State;
 use crate::theory::omega_maxwell;
 
@@ -44,10 +44,12 @@ pub enum Versus {
     MinCellWidth(f64),
     /// The synchronised engine's skin bound ([`EngineConfig::max_skin`], diameters).
     MaxSkin(f64),
+    /// The synchronised engine's regime ([`EngineConfig::regime`]: `auto`, `sweep` or
+    /// `near-list`).
+    Regime(Regime),
 }
 
-const KEYS: &str =
-    "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin (synced)";
+const KEYS: &str = "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin, regime (synced)";
 
 impl FromStr for Versus {
     type Err = String;
@@ -56,6 +58,12 @@ impl FromStr for Versus {
         let (key, value) = s
             .split_once('=')
             .ok_or_else(|| format!("`{s}` is not KEY=VALUE (e.g. cell-width=6); keys: {KEYS}"))?;
+        if key == "regime" {
+            use clap::ValueEnum;
+            return Regime::from_str(value, false).map(Self::Regime).map_err(|_| {
+                format!("`{s}`: the regime `{value}` is not one of auto, sweep, near-list")
+            });
+        }
         let v: f64 = value
             .parse()
             .map_err(|_| format!("`{s}`: the value `{value}` is not a number"))?;
@@ -85,13 +93,18 @@ impl std::fmt::Display for Versus {
 
 impl Versus {
     /// The command-line key, the value and the engines the parameter belongs to.
-    fn parts(&self) -> (&'static str, f64, &'static [EngineKind]) {
+    fn parts(&self) -> (&'static str, String, &'static [EngineKind]) {
         use EngineKind::{FreeFlight, Swept, Synced};
         match *self {
-            Self::CellWidth(v) => ("cell-width", v, &[Swept, FreeFlight]),
-            Self::Reach(v) => ("reach", v, &[Swept]),
-            Self::MinCellWidth(v) => ("min-cell-width", v, &[Synced]),
-            Self::MaxSkin(v) => ("max-skin", v, &[Synced]),
+            Self::CellWidth(v) => ("cell-width", v.to_string(), &[Swept, FreeFlight]),
+            Self::Reach(v) => ("reach", v.to_string(), &[Swept]),
+            Self::MinCellWidth(v) => ("min-cell-width", v.to_string(), &[Synced]),
+            Self::MaxSkin(v) => ("max-skin", v.to_string(), &[Synced]),
+            Self::Regime(r) => {
+                use clap::ValueEnum;
+                let name = r.to_possible_value().map(|p| p.get_name().to_string());
+                ("regime", name.unwrap_or_default(), &[Synced])
+            }
         }
     }
 
@@ -114,6 +127,7 @@ impl Versus {
             Self::Reach(r) => opts.reach = Some(r),
             Self::MinCellWidth(w) => config.min_cell_width = w,
             Self::MaxSkin(d) => config.max_skin = d,
+            Self::Regime(r) => config.regime = r,
         }
     }
 }
@@ -137,6 +151,12 @@ pub struct VersusRow {
     /// Median and quartiles of the rounds' ratios (their spread is the noise of one round).
     pub round_ratio_median: f64,
     pub round_ratio_quartiles: [f64; 2],
+    /// The CPU stages' cost (kick and COM reset, the same for both; kicked mode), in
+    /// `unit`: add it to `cost` and `versus_cost` for a step's whole cost.
+    pub stages_ns_per_particle_step: Option<f64>,
+    /// The synchronised engines' regimes (their last calls').
+    pub regime: Option<Regime>,
+    pub versus_regime: Option<Regime>,
     /// Rounds: turns of each engine (calls, or kicked steps).
     pub rounds: usize,
     pub collisions: u64,
@@ -147,10 +167,11 @@ impl VersusRow {
     /// One human-readable line (the JSON row is the record).
     pub fn summary(&self) -> String {
         format!(
-            "n={} mode={} engine={:?} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds)",
+            "n={} mode={} engine={:?}{} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds){}",
             self.n,
             self.mode,
             self.engine,
+            self.regime.map(|r| format!(" ({r:?})")).unwrap_or_default(),
             self.threads,
             self.cost,
             self.versus_cost,
@@ -160,7 +181,10 @@ impl VersusRow {
             self.round_ratio_median,
             self.round_ratio_quartiles[0],
             self.round_ratio_quartiles[1],
-            self.rounds
+            self.rounds,
+            self.stages_ns_per_particle_step
+                .map(|x| format!("; stages {x:.1}"))
+                .unwrap_or_default()
         )
     }
 }
@@ -197,7 +221,7 @@ pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
     let mut a = (AnyEngine::new(opts, config), s.clone());
     let mut b = (AnyEngine::new(&opts_b, config_b), s);
     let c0 = a.1.collisions;
-    let (ta, tb, rounds) = turns.run(&mut a, &mut b);
+    let (ta, tb, rounds, t_stages) = turns.run(&mut a, &mut b);
     let (ca, cb) = (a.1.collisions - c0, b.1.collisions - c0);
     let (unit, scale_a, scale_b) = match opts.kick_dt {
         None => ("us_per_collision", 1e6 / ca as f64, 1e6 / cb as f64),
@@ -223,6 +247,11 @@ pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
         ratio: (tb * scale_b) / (ta * scale_a),
         round_ratio_median: median,
         round_ratio_quartiles: q,
+        stages_ns_per_particle_step: opts
+            .kick_dt
+            .map(|_| t_stages * 1e9 / (rounds.len() * opts.n) as f64),
+        regime: a.0.regime(),
+        versus_regime: b.0.regime(),
         rounds: rounds.len(),
         collisions: ca,
         versus_collisions: cb,
@@ -264,8 +293,9 @@ type Run = (AnyEngine, State);
 impl Turns {
     /// Warm both up, then take turns; returns both engines' total times and each round's
     /// costs (elastic: seconds per collision; kicked: seconds).
-    fn run(&self, a: &mut Run, b: &mut Run) -> (f64, f64, Vec<(f64, f64)>) {
-        let (mut ta, mut tb, mut rounds) = (0.0, 0.0, Vec::new());
+    /// Also the kicked mode's stage time per copy (seconds; 0 elastic).
+    fn run(&self, a: &mut Run, b: &mut Run) -> (f64, f64, Vec<(f64, f64)>, f64) {
+        let (mut ta, mut tb, mut rounds, mut t_stages) = (0.0, 0.0, Vec::new(), 0.0);
         match *self {
             Turns::Elastic { h, work } => {
                 for (e, s) in [&mut *a, &mut *b] {
@@ -289,21 +319,25 @@ impl Turns {
                 steps,
             } => {
                 let warm = KICKED_WARM_UP_STEPS;
+                let mut thermostat = Thermostat::new(seed, amplitude);
                 for step in 0..warm + steps {
-                    for (_, s) in [&mut *a, &mut *b] {
-                        kick_uniform(s, seed, step, amplitude);
-                    }
+                    let k = timed(|| {
+                        for (_, s) in [&mut *a, &mut *b] {
+                            thermostat.kick(s, step);
+                        }
+                    });
                     let (x, y) = turn(step as usize, a, b, |(e, s)| {
                         e.advance(s, dt).expect("kicked run")
                     });
                     if step >= warm {
                         (ta, tb) = (ta + x, tb + y);
                         rounds.push((x, y));
+                        t_stages += 0.5 * k;
                     }
                 }
             }
         }
-        (ta, tb, rounds)
+        (ta, tb, rounds, t_stages)
     }
 }
 
@@ -324,14 +358,10 @@ mod tests {
 
     fn opts(engine: EngineKind, kick_dt: Option<f64>, work: f64) -> EngineBenchOptions {
         EngineBenchOptions {
-            n: 3000,
-            threads: 1,
             kick_dt,
             work,
             seed: 3,
-            engine,
-            cell_width: None,
-            reach: None,
+            ..EngineBenchOptions::new(3000, engine)
         }
     }
 

@@ -26,9 +26,10 @@ use std::collections::BinaryHeap;
 use std::time::Instant;
 
 use super::events::Event;
-use super::predict::{pair_time, pair_time_synchronised, stream};
+use super::predict::{pair_time, stream};
+use super::prefetch::prefetch_line;
 use super::{CollisionRecord, EngineError, PhaseTimes};
-use crate::collision::collide;
+use crate::collision::{collide, contact_time_before};
 use crate::geometry::{PeriodicBox, Vec3, axpy, norm2, sub, truncate_to_index};
 use crate::state::State;
 
@@ -76,6 +77,10 @@ pub(super) struct NearList {
     owner: Option<(f64, usize, u32, u32)>,
     /// The listed pairs (slots), and each slot's partners: `adj[adj_start[i]..adj_start[i+1]]`.
     pairs: Vec<[u32; 2]>,
+    /// Per pair, the displacement bound before which it cannot touch (0: test it).
+    due: Vec<f64>,
+    /// The pairs a scan tests (scratch).
+    testing: Vec<u32>,
     adj_start: Vec<u32>,
     adj: Vec<u32>,
     cells: CellList,
@@ -134,18 +139,10 @@ impl NearList {
         self.begin_call(n);
         let clock = lap(clock, &mut phases.rebuild);
         let bbox = state.bbox;
-        // The list holds until `horizon` (the call's end, or earlier for a long call).
+        // The list holds until `horizon`: the call's end, or earlier for a long call, or where
+        // the bound reaches a pair that the scan skipped (`m_skip`: after a speed-up).
         let mut horizon = bound.until(self.skin).min(t_end);
-        // Everyone is synchronised at t0: the streaming terms vanish.
-        self.heap.clear();
-        for &[a, b] in &self.pairs {
-            let (a, b) = (a as usize, b as usize);
-            let (pa, va, pb, vb) = (state.pos[a], state.vel[a], state.pos[b], state.vel[b]);
-            if let Some(t) = pair_time_synchronised(&bbox, pa, va, pb, vb, t0, horizon) {
-                self.heap.push(event(t.max(t0), a, b, &self.count));
-            }
-        }
-        self.stats.pair_tests += self.pairs.len() as u64;
+        let mut m_skip = self.scan(state, t0, t0, horizon, bound.moved, bound.at(t_end));
         let clock = lap(clock, &mut phases.sweep);
         let limit = (call.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
@@ -153,20 +150,22 @@ impl NearList {
             let ev = match self.heap.pop() {
                 Some(ev) if ev.time < horizon => ev,
                 _ if horizon < t_end => {
-                    // The skin is used up before the call's end (a long call, or a collision
-                    // that sped a particle up): list again from the positions at the horizon
-                    // and predict everything from there.
+                    // Before the call's end the skin is used up (a long call, or a collision
+                    // that sped a particle up), or a skipped pair may come within reach: list
+                    // again from the positions at the horizon if need be, and predict from
+                    // there.
                     let now = horizon;
-                    bound.moved = bound.at(now);
-                    let skin = self.skin;
-                    self.rebuild_streamed(state, t0, now, skin);
-                    bound = Bound {
-                        moved: 0.0,
-                        t_ref: now,
-                        v: bound.v,
-                    };
+                    if bound.until(self.skin) <= now {
+                        let skin = self.skin;
+                        self.rebuild_streamed(state, t0, now, skin);
+                        bound = Bound {
+                            moved: 0.0,
+                            t_ref: now,
+                            v: bound.v,
+                        };
+                    }
                     horizon = bound.until(self.skin).min(t_end);
-                    self.predict_all(state, t0, now, horizon);
+                    m_skip = self.scan(state, t0, now, horizon, f64::NAN, bound.at(t_end));
                     continue;
                 }
                 _ => break,
@@ -214,7 +213,7 @@ impl NearList {
                     t_ref: t,
                     v: v_fast,
                 };
-                horizon = horizon.min(bound.until(self.skin));
+                horizon = horizon.min(bound.until(self.skin)).min(bound.reaches(m_skip));
             }
             self.predict_slot(state, a, t0, t, horizon);
             self.predict_slot(state, b, t0, t, horizon);
@@ -281,19 +280,66 @@ impl NearList {
         self.stats.pair_tests += (hi - lo) as u64;
     }
 
-    /// Predict every listed pair from `now` to `t_end` (after a rebuild within a call).
-    fn predict_all(&mut self, state: &State, t0: f64, now: f64, t_end: f64) {
+    /// Predict, from `now` to `horizon`, every listed pair that may touch by the call's end:
+    /// those whose `due` is at most `b_end`, the bound at the end. The others are skipped;
+    /// returns the least `due` among them. At a call's start (`now == t0`, everyone
+    /// synchronised, the bound `b_now`) each tested pair's `due` is set from its distance r:
+    /// it cannot touch before the bound has grown by (r - sigma) / 2.
+    fn scan(
+        &mut self,
+        state: &State,
+        t0: f64,
+        now: f64,
+        horizon: f64,
+        b_now: f64,
+        b_end: f64,
+    ) -> f64 {
+        let bbox = state.bbox;
+        let synced = now == t0;
         self.heap.clear();
-        for k in 0..self.pairs.len() {
+        // The pairs to test first (a sequential pass over `due`), then their tests, with the
+        // particles of the test PREFETCH ahead hinted: the tested pairs are a few percent of
+        // the list, so each test's particles are cache misses, overlapped this way.
+        let mut m_skip = f64::INFINITY;
+        self.testing.clear();
+        for (k, &due) in self.due.iter().enumerate() {
+            if due > b_end {
+                m_skip = m_skip.min(due);
+            } else {
+                self.testing.push(k as u32);
+            }
+        }
+        const PREFETCH: usize = 8;
+        let tested = self.testing.len() as u64;
+        for q in 0..self.testing.len() {
+            if let Some(&k) = self.testing.get(q + PREFETCH) {
+                let [a, b] = self.pairs[k as usize];
+                prefetch_line(&state.pos[a as usize]);
+                prefetch_line(&state.vel[a as usize]);
+                prefetch_line(&state.pos[b as usize]);
+                prefetch_line(&state.vel[b as usize]);
+            }
+            let k = self.testing[q] as usize;
             let [a, b] = self.pairs[k];
             let (a, b) = (a as usize, b as usize);
-            let (ta, tb) = (self.local_time(a, t0), self.local_time(b, t0));
             let (pa, va, pb, vb) = (state.pos[a], state.vel[a], state.pos[b], state.vel[b]);
-            if let Some(t) = pair_time(&state.bbox, pa, va, ta, pb, vb, tb, now, t_end) {
+            let t = if synced {
+                // The streaming terms vanish: `pair_time_synchronised`'s arithmetic, with the
+                // distance kept for `due`.
+                let dr = bbox.min_image(sub(pa, pb));
+                let r2 = norm2(dr);
+                self.due[k] = b_now + 0.5 * (r2.sqrt() - 1.0) * (1.0 - 1e-9);
+                contact_time_before(dr, sub(va, vb), 1.0, horizon - t0).map(|dt| t0 + dt)
+            } else {
+                let (ta, tb) = (self.local_time(a, t0), self.local_time(b, t0));
+                pair_time(&bbox, pa, va, ta, pb, vb, tb, now, horizon)
+            };
+            if let Some(t) = t {
                 self.heap.push(event(t.max(now), a, b, &self.count));
             }
         }
-        self.stats.pair_tests += self.pairs.len() as u64;
+        self.stats.pair_tests += tested;
+        m_skip
     }
 
     /// Stream every slot to `t`, wrap it, and set the clock: those that collided from their
@@ -348,6 +394,8 @@ impl NearList {
 
     /// Each slot's partners from the pair list (a counting sort).
     fn index_pairs(&mut self, n: usize) {
+        self.due.clear();
+        self.due.resize(self.pairs.len(), 0.0);
         let start = &mut self.adj_start;
         start.clear();
         start.resize(n + 1, 0);
@@ -395,6 +443,15 @@ impl Bound {
     /// The bound at time t.
     fn at(&self, t: f64) -> f64 {
         self.moved + self.v * (t - self.t_ref)
+    }
+
+    /// When the bound reaches `m` (infinite at rest).
+    fn reaches(&self, m: f64) -> f64 {
+        if self.v > 0.0 {
+            self.t_ref + ((m - self.moved) / self.v).max(0.0)
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// When two particles may together have moved the skin D (less a margin of 1e-9 D for

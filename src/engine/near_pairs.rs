@@ -1,36 +1,12 @@
 //! The near-list regime's cell list: cubic cells of side `>= sigma + D`, filled by a counting
 //! sort, and the pairs within `sigma + D` found over each particle's own cell and its 13
-//! forward neighbours (half shell: every unordered pair of neighbouring cells once).
+//! forward neighbours (half shell: every unordered pair of neighbouring cells once; with at
+//! least 3 cells per side these are distinct cells and no pair of cells is visited twice).
 
 use crate::geometry::{PeriodicBox, Vec3, norm2, sub};
 use crate::state::State;
 
 use super::{cell_coord, cells_per_side};
-
-/// Offsets (dx, dy, dz) of the 13 forward neighbour cells: those after (0, 0, 0) in (z, y, x)
-/// order. With at least 3 cells per side, c + o and c are distinct and no other o' in the set
-/// gives the same unordered pair of cells.
-const FORWARD: [(isize, isize, isize); 13] = {
-    let mut out = [(0, 0, 0); 13];
-    let mut k = 0;
-    let mut z = -1;
-    while z <= 1 {
-        let mut y = -1;
-        while y <= 1 {
-            let mut x = -1;
-            while x <= 1 {
-                if z > 0 || (z == 0 && (y > 0 || (y == 0 && x > 0))) {
-                    out[k] = (x, y, z);
-                    k += 1;
-                }
-                x += 1;
-            }
-            y += 1;
-        }
-        z += 1;
-    }
-    out
-};
 
 /// Slots binned into cells: `order[start[c]..start[c + 1]]` are the slots of cell c, or, where
 /// the state itself was sorted, the slots `start[c]..start[c + 1]`.
@@ -90,24 +66,56 @@ impl CellList {
 
     /// Every pair of slots within `sigma + skin` of each other at `pos` (minimum image), into
     /// `out` (cleared first), in the order of the cells.
+    ///
+    /// The 13 forward cells of cell (x, y, z) are the cell after it in its row and the cells
+    /// x - 1, x, x + 1 of the 4 forward rows (y + 1, z), (y - 1..=y + 1, z + 1): cells of a row
+    /// are contiguous in the sorted order, so each row's three cells are one range of slots
+    /// (two where the row wraps).
     pub fn list_pairs(&self, bbox: &PeriodicBox, pos: &[Vec3], skin: f64, out: &mut Vec<[u32; 2]>) {
         out.clear();
-        let dims = self.dims as isize;
+        let dims = self.dims;
         let cut2 = (1.0 + skin) * (1.0 + skin);
+        let start = &self.start;
         let slot = |k: u32| -> u32 { if self.sorted { k } else { self.order[k as usize] } };
-        let wrap = |c: isize| -> usize { c.rem_euclid(dims) as usize };
+        let prev = |c: usize| if c == 0 { dims - 1 } else { c - 1 };
+        let next = |c: usize| if c + 1 == dims { 0 } else { c + 1 };
+        // The slots of cells x - 1, x, x + 1 of row `row`: one range, or two where it wraps.
+        let three = |row: usize, x: usize| -> [(u32, u32); 2] {
+            let base = row * dims;
+            let (lo, hi) = (x as isize - 1, x + 1);
+            if lo >= 0 && hi < dims {
+                [(start[base + lo as usize], start[base + hi + 1]), (0, 0)]
+            } else if lo < 0 {
+                // Cells dims - 1 and 0, 1.
+                [(start[base], start[base + hi + 1]), (start[base + dims - 1], start[base + dims])]
+            } else {
+                // Cells x - 1, x = dims - 1 and 0.
+                [(start[base + lo as usize], start[base + dims]), (start[base], start[base + 1])]
+            }
+        };
         for z in 0..dims {
+            let z1 = next(z);
             for y in 0..dims {
+                let row = z * dims + y;
+                let rows = [
+                    z * dims + next(y),
+                    z1 * dims + prev(y),
+                    z1 * dims + y,
+                    z1 * dims + next(y),
+                ];
                 for x in 0..dims {
-                    let c = ((z * dims + y) * dims + x) as usize;
-                    let (lo, hi) = (self.start[c], self.start[c + 1]);
+                    let c = row * dims + x;
+                    let (lo, hi) = (start[c], start[c + 1]);
                     if lo == hi {
                         continue;
                     }
-                    let mut forward = [(0u32, 0u32); 13];
-                    for (f, &(dx, dy, dz)) in forward.iter_mut().zip(&FORWARD) {
-                        let d = (wrap(z + dz) * self.dims + wrap(y + dy)) * self.dims + wrap(x + dx);
-                        *f = (self.start[d], self.start[d + 1]);
+                    let mut ranges = [(0u32, 0u32); 9];
+                    let after = row * dims + next(x);
+                    ranges[0] = (start[after], start[after + 1]);
+                    for (k, &r) in rows.iter().enumerate() {
+                        let [p, q] = three(r, x);
+                        ranges[1 + 2 * k] = p;
+                        ranges[2 + 2 * k] = q;
                     }
                     for k in lo..hi {
                         let i = slot(k);
@@ -120,7 +128,7 @@ impl CellList {
                         for k2 in k + 1..hi {
                             test(slot(k2));
                         }
-                        for &(a, b) in &forward {
+                        for &(a, b) in &ranges {
                             for k2 in a..b {
                                 test(slot(k2));
                             }
