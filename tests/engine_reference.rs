@@ -1,8 +1,9 @@
-//! The fast engine against the brute-force reference: the same collision sequence, pair for
+//! The fast engine's sweep regime (tests/near_list.rs has the near-list regime's) against
+//! the brute-force reference: the same collision sequence, pair for
 //! pair, for the first >= 2000 collisions, elastic and inelastic, with and without velocity
 //! changes at step boundaries, for steps much shorter and much longer than the mean free time.
 
-use granular::engine::{Engine, EngineConfig};
+use granular::engine::{Engine, EngineConfig, Regime};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::philox::{Stream, centered_uniform, draw};
 use granular::reference::ReferenceEngine;
@@ -61,6 +62,7 @@ fn compare_from(
     let mut fast = Engine::new(EngineConfig {
         restitution: e,
         record_collisions: true,
+        regime: Regime::Sweep,
         ..Default::default()
     });
     let mut reference = ReferenceEngine::new(e);
@@ -187,6 +189,7 @@ fn a_slow_slot_finds_a_midpoint_slot_its_near_list_lacks() {
     let (mut fast_state, mut ref_state) = (start.clone(), start);
     let mut fast = Engine::new(EngineConfig {
         record_collisions: true,
+        regime: Regime::Sweep,
         ..Default::default()
     });
     let mut reference = ReferenceEngine::new(1.0);
@@ -224,7 +227,8 @@ fn multithreaded_sweep_gives_the_same_sequence() {
                 restitution: 0.9,
                 threads,
                 record_collisions: true,
-                ..Default::default()
+                regime: Regime::Sweep,
+        ..Default::default()
             });
             for step in 0..steps {
                 perturb(&mut s, step);

@@ -232,6 +232,8 @@ pub struct Engine {
     near: near_list::NearList,
     /// The regime of the last call.
     last_regime: Regime,
+    /// The calls' typical length (see `near_list_skin`).
+    typical_h: f64,
 }
 
 /// What one substep sees: the end of its window and the live skin.

@@ -81,7 +81,13 @@ pub fn best_skin(v_max_h: f64, density: f64, lo: f64, hi: f64) -> (f64, f64) {
 
 impl Engine {
     /// The skin of the near-list regime for this call, or `None` for the sweep regime.
-    pub(super) fn near_list_skin(&self, state: &State, h: f64, v_max: f64) -> Option<f64> {
+    ///
+    /// The choice follows the calls' typical length, the largest of the recent ones (each
+    /// call's length, decayed by 1% a call), not the call's own: a run's sampling steps are
+    /// cut in two halves, which should not switch the regime (each switch costs a rebuild).
+    pub(super) fn near_list_skin(&mut self, state: &State, h: f64, v_max: f64) -> Option<f64> {
+        self.typical_h = h.max(0.99 * self.typical_h);
+        let h = self.typical_h;
         // The largest skin whose cells still fit 3 to the box side.
         let hi = state.bbox.length / near_list::MIN_CELLS as f64 - 1.0 - 1e-9;
         let lo = MIN_SKIN;
