@@ -2,8 +2,8 @@
 
 use super::{Entry, FreeFlightEngine, NONE, Slot, pair_mut, prefetch};
 use crate::collision::collide;
-use crate::engine::predict::{pair_time, stream};
-use crate::engine::prefetch::prefetch_line;
+use crate::engine::kernel::predict::{pair_time, stream};
+use crate::engine::kernel::prefetch::prefetch_line;
 use crate::engine::{CollisionRecord, EngineError};
 use crate::geometry::{PeriodicBox, sub};
 use crate::state::State;

@@ -9,7 +9,7 @@
 //!   reference's and the collision sequence is the same bit for bit ([`super::predict`]).
 //! - Each particle stores its best collision candidate (partner, partner's collision counter at
 //!   prediction) and its next cell crossing; its one pending event, the earlier of the two, sits
-//!   in a calendar queue ([`super::calendar`]) and is invalidated lazily by a per-particle sequence number.
+//!   in a calendar queue ([`calendar`]) and is invalidated lazily by a per-particle sequence number.
 //! - On a crossing only the 9 cells of the newly entered layer are scanned and compared with the
 //!   stored candidate, after checking that the candidate's partner has not collided since (if it
 //!   has, a full 27-cell prediction). After a collision both particles get a full prediction.
@@ -26,14 +26,17 @@
 
 use std::cmp::Ordering;
 
+mod calendar;
 mod dynamics;
 
-use super::calendar::{Calendar, Timed};
-use super::huge::reserve_huge;
-use super::{CollisionRecord, Engine, EngineConfig, EngineError, checked_sum_speed2, pair_mut};
+use super::kernel::disjoint::pair_mut;
+use super::kernel::huge::reserve_huge;
+use super::kernel::{CollisionRecord, EngineConfig, EngineError, checked_sum_speed2};
+use super::synchronised::Engine;
 use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use crate::theory::omega_maxwell;
+use calendar::{Calendar, Timed};
 
 /// Marks "no particle" in the cell lists and candidates.
 const NONE: u32 = u32::MAX;
@@ -50,7 +53,7 @@ pub const MIN_DIMS: usize = 5;
 
 /// Mean events per calendar bucket (the queue's width is this over the expected event rate;
 /// the ring has N / this buckets, so it spans about one event per particle). See
-/// [`super::calendar::SLOT_ENTRIES`].
+/// [`calendar::SLOT_ENTRIES`].
 const QUEUE_EVENTS_PER_BUCKET: f64 = 8.0;
 
 /// Cells per particle at most (memory of the list heads at low density: 4 bytes a cell).

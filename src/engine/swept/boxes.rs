@@ -24,8 +24,8 @@ use super::bucket::{
 use super::entry::{
     ColumnEntry, FIRST_X, FIRST_Y, FIRST_Z, GRID_STEPS, Grid, SLOT_MASK, compact_into, first_common,
 };
-use crate::engine::pool_for;
-use crate::engine::prefetch::prefetch_line;
+use crate::engine::kernel::prefetch::prefetch_line;
+use crate::engine::kernel::threads::pool_for;
 use crate::geometry::{PeriodicBox, Vec3, truncate_to_index};
 
 /// Fewest entries for which the fill's sorts and the sweep run on the pool's threads.

@@ -3,8 +3,8 @@
 
 use super::boxes::for_each_column_of;
 use super::entry::{ColumnEntry, Grid};
-use crate::engine::columns::insertion_sort_by;
-use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
+use crate::engine::kernel::disjoint::{DisjointWrites, chunk_offsets};
+use crate::engine::kernel::sort::insertion_sort_by;
 
 /// Buckets of the fill's counting sort per query-table bin.
 pub(super) const BUCKETS_PER_BIN: usize = 2;

@@ -2,12 +2,11 @@
 //! loop, and the re-predictions after an event.
 
 use super::{SweptBox, SweptEngine};
-use crate::engine::columns::NONE;
-use crate::engine::events::{Event, pop_earliest, sort_by_time};
-use crate::engine::predict::pair_time;
-use crate::engine::prefetch::prefetch_line;
-use crate::engine::record::collide_records;
-use crate::engine::sweep::Filter;
+use crate::engine::kernel::predict::pair_time;
+use crate::engine::kernel::prefetch::prefetch_line;
+use crate::engine::kernel::prefilter::Filter;
+use crate::engine::kernel::queue::{Event, NONE, pop_earliest, sort_by_time};
+use crate::engine::kernel::record::collide_records;
 use crate::engine::{CollisionRecord, EngineError};
 use crate::geometry::{PeriodicBox, axpy};
 use crate::state::State;
@@ -38,7 +37,7 @@ type Hits = Vec<(u32, u32, f64)>;
 /// Returns the number of pair tests.
 fn sweep_parallel(
     cols: &super::BoxColumns,
-    recs: &[crate::engine::record::Record],
+    recs: &[crate::engine::kernel::record::Record],
     bbox: &PeriodicBox,
     (now, end): (f64, f64),
     (best_t, best_p): (&mut [f64], &mut [u32]),

@@ -30,9 +30,9 @@
 //! The records are sorted by column (and coarsely by x) every `SORT_EVERY` substeps and
 //! written back in that order; the caller may change any velocity between calls.
 //!
-//! The sweep hands its pairs in batches to the synchronised engine's vectorised streamed
-//! prefilter (a conservative closest-approach test), and only the pairs it keeps get the exact
-//! pair time. After a collision both slots' queries run before the two registrations, so that
+//! The sweep hands its pairs in batches to the kernel's vectorised streamed prefilter (the
+//! synchronised engine's sweep runs it too; a conservative closest-approach test), and only the
+//! pairs it keeps get the exact pair time. After a collision both slots' queries run before the two registrations, so that
 //! the candidates' record misses overlap the registrations.
 //!
 //! With `config.threads` > 1 the whole call runs on a thread pool; the fill (the boxes, their
@@ -62,13 +62,12 @@ mod events;
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use super::events::Event;
-use super::huge::reserve_huge;
-use super::record::{self, Record};
-use super::{
-    CollisionRecord, Engine, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2, run_on,
-    thread_pool,
-};
+use super::kernel::huge::reserve_huge;
+use super::kernel::queue::Event;
+use super::kernel::record::{self, Record};
+use super::kernel::threads::{run_on, thread_pool};
+use super::kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, checked_sum_speed2};
+use super::synchronised::Engine;
 use crate::geometry::{Vec3, axpy, truncate_to_index};
 use crate::state::State;
 use boxes::BoxColumns;
@@ -167,7 +166,7 @@ pub struct SweptEngine {
     cands: Vec<u32>,
     cands_j: Vec<u32>,
     /// The sweep's prefilter.
-    filter: crate::engine::sweep::Filter,
+    filter: crate::engine::kernel::prefilter::Filter,
     /// For the sort of the records: each one's column, the columns' starts, the sorted copy.
     order: Vec<u32>,
     column_start: Vec<u32>,

@@ -1,6 +1,6 @@
 //! The parts shared by the parallel counting sorts (the column grid's and the swept fill's):
 //! each chunk's first positions, and a slice that several threads write at disjoint
-//! positions.
+//! positions; and [`pair_mut`], a collision's two distinct elements of one slice.
 
 /// Raw access to a slice for writes at positions that no two threads share.
 pub(in crate::engine) struct DisjointWrites<T> {
@@ -48,4 +48,17 @@ pub(in crate::engine) fn chunk_offsets(counts: &mut [Vec<u32>], first: &mut [u32
         }
     }
     sum
+}
+
+/// Two distinct mutable elements of a slice (the records of a collision, and the free-flight
+/// engine's slots).
+pub(crate) fn pair_mut<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    assert_ne!(i, j);
+    if i < j {
+        let (a, b) = v.split_at_mut(j);
+        (&mut a[i], &mut b[0])
+    } else {
+        let (a, b) = v.split_at_mut(i);
+        (&mut b[0], &mut a[j])
+    }
 }

@@ -33,11 +33,10 @@ mod sorts;
 use parallel::split_by_columns;
 use search::Arrival;
 use sorts::insertion_sort;
-pub(in crate::engine) use sorts::insertion_sort_by;
 pub(in crate::engine) use sorts::prefix_sum;
 
-/// Marks "no slot" in the linked lists.
-pub const NONE: u32 = u32::MAX;
+/// Marks "no slot" in the linked lists (the kernel's event queue defines it).
+pub use crate::engine::kernel::queue::NONE;
 
 /// Columns per side must be 1 (everything is a neighbour of everything) or at least 4: with 3
 /// the minimum image of a neighbour pair can be ambiguous, and the 4 forward columns alias.
@@ -163,7 +162,7 @@ impl ColumnGrid {
     /// slot -> old slot) that sorts slots by column and, within a column, by anchor x (stable,
     /// so ties keep the previous order and the result depends only on the history), and the
     /// keys, columns, bins and shifted flags of the new slots. On the threads of `pool` for
-    /// [`super::PARALLEL_MIN_SLOTS`] slots or more: the same result.
+    /// [`PARALLEL_MIN_SLOTS`](crate::engine::PARALLEL_MIN_SLOTS) slots or more: the same result.
     pub fn rebuild(
         &mut self,
         bbox: &PeriodicBox,
@@ -189,7 +188,7 @@ impl ColumnGrid {
         }
         self.touched.clear();
         self.arrivals.clear();
-        let pool = super::pool_for(pool, n);
+        let pool = crate::engine::kernel::threads::pool_for(pool, n);
         let mut cols = std::mem::take(&mut self.col_before);
         // Every entry is overwritten below: no need to clear the old ones first.
         self.sorted.resize(n, Entry::default());

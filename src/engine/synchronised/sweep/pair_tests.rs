@@ -3,13 +3,12 @@
 //! before the listing reads them.
 
 use super::Sink;
-use super::prefilter::Filter;
-use crate::engine::columns::NONE;
-use crate::engine::events::ESCAPE;
-use crate::engine::midpoint::midpoint_escape;
-use crate::engine::predict::{pair_time, pair_time_synchronised};
-use crate::engine::prefetch::prefetch_line;
-use crate::engine::record::Record;
+use crate::engine::kernel::predict::{pair_time, pair_time_synchronised};
+use crate::engine::kernel::prefetch::prefetch_line;
+use crate::engine::kernel::prefilter::Filter;
+use crate::engine::kernel::queue::{ESCAPE, NONE};
+use crate::engine::kernel::record::Record;
+use crate::engine::synchronised::midpoint::midpoint_escape;
 use crate::geometry::{PeriodicBox, Vec3, norm2};
 
 /// The earliest events a sweep may update: its own slots `own_lo..` and, in a parallel sweep,
@@ -79,8 +78,9 @@ pub fn escape_or_end(v: Vec3, now: f64, end: f64, skin: f64) -> (f64, u32) {
 }
 
 /// The first event of a slot in a call's first substep before any pair test: as
-/// [`escape_or_end`], or for a slot anchored at its midpoint ([`crate::engine::midpoint`]) its
-/// escape from that skin, which it does not leave (unless round-off puts it at the edge).
+/// [`escape_or_end`], or for a slot anchored at its midpoint
+/// ([`crate::engine::synchronised::midpoint`]) its escape from that skin, which it does not
+/// leave (unless round-off puts it at the edge).
 #[inline(always)]
 pub fn first_event(
     pos: Vec3,
@@ -119,7 +119,7 @@ pub struct Gather<'a> {
     pub order: &'a [u32],
     /// 1 where a new slot is anchored at its midpoint (the grid's [`ColumnGrid::shifted`]).
     ///
-    /// [`ColumnGrid::shifted`]: crate::engine::columns::ColumnGrid::shifted
+    /// [`ColumnGrid::shifted`]: crate::engine::synchronised::columns::ColumnGrid::shifted
     pub midpoint: &'a [u8],
     /// The substep's skin D (for the escapes, [`first_event`]).
     pub skin: f64,

@@ -1,15 +1,15 @@
-//! The synchronised engine's particle record: what a pair test, a prediction or an event
-//! reads of one particle, in one cache line.
+//! The synchronised engine's particle record (the swept-box engine's too): what a pair test, a
+//! prediction or an event reads of one particle, in one cache line.
 //!
-//! [`State`] keeps positions, velocities and ids in three arrays, which
-//! suits the stages (kicks, moments, the GPU's buffers). Inside a call of
-//! [`Engine::advance`](super::Engine::advance) the engine works on records instead: a pair test
-//! then costs one cache line per particle rather than three (position, velocity, local time),
-//! and the reordering of the slots at a rebuild is one gather of records rather than one per
-//! array. The records are gathered from the state at the first rebuild of a call (that gather
-//! *is* the reordering) and written back, streamed to the call's end, at its end.
+//! [`State`] keeps positions, velocities and ids in three arrays, which suits the stages
+//! (kicks, moments, the GPU's buffers). Inside a call of
+//! [`Engine::advance`](crate::engine::Engine::advance) the engine works on records instead: a
+//! pair test then costs one cache line per particle rather than three (position, velocity,
+//! local time), and the reordering of the slots at a rebuild is one gather of records rather
+//! than one per array. The records are gathered from the state at the first rebuild of a call
+//! (that gather *is* the reordering) and written back, streamed to the call's end, at its end.
 
-use super::pair_mut;
+use super::disjoint::pair_mut;
 use super::predict::stream;
 use crate::collision::collide;
 use crate::geometry::{PeriodicBox, Vec3, axpy, sub};
@@ -69,7 +69,7 @@ pub fn collide_records(
 
 /// Stream every record to time `t`, wrap it into the box and copy it back into the state (in
 /// slot order), and set the state's clock; in chunks on the threads of `pool` for
-/// [`super::PARALLEL_MIN_SLOTS`] records or more (the same result).
+/// [`PARALLEL_MIN_SLOTS`](crate::engine::PARALLEL_MIN_SLOTS) records or more (the same result).
 pub fn write_back(recs: &[Record], state: &mut State, t: f64, pool: Option<&rayon::ThreadPool>) {
     let bbox = state.bbox;
     let copy = |recs: &[Record], pos: &mut [Vec3], vel: &mut [Vec3], id: &mut [u32]| {
@@ -82,7 +82,7 @@ pub fn write_back(recs: &[Record], state: &mut State, t: f64, pool: Option<&rayo
     };
     let n = recs.len();
     let (pos, vel, id) = (&mut state.pos[..n], &mut state.vel[..n], &mut state.id[..n]);
-    match super::pool_for(pool, n) {
+    match super::threads::pool_for(pool, n) {
         None => copy(recs, pos, vel, id),
         Some(pool) => {
             use rayon::prelude::*;

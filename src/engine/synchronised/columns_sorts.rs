@@ -1,8 +1,9 @@
 //! The small sorts and scans of the column grid's rebuild: a stable insertion sort for nearly
-//! sorted columns (shared with the swept engine's fill and the event schedules), and the bin
-//! tables' running sum.
+//! sorted columns (on the kernel's [`insertion_sort_by`], which the swept engine's fill and the
+//! event schedules share), and the bin tables' running sum.
 
 use super::Entry;
+use crate::engine::kernel::sort::insertion_sort_by;
 
 /// Stable sort by key of a short, nearly sorted slice: one comparison per element that is
 /// already in place. A first rebuild from a random order costs O(m^2) per column of m slots,
@@ -16,30 +17,10 @@ pub(super) fn insertion_sort(v: &mut [Entry]) {
     insertion_sort_by_key(v, |e| e.key);
 }
 
-/// Stable insertion sort by an f64 key (see [`insertion_sort_by`]; shared with the swept
-/// engine's fill).
+/// Stable insertion sort by an f64 key (see [`insertion_sort_by`]).
 #[inline(always)]
 pub(in crate::engine) fn insertion_sort_by_key<T: Copy>(v: &mut [T], key: impl Fn(&T) -> f64) {
     insertion_sort_by(v, |a, b| key(a) > key(b));
-}
-
-/// Stable insertion sort by the strict order `greater`: one comparison (and no store) per
-/// element already in place, so it costs little on nearly sorted input (the swept engine's
-/// fill and event schedule).
-#[inline(always)]
-pub(in crate::engine) fn insertion_sort_by<T: Copy>(v: &mut [T], greater: impl Fn(&T, &T) -> bool) {
-    for i in 1..v.len() {
-        if !greater(&v[i - 1], &v[i]) {
-            continue; // in place: no store
-        }
-        let item = v[i];
-        let mut j = i;
-        while j > 0 && greater(&v[j - 1], &item) {
-            v[j] = v[j - 1];
-            j -= 1;
-        }
-        v[j] = item;
-    }
 }
 
 /// Replace each element of `row` by `first` plus the sum of the elements up to it (an

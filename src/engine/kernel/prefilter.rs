@@ -1,7 +1,7 @@
 //! The vectorised prefilters of the pair tests: cheap, conservative tests over a whole batch,
 //! after which the exact test runs only on the few pairs kept.
 
-use crate::engine::record::Record;
+use super::record::Record;
 use crate::geometry::{PeriodicBox, Vec3, axpy};
 
 /// Structure-of-arrays copies of one batch's relative positions and velocities.
@@ -304,7 +304,7 @@ unsafe fn mark_pairs_sse41(
 #[cfg(test)]
 mod tests {
     use super::{Filter, SyncedTest};
-    use crate::engine::record::Record;
+    use crate::engine::kernel::record::Record;
     use crate::geometry::PeriodicBox;
     use crate::philox::{PhiloxRng, Stream};
     use rand::Rng;

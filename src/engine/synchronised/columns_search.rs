@@ -75,7 +75,7 @@ impl ColumnGrid {
             let (s, e) = self.range(cc);
             // One hint per 8 keys (a 64-byte line), and one for the last.
             for k in (s..e).step_by(8).chain((e > s).then_some(e - 1)) {
-                crate::engine::prefetch::prefetch_line(&self.key[k]);
+                crate::engine::kernel::prefetch::prefetch_line(&self.key[k]);
             }
         }
     }

@@ -1,103 +1,15 @@
-//! Events of the synchronised engine: one pending event per particle, invalidated lazily by
-//! counters; their execution, and the re-prediction of the slots an event changed.
+//! Events of the synchronised engine (the kernel's [`queue`](crate::engine::kernel::queue)):
+//! their execution, and the re-prediction of the slots an event changed.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
-use super::columns::{NONE, insertion_sort_by, prefix_sum};
-use super::predict::pair_time;
-use super::prefetch::prefetch_line;
-use super::record::collide_records;
-use super::{CollisionRecord, Engine, EngineError, REANCHORED, Window};
+use super::columns::prefix_sum;
+use super::{Engine, REANCHORED, Window};
 use crate::collision::escape_time;
-use crate::geometry::{PeriodicBox, axpy, sub, truncate_to_index};
+use crate::engine::kernel::prefetch::prefetch_line;
+use crate::engine::kernel::queue::{ESCAPE, Event, NONE, pop_earliest};
+use crate::engine::kernel::record::collide_records;
+use crate::engine::kernel::{CollisionRecord, EngineError, predict::pair_time};
+use crate::geometry::{PeriodicBox, axpy, sub};
 use crate::state::State;
-
-/// Partner code of an escape event (the owner reaches the edge of its skin).
-pub const ESCAPE: u32 = u32::MAX - 1;
-
-/// A predicted event, owned by one slot. It is valid while the owner's counter (and, for a
-/// collision, the partner's) still equals the value recorded at prediction; a counter moves
-/// whenever that slot's velocity changes.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Event {
-    /// Absolute time of the event.
-    pub time: f64,
-    pub owner: u32,
-    /// Partner slot, or [`ESCAPE`].
-    pub partner: u32,
-    pub owner_count: u32,
-    pub partner_count: u32,
-}
-
-impl PartialEq for Event {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
-    }
-}
-impl Eq for Event {}
-impl PartialOrd for Event {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Event {
-    /// Reversed, so that `BinaryHeap` pops the earliest event; ties broken by slots so the
-    /// order never depends on the heap's history.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .time
-            .total_cmp(&self.time)
-            .then_with(|| other.owner.cmp(&self.owner))
-            .then_with(|| other.partner.cmp(&self.partner))
-    }
-}
-
-/// Sort events whose times lie in `[now, end]` ascending in their order (the latest time
-/// first): a counting pass over ~one time bucket per event, a scatter, and an insertion sort
-/// that finds them nearly in place. Events are totally ordered, so this is the order of any
-/// sort. (Shared with the swept-box engine.)
-pub(super) fn sort_by_time(
-    events: &mut Vec<Event>,
-    counts: &mut Vec<u32>,
-    scratch: &mut Vec<Event>,
-    (now, end): (f64, f64),
-) {
-    let nb = events.len().max(1);
-    let scale = nb as f64 / (end - now).max(f64::MIN_POSITIVE);
-    let bucket = |e: &Event| truncate_to_index((end - e.time) * scale, nb - 1);
-    counts.clear();
-    counts.resize(nb + 1, 0);
-    for e in events.iter() {
-        counts[bucket(e) + 1] += 1;
-    }
-    for k in 1..=nb {
-        counts[k] += counts[k - 1];
-    }
-    scratch.clear();
-    scratch.resize(events.len(), Event::default());
-    for e in events.iter() {
-        let k = &mut counts[bucket(e)];
-        scratch[*k as usize] = *e;
-        *k += 1;
-    }
-    insertion_sort_by(scratch, |a, b| a > b);
-    std::mem::swap(events, scratch);
-}
-
-/// The earlier of a sorted schedule's last event and a heap's top, removed: the order of one
-/// heap holding both. (Shared with the swept-box engine.)
-#[inline(always)]
-pub(super) fn pop_earliest(
-    schedule: &mut Vec<Event>,
-    heap: &mut BinaryHeap<Event>,
-) -> Option<Event> {
-    match (schedule.last(), heap.peek()) {
-        (Some(a), Some(b)) if a > b => schedule.pop(),
-        (Some(_), None) => schedule.pop(),
-        _ => heap.pop(),
-    }
-}
 
 impl Engine {
     /// Pop and execute events until the window's end.

@@ -5,12 +5,12 @@
 //! branches (a window holds ~0.5 slots on average, and a loop over it would mispredict its exit
 //! every time): first the candidate pairs are listed, as slot ranges found in the x-bin tables
 //! (`ColumnGrid::plane_bin_table`) and copied two pairs at a time (one 16-byte store, kept as
-//! many as the range holds); then they are tested (`prefilter.rs`). A slot's
+//! many as the range holds); then they are tested (the kernel's `prefilter.rs`). A slot's
 //! candidates are those after it in its own column within the window, and the windows of the 4
 //! forward columns (`ColumnGrid::forward_columns`).
 
 use super::columns::{BINS_PER_WIDTH, ColumnGrid};
-use super::record::Record;
+use crate::engine::kernel::record::Record;
 use crate::geometry::PeriodicBox;
 
 /// Pairs listed before they are tested (a few kB: stays in L1).
@@ -23,15 +23,14 @@ const SLACK: usize = 10 * UNROLL;
 
 mod pair_tests;
 mod parallel;
-mod prefilter;
 #[cfg(test)]
 mod tests;
 
+use crate::engine::kernel::prefilter::Filter;
 pub use pair_tests::escape_or_end;
 use pair_tests::{Best, PairTests, Recs, earlier};
 pub use pair_tests::{Gather, NearPairs};
 pub use parallel::half_shell_parallel;
-pub(in crate::engine) use prefilter::Filter;
 
 /// Reusable buffers of the sweep.
 #[derive(Debug, Default)]

@@ -2,8 +2,9 @@
 //! one-thread result.
 
 use super::{Best, PairTests, Recs, Scratch, earlier, half_shell, sweep_planes};
-use crate::engine::columns::{ColumnGrid, NONE};
-use crate::engine::record::Record;
+use crate::engine::kernel::queue::NONE;
+use crate::engine::kernel::record::Record;
+use crate::engine::synchronised::columns::ColumnGrid;
 use crate::geometry::PeriodicBox;
 
 /// [`half_shell`] for a synchronised state on `scratches.len()` threads of `pool`: thread k

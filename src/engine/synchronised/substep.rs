@@ -3,9 +3,11 @@
 //! events may read), and the column grid's rebuild with the records in the new slot order.
 
 use super::columns::{Anchors, ColumnGrid};
-use super::record::Record;
-use super::{Engine, EngineError, Window, huge, midpoint};
-use crate::geometry::{Vec3, axpy, norm2};
+use super::{Engine, Window, midpoint};
+use crate::engine::kernel::checked_sum_of_speed2;
+use crate::engine::kernel::record::Record;
+use crate::engine::kernel::{EngineError, huge};
+use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 
 /// Slot i's anchor is its record's position (it has not moved since the rebuild).
@@ -184,27 +186,4 @@ impl Engine {
     pub(super) fn near_list_holds(&self, i: usize) -> bool {
         !self.near_start.is_empty() && matches!(self.anchor_kind[i], AT_RECORD | PINNED)
     }
-}
-
-/// Sum of v^2 over all particles, refusing a non-finite velocity (both engines check at entry).
-pub(crate) fn checked_sum_speed2(state: &State) -> Result<f64, EngineError> {
-    checked_sum_of_speed2(state.vel.iter(), |_, _, _| {})
-}
-
-/// Sum of v^2 over velocities, refusing a non-finite one (the error names its slot); `each`
-/// sees every (slot, v^2, velocity) on the way.
-fn checked_sum_of_speed2<'a>(
-    vel: impl Iterator<Item = &'a Vec3>,
-    mut each: impl FnMut(usize, f64, &Vec3),
-) -> Result<f64, EngineError> {
-    let mut sum_v2 = 0.0;
-    for (slot, v) in vel.enumerate() {
-        let v2 = norm2(*v);
-        if !v2.is_finite() {
-            return Err(EngineError::NonFiniteVelocity { slot });
-        }
-        sum_v2 += v2;
-        each(slot, v2, v);
-    }
-    Ok(sum_v2)
 }

@@ -67,7 +67,7 @@ impl<E: Timed> Calendar<E> {
     pub fn reset(&mut self, origin: f64, width: f64, buckets: usize) {
         let nb = buckets.next_power_of_two().max(16);
         if self.ring.len() != nb {
-            super::huge::reserve_huge(&mut self.ring, nb);
+            crate::engine::kernel::huge::reserve_huge(&mut self.ring, nb);
             self.ring.resize(nb, RingSlot::default());
         }
         self.counts.clear();

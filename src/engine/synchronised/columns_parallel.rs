@@ -2,7 +2,7 @@
 //! the sorted entries for the per-column sorts (see [`ColumnGrid::rebuild`]).
 
 use super::{Anchors, ColumnGrid, Entry, SHIFTED};
-use crate::engine::disjoint::{DisjointWrites, chunk_offsets};
+use crate::engine::kernel::disjoint::{DisjointWrites, chunk_offsets};
 use crate::geometry::PeriodicBox;
 
 impl ColumnGrid {

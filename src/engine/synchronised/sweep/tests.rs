@@ -1,8 +1,9 @@
 //! Tests of the sweep: coverage of the pair lists and the parallel sweep.
 
 use super::*;
-use crate::engine::columns::{Anchors, NONE};
-use crate::engine::record::records;
+use crate::engine::kernel::queue::NONE;
+use crate::engine::kernel::record::records;
+use crate::engine::synchronised::columns::Anchors;
 use crate::geometry::{PeriodicBox, Vec3, axpy, norm2, sub};
 use crate::philox::{PhiloxRng, Stream};
 use rand::Rng;
@@ -356,8 +357,8 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
 /// 1 - 1e-12 .. 1 - 1e-6; and they drop most of the rest (else they would filter nothing).
 #[test]
 fn prefilters_keep_every_pair_the_exact_test_accepts() {
-    use super::prefilter::Filter;
-    use crate::engine::predict::{pair_time, pair_time_synchronised};
+    use crate::engine::kernel::predict::{pair_time, pair_time_synchronised};
+    use crate::engine::kernel::prefilter::Filter;
     let bbox = PeriodicBox::new(40.0);
     let (now, end) = (5.0, 5.3);
     let mut rng = PhiloxRng::new(11, Stream::Test);
