@@ -1,13 +1,14 @@
-//! Criterion benchmark of the event-driven core: one kicked step (e = 0.9, dt = 1/40 of the
-//! mean free time, kick + COM reset + exact advance) and stretches of elastic collisions, at
+//! Criterion benchmark of the event-driven core: one kicked step in the study's regime (e = 0.8
+//! at the steady temperature of r = 0.001; the real CPU stages, then the exact advance; dt =
+//! 0.04, the study's, and 1) and stretches of elastic collisions, at
 //! N = 1e4 and 1e5 (set GRANULAR_BENCH_N to choose). `granular bench engine` gives the figures
 //! per collision and per particle-step as JSON lines.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use granular::bench::{DENSITY, kick_uniform};
+use granular::bench::{DENSITY, Thermostat};
 use granular::engine::{Engine, EngineConfig, SweptEngine};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use granular::theory::omega_maxwell;
+use granular::theory::{heating_rate, omega_maxwell, steady_temperature, white_noise_sonine};
 
 fn sizes() -> Vec<usize> {
     std::env::var("GRANULAR_BENCH_N")
@@ -31,24 +32,27 @@ fn engine(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine");
     g.sample_size(10);
     for n in sizes() {
-        // Kicked: T such that dt = 1 is 1/40 of the mean free time; r holds it steady.
-        let dt = 1.0;
-        let sqrt_t = 1.0 / (40.0 * dt * omega_maxwell(DENSITY, 1.0));
-        let t = sqrt_t * sqrt_t;
-        let r = 12.0 * (1.0 - 0.81) / 3.0 * omega_maxwell(DENSITY, t) * t;
-        let mut s = gas(n, t);
-        let mut eng = Engine::new(EngineConfig {
-            restitution: 0.9,
-            ..Default::default()
-        });
-        let mut step = 0;
-        g.bench_with_input(BenchmarkId::new("kicked_step", n), &n, |b, _| {
-            b.iter(|| {
-                kick_uniform(&mut s, 1, step, (r * dt).sqrt());
-                eng.advance(&mut s, dt).unwrap();
-                step += 1;
-            })
-        });
+        // Kicked: the study's gas at e = 0.8, T_ss of r = 0.001.
+        let (e, r) = (0.8, 0.001);
+        let a = white_noise_sonine(e).unwrap_or([0.0; 4]);
+        let t = steady_temperature(DENSITY, e, heating_rate(r, n, false), a[0], a[1]);
+        for dt in [0.04, 1.0] {
+            let mut s = gas(n, t);
+            let mut eng = Engine::new(EngineConfig {
+                restitution: e,
+                ..Default::default()
+            });
+            let mut thermostat = Thermostat::new(1, (r * dt).sqrt());
+            let mut step = 0;
+            let id = BenchmarkId::new(format!("kicked_step_dt{dt}"), n);
+            g.bench_with_input(id, &n, |b, _| {
+                b.iter(|| {
+                    thermostat.kick(&mut s, step);
+                    eng.advance(&mut s, dt).unwrap();
+                    step += 1;
+                })
+            });
+        }
         // Elastic: a stretch of 0.1 collisions per particle at T = 1 (synchronised engine),
         // and of 4 (the swept-box engine, as unheated runs call it).
         let mut s = gas(n, 1.0);

@@ -228,7 +228,7 @@ fn multithreaded_sweep_gives_the_same_sequence() {
                 threads,
                 record_collisions: true,
                 regime: Regime::Sweep,
-        ..Default::default()
+                ..Default::default()
             });
             for step in 0..steps {
                 perturb(&mut s, step);

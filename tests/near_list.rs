@@ -150,10 +150,25 @@ fn the_engine_chooses_its_regime_from_the_step() {
     eng.advance(&mut s, 0.04).unwrap();
     assert_eq!(eng.last_regime(), Regime::NearList, "the study's dt = 0.04");
     eng.advance(&mut s, 10.0).unwrap();
-    assert_eq!(eng.last_regime(), Regime::Sweep, "a quarter of a mean free time");
-    // Back to short steps: a new list (the sweep reordered the slots).
+    assert_eq!(
+        eng.last_regime(),
+        Regime::Sweep,
+        "a quarter of a mean free time"
+    );
+    // Half steps (a run's sampling steps) keep the regime of the steps.
+    for _ in 0..4 {
+        eng.advance(&mut s, 5.0).unwrap();
+        assert_eq!(eng.last_regime(), Regime::Sweep, "half steps");
+    }
+    // Back to short steps: the near list once the calls' typical length has decayed to
+    // theirs (10% a call), with a new list (the sweep reordered the slots).
     let before = eng.near_list_stats().rebuilds;
-    eng.advance(&mut s, 0.04).unwrap();
-    assert_eq!(eng.last_regime(), Regime::NearList);
+    let calls = (0..100)
+        .position(|_| {
+            eng.advance(&mut s, 0.04).unwrap();
+            eng.last_regime() == Regime::NearList
+        })
+        .expect("back to the near list");
+    assert!(calls < 60, "{calls} calls");
     assert_eq!(eng.near_list_stats().rebuilds, before + 1);
 }

@@ -49,7 +49,8 @@ pub enum Versus {
     Regime(Regime),
 }
 
-const KEYS: &str = "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin, regime (synced)";
+const KEYS: &str =
+    "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin, regime (synced)";
 
 impl FromStr for Versus {
     type Err = String;
@@ -60,9 +61,11 @@ impl FromStr for Versus {
             .ok_or_else(|| format!("`{s}` is not KEY=VALUE (e.g. cell-width=6); keys: {KEYS}"))?;
         if key == "regime" {
             use clap::ValueEnum;
-            return Regime::from_str(value, false).map(Self::Regime).map_err(|_| {
-                format!("`{s}`: the regime `{value}` is not one of auto, sweep, near-list")
-            });
+            return Regime::from_str(value, false)
+                .map(Self::Regime)
+                .map_err(|_| {
+                    format!("`{s}`: the regime `{value}` is not one of auto, sweep, near-list")
+                });
         }
         let v: f64 = value
             .parse()

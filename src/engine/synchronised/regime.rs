@@ -14,8 +14,9 @@
 //! regime wherever that cost is below the sweep's. The constants are one-thread figures of
 //! `granular bench engine --kick-dt ... --regime near-list,sweep` at n = 0.02 (N = 1e5-5e5).
 
+use super::Engine;
 use super::near_list::{self, cells_per_side};
-use super::{Engine, EngineError};
+use crate::engine::kernel::EngineError;
 use crate::geometry::{Vec3, norm2};
 use crate::state::State;
 
@@ -83,10 +84,10 @@ impl Engine {
     /// The skin of the near-list regime for this call, or `None` for the sweep regime.
     ///
     /// The choice follows the calls' typical length, the largest of the recent ones (each
-    /// call's length, decayed by 1% a call), not the call's own: a run's sampling steps are
+    /// call's length, decayed by 10% a call), not the call's own: a run's sampling steps are
     /// cut in two halves, which should not switch the regime (each switch costs a rebuild).
     pub(super) fn near_list_skin(&mut self, state: &State, h: f64, v_max: f64) -> Option<f64> {
-        self.typical_h = h.max(0.99 * self.typical_h);
+        self.typical_h = h.max(0.9 * self.typical_h);
         let h = self.typical_h;
         // The largest skin whose cells still fit 3 to the box side.
         let hi = state.bbox.length / near_list::MIN_CELLS as f64 - 1.0 - 1e-9;
@@ -119,7 +120,9 @@ impl Engine {
             record: self.config.record_collisions,
         };
         let c0 = state.collisions;
-        let result = self.near.advance(state, h, call, &mut self.log, &mut self.phases);
+        let result = self
+            .near
+            .advance(state, h, call, &mut self.log, &mut self.phases);
         self.stats.collisions += state.collisions - c0;
         self.stats.substeps += 1;
         result

@@ -15,7 +15,7 @@
 //! used up, the list is rebuilt first: at a call's start with the slots reordered by cell for
 //! locality, within a call (rare: a collision that speeds a particle up past the bound) from
 //! the streamed positions without moving any slot, and everything is predicted again from
-//! that moment. Predictions are pure functions of two trajectories ([`super::predict`]), so
+//! that moment. Predictions are pure functions of two trajectories ([`crate::engine::predict`]), so
 //! the collision sequence is the brute-force reference's, bit for bit, for any h.
 //!
 //! The list belongs to the state it was built for: a call on a state whose clock, size or
@@ -25,11 +25,11 @@
 use std::collections::BinaryHeap;
 use std::time::Instant;
 
-use super::events::Event;
-use super::predict::{pair_time, stream};
-use super::prefetch::prefetch_line;
-use super::{CollisionRecord, EngineError, PhaseTimes};
 use crate::collision::{collide, contact_time_before};
+use crate::engine::kernel::predict::{pair_time, stream};
+use crate::engine::kernel::prefetch::prefetch_line;
+use crate::engine::kernel::queue::Event;
+use crate::engine::kernel::{CollisionRecord, EngineError, PhaseTimes};
 use crate::geometry::{PeriodicBox, Vec3, axpy, norm2, sub, truncate_to_index};
 use crate::state::State;
 
@@ -213,7 +213,9 @@ impl NearList {
                     t_ref: t,
                     v: v_fast,
                 };
-                horizon = horizon.min(bound.until(self.skin)).min(bound.reaches(m_skip));
+                horizon = horizon
+                    .min(bound.until(self.skin))
+                    .min(bound.reaches(m_skip));
             }
             self.predict_slot(state, a, t0, t, horizon);
             self.predict_slot(state, b, t0, t, horizon);
@@ -368,7 +370,8 @@ impl NearList {
     /// counters reset.
     fn rebuild_sorted(&mut self, state: &mut State, skin: f64) {
         self.cells.sort_state(state, skin);
-        self.cells.list_pairs(&state.bbox, &state.pos, skin, &mut self.pairs);
+        self.cells
+            .list_pairs(&state.bbox, &state.pos, skin, &mut self.pairs);
         self.index_pairs(state.len());
         self.count.clear();
         self.count.resize(state.len(), 0);
@@ -385,7 +388,8 @@ impl NearList {
             state.bbox.wrap(axpy(state.pos[s], state.vel[s], dt))
         }));
         self.cells.bin(&state.bbox, &pos, skin);
-        self.cells.list_pairs(&state.bbox, &pos, skin, &mut self.pairs);
+        self.cells
+            .list_pairs(&state.bbox, &pos, skin, &mut self.pairs);
         self.scratch_pos = pos;
         self.index_pairs(state.len());
         (self.skin, self.moved) = (skin, 0.0);
@@ -461,7 +465,11 @@ impl Bound {
         if left <= 0.0 {
             return self.t_ref;
         }
-        if self.v > 0.0 { self.t_ref + left / self.v } else { f64::INFINITY }
+        if self.v > 0.0 {
+            self.t_ref + left / self.v
+        } else {
+            f64::INFINITY
+        }
     }
 }
 

@@ -76,7 +76,13 @@ impl CellList {
         let dims = self.dims;
         let cut2 = (1.0 + skin) * (1.0 + skin);
         let start = &self.start;
-        let slot = |k: u32| -> u32 { if self.sorted { k } else { self.order[k as usize] } };
+        let slot = |k: u32| -> u32 {
+            if self.sorted {
+                k
+            } else {
+                self.order[k as usize]
+            }
+        };
         let prev = |c: usize| if c == 0 { dims - 1 } else { c - 1 };
         let next = |c: usize| if c + 1 == dims { 0 } else { c + 1 };
         // The slots of cells x - 1, x, x + 1 of row `row`: one range, or two where it wraps.
@@ -87,10 +93,16 @@ impl CellList {
                 [(start[base + lo as usize], start[base + hi + 1]), (0, 0)]
             } else if lo < 0 {
                 // Cells dims - 1 and 0, 1.
-                [(start[base], start[base + hi + 1]), (start[base + dims - 1], start[base + dims])]
+                [
+                    (start[base], start[base + hi + 1]),
+                    (start[base + dims - 1], start[base + dims]),
+                ]
             } else {
                 // Cells x - 1, x = dims - 1 and 0.
-                [(start[base + lo as usize], start[base + dims]), (start[base], start[base + 1])]
+                [
+                    (start[base + lo as usize], start[base + dims]),
+                    (start[base], start[base + 1]),
+                ]
             }
         };
         for z in 0..dims {
