@@ -24,10 +24,12 @@ fn kick_and_reset(state: &mut State, step: u64, amplitude: f64) {
         noise: NoiseLaw::Uniform,
     };
     kick::kick(&mut state.vel, &state.id, &p);
-    let mut by_id: Vec<(u32, [f64; 3])> = state.id.iter().copied().zip(state.vel.clone()).collect();
-    by_id.sort_by_key(|x| x.0);
+    let mut by_id = vec![[0.0; 3]; state.len()];
+    for (&id, v) in state.id.iter().zip(&state.vel) {
+        by_id[id as usize] = *v;
+    }
     let mut sum = [0.0; 3];
-    for (_, v) in &by_id {
+    for v in &by_id {
         for k in 0..3 {
             sum[k] += v[k];
         }
@@ -104,6 +106,11 @@ fn near_list_matches_the_reference_for_long_steps() {
 /// both regimes from one start for `steps` steps: the same collisions bit for bit, the same
 /// states by id, no pair closer than sigma (1 - 1e-9) after any step.
 fn near_list_against_sweep(n: usize, dt: f64, steps: u64) -> (u64, Engine) {
+    near_list_against_sweep_until(n, dt, steps, 0)
+}
+
+/// [`near_list_against_sweep`] for at least `steps` steps and `collisions` collisions.
+fn near_list_against_sweep_until(n: usize, dt: f64, steps: u64, collisions: u64) -> (u64, Engine) {
     let e = 0.8;
     let t_ss = steady_temperature(0.02, e, heating_rate(0.001, 10_000, false), 0.0, 0.0);
     let amplitude = (0.001 * dt).sqrt();
@@ -112,7 +119,8 @@ fn near_list_against_sweep(n: usize, dt: f64, steps: u64) -> (u64, Engine) {
     let mut near = engine(e, Regime::NearList);
     let mut sweep = engine(e, Regime::Sweep);
     let mut closest = f64::INFINITY;
-    for step in 0..steps {
+    let mut step = 0;
+    while step < steps || a.collisions < collisions {
         kick_and_reset(&mut a, step, amplitude);
         kick_and_reset(&mut b, step, amplitude);
         near.advance(&mut a, dt).unwrap();
@@ -120,6 +128,7 @@ fn near_list_against_sweep(n: usize, dt: f64, steps: u64) -> (u64, Engine) {
         if step % 64 == 0 {
             closest = closest.min(a.min_pair_distance());
         }
+        step += 1;
     }
     assert_eq!(near.last_regime(), Regime::NearList);
     assert_eq!(sweep.last_regime(), Regime::Sweep);
@@ -171,4 +180,15 @@ fn the_engine_chooses_its_regime_from_the_step() {
         .expect("back to the near list");
     assert!(calls < 60, "{calls} calls");
     assert_eq!(eng.near_list_stats().rebuilds, before + 1);
+}
+
+/// The long comparison: N = 1e4, >= 1e6 collisions, the real kick every dt = 0.2
+/// (about 1/200 of a mean free time; both regimes forced), the same collisions bit for bit.
+/// `cargo test --release --test near_list -- --ignored` (a few minutes).
+#[test]
+#[ignore]
+fn near_list_matches_the_sweep_regime_over_a_million_collisions() {
+    let (collisions, near) = near_list_against_sweep_until(10_000, 0.2, 0, 1_000_000);
+    assert!(collisions >= 1_000_000);
+    eprintln!("{collisions} collisions, {:?}", near.near_list_stats());
 }
