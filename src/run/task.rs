@@ -135,12 +135,17 @@ impl Dynamics {
 
     fn stats(&self) -> serde_json::Value {
         match self {
-            Dynamics::Kicked(e) => serde_json::json!({
-                "engine": "synchronised",
-                "substeps": e.stats.substeps,
-                "escapes": e.stats.escapes,
-                "pair_tests": e.stats.pair_tests,
-            }),
+            Dynamics::Kicked(e) => {
+                let near = e.near_list_stats();
+                serde_json::json!({
+                    "engine": "synchronised",
+                    "last_regime": e.last_regime(),
+                    "substeps": e.stats.substeps,
+                    "escapes": e.stats.escapes,
+                    "pair_tests": e.stats.pair_tests + near.pair_tests,
+                    "near_list_rebuilds": near.rebuilds + near.inner_rebuilds,
+                })
+            }
             Dynamics::Free(e) => serde_json::json!({
                 "engine": "swept-box",
                 "calls": e.stats.calls,
