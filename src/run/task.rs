@@ -176,7 +176,9 @@ pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
         engine
             .advance(&mut state, h)
             .with_context(|| format!("relaxing seed {seed}"))?;
-        ctx.add_progress(state.tau() - before);
+        // The last call overshoots the relaxation's tau: the progress counts only up to it.
+        let relax = ctx.scene.relaxation.tau;
+        ctx.add_progress(state.tau().min(relax) - before.min(relax));
     }
     state.time = 0.0;
     state.collisions = 0;
