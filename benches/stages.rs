@@ -1,5 +1,6 @@
-//! Criterion benchmark of the per-step stages (kick, COM reset, moments, fused step) on the CPU
-//! (1 and 2 threads) and, if an adapter is found, the GPU with transfers. N = 1e4 and 1e5 by
+//! Criterion benchmark of the per-step stages (kick, COM reset, moments, the fused step with and
+//! without moments) on the CPU (1 and 2 threads) and, if an adapter is found, the GPU with
+//! transfers. N = 1e4 and 1e5 by
 //! default (criterion's repetitions make 5e5 and 2e6 slow on 2 cores; `granular bench stages`
 //! covers those). Set GRANULAR_BENCH_N=500000,2000000 to choose other sizes.
 
@@ -41,6 +42,13 @@ fn bench_impl(c: &mut Criterion, name: &str, s: &mut dyn Stages) {
                     s.step(&mut vel, &ids, Some(&bench_kick(step)), true)
                         .unwrap(),
                 )
+            })
+        });
+        g.bench_with_input(BenchmarkId::new("kick+com", n), &n, |b, _| {
+            b.iter(|| {
+                step += 1;
+                s.step(&mut vel, &ids, Some(&bench_kick(step)), false)
+                    .unwrap()
             })
         });
     }

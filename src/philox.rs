@@ -5,6 +5,9 @@
 //! saved to restart a run, and `shaders/philox.wgsl` computes the same words bit for bit, so the
 //! CPU and GPU kick stages draw the same numbers. Known-answer vectors: `../shared/reference/philox.md`.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx2;
+
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
 const W0: u32 = 0x9E37_79B9;
@@ -30,6 +33,67 @@ pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {
         k = [k[0].wrapping_add(W0), k[1].wrapping_add(W1)];
     }
     round(c, k)
+}
+
+/// Particles per batch of [`draw_lanes`] in the kick: eight 32-bit lanes fill one AVX2 register
+/// (two SSE ones), and the 32x32 -> 64 products become `pmuludq` on four lanes at a time.
+pub const LANES: usize = 8;
+
+/// One Philox round on `L` counters in struct-of-arrays form (`c[w][l]` is word w of lane l), each
+/// with its own key `k[w][l]`: the lanes of [`round`], written so that LLVM vectorises them.
+#[inline(always)]
+fn round_lanes<const L: usize>(c: &[[u32; L]; 4], k: &[[u32; L]; 2]) -> [[u32; L]; 4] {
+    let mut out = [[0u32; L]; 4];
+    for l in 0..L {
+        let p0 = (M0 as u64) * (c[0][l] as u64);
+        let p1 = (M1 as u64) * (c[2][l] as u64);
+        out[0][l] = ((p1 >> 32) as u32) ^ c[1][l] ^ k[0][l];
+        out[1][l] = p1 as u32;
+        out[2][l] = ((p0 >> 32) as u32) ^ c[3][l] ^ k[1][l];
+        out[3][l] = p0 as u32;
+    }
+    out
+}
+
+/// [`philox4x32_10`] on `L` independent (counter, key) pairs at once, in struct-of-arrays form:
+/// `counter[w][l]` and `key[w][l]` are word w of lane l, and so is the result's `[w][l]`. Bit for
+/// bit the scalar function lane by lane (the same integer operations, only regrouped).
+#[inline(always)]
+pub fn philox4x32_10_lanes<const L: usize>(
+    counter: [[u32; L]; 4],
+    key: [[u32; L]; 2],
+) -> [[u32; L]; 4] {
+    let mut c = counter;
+    let mut k = key;
+    for _ in 0..9 {
+        c = round_lanes(&c, &k);
+        let [k0, k1] = &mut k;
+        for (a, b) in k0.iter_mut().zip(k1) {
+            *a = a.wrapping_add(W0);
+            *b = b.wrapping_add(W1);
+        }
+    }
+    round_lanes(&c, &k)
+}
+
+/// The words of [`draw`] for `L` particles `ids` at one `(seed, stream, step)`, in
+/// struct-of-arrays form: `out[w][l] == draw(seed, stream, step, ids[l])[w]`, bit for bit.
+#[inline(always)]
+pub fn draw_lanes<const L: usize>(
+    seed: u64,
+    stream: Stream,
+    step: u64,
+    ids: &[u32; L],
+) -> [[u32; L]; 4] {
+    philox4x32_10_lanes(
+        [
+            *ids,
+            [step as u32; L],
+            [(step >> 32) as u32; L],
+            [stream as u32; L],
+        ],
+        [[seed as u32; L], [(seed >> 32) as u32; L]],
+    )
 }
 
 /// Named random streams, so that no two uses of one seed ever share a counter.
@@ -140,6 +204,121 @@ mod tests {
             ),
             [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1]
         );
+    }
+
+    /// The Random123 vectors through the batch path: each vector in every lane position, the
+    /// other lanes holding other vectors (so a lane mix-up cannot pass).
+    #[test]
+    fn known_answer_vectors_through_lanes() {
+        let kat: [([u32; 4], [u32; 2], [u32; 4]); 3] = [
+            (
+                [0; 4],
+                [0; 2],
+                [0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8],
+            ),
+            (
+                [u32::MAX; 4],
+                [u32::MAX; 2],
+                [0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd],
+            ),
+            (
+                [0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344],
+                [0xa4093822, 0x299f31d0],
+                [0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1],
+            ),
+        ];
+        for shift in 0..LANES {
+            let pick = |l: usize| &kat[(l + shift) % 3];
+            let c: [[u32; LANES]; 4] =
+                std::array::from_fn(|w| std::array::from_fn(|l| pick(l).0[w]));
+            let k: [[u32; LANES]; 2] =
+                std::array::from_fn(|w| std::array::from_fn(|l| pick(l).1[w]));
+            let out = philox4x32_10_lanes(c, k);
+            for (l, want) in (0..LANES).map(|l| (l, pick(l).2)) {
+                let got: [u32; 4] = std::array::from_fn(|w| out[w][l]);
+                assert_eq!(got, want, "lane {l}, shift {shift}");
+            }
+        }
+    }
+
+    /// `draw_lanes` equals `draw` lane by lane over random seeds, steps (both words) and ids,
+    /// for 8, 4 and 1 lanes, every stream.
+    #[test]
+    fn draw_lanes_is_draw_bit_for_bit() {
+        let mut rng = PhiloxRng::new(0x5eed, Stream::Test);
+        use rand::RngCore;
+        for case in 0..20_000 {
+            let seed = rng.next_u64();
+            let step = match case % 3 {
+                0 => rng.next_u64(),
+                1 => rng.next_u32() as u64,
+                _ => case as u64,
+            };
+            let stream = [
+                Stream::Kick,
+                Stream::Positions,
+                Stream::Velocities,
+                Stream::Test,
+            ][case % 4];
+            let ids: [u32; LANES] = std::array::from_fn(|l| match (case + l) % 4 {
+                0 => rng.next_u32(),
+                1 => u32::MAX - l as u32,
+                _ => (case * LANES + l) as u32,
+            });
+            let out = draw_lanes(seed, stream, step, &ids);
+            for l in 0..LANES {
+                let want = draw(seed, stream, step, ids[l]);
+                assert_eq!(
+                    std::array::from_fn(|w| out[w][l]),
+                    want,
+                    "case {case} lane {l}"
+                );
+            }
+            let four: [u32; 4] = std::array::from_fn(|l| ids[l]);
+            let out4 = draw_lanes(seed, stream, step, &four);
+            let out1 = draw_lanes(seed, stream, step, &[ids[0]]);
+            for w in 0..4 {
+                assert_eq!(out4[w], std::array::from_fn(|l| out[w][l]));
+                assert_eq!(out1[w][0], out[w][0]);
+            }
+        }
+    }
+
+    /// The AVX2 batch against the scalar draw (where the processor has AVX2).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_batch_is_draw_bit_for_bit() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this processor: nothing to check");
+            return;
+        }
+        let mut rng = PhiloxRng::new(0xa2, Stream::Test);
+        use rand::RngCore;
+        for case in 0..5000u32 {
+            let seed = rng.next_u64();
+            let step = if case % 2 == 0 {
+                rng.next_u64()
+            } else {
+                case as u64
+            };
+            let stream = [
+                Stream::Kick,
+                Stream::Positions,
+                Stream::Velocities,
+                Stream::Test,
+            ][case as usize % 4];
+            let ids: [u32; 8] = std::array::from_fn(|_| rng.next_u32());
+            // SAFETY: AVX2 was detected above.
+            let out = unsafe { avx2::Philox8::new(seed, stream, step).draw_array(&ids) };
+            for l in 0..8 {
+                let want = draw(seed, stream, step, ids[l]);
+                assert_eq!(
+                    std::array::from_fn(|w| out[w][l]),
+                    want,
+                    "case {case} lane {l}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -9,89 +9,31 @@
 //!   u |v'|): |dv| <= 4 u (|v| + |A xi|).
 //! - Gaussian xi: computed in f32 on both sides; only the device's log/sqrt/cos/sin differ, bounded
 //!   by the WGSL accuracy guarantees (see `gaussian_xi_bound`).
-//! - Moment sums: positive terms, so the sum's relative error is at most the terms' plus the
-//!   summation's. f32: components rounded (u), squares (3u), x = v^2 (5u), x^k ((6k - 1) u); each
-//!   invocation adds 256/RW slots, then a log2(RW) tree: (6k - 2 + 256/RW + log2 RW) u, with RW
-//!   the reduction width (8 on lavapipe: 3.8e-6 at k = 5, a worst case; typical errors are ~100x
-//!   smaller). f64: the same count in units of e plus N/256 host additions: < 1e-12.
-//! - COM mean, relative to max|v|: (256/RW + nb/RW + 2 log2 RW + 2) units (block sums, sum of
-//!   the nb = N/256 partials, the division and the subtraction), plus (256 + nb + 1) e for the
-//!   test's own f64 measurement of the mean.
+//! - Moment sums: integer fixed point on both sides (src/stages/moments.rs), so the sums carry
+//!   the terms' error and 2^-53 + N 2^-100 for the sum. f32: components rounded (u), squares
+//!   (3u), x = v^2 (5u), x^k ((6k - 1) u): the old bound (6k - 2 + 256/RW + log2 RW) u, kept, is
+//!   looser. f64: the same terms, so the same integers and the same bits wherever the device
+//!   computes v^2 and its powers without contraction (tests/gpu_order.rs asserts it on software
+//!   adapters, lavapipe;
+//!   hardware drivers may fuse v_x^2 + v_y^2 into an FMA): otherwise < 1e-12.
+//! - COM: the device's 128-bit totals are the CPU's integers for the same velocity values (f64:
+//!   the same; f32: rounded on upload), bit for bit on any adapter (exact operations and round to
+//!   even only). The mean rounds the totals 3 times on the device, once on the CPU; the bound on
+//!   the mean after a reset, relative to max|v|, is the old blocked-sum one,
+//!   (256/RW + nb/RW + 2 log2 RW + 2) units plus (256 + nb + 1) e, far looser than needed.
+//!
+//! The order-independence of the GPU reductions and their range errors: tests/gpu_order.rs.
 
+mod common;
+
+use common::stages::{kick, open, open_with, state};
 use granular::geometry::Vec3;
 use granular::observables::Moments;
 use granular::philox;
-use granular::stages::gpu::{GpuOptions, GpuStages, Precision};
+use granular::stages::gpu::{GpuOptions, GpuStages};
 use granular::stages::{self, Backend, CpuStages, KickParams, NoiseLaw, Stages};
 
 const U32F: f64 = 1.0 / 16_777_216.0; // 2^-24
-
-/// `GRANULAR_REQUIRE_GPU=1`: a missing adapter fails the tests instead of skipping them.
-fn required() -> bool {
-    std::env::var("GRANULAR_REQUIRE_GPU").as_deref() == Ok("1")
-}
-
-/// `GRANULAR_GPU_HARDWARE=1`: test only a hardware adapter (never lavapipe), so that a GPU check
-/// cannot pass on the software driver when the vendor's Vulkan driver is missing.
-fn hardware() -> bool {
-    std::env::var("GRANULAR_GPU_HARDWARE").as_deref() == Ok("1")
-}
-
-/// The GPU stages in the requested precision, or None (printing why) when unavailable.
-fn open(force_f32: bool) -> Option<GpuStages> {
-    open_with(GpuOptions {
-        force_f32,
-        ..Default::default()
-    })
-}
-
-fn open_with(mut opts: GpuOptions) -> Option<GpuStages> {
-    opts.hardware_only |= hardware();
-    let force_f32 = opts.force_f32;
-    match GpuStages::new(opts) {
-        Ok(g) if !force_f32 && g.precision() != Precision::F64 => {
-            assert!(
-                !required(),
-                "GRANULAR_REQUIRE_GPU=1 but {} lacks SHADER_F64",
-                g.describe()
-            );
-            eprintln!("skipping f64 test: {} has no SHADER_F64", g.describe());
-            None
-        }
-        Ok(g) => Some(g),
-        Err(e) => {
-            assert!(!required(), "GRANULAR_REQUIRE_GPU=1 but no GPU: {e:#}");
-            eprintln!("skipping GPU test: {e:#}");
-            None
-        }
-    }
-}
-
-/// Random non-zero velocities (components ~ uniform [-1, 1) + drift) and a shuffled id list.
-fn state(n: usize, seed: u64) -> (Vec<Vec3>, Vec<u32>) {
-    let vel: Vec<Vec3> = (0..n as u32)
-        .map(|i| {
-            let w = philox::draw(seed, philox::Stream::Test, 1, i);
-            std::array::from_fn(|c| 2.0 * philox::centered_uniform(w[c]) + 0.05 * (c as f64 + 1.0))
-        })
-        .collect();
-    let mut ids: Vec<u32> = (0..n as u32).collect();
-    // Fisher-Yates with Philox words: ids follow no simple pattern.
-    for i in (1..n).rev() {
-        let j = philox::draw(seed, philox::Stream::Test, 2, i as u32)[0] as usize % (i + 1);
-        ids.swap(i, j);
-    }
-    (vel, ids)
-}
-
-fn kick(noise: NoiseLaw) -> KickParams {
-    KickParams {
-        seed: 0xfeed_beef_0123_4567,
-        step: (1 << 33) + 5, // both counter words non-zero
-        amplitude: KickParams::amplitude_for(1e-3, 0.7),
-        noise,
-    }
-}
 
 #[test]
 fn philox_known_answers_on_device() {
@@ -219,7 +161,7 @@ fn check_com(force_f32: bool) {
         let (mut v, _) = state(n, 2);
         let vmax = max_abs(&v);
         g.remove_com(&mut v).unwrap();
-        let m = stages::com::mean_velocity(&v);
+        let m = stages::com::mean_velocity(&v).unwrap();
         let unit = if force_f32 { U32F } else { f64::EPSILON / 2.0 };
         let tol = com_bound(&g, n, unit) * vmax;
         let worst = m.iter().fold(0.0f64, |w, c| w.max(c.abs())) / vmax;
@@ -411,7 +353,7 @@ fn gpu_info_lists_adapters() {
 fn bench_rows_are_json_lines() {
     let rep = stages::bench::run(&[3000], &[1]).unwrap();
     let has_gpu = open(true).is_some();
-    assert_eq!(rep.rows.iter().filter(|r| r.backend == "cpu").count(), 4);
+    assert_eq!(rep.rows.iter().filter(|r| r.backend == "cpu").count(), 5);
     assert_eq!(rep.rows.iter().any(|r| r.backend == "gpu"), has_gpu);
     for r in &rep.rows {
         let v: serde_json::Value = serde_json::from_str(&r.json()).unwrap();

@@ -216,8 +216,9 @@ pub(crate) fn start(n: usize, temperature: f64, seed: u64) -> State {
     .expect("benchmark initial state")
 }
 
-/// The cheap CPU kick of the benchmark: the study's uniform xi (the stages' own
-/// [`crate::stages::kick::xi`]), on one thread, then the COM reset.
+/// The CPU kick of the benchmark: the study's uniform xi, on one thread, then the COM reset,
+/// through the stages' own kernels (the fused kick and fixed-point sum,
+/// [`crate::stages::kick::kick_block_sum`], then the subtraction).
 pub fn kick_uniform(state: &mut State, seed: u64, step: u64, amplitude: f64) {
     let p = KickParams {
         seed,
@@ -225,13 +226,13 @@ pub fn kick_uniform(state: &mut State, seed: u64, step: u64, amplitude: f64) {
         amplitude,
         noise: NoiseLaw::Uniform,
     };
-    for (v, &id) in state.vel.iter_mut().zip(&state.id) {
-        let xi = crate::stages::kick::xi(&p, id);
+    let sum = crate::stages::kick::kick_block_sum(&mut state.vel, &state.id, &p);
+    let m = crate::stages::com::finish(&sum, &state.vel).expect("finite velocities");
+    for v in &mut state.vel {
         for k in 0..3 {
-            v[k] += amplitude * xi[k];
+            v[k] -= m[k];
         }
     }
-    state.remove_mean_velocity();
 }
 
 /// Run one engine benchmark.

@@ -279,8 +279,9 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         p.step += 1;
         ctx.add_progress(state.tau() - tau);
         if !heated && state.temperature() < 1e-4 * p.t_switch {
-            // Hard spheres have no time scale: rescale, COM first (physics.md pitfall).
-            state.remove_mean_velocity();
+            // Hard spheres have no time scale: rescale, COM first (physics.md pitfall), with the
+            // stages' order-independent sum (the same bits whatever the engine's slot order).
+            crate::stages::com::remove_com(&mut state.vel)?;
             let s = (p.t_switch / state.temperature()).sqrt();
             state.scale_velocities(s);
             p.velocity_unit /= s;

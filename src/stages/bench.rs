@@ -15,8 +15,9 @@ use std::time::Instant;
 /// One measurement.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct BenchRow {
-    /// `kick`, `com`, `moments`, `step` (moments + kick + COM, the engine's call), `upload`
-    /// (velocities + ids + parameters), `download` (velocities).
+    /// `kick`, `com`, `moments`, `step` (moments + kick + COM, a sampling step), `kick+com` (the
+    /// step without moments: the thermostat's cost at every other step), `upload` (velocities +
+    /// ids + parameters), `download` (velocities).
     pub stage: String,
     /// `cpu` or `gpu`.
     pub backend: String,
@@ -112,7 +113,7 @@ pub fn time_fused_step(stages: &mut dyn Stages, n: usize, reps: usize) -> Result
     Ok(t[t.len() / 2])
 }
 
-/// Time the four trait calls of `s` at size `n`.
+/// Time the trait calls of `s` at size `n`: each stage, the sampling step, the plain step.
 fn trait_rows(
     s: &mut dyn Stages,
     n: usize,
@@ -141,12 +142,14 @@ fn trait_rows(
     rows.push(row("com", t * 1e3));
     let t = median_seconds(|| s.moments(&vel).map(|_| ()))?;
     rows.push(row("moments", t * 1e3));
-    let t = median_seconds(|| {
-        step += 1;
-        s.step(&mut vel, &ids, Some(&bench_kick(step)), true)
-            .map(|_| ())
-    })?;
-    rows.push(row("step", t * 1e3));
+    for (stage, want_moments) in [("step", true), ("kick+com", false)] {
+        let t = median_seconds(|| {
+            step += 1;
+            s.step(&mut vel, &ids, Some(&bench_kick(step)), want_moments)
+                .map(|_| ())
+        })?;
+        rows.push(row(stage, t * 1e3));
+    }
     Ok(rows)
 }
 

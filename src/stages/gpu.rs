@@ -1,17 +1,23 @@
 //! The stages on a GPU through wgpu compute shaders (`shaders/*.wgsl`), twins of the CPU modules.
 //!
 //! Pipelines are built once; buffers persist and are reallocated only when N grows past their
-//! capacity, so a step allocates nothing on the device. Precision: f64 velocities and sums where
-//! the adapter has `SHADER_F64` (results equal to the CPU's up to the summation order); otherwise
-//! f32 velocities on the device (rounded on upload, relative 2^-24) and f32 partial sums per block
-//! of 256 particles, finished in f64 on the host. Every byte written to or read from the device is
-//! counted in [`Traffic`].
+//! capacity, so a step allocates nothing on the device. Precision: f64 velocities where the
+//! adapter has `SHADER_F64`, otherwise f32 velocities on the device (rounded on upload, relative
+//! 2^-24). The reductions are the CPU's fixed-point integers (`shaders/fixed.wgsl`): the COM
+//! totals and the moments' partials do not depend on the order of the slots, and for the same
+//! velocity values and terms they are the CPU's integers bit for bit (the moments' partials are
+//! finished on the host by the CPU's code; the COM mean on the device, within 3 roundings of the
+//! CPU's). Every byte written to or read from the device is counted in [`Traffic`].
 
 pub use super::adapter::{describe_adapter, gpu_info, is_software};
+use super::com::ComSum;
+use super::gpu_buffers::{
+    Buffers, COM_OUT_BYTES, MEXP_BYTES, MOMENT_WORDS, align8, com_readout, finish_moments,
+};
 use super::pipelines::{Pipelines, build_pipelines, philox_kat};
 use super::{CHUNK, KickParams, NoiseLaw, Stages, Traffic};
 use crate::geometry::Vec3;
-use crate::observables::{MAX_POWER, Moments};
+use crate::observables::Moments;
 use anyhow::{Context, Result, anyhow, bail, ensure};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -71,18 +77,6 @@ pub enum StageKind {
     Moments,
 }
 
-/// Device buffers sized for `cap` particles, with their bind groups.
-struct Buffers {
-    cap: usize,
-    vel: wgpu::Buffer,
-    ids: wgpu::Buffer,
-    readback: wgpu::Buffer,
-    partials_m: wgpu::Buffer,
-    bg_kick: wgpu::BindGroup,
-    bg_moments: wgpu::BindGroup,
-    bg_com: wgpu::BindGroup,
-}
-
 /// The GPU implementation of [`Stages`].
 pub struct GpuStages {
     info: wgpu::AdapterInfo,
@@ -99,10 +93,8 @@ pub struct GpuStages {
     host_f32: Vec<f32>,
     map_state: Arc<AtomicU8>,
     traffic: Traffic,
-}
-
-fn align8(x: u64) -> u64 {
-    x.div_ceil(8) * 8
+    /// The COM totals of the last run with a COM stage (for the tests' bit-for-bit check).
+    last_com: Option<ComSum>,
 }
 
 impl GpuStages {
@@ -163,6 +155,7 @@ impl GpuStages {
             host_f32: Vec::new(),
             map_state: Arc::new(AtomicU8::new(0)),
             traffic: Traffic::default(),
+            last_com: None,
         })
     }
 
@@ -186,7 +179,13 @@ impl GpuStages {
     }
 
     fn moments_bytes(&self, n: usize) -> u64 {
-        (n.div_ceil(CHUNK).max(1) * MAX_POWER * self.precision.bytes()) as u64
+        (n.div_ceil(CHUNK).max(1) * 4 * MOMENT_WORDS) as u64
+    }
+
+    /// The exact COM totals of the last run that had a COM stage (the integers of
+    /// `shaders/com.wgsl`, equal to the CPU's [`super::com::sum`] of the device's velocities).
+    pub fn last_com_sum(&self) -> Option<ComSum> {
+        self.last_com
     }
 
     /// Workgroup grid covering n particles in blocks of 256.
@@ -211,57 +210,14 @@ impl GpuStages {
             self.info.name,
             self.max_binding
         );
-        let blocks = cap.div_ceil(CHUNK) as u64;
-        let d = &self.device;
-        let mk = |label, size: u64, usage| {
-            d.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: align8(size.max(16)),
-                usage,
-                mapped_at_creation: false,
-            })
-        };
-        use wgpu::BufferUsages as U;
-        let vel = mk("vel", vel_size, U::STORAGE | U::COPY_DST | U::COPY_SRC);
-        let ids = mk("ids", 4 * cap as u64, U::STORAGE | U::COPY_DST);
-        let partials_m = mk("moment partials", blocks * 5 * rs, U::STORAGE | U::COPY_SRC);
-        let partials_c = mk("com partials", blocks * 3 * rs, U::STORAGE);
-        let mean = mk("com mean", 4 * rs, U::STORAGE);
-        let readback = mk(
-            "readback",
-            vel_size + blocks * 5 * rs,
-            U::MAP_READ | U::COPY_DST,
-        );
-        let bind = |layout: &wgpu::BindGroupLayout, bufs: &[&wgpu::Buffer]| {
-            let mut entries = vec![wgpu::BindGroupEntry {
-                binding: 0,
-                resource: self.params.as_entire_binding(),
-            }];
-            for (k, b) in bufs.iter().enumerate() {
-                entries.push(wgpu::BindGroupEntry {
-                    binding: k as u32 + 1,
-                    resource: b.as_entire_binding(),
-                });
-            }
-            d.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: None,
-                layout,
-                entries: &entries,
-            })
-        };
-        let bg_kick = bind(&self.pipes.layout_kick, &[&vel, &ids]);
-        let bg_moments = bind(&self.pipes.layout_moments, &[&vel, &partials_m]);
-        let bg_com = bind(&self.pipes.layout_com, &[&vel, &partials_c, &mean]);
-        self.bufs = Some(Buffers {
+        self.bufs = Some(Buffers::new(
+            &self.device,
+            &self.pipes,
+            &self.params,
+            self.precision,
             cap,
-            vel,
-            ids,
-            readback,
-            partials_m,
-            bg_kick,
-            bg_moments,
-            bg_com,
-        });
+            vel_size,
+        ));
         if self.precision == Precision::F32 {
             self.host_f32
                 .reserve(3 * cap - self.host_f32.len().min(3 * cap));
@@ -349,8 +305,12 @@ impl GpuStages {
                 pass.dispatch_workgroups(gx, gy, 1);
             }
             StageKind::Moments => {
-                pass.set_pipeline(&self.pipes.moments);
                 pass.set_bind_group(0, &b.bg_moments, &[]);
+                pass.set_pipeline(&self.pipes.moments_max);
+                pass.dispatch_workgroups(gx, gy, 1);
+                pass.set_pipeline(&self.pipes.moments_scales);
+                pass.dispatch_workgroups(1, 1, 1);
+                pass.set_pipeline(&self.pipes.moments);
                 pass.dispatch_workgroups(gx, gy, 1);
             }
             StageKind::Com => {
@@ -366,8 +326,10 @@ impl GpuStages {
     }
 
     /// Run `stages` in order on the data already on the device (after [`Self::upload`]), then
-    /// read back the velocities into `vel_out` (if given) and the moment partials (if
-    /// `want_moments`), with one submission and at most one mapping.
+    /// read back the velocities into `vel_out` (if given), the moments' partials (if
+    /// `want_moments`) and the COM totals (if a COM stage ran), with one submission and at most
+    /// one mapping. Errors, leaving `vel_out` untouched, where the COM stage flagged velocities
+    /// outside its fixed-point range.
     pub fn run(
         &mut self,
         n: usize,
@@ -394,18 +356,23 @@ impl GpuStages {
         } else {
             0
         };
+        let e_off = m_off + m_bytes;
+        let e_bytes = if want_moments { MEXP_BYTES } else { 0 };
+        let c_off = e_off + e_bytes;
+        let with_com = stages.contains(&StageKind::Com);
+        let c_bytes = if with_com { COM_OUT_BYTES } else { 0 };
+        let total = c_off + c_bytes;
         if vel_bytes > 0 {
             enc.copy_buffer_to_buffer(&b.vel, 0, &b.readback, 0, vel_bytes);
         }
         if m_bytes > 0 {
             enc.copy_buffer_to_buffer(&b.partials_m, 0, &b.readback, m_off, m_bytes);
+            enc.copy_buffer_to_buffer(&b.mexp, 0, &b.readback, e_off, e_bytes);
+        }
+        if with_com {
+            enc.copy_buffer_to_buffer(&b.com_out, 0, &b.readback, c_off, c_bytes);
         }
         self.queue.submit([enc.finish()]);
-        let total = if m_bytes > 0 {
-            m_off + m_bytes
-        } else {
-            vel_bytes
-        };
         if total == 0 {
             self.device.poll(wgpu::PollType::wait_indefinitely())?;
             return Ok(None);
@@ -422,7 +389,24 @@ impl GpuStages {
         }
         let view = slice.get_mapped_range()?;
         self.traffic.downloaded += total;
-        if let Some(out) = vel_out {
+        let com_ok = if with_com {
+            let (sum, ok) = com_readout(&view[c_off as usize..total as usize], n);
+            self.last_com = Some(sum);
+            ok
+        } else {
+            true
+        };
+        let moments = if m_bytes > 0 {
+            let part = &view[m_off as usize..e_off as usize];
+            Some(finish_moments(
+                part,
+                &view[e_off as usize..c_off as usize],
+                n,
+            ))
+        } else {
+            None
+        };
+        if let (Some(out), true) = (vel_out, com_ok) {
             let src = &view[..vel_bytes as usize];
             match self.precision {
                 Precision::F64 => bytemuck::cast_slice_mut::<Vec3, u8>(out).copy_from_slice(src),
@@ -435,13 +419,16 @@ impl GpuStages {
                 }
             }
         }
-        let moments = (m_bytes > 0).then(|| {
-            let src = &view[m_off as usize..(m_off + m_bytes) as usize];
-            finish_moments(src, self.precision, n)
-        });
         drop(view);
         b.readback.unmap();
-        Ok(moments)
+        ensure!(
+            com_ok,
+            "GPU centre-of-mass reset on {}: a velocity component is >= 2^16 or not finite, or \
+             every one is below 2^-28 (outside the device's fixed-point range; the velocities \
+             were not updated). --backend cpu rescales the sum instead",
+            self.info.name
+        );
+        moments.transpose()
     }
 
     /// Philox4x32-10 of `(counter, key)` pairs computed by `shaders/philox.wgsl` on this device
@@ -449,23 +436,6 @@ impl GpuStages {
     pub fn philox_on_device(&self, cases: &[([u32; 4], [u32; 2])]) -> Result<Vec<[u32; 4]>> {
         philox_kat(&self.device, &self.queue, cases)
     }
-}
-
-/// Add the per-block partial sums (f64 or f32 on the device) in block order in f64.
-fn finish_moments(src: &[u8], precision: Precision, n: usize) -> Moments {
-    let mut m = Moments {
-        n: n as u64,
-        ..Default::default()
-    };
-    let rs = precision.bytes();
-    for (j, w) in src.chunks_exact(rs).enumerate() {
-        let x = match precision {
-            Precision::F64 => f64::from_le_bytes(w.try_into().expect("8 bytes")),
-            Precision::F32 => f32::from_le_bytes(w.try_into().expect("4 bytes")) as f64,
-        };
-        m.sum_v2k[j % MAX_POWER] += x;
-    }
-    m
 }
 
 impl Stages for GpuStages {

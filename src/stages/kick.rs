@@ -1,17 +1,24 @@
-//! Kick stage, CPU twin of `shaders/kick.wgsl`: `v[i][c] += A xi_c(seed, step, ids[i])`.
+//! Kick stage, CPU twin of `shaders/kick.wgsl`: `v[i][c] += A xi_c(seed, step, ids[i])`, and
+//! the kick fused with the centre-of-mass sum.
 //!
 //! Loop shape shared with the shader: one work item per particle slot i; it draws the four Philox
 //! words of `(seed, Stream::Kick, step, ids[i])`, maps them to three xi, and adds `A xi` to the
 //! three components. Element-wise, so the result does not depend on how the slots are split
-//! among threads.
+//! among threads. On the CPU the slots go [`LANES`] at a time through
+//! [`philox::draw_lanes`] (vectorised; bit for bit [`philox::draw`]), with an AVX2 build of the
+//! same loop chosen at run time where the processor has it; the xi and the update are the
+//! scalar ones lane by lane, so the velocities are those of the scalar kick bit for bit.
+//!
+//! [`kick_sum`] also adds the kicked velocities into a [`ComSum`] in the same pass (the fixed-point
+//! sum of [`super::com`], independent of the order), so a thermostat step reads and writes the
+//! velocities twice: kick and sum, then subtract. [`kick_block_sum`] is the sequential kernel for
+//! a caller's own loop over blocks (an engine's drift pass): sums of any blocks merge exactly.
 
+use super::com::{BLOCK, ComLanes, ComSum};
 use super::{KickParams, NoiseLaw};
 use crate::geometry::Vec3;
-use crate::philox::{self, Stream};
+use crate::philox::{self, LANES, Stream};
 use rayon::prelude::*;
-
-/// Particles per rayon task (work splitting only; the result does not depend on it).
-const MIN_TASK: usize = 4096;
 
 /// 2^-32, exact in f32 and f64.
 const TWO_M32: f32 = 1.0 / 4_294_967_296.0;
@@ -62,118 +69,138 @@ pub fn gaussian_xi(w: [u32; 4]) -> [f64; 3] {
 /// The three xi of particle `id` for kick `p`.
 #[inline]
 pub fn xi(p: &KickParams, id: u32) -> [f64; 3] {
-    let w = philox::draw(p.seed, Stream::Kick, p.step, id);
-    match p.noise {
+    law_xi(p.noise, philox::draw(p.seed, Stream::Kick, p.step, id))
+}
+
+/// The kick of one block in slot order, [`LANES`] slots per Philox batch; with `SUM`, each kicked
+/// velocity also goes into the fixed-point COM lanes (folded at the end: at most 2^14 lane terms,
+/// so at most 4 2^14 slots).
+#[inline(always)]
+fn block<const SUM: bool>(
+    vel: &mut [Vec3],
+    ids: &[u32],
+    p: &KickParams,
+    law: impl Fn([u32; 4]) -> [f64; 3],
+) -> ComSum {
+    debug_assert!(vel.len() <= 4 << 14);
+    let (a, seed, step) = (p.amplitude, p.seed, p.step);
+    let mut lanes = ComLanes::new(0);
+    let mut vs = vel.chunks_exact_mut(LANES);
+    let mut is = ids.chunks_exact(LANES);
+    for (v8, i8) in (&mut vs).zip(&mut is) {
+        let i8: &[u32; LANES] = i8.try_into().expect("LANES ids");
+        let w = philox::draw_lanes(seed, Stream::Kick, step, i8);
+        for (l, v) in v8.iter_mut().enumerate() {
+            let x = law([w[0][l], w[1][l], w[2][l], w[3][l]]);
+            for c in 0..3 {
+                v[c] += a * x[c];
+            }
+        }
+        if SUM {
+            for q in v8.chunks_exact(4) {
+                lanes.add4(q.as_flattened().try_into().expect("4 x 3 components"));
+            }
+        }
+    }
+    for (v, &id) in vs.into_remainder().iter_mut().zip(is.remainder()) {
+        let x = law(philox::draw(seed, Stream::Kick, step, id));
+        for c in 0..3 {
+            v[c] += a * x[c];
+        }
+        if SUM {
+            lanes.add1(v);
+        }
+    }
+    lanes.fold()
+}
+
+/// The three xi of Philox words `w` under law `noise`.
+#[inline(always)]
+pub fn law_xi(noise: NoiseLaw, w: [u32; 4]) -> [f64; 3] {
+    match noise {
         NoiseLaw::Uniform => uniform_xi(w),
         NoiseLaw::Gaussian => gaussian_xi(w),
     }
+}
+
+/// Whether the AVX2 + FMA kernels (`src/stages/kick_avx2.rs`, `reduce_avx2.rs`) run on this
+/// processor.
+pub fn uses_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        super::kick_avx2::available()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One block through the AVX2 kernel where the processor has it (and `portable` is false),
+/// else through the portable [`block`]. Both give the same bits.
+#[inline]
+fn dispatch<const SUM: bool>(
+    vel: &mut [Vec3],
+    ids: &[u32],
+    p: &KickParams,
+    portable: bool,
+) -> ComSum {
+    assert_eq!(vel.len(), ids.len(), "ids and velocities differ in length");
+    #[cfg(target_arch = "x86_64")]
+    if !portable && uses_avx2() {
+        // SAFETY: the processor has AVX2 and FMA (checked at run time just above).
+        return unsafe { super::kick_avx2::block::<SUM>(vel, ids, p) };
+    }
+    let _ = portable;
+    // One monomorphised loop per law: a law test inside the loop costs ~25% (measured).
+    match p.noise {
+        NoiseLaw::Uniform => block::<SUM>(vel, ids, p, uniform_xi),
+        NoiseLaw::Gaussian => block::<SUM>(vel, ids, p, gaussian_xi),
+    }
+}
+
+/// Kick the slots of `vel` (any length, sequential, in blocks of [`BLOCK`]) and return the
+/// fixed-point sum of the kicked velocities: the kernel an engine can call inside its own pass
+/// over the particles; sums of disjoint blocks [`ComSum::merge`] into the same bits in any order.
+/// Panics if the slices differ in length.
+pub fn kick_block_sum(vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> ComSum {
+    assert_eq!(vel.len(), ids.len(), "ids and velocities differ in length");
+    let mut s = ComSum::zero(0);
+    for (vs, is) in vel.chunks_mut(BLOCK).zip(ids.chunks(BLOCK)) {
+        s.merge(&dispatch::<true>(vs, is, p, false));
+    }
+    s
+}
+
+/// Kick every particle and sum the kicked velocities (parallel on the current rayon pool over
+/// blocks of [`BLOCK`]); the sum's bits do not depend on the pool. Panics if the slices differ
+/// in length.
+pub fn kick_sum(vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> ComSum {
+    assert_eq!(vel.len(), ids.len(), "ids and velocities differ in length");
+    vel.par_chunks_mut(BLOCK)
+        .zip(ids.par_chunks(BLOCK))
+        .map(|(vs, is)| dispatch::<true>(vs, is, p, false))
+        .reduce(
+            || ComSum::zero(0),
+            |mut x, y| {
+                x.merge(&y);
+                x
+            },
+        )
 }
 
 /// Kick every particle: `vel[i][c] += p.amplitude * xi_c(p, ids[i])` (parallel on the current
 /// rayon pool). Panics if the slices differ in length.
 pub fn kick(vel: &mut [Vec3], ids: &[u32], p: &KickParams) {
     assert_eq!(vel.len(), ids.len(), "ids and velocities differ in length");
-    // One monomorphised loop per law: a law test inside the loop costs ~25% (measured).
-    match p.noise {
-        NoiseLaw::Uniform => kick_with(vel, ids, p, uniform_xi),
-        NoiseLaw::Gaussian => kick_with(vel, ids, p, gaussian_xi),
-    }
-}
-
-fn kick_with(
-    vel: &mut [Vec3],
-    ids: &[u32],
-    p: &KickParams,
-    law: impl Fn([u32; 4]) -> [f64; 3] + Sync,
-) {
-    let (a, seed, step) = (p.amplitude, p.seed, p.step);
     // Plain loops inside fixed tasks: rayon's per-item zip costs ~35% here (measured).
-    vel.par_chunks_mut(MIN_TASK)
-        .zip(ids.par_chunks(MIN_TASK))
+    vel.par_chunks_mut(BLOCK)
+        .zip(ids.par_chunks(BLOCK))
         .for_each(|(vs, is)| {
-            for (v, &id) in vs.iter_mut().zip(is) {
-                let x = law(philox::draw(seed, Stream::Kick, step, id));
-                for c in 0..3 {
-                    v[c] += a * x[c];
-                }
-            }
+            dispatch::<false>(vs, is, p, false);
         });
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn params(noise: NoiseLaw) -> KickParams {
-        KickParams {
-            seed: 0x1234_5678_9abc_def0,
-            step: 42,
-            amplitude: 1.0,
-            noise,
-        }
-    }
-
-    /// Mean and per-component variance of N * 3 draws of A xi on zero velocities.
-    fn sample(noise: NoiseLaw, n: usize, amplitude: f64) -> (f64, f64) {
-        let p = KickParams {
-            amplitude,
-            ..params(noise)
-        };
-        let mut v = vec![[0.0; 3]; n];
-        let ids: Vec<u32> = (0..n as u32).collect();
-        kick(&mut v, &ids, &p);
-        let m = v.iter().flatten().sum::<f64>() / (3 * n) as f64;
-        let var = v.iter().flatten().map(|x| (x - m).powi(2)).sum::<f64>() / (3 * n - 1) as f64;
-        (m, var)
-    }
-
-    #[test]
-    fn uniform_kick_has_mean_zero_and_variance_r_dt_over_12() {
-        // r = 0.001, dt = 0.5: A^2 = r dt, target variance s2 = r dt / 12.
-        let (r, dt, n) = (0.001, 0.5, 200_000);
-        let a = KickParams::amplitude_for(r, dt);
-        let (m, var) = sample(NoiseLaw::Uniform, n, a);
-        let s2 = r * dt / 12.0;
-        let m3 = 3.0 * n as f64; // independent draws
-        // SE(mean) = sqrt(s2 / M). For a uniform variable the fourth central moment is
-        // mu4 = 9/5 s2^2, so SE(var) = sqrt((mu4 - s2^2) / M) = s2 sqrt(0.8 / M).
-        assert!(m.abs() < 3.0 * (s2 / m3).sqrt(), "mean {m}");
-        assert!(
-            (var - s2).abs() < 3.0 * s2 * (0.8 / m3).sqrt(),
-            "var {var} vs {s2}"
-        );
-    }
-
-    #[test]
-    fn gaussian_kick_has_mean_zero_and_variance_r_dt() {
-        let (r, dt, n) = (0.001, 0.5, 200_000);
-        let (m, var) = sample(NoiseLaw::Gaussian, n, KickParams::amplitude_for(r, dt));
-        let s2 = r * dt;
-        let m3 = 3.0 * n as f64;
-        // Normal: mu4 = 3 s2^2, SE(var) = s2 sqrt(2 / M).
-        assert!(m.abs() < 3.0 * (s2 / m3).sqrt(), "mean {m}");
-        assert!(
-            (var - s2).abs() < 3.0 * s2 * (2.0 / m3).sqrt(),
-            "var {var} vs {s2}"
-        );
-    }
-
-    #[test]
-    fn noise_follows_the_id_not_the_slot() {
-        let p = params(NoiseLaw::Uniform);
-        let mut a = vec![[0.1, 0.2, 0.3]; 3];
-        let mut b = a.clone();
-        kick(&mut a, &[7, 8, 9], &p);
-        kick(&mut b, &[9, 7, 8], &p);
-        assert_eq!(a[0], b[1]);
-        assert_eq!(a[2], b[0]);
-        assert_ne!(a[0], a[1]);
-    }
-
-    #[test]
-    fn uniform_xi_matches_f32_mapping_after_rounding() {
-        for u in [0u32, 1, 0x7fff_ffff, 0x8000_0000, 0xdead_beef, u32::MAX] {
-            assert_eq!(philox::centered_uniform(u) as f32, centered_uniform_f32(u));
-        }
-    }
-}
+#[path = "kick_tests.rs"]
+mod tests;

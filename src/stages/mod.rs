@@ -4,6 +4,11 @@
 //! twins): [`CpuStages`] (f64, rayon, deterministic) and [`gpu::GpuStages`] (wgpu compute
 //! shaders, `shaders/<stage>.wgsl`, one per CPU module of the same name and loop shape).
 //!
+//! The reductions (the centre-of-mass velocity, the moments) are integer fixed-point sums
+//! ([`fixed`], [`com`], [`moments`]): the same bits whatever the order of the slots, the engine
+//! that ordered them or the number of threads, so a run is reproducible across engine changes
+//! and a checkpoint of one engine resumes in another. The GPU computes the same integers.
+//!
 //! Velocities are `&mut [Vec3]` (f64, m = 1) with a parallel `ids: &[u32]`, each particle's
 //! permanent label. The engine reorders the arrays between steps, so the noise is keyed by id:
 //! particle `id` at step `s` gets the Philox words `philox::draw(seed, Stream::Kick, s, id)`
@@ -15,24 +20,35 @@
 //! which returns the moments of the velocities *before* the kick when `sample_now`.
 //! `stages::gpu_info()` is the text of `granular gpu-info`; `stages::bench::run` feeds
 //! `granular bench stages`.
+//!
+//! An engine that wants the kick inside its own pass over the particles (its drift, say) calls
+//! [`kick::kick_block_sum`] on each of its blocks (any split), [`com::ComSum::merge`]s the sums
+//! (exact, any order), then [`com::finish`] for the mean and [`com::subtract`] (or subtracts it
+//! in its next pass): the same bits as [`Stages::step`].
 
 #![warn(missing_docs)]
 
 pub mod adapter;
 pub mod bench;
 pub mod com;
+pub mod fixed;
 pub mod gpu;
+mod gpu_buffers;
 pub mod kick;
+#[cfg(target_arch = "x86_64")]
+mod kick_avx2;
 pub mod moments;
 mod pipelines;
+#[cfg(target_arch = "x86_64")]
+mod reduce_avx2;
 
 use crate::geometry::Vec3;
 use crate::observables::Moments;
 use anyhow::Result;
 
-/// Particles per block: the unit of the CPU reductions and of one GPU workgroup. Fixed (not
-/// derived from the thread count) so that reductions give the same bits on any number of
-/// threads; 256 keeps the partial sums (N / 256 blocks) small next to the velocities.
+/// Particles per GPU block (one workgroup, one partial sum): 256 keeps the partial sums
+/// (N / 256 blocks) small next to the velocities. The sums are integers, so neither this nor
+/// the CPU's blocks ([`com::BLOCK`]) change their bits.
 pub const CHUNK: usize = 256;
 
 /// Law of the kick variable xi (per particle, per component, per step).
@@ -102,16 +118,19 @@ pub trait Stages: Send {
     /// Kick: `v[i][c] += p.amplitude * xi(p.seed, p.step, ids[i], c)`. `ids.len() == vel.len()`.
     fn kick(&mut self, vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> Result<()>;
 
-    /// Subtract the mean velocity from every particle (total momentum 0 up to rounding).
+    /// Subtract the mean velocity from every particle (total momentum 0 up to rounding). The
+    /// mean does not depend on the order of the slots ([`com`]); errors for a non-finite velocity.
     fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()>;
 
-    /// Power sums of v^2 (see [`Moments`]).
+    /// Power sums of v^2 (see [`Moments`]), independent of the order of the slots
+    /// ([`moments`]); errors for a non-finite velocity.
     fn moments(&mut self, vel: &[Vec3]) -> Result<Moments>;
 
     /// One fused thermostat step: moments of the incoming velocities (if `want_moments`), then,
     /// if `kick` is given, the kick followed by the COM reset (the reset belongs to the
     /// thermostat, so it is skipped without a kick; call [`Stages::remove_com`] for it alone).
-    /// On the GPU this is at most one upload and one download of the velocities.
+    /// On the CPU the kick and the COM sum are one pass, the subtraction a second; on the GPU
+    /// this is at most one upload and one download of the velocities.
     fn step(
         &mut self,
         vel: &mut [Vec3],
@@ -155,8 +174,8 @@ pub enum Backend {
     Auto,
 }
 
-/// The reference CPU stages: f64, rayon-parallel over fixed chunks of [`CHUNK`] particles,
-/// reductions in fixed order (bit-identical results for any thread count).
+/// The reference CPU stages: f64, rayon-parallel over blocks, vectorised Philox, integer
+/// reductions (bit-identical results for any thread count and slot order).
 pub struct CpuStages {
     pool: Option<rayon::ThreadPool>,
 }
@@ -199,12 +218,11 @@ impl Stages for CpuStages {
     }
 
     fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()> {
-        self.run(|| com::remove_com(vel));
-        Ok(())
+        self.run(|| com::remove_com(vel))
     }
 
     fn moments(&mut self, vel: &[Vec3]) -> Result<Moments> {
-        Ok(self.run(|| moments::moments(vel)))
+        self.run(|| moments::moments(vel))
     }
 
     fn step(
@@ -220,8 +238,16 @@ impl Stages for CpuStages {
             None
         };
         if let Some(p) = kick {
-            self.kick(vel, ids, p)?;
-            self.remove_com(vel)?;
+            anyhow::ensure!(
+                ids.len() == vel.len(),
+                "ids and velocities differ in length"
+            );
+            self.run(|| -> Result<()> {
+                let s = kick::kick_sum(vel, ids, p);
+                let mean = com::finish(&s, vel)?;
+                com::subtract(vel, mean);
+                Ok(())
+            })?;
         }
         Ok(m)
     }
@@ -291,3 +317,10 @@ fn auto(n: usize, threads: Option<usize>) -> Result<(Box<dyn Stages>, String)> {
 }
 
 pub use gpu::gpu_info;
+
+#[cfg(test)]
+mod test_util;
+
+#[cfg(test)]
+#[path = "step_tests.rs"]
+mod tests;

@@ -1,6 +1,7 @@
 //! Shader modules, bind-group layouts and pipelines of the GPU stages (built once per device),
-//! and the Philox known-answer kernel. Each stage shader is `alias real = f64|f32;` followed by
-//! `shaders/params.wgsl` and the stage's own file (the kick also gets `shaders/philox.wgsl`).
+//! and the Philox known-answer kernel. Each stage shader is `alias real = f64|f32;` (with the
+//! precision's exponent range) followed by `shaders/params.wgsl` and the stage's own file (the
+//! kick also gets `shaders/philox.wgsl`, the reductions `shaders/fixed.wgsl`).
 
 use super::gpu::Precision;
 use anyhow::{Result, bail};
@@ -9,12 +10,15 @@ const PARAMS_WGSL: &str = include_str!("../../shaders/params.wgsl");
 const PHILOX_WGSL: &str = include_str!("../../shaders/philox.wgsl");
 const KICK_WGSL: &str = include_str!("../../shaders/kick.wgsl");
 const COM_WGSL: &str = include_str!("../../shaders/com.wgsl");
+const FIXED_WGSL: &str = include_str!("../../shaders/fixed.wgsl");
 const MOMENTS_WGSL: &str = include_str!("../../shaders/moments.wgsl");
 const PHILOX_KAT_WGSL: &str = include_str!("../../shaders/philox_kat.wgsl");
 
 /// The compiled stage pipelines and their bind-group layouts.
 pub(crate) struct Pipelines {
     pub(crate) kick: wgpu::ComputePipeline,
+    pub(crate) moments_max: wgpu::ComputePipeline,
+    pub(crate) moments_scales: wgpu::ComputePipeline,
     pub(crate) moments: wgpu::ComputePipeline,
     pub(crate) com_partial: wgpu::ComputePipeline,
     pub(crate) com_finalize: wgpu::ComputePipeline,
@@ -52,8 +56,9 @@ pub(crate) fn uniform_entry() -> wgpu::BindGroupLayoutEntry {
 
 /// Storage-buffer bindings (after the uniform at 0) of each shader: (binding, read-only).
 pub(crate) const KICK_BINDINGS: &[(u32, bool)] = &[(1, false), (2, true)];
-pub(crate) const MOMENTS_BINDINGS: &[(u32, bool)] = &[(1, true), (2, false)];
-pub(crate) const COM_BINDINGS: &[(u32, bool)] = &[(1, false), (2, false), (3, false)];
+pub(crate) const MOMENTS_BINDINGS: &[(u32, bool)] =
+    &[(1, true), (2, false), (3, false), (4, false), (5, false)];
+pub(crate) const COM_BINDINGS: &[(u32, bool)] = &[(1, false), (2, false), (3, false), (4, false)];
 
 pub(crate) fn shader(
     device: &wgpu::Device,
@@ -61,9 +66,16 @@ pub(crate) fn shader(
     precision: Precision,
     parts: &[&str],
 ) -> wgpu::ShaderModule {
+    // The precision, and its range for the moments' exponents (shaders/moments.wgsl).
     let alias = match precision {
-        Precision::F64 => "alias real = f64;\n",
-        Precision::F32 => "alias real = f32;\n",
+        Precision::F64 => {
+            "alias real = f64;\nconst E_MIN: i32 = -973;\nconst E_MAX: i32 = 1024;\n\
+             const REAL_MAX = 1.7976931348623157e308;\n"
+        }
+        Precision::F32 => {
+            "alias real = f32;\nconst E_MIN: i32 = -125;\nconst E_MAX: i32 = 128;\n\
+             const REAL_MAX = 3.4028234663852886e38;\n"
+        }
     };
     let src: String = std::iter::once(alias)
         .chain(parts.iter().copied())
@@ -125,14 +137,21 @@ pub(crate) fn build_pipelines(
         device,
         "moments",
         precision,
-        &[&rw_line, PARAMS_WGSL, MOMENTS_WGSL],
+        &[&rw_line, PARAMS_WGSL, FIXED_WGSL, MOMENTS_WGSL],
     );
-    let com_m = shader(device, "com", precision, &[&rw_line, PARAMS_WGSL, COM_WGSL]);
+    let com_m = shader(
+        device,
+        "com",
+        precision,
+        &[&rw_line, PARAMS_WGSL, FIXED_WGSL, COM_WGSL],
+    );
     let layout_kick = layout(device, KICK_BINDINGS);
     let layout_moments = layout(device, MOMENTS_BINDINGS);
     let layout_com = layout(device, COM_BINDINGS);
     let p = Pipelines {
         kick: pipeline(device, &layout_kick, &kick_m, "main"),
+        moments_max: pipeline(device, &layout_moments, &mom_m, "block_max"),
+        moments_scales: pipeline(device, &layout_moments, &mom_m, "scales"),
         moments: pipeline(device, &layout_moments, &mom_m, "main"),
         com_partial: pipeline(device, &layout_com, &com_m, "partial"),
         com_finalize: pipeline(device, &layout_com, &com_m, "finalize"),
