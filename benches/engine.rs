@@ -35,7 +35,13 @@ fn engine(c: &mut Criterion) {
         // Kicked: the study's gas at e = 0.8, T_ss of r = 0.001.
         let (e, r) = (0.8, 0.001);
         let a = white_noise_sonine(e).unwrap_or([0.0; 4]);
-        let t = steady_temperature(DENSITY, e, heating_rate(r, n, false), a[0], a[1]);
+        let t = steady_temperature(
+            DENSITY,
+            e,
+            heating_rate(r, n, granular::stages::NoiseLaw::Uniform),
+            a[0],
+            a[1],
+        );
         for dt in [0.04, 1.0] {
             let mut s = gas(n, t);
             let mut eng = Engine::new(EngineConfig {

@@ -2,6 +2,8 @@
 
 use std::f64::consts::PI;
 
+use crate::stages::NoiseLaw;
+
 /// Carnahan-Starling pair correlation at contact, chi = (1 - phi/2) / (1 - phi)^3.
 pub fn chi_carnahan_starling(density: f64) -> f64 {
     let phi = PI * density / 6.0;
@@ -31,10 +33,10 @@ pub fn haff_rate_per_collision(e: f64, a2: f64, a3: f64) -> f64 {
 }
 
 /// Heating rate of the study's thermostat: each kick adds `r dt / 12` to `<v_x^2>`, less the
-/// centre-of-mass share, so dT/dt = (r/12)(1 - 1/N) for uniform xi (12x that for Gaussian xi).
-pub fn heating_rate(r: f64, n: usize, gaussian: bool) -> f64 {
-    let per_kick = if gaussian { r } else { r / 12.0 };
-    per_kick * (1.0 - 1.0 / n as f64)
+/// centre-of-mass share, so dT/dt = r Var(xi) (1 - 1/N): (r/12)(1 - 1/N) for the uniform and
+/// the matched xi, 12x that for the unit Gaussian.
+pub fn heating_rate(r: f64, n: usize, noise: NoiseLaw) -> f64 {
+    r * noise.variance() * (1.0 - 1.0 / n as f64)
 }
 
 /// Steady-state temperature from the energy balance heating = zeta T, solved for T.
@@ -121,7 +123,13 @@ mod tests {
             (0.95, 0.06777),
         ] {
             let a = white_noise_sonine(e).unwrap();
-            let t = steady_temperature(0.02, e, heating_rate(0.001, 500_000, false), a[0], 0.0);
+            let t = steady_temperature(
+                0.02,
+                e,
+                heating_rate(0.001, 500_000, NoiseLaw::Uniform),
+                a[0],
+                0.0,
+            );
             assert_relative_eq!(t, t_ss, max_relative = 2e-4);
         }
     }

@@ -81,6 +81,8 @@ fn check_kick(force_f32: bool, noise: NoiseLaw) {
     let n = 100_003;
     let (v0, ids) = state(n, 1);
     let p = kick(noise);
+    // The law and amplitude the kernels run (Matched: the Gaussian kernel at A / sqrt(12)).
+    let kernel = p.kernel_form();
     let mut a = v0.clone();
     let mut b = v0.clone();
     CpuStages::new(None)
@@ -95,9 +97,9 @@ fn check_kick(force_f32: bool, noise: NoiseLaw) {
         for c in 0..3 {
             let dv = (a[i][c] - v0[i][c]).abs();
             let mut tol = 0.0;
-            if noise == NoiseLaw::Gaussian {
+            if kernel.noise == NoiseLaw::Gaussian {
                 let word = if c < 2 { w[0] } else { w[2] };
-                tol += p.amplitude * gaussian_xi_bound(word, dv / p.amplitude)
+                tol += kernel.amplitude * gaussian_xi_bound(word, dv / kernel.amplitude)
                     + 2.0 * f64::EPSILON * a[i][c].abs();
             }
             if force_f32 {
@@ -142,6 +144,16 @@ fn kick_gaussian_f64_within_transcendental_error() {
 #[test]
 fn kick_gaussian_f32_within_rounding() {
     check_kick(true, NoiseLaw::Gaussian);
+}
+
+#[test]
+fn kick_matched_f64_within_transcendental_error() {
+    check_kick(false, NoiseLaw::Matched);
+}
+
+#[test]
+fn kick_matched_f32_within_rounding() {
+    check_kick(true, NoiseLaw::Matched);
 }
 
 /// Bound on |mean velocity| after a GPU COM reset, relative to max|v| (see the header).

@@ -14,9 +14,19 @@ use granular::theory::heating_rate;
 /// of zero mean; from a cold start the cross terms make the final T of one run fluctuate by
 /// ~0.82 / sqrt(N) relative, whatever K (the sum over kicks of 3N T_k A^2 / 12 against the
 /// square of the mean gain). 32 runs of N = 10^4 give a standard error of 0.15%, so the 0.5%
-/// bound is 3.4 standard errors; the test also checks the measured error agrees.
+/// bound is 3.4 standard errors; the test also checks the measured error agrees. The same for
+/// the matched Gaussian law (variance 1/12, the same heating by construction).
 #[test]
 fn kicks_heat_an_elastic_gas_at_r_over_12() {
+    heats_at_r_over_12(NoiseLaw::Uniform);
+}
+
+#[test]
+fn matched_kicks_heat_an_elastic_gas_at_r_over_12() {
+    heats_at_r_over_12(NoiseLaw::Matched);
+}
+
+fn heats_at_r_over_12(noise: NoiseLaw) {
     let (n, runs, kicks, r, dt) = (10_000, 32, 100, 100.0, 0.01);
     let mut stages = CpuStages::new(Some(1)).unwrap();
     let mut rates = Vec::new();
@@ -37,7 +47,7 @@ fn kicks_heat_an_elastic_gas_at_r_over_12() {
                 seed: 77 + seed,
                 step,
                 amplitude: KickParams::amplitude_for(r, dt),
-                noise: NoiseLaw::Uniform,
+                noise,
             };
             stages.step(&mut s.vel, &s.id, Some(&kick), false).unwrap();
             engine.advance(&mut s, dt).unwrap();
@@ -48,10 +58,15 @@ fn kicks_heat_an_elastic_gas_at_r_over_12() {
     let mean = rates.iter().sum::<f64>() / runs as f64;
     let var = rates.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (runs - 1) as f64;
     let se = (var / runs as f64).sqrt();
-    let theory = heating_rate(r, n, false);
+    let theory = heating_rate(r, n, noise);
+    let by_hand = (r / 12.0) * (1.0 - 1.0 / n as f64);
+    assert!(
+        (theory / by_hand - 1.0).abs() < 1e-15,
+        "both laws heat at r / 12"
+    );
     let rel = mean / theory - 1.0;
     eprintln!(
-        "dT/dt = {mean:.6} +- {se:.6}, theory {theory:.6} ({:+.3}%), {collisions} collisions",
+        "{noise:?}: dT/dt = {mean:.6} +- {se:.6}, theory {theory:.6} ({:+.3}%), {collisions} collisions",
         100.0 * rel
     );
     assert!(

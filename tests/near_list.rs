@@ -112,7 +112,13 @@ fn near_list_against_sweep(n: usize, dt: f64, steps: u64) -> (u64, Engine) {
 /// [`near_list_against_sweep`] for at least `steps` steps and `collisions` collisions.
 fn near_list_against_sweep_until(n: usize, dt: f64, steps: u64, collisions: u64) -> (u64, Engine) {
     let e = 0.8;
-    let t_ss = steady_temperature(0.02, e, heating_rate(0.001, 10_000, false), 0.0, 0.0);
+    let t_ss = steady_temperature(
+        0.02,
+        e,
+        heating_rate(0.001, 10_000, granular::stages::NoiseLaw::Uniform),
+        0.0,
+        0.0,
+    );
     let amplitude = (0.001 * dt).sqrt();
     let start = gas(n, VelocityLaw::Gaussian { temperature: t_ss }, 21);
     let (mut a, mut b) = (start.clone(), start);
@@ -150,7 +156,13 @@ fn near_list_matches_the_sweep_regime_at_the_studys_step() {
 #[test]
 fn the_engine_chooses_its_regime_from_the_step() {
     let e = 0.8;
-    let t_ss = steady_temperature(0.02, e, heating_rate(0.001, 10_000, false), 0.0, 0.0);
+    let t_ss = steady_temperature(
+        0.02,
+        e,
+        heating_rate(0.001, 10_000, granular::stages::NoiseLaw::Uniform),
+        0.0,
+        0.0,
+    );
     let mut s = gas(10_000, VelocityLaw::Gaussian { temperature: t_ss }, 5);
     let mut eng = Engine::new(EngineConfig {
         restitution: e,

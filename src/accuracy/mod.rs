@@ -15,6 +15,9 @@
 //! errors scaled to its N, window and seeds): `accuracy_fit.json`.
 
 pub mod fit;
+mod groups;
+
+pub use groups::{BiasModel, GroupFit, LawFit, fit_groups};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -75,6 +78,10 @@ pub struct AccuracyRow {
     pub seeds: u64,
     /// Collisions per particle averaged over (per seed).
     pub window: f64,
+    /// Law of xi (`thermostat.noise`: uniform, gaussian, matched). Empty in CSVs written
+    /// before the column existed: read as the study's uniform xi (see [`AccuracyRow::noise`]).
+    #[serde(default)]
+    pub noise: String,
     #[serde(rename = "T_ss")]
     pub t_ss: f64,
     #[serde(rename = "T_ss_err")]
@@ -181,7 +188,6 @@ fn run_point(
     let Point { backend, n, e, k } = *pt;
     let density = base.system.density;
     let th = &base.thermostat;
-    let gaussian = th.noise == crate::stages::NoiseLaw::Gaussian;
     let (a2_th, a3_th) = theory::white_noise_sonine(e)
         .map_or((theory::a2_white_noise_first_sonine(e), 0.0), |a| {
             (a[0], a[1])
@@ -189,7 +195,7 @@ fn run_point(
     let t_th = theory::steady_temperature(
         density,
         e,
-        theory::heating_rate(th.r, n, gaussian),
+        theory::heating_rate(th.r, n, th.noise),
         a2_th,
         a3_th,
     );
@@ -250,6 +256,7 @@ fn run_point(
         n,
         seeds,
         window,
+        noise: th.noise.name().into(),
         t_ss: t,
         t_ss_err: t_err,
         t_theory: t_th,
@@ -283,114 +290,6 @@ fn write_csv(out: &Path, rows: &[AccuracyRow]) -> Result<()> {
     }
     let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
     write_atomic(&out.join("accuracy.csv"), &bytes)
-}
-
-/// The dt -> 0 extrapolation of one (backend, N, e) group and the largest dt whose bias stays
-/// below the study scene's statistical error.
-///
-/// Model: X(dt) = X0 + c1 dt, weighted least squares, with chi^2 per degree of freedom as the
-/// check that no dt^2 term is needed over the sweep's range. With samples in the middle of a kicked step (run/task.rs) the splitting of kicks and
-/// collisions is symmetric, so the sawtooth's first-order bias is gone; what stays first order
-/// is the kick's own shape: a uniform xi has a negative fourth cumulant, -1.2 (r dt / 12)^2 per
-/// kick, i.e. an injection rate of non-Gaussianity proportional to dt, which makes a2 more
-/// negative in proportion to dt (and T only through a2's effect on the cooling rate).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct GroupFit {
-    pub backend: String,
-    pub n: usize,
-    pub e: f64,
-    pub points: usize,
-    /// T_ss / T_theory at dt -> 0 and the relative coefficient of dt, [value, standard
-    /// error], and the fit's chi^2 per degree of freedom.
-    pub t_rel_0: [f64; 2],
-    pub t_rel_c1: [f64; 2],
-    pub t_chi2_dof: f64,
-    /// a2 at dt -> 0 and the coefficient of dt, and chi^2 per degree of freedom.
-    pub a2_0: [f64; 2],
-    pub a2_c1: [f64; 2],
-    pub a2_chi2_dof: f64,
-    /// The study's standard errors (mean over the group's points, scaled).
-    pub study_t_rel_err: f64,
-    pub study_a2_err: f64,
-    /// The largest dt at which the fitted bias |c1| dt stays below the study's error, for T and
-    /// for a2 (at most the largest dt of the sweep), and the same with c1 at |c1| + 2 sigma.
-    pub dt_max_t: f64,
-    pub dt_max_a2: f64,
-    pub dt_max_t_2sigma: f64,
-    pub dt_max_a2_2sigma: f64,
-}
-
-/// [`GroupFit`] of every group with at least 3 values of K.
-pub fn fit_groups(rows: &[AccuracyRow]) -> Vec<GroupFit> {
-    let mut keys: Vec<(String, usize, f64)> = Vec::new();
-    for r in rows {
-        let key = (r.backend.clone(), r.n, r.e);
-        if !keys.contains(&key) {
-            keys.push(key);
-        }
-    }
-    let mut fits = Vec::new();
-    for (backend, n, e) in keys {
-        let g: Vec<&AccuracyRow> = rows
-            .iter()
-            .filter(|r| r.backend == backend && r.n == n && r.e == e)
-            .collect();
-        if g.len() < 3 {
-            continue;
-        }
-        let x: Vec<f64> = g.iter().map(|r| r.dt).collect();
-        let ty: Vec<f64> = g.iter().map(|r| r.t_ss / r.t_theory).collect();
-        let te: Vec<f64> = g.iter().map(|r| r.t_ss_err / r.t_theory).collect();
-        let ay: Vec<f64> = g.iter().map(|r| r.a2).collect();
-        let ae: Vec<f64> = g.iter().map(|r| r.a2_err).collect();
-        let (Some(tf), Some(af)) = (
-            fit::polyfit(&x, &ty, &te, &[0, 1]),
-            fit::polyfit(&x, &ay, &ae, &[0, 1]),
-        ) else {
-            continue;
-        };
-        let coef = |f: &(Vec<f64>, Vec<f64>), i: usize, scale: f64| {
-            [
-                f.0.get(i).map_or(0.0, |c| c / scale),
-                f.1.get(i).map_or(0.0, |c| c / scale),
-            ]
-        };
-        let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
-        let study_t = mean(g.iter().map(|r| r.t_rel_err_at_study).collect());
-        let study_a2 = mean(g.iter().map(|r| r.a2_err_at_study).collect());
-        let dt_hi = x.iter().copied().fold(0.0, f64::max);
-        let chi2 = |f: &(Vec<f64>, Vec<f64>), y: &[f64], err: &[f64]| {
-            let s: f64 = x
-                .iter()
-                .zip(y)
-                .zip(err)
-                .map(|((x, y), e)| ((f.0[0] + f.0[1] * x - y) / e).powi(2))
-                .sum();
-            s / (x.len() - 2) as f64
-        };
-        let t0 = tf.0[0];
-        let (t1, a1) = (coef(&tf, 1, t0), coef(&af, 1, 1.0));
-        let dt_max = |c: f64, tol: f64| fit::largest_dt(c, 0.0, tol, dt_hi);
-        fits.push(GroupFit {
-            backend,
-            n,
-            e,
-            points: g.len(),
-            t_rel_0: coef(&tf, 0, 1.0),
-            t_rel_c1: t1,
-            t_chi2_dof: chi2(&tf, &ty, &te),
-            a2_0: coef(&af, 0, 1.0),
-            a2_c1: a1,
-            a2_chi2_dof: chi2(&af, &ay, &ae),
-            study_t_rel_err: study_t,
-            study_a2_err: study_a2,
-            dt_max_t: dt_max(t1[0].abs(), study_t),
-            dt_max_a2: dt_max(a1[0].abs(), study_a2),
-            dt_max_t_2sigma: dt_max(t1[0].abs() + 2.0 * t1[1], study_t),
-            dt_max_a2_2sigma: dt_max(a1[0].abs() + 2.0 * a1[1], study_a2),
-        });
-    }
-    fits
 }
 
 /// The rows of an `accuracy.csv` written by [`run`].

@@ -412,7 +412,7 @@ fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
 pub(crate) fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, EngineConfig, f64) {
     let e = opts.restitution;
     let a = white_noise_sonine(e).unwrap_or([0.0; 4]);
-    let heating = heating_rate(opts.r, opts.n, false);
+    let heating = heating_rate(opts.r, opts.n, NoiseLaw::Uniform);
     let temperature = steady_temperature(DENSITY, e, heating, a[0], a[1]);
     let amplitude = (opts.r * dt).sqrt();
     let s = start(opts.n, temperature, opts.seed);

@@ -13,7 +13,7 @@ use crate::accuracy::{AccuracyRow, GroupFit};
 
 /// Two panels, T_ss / T_ss(dt -> 0) - 1 (%) and a2 - a2(dt -> 0), against dt (log), one series
 /// per (backend, N, e) with at least 3 values of K: the measured points with their standard
-/// errors, the fitted bias c1 dt ([`crate::accuracy::fit_groups`]), and the study's standard
+/// errors, the fitted bias (c1 dt or c2 dt^2, [`crate::accuracy::fit_groups`]), and the study's standard
 /// error as a dashed band, so that the largest admissible dt is where the line leaves the band.
 /// Each point is labelled with its cost in us per particle and collision.
 pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) -> Result<()> {
@@ -24,20 +24,17 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
         let mut points = Vec::new();
         let mut lines = Vec::new();
         for (i, f) in fits.iter().enumerate() {
-            let (c1, band) = if p == 0 {
-                (100.0 * f.t_rel_c1[0], 100.0 * f.study_t_rel_err)
+            let (model, band) = if p == 0 {
+                (f.t_rel, 100.0 * f.study_t_rel_err)
             } else {
-                (f.a2_c1[0], f.study_a2_err)
+                (f.a2, f.study_a2_err)
             };
             let percent = if p == 0 { 100.0 } else { 1.0 };
-            for r in rows
-                .iter()
-                .filter(|r| r.backend == f.backend && r.n == f.n && r.e == f.e)
-            {
+            for r in rows.iter().filter(|r| in_group(r, f)) {
                 let (v, err) = bias(r, f, p);
                 points.push((i, r.dt, percent * v, percent * err, r.us_per_particle_tau));
             }
-            lines.push((i, c1, band));
+            lines.push((i, model, percent, band));
         }
         if points.is_empty() {
             continue;
@@ -57,14 +54,14 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
             .y_label_area_size(90)
             .build_cartesian_2d(style::log_axis(xlo..xhi), (lo - pad)..(hi + pad))?;
         style::mesh(&mut chart, "kick interval dt", title)?;
-        for &(i, c1, band) in &lines {
+        for &(i, model, percent, band) in &lines {
             let f = &fits[i];
             let color = style::e_color(i);
             let label = label_of(f);
             let curve: Vec<(f64, f64)> = (0..=60)
                 .map(|k| {
                     let x = xlo * (xhi / xlo).powf(k as f64 / 60.0);
-                    (x, c1 * x)
+                    (x, percent * model.bias(x))
                 })
                 .collect();
             chart
@@ -106,6 +103,7 @@ pub fn fitted_groups(rows: &[AccuracyRow]) -> (Vec<GroupFit>, impl Fn(&GroupFit)
     let fits = crate::accuracy::fit_groups(rows);
     let many_ns = fits.iter().any(|f| f.n != fits[0].n);
     let many_backends = fits.iter().any(|f| f.backend != fits[0].backend);
+    let many_laws = fits.iter().any(|f| f.noise != fits[0].noise);
     let label_of = move |f: &GroupFit| {
         let mut label = format!("e = {}", style::fmt_e(f.e));
         if many_ns {
@@ -113,6 +111,9 @@ pub fn fitted_groups(rows: &[AccuracyRow]) -> (Vec<GroupFit>, impl Fn(&GroupFit)
         }
         if many_backends {
             label += &format!(", {}", f.backend);
+        }
+        if many_laws {
+            label += &format!(", {} xi", f.noise);
         }
         label
     };
@@ -124,11 +125,21 @@ pub fn fitted_groups(rows: &[AccuracyRow]) -> (Vec<GroupFit>, impl Fn(&GroupFit)
 /// otherwise.
 pub fn bias(r: &AccuracyRow, f: &GroupFit, p: usize) -> (f64, f64) {
     if p == 0 {
-        let x0 = f.t_rel_0[0];
+        let x0 = f.t_rel.x0[0];
         (r.t_ss / r.t_theory / x0 - 1.0, r.t_ss_err / r.t_theory / x0)
     } else {
-        (r.a2 - f.a2_0[0], r.a2_err)
+        (r.a2 - f.a2.x0[0], r.a2_err)
     }
+}
+
+/// Whether the row `r` belongs to the group of the fit `f` (backend, N, e and law of xi).
+pub fn in_group(r: &AccuracyRow, f: &GroupFit) -> bool {
+    let law = if r.noise.is_empty() {
+        "uniform"
+    } else {
+        &r.noise
+    };
+    r.backend == f.backend && r.n == f.n && r.e == f.e && law == f.noise
 }
 
 /// Whether `rows` hold an N sweep: some (backend, e, K) at more than one N.

@@ -6,13 +6,13 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::Backend;
-use super::accuracy::{bias, fitted_groups};
+use super::accuracy::{bias, fitted_groups, in_group};
 use super::style::{self, FONT, LEGEND};
 use crate::accuracy::AccuracyRow;
 
 /// Two panels, |T_ss / T_ss(dt → 0) - 1| and |a2 - a2(dt → 0)| (log), against the cost of a
 /// sample, the engine-plus-stage microseconds per particle and collision of the CSV's
-/// `us_per_particle_tau` (log): one series per (backend, N, e) with a dt -> 0 fit
+/// `us_per_particle_tau` (log): one series per (backend, N, e, law of xi) with a dt -> 0 fit
 /// ([`crate::accuracy::fit_groups`]), joined in order of K by a thin line (one pixel: thicker
 /// polylines get miter spikes where a noisy cost turns back), each point with its standard error
 /// and labelled with K. The study's statistical error of each series is a dashed horizontal
@@ -27,8 +27,7 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
         for f in &fits {
             let mut pts: Vec<(f64, f64, f64, f64)> = rows
                 .iter()
-                .filter(|r| r.backend == f.backend && r.n == f.n && r.e == f.e)
-                .filter(|r| r.us_per_particle_tau > 0.0)
+                .filter(|r| in_group(r, f) && r.us_per_particle_tau > 0.0)
                 .map(|r| {
                     let (v, err) = bias(r, f, p);
                     (r.kicks_per_free_time, r.us_per_particle_tau, v.abs(), err)

@@ -9,6 +9,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::Backend;
 use super::data::{RunData, RunSummary, Summary};
 use super::style::{self, A_COLORS, Bounds, FONT, HCS, Key, Marker, SIM, WHITE_NOISE};
+use crate::stages::NoiseLaw;
 use crate::theory::{
     a2_white_noise_first_sonine, hcs_brilliantov_poschel, hcs_sonine, heating_rate,
     steady_temperature, white_noise_sonine,
@@ -233,14 +234,16 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
     Ok(())
 }
 
-/// The thermostat of the runs: (r, density, N, Gaussian kicks), from the first run naming all.
-fn thermostat(runs: &[&RunSummary]) -> Option<(f64, f64, usize, bool)> {
+/// The thermostat of the runs: (r, density, N, noise law), from the first run naming all (a
+/// summary without a law, or with an unknown one, is the study's uniform xi).
+fn thermostat(runs: &[&RunSummary]) -> Option<(f64, f64, usize, NoiseLaw)> {
     runs.iter().find_map(|r| {
-        let gaussian = r
-            .noise
-            .as_deref()
-            .is_some_and(|s| s.eq_ignore_ascii_case("gaussian"));
-        Some((r.r?, r.density?, r.n?.round() as usize, gaussian))
+        let noise = match r.noise.as_deref().map(str::to_ascii_lowercase).as_deref() {
+            Some("gaussian") => NoiseLaw::Gaussian,
+            Some("matched") => NoiseLaw::Matched,
+            _ => NoiseLaw::Uniform,
+        };
+        Some((r.r?, r.density?, r.n?.round() as usize, noise))
     })
 }
 
@@ -263,8 +266,8 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
     let x = e_min - 0.05..(e_max + 0.01).clamp(0.99, 1.0);
     let params = thermostat(&runs);
     let balance = |e: f64, a2: f64| {
-        params.map(|(r, density, n, gaussian)| {
-            steady_temperature(density, e, heating_rate(r, n, gaussian), a2, 0.0)
+        params.map(|(r, density, n, noise)| {
+            steady_temperature(density, e, heating_rate(r, n, noise), a2, 0.0)
         })
     };
     let first = |e: f64| balance(e, a2_white_noise_first_sonine(e));

@@ -263,13 +263,12 @@ fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
     let n = scene.system.n;
     let density = scene.system.density;
     let th = &scene.thermostat;
-    let gaussian = th.noise == NoiseLaw::Gaussian;
     let theory = if heated {
         let table = theory::white_noise_sonine(e);
         let a2_fs = theory::a2_white_noise_first_sonine(e);
         let (a2, a3) = table.map_or((a2_fs, 0.0), |t| (t[0], t[1]));
         let t =
-            theory::steady_temperature(density, e, theory::heating_rate(th.r, n, gaussian), a2, a3);
+            theory::steady_temperature(density, e, theory::heating_rate(th.r, n, th.noise), a2, a3);
         Theory {
             t_ss: Some(t),
             a: table,

@@ -228,9 +228,10 @@ impl GpuStages {
     fn write_params(&mut self, n: usize, kick: Option<&KickParams>) {
         let (gx, _) = self.grid(n);
         let (seed, step, law, amp) = kick.map_or((0, 0, 0, 0.0), |p| {
+            let p = p.kernel_form();
             let law = match p.noise {
                 NoiseLaw::Uniform => 0u32,
-                NoiseLaw::Gaussian => 1,
+                NoiseLaw::Gaussian | NoiseLaw::Matched => 1,
             };
             (p.seed, p.step, law, p.amplitude)
         });

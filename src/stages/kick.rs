@@ -66,10 +66,12 @@ pub fn gaussian_xi(w: [u32; 4]) -> [f64; 3] {
     ]
 }
 
-/// The three xi of particle `id` for kick `p`.
+/// The three xi of particle `id` for kick `p` in its [`KickParams::kernel_form`]: the kick adds
+/// `p.kernel_form().amplitude * xi`.
 #[inline]
 pub fn xi(p: &KickParams, id: u32) -> [f64; 3] {
-    law_xi(p.noise, philox::draw(p.seed, Stream::Kick, p.step, id))
+    let k = p.kernel_form();
+    law_xi(k.noise, philox::draw(k.seed, Stream::Kick, k.step, id))
 }
 
 /// The kick of one block in slot order, [`LANES`] slots per Philox batch; with `SUM`, each kicked
@@ -120,6 +122,8 @@ pub fn law_xi(noise: NoiseLaw, w: [u32; 4]) -> [f64; 3] {
     match noise {
         NoiseLaw::Uniform => uniform_xi(w),
         NoiseLaw::Gaussian => gaussian_xi(w),
+        // Run as the Gaussian kernel at A / sqrt(12) (KickParams::kernel_form).
+        NoiseLaw::Matched => gaussian_xi(w).map(|x| x * super::UNIFORM_SD),
     }
 }
 
@@ -146,6 +150,7 @@ fn dispatch<const SUM: bool>(
     portable: bool,
 ) -> ComSum {
     assert_eq!(vel.len(), ids.len(), "ids and velocities differ in length");
+    let p = &p.kernel_form();
     #[cfg(target_arch = "x86_64")]
     if !portable && uses_avx2() {
         // SAFETY: the processor has AVX2 and FMA (checked at run time just above).
@@ -155,7 +160,7 @@ fn dispatch<const SUM: bool>(
     // One monomorphised loop per law: a law test inside the loop costs ~25% (measured).
     match p.noise {
         NoiseLaw::Uniform => block::<SUM>(vel, ids, p, uniform_xi),
-        NoiseLaw::Gaussian => block::<SUM>(vel, ids, p, gaussian_xi),
+        NoiseLaw::Gaussian | NoiseLaw::Matched => block::<SUM>(vel, ids, p, gaussian_xi),
     }
 }
 

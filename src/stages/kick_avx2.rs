@@ -152,7 +152,8 @@ pub fn block<const SUM: bool>(vel: &mut [Vec3], ids: &[u32], p: &KickParams) -> 
 #[target_feature(enable = "avx2,fma")]
 fn gaussian_like(w: &[__m256i; 4], p: &KickParams) -> [__m256d; 6] {
     match p.noise {
-        NoiseLaw::Gaussian => gaussian_deltas(w, p.amplitude),
+        // (Matched arrives here as Gaussian: kick::dispatch runs KickParams::kernel_form.)
+        NoiseLaw::Gaussian | NoiseLaw::Matched => gaussian_deltas(w, p.amplitude),
         NoiseLaw::Uniform => {
             let mut words = [[0u32; 8]; 4];
             for (o, x) in words.iter_mut().zip(w) {

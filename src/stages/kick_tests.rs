@@ -50,6 +50,44 @@ fn gaussian_kick_has_mean_zero_and_variance_r_dt() {
     check_law(NoiseLaw::Gaussian, 1.0, 3.0);
 }
 
+/// Matched: normal with the uniform law's variance 1/12, mu4 = 3 s2^2.
+#[test]
+fn matched_kick_has_mean_zero_and_variance_r_dt_over_12() {
+    check_law(NoiseLaw::Matched, 1.0 / 12.0, 3.0);
+}
+
+/// The point of the matched law: its kurtosis mu4 / s2^2 is the normal 3, the uniform's 9/5.
+/// The standard error of the sample kurtosis is sqrt((mu8 - mu4^2) / M) / s2^2: sqrt(96 / M)
+/// for the normal (mu8 = 105 s2^4), sqrt((81/7 - 81/25) / M) for the uniform.
+#[test]
+fn matched_kick_is_normal_and_the_uniform_is_not() {
+    let n = 200_000;
+    let m = 3.0 * n as f64;
+    for (noise, want, se) in [
+        (NoiseLaw::Matched, 3.0, (96.0 / m).sqrt()),
+        (
+            NoiseLaw::Uniform,
+            1.8,
+            ((81.0 / 7.0 - 81.0 / 25.0) / m).sqrt(),
+        ),
+    ] {
+        let p = KickParams {
+            amplitude: 0.1,
+            ..params(noise)
+        };
+        let mut v = vec![[0.0; 3]; n];
+        let ids: Vec<u32> = (0..n as u32).collect();
+        kick(&mut v, &ids, &p);
+        let s2 = v.iter().flatten().map(|x| x * x).sum::<f64>() / m;
+        let mu4 = v.iter().flatten().map(|x| x.powi(4)).sum::<f64>() / m;
+        let k = mu4 / (s2 * s2);
+        assert!(
+            (k - want).abs() < 4.0 * se,
+            "{noise:?}: kurtosis {k}, want {want} +- {se}"
+        );
+    }
+}
+
 #[test]
 fn noise_follows_the_id_not_the_slot() {
     let p = params(NoiseLaw::Uniform);
@@ -71,10 +109,11 @@ fn uniform_xi_matches_f32_mapping_after_rounding() {
 
 /// The kick before batching, as it was: one scalar Philox draw per slot.
 fn scalar_kick(vel: &mut [Vec3], ids: &[u32], p: &KickParams) {
+    let a = p.kernel_form().amplitude;
     for (v, &id) in vel.iter_mut().zip(ids) {
         let x = xi(p, id);
         for c in 0..3 {
-            v[c] += p.amplitude * x[c];
+            v[c] += a * x[c];
         }
     }
 }
@@ -88,7 +127,7 @@ fn state(n: usize) -> (Vec<Vec3>, Vec<u32>) {
 /// laws, lengths that leave every remainder of the batch, steps with both counter words.
 #[test]
 fn batched_kick_is_the_scalar_kick_bit_for_bit() {
-    for noise in [NoiseLaw::Uniform, NoiseLaw::Gaussian] {
+    for noise in [NoiseLaw::Uniform, NoiseLaw::Gaussian, NoiseLaw::Matched] {
         for n in [0usize, 1, 7, 8, 9, 4095, 4096, 4097, 20_003] {
             let p = KickParams {
                 step: (3 << 32) + n as u64,

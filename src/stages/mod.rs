@@ -73,7 +73,35 @@ pub enum NoiseLaw {
     /// on both backends (see [`kick::gaussian_xi`]): heats 12x faster than `Uniform` at equal
     /// amplitude. An option for testing the discreteness bias, never the default.
     Gaussian,
+    /// xi normal with the uniform law's variance 1/12: the same heating rate r / 12 and the
+    /// same continuum limit as the study's `Uniform`, with no fourth cumulant, so no
+    /// first-order dt bias of a2 (README "Accuracy against cost"). Run as the `Gaussian`
+    /// kernel at amplitude A / sqrt(12), rounded once in f64 on the host
+    /// ([`KickParams::kernel_form`]), so both backends draw the same increments.
+    Matched,
 }
+
+impl NoiseLaw {
+    /// Variance of one component of xi: the heating per kick is r dt times this.
+    pub fn variance(self) -> f64 {
+        match self {
+            NoiseLaw::Uniform | NoiseLaw::Matched => 1.0 / 12.0,
+            NoiseLaw::Gaussian => 1.0,
+        }
+    }
+
+    /// The scene's spelling (`thermostat.noise`).
+    pub fn name(self) -> &'static str {
+        match self {
+            NoiseLaw::Uniform => "uniform",
+            NoiseLaw::Gaussian => "gaussian",
+            NoiseLaw::Matched => "matched",
+        }
+    }
+}
+
+/// 1 / sqrt(12), the standard deviation of the uniform law on [-1/2, 1/2), rounded to f64.
+pub const UNIFORM_SD: f64 = 0.288_675_134_594_812_9;
 
 /// Parameters of one kick.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -90,6 +118,20 @@ pub struct KickParams {
 }
 
 impl KickParams {
+    /// The parameters the kernels run: `Matched` becomes `Gaussian` at amplitude
+    /// A [`UNIFORM_SD`]; the other laws are unchanged. Every kick kernel (CPU and GPU) starts
+    /// from this, so the laws' increments are the same bits on both.
+    pub fn kernel_form(&self) -> KickParams {
+        match self.noise {
+            NoiseLaw::Matched => KickParams {
+                noise: NoiseLaw::Gaussian,
+                amplitude: self.amplitude * UNIFORM_SD,
+                ..*self
+            },
+            _ => *self,
+        }
+    }
+
     /// Amplitude A = sqrt(r dt) for heating strength `r` (velocity^2 per time) and interval `dt`.
     pub fn amplitude_for(r: f64, dt: f64) -> f64 {
         (r * dt).sqrt()

@@ -19,7 +19,7 @@ fn params(step: u64, noise: NoiseLaw) -> KickParams {
 
 #[test]
 fn step_is_independent_of_slot_order_and_threads() {
-    for noise in [NoiseLaw::Uniform, NoiseLaw::Gaussian] {
+    for noise in [NoiseLaw::Uniform, NoiseLaw::Gaussian, NoiseLaw::Matched] {
         let n = 50_003;
         let (v0, ids) = state(n);
         let perm = permutation(n, 32);
