@@ -50,7 +50,7 @@ enum Command {
 
 #[derive(Subcommand)]
 enum SceneCommand {
-    /// Print a preset (quick, study, cooling) as TOML, to copy and edit.
+    /// Print a preset (quick, study, study-matched, cooling) as TOML, to copy and edit.
     Show {
         /// Preset name.
         name: String,
@@ -59,7 +59,7 @@ enum SceneCommand {
 
 #[derive(Args, Default)]
 struct RunArgs {
-    /// A preset (quick, study, cooling), a scene file, or a run directory to resume.
+    /// A preset (quick, study, study-matched, cooling), a scene file, or a run directory to resume.
     #[arg(default_value = "quick")]
     scene: String,
     /// Override a scene field, e.g. --set system.n=20000 --set run.restitution=[0.8,0.9].

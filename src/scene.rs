@@ -3,8 +3,9 @@
 //! [`Scene::validate`] with an error that names the field, its value and what is allowed.
 //!
 //! Presets are embedded from `scenes/*.toml`: `quick` (the default: a reduced study that shows
-//! every effect in about two minutes on two cores), `study` (exactly the published study) and
-//! `cooling` (free cooling against Haff's law).
+//! every effect in about two minutes on two cores), `study` (exactly the published study),
+//! `study-matched` (the study with the matched Gaussian xi at dt = 1: the same answers within
+//! its errors, ~6x cheaper) and `cooling` (free cooling against Haff's law).
 
 use serde::{Deserialize, Serialize};
 
@@ -15,9 +16,13 @@ use crate::stages::{Backend, NoiseLaw};
 pub const SCENE_VERSION: u32 = 1;
 
 /// The embedded presets: (name, TOML text).
-pub const PRESETS: [(&str, &str); 3] = [
+pub const PRESETS: [(&str, &str); 4] = [
     ("quick", include_str!("../scenes/quick.toml")),
     ("study", include_str!("../scenes/study.toml")),
+    (
+        "study-matched",
+        include_str!("../scenes/study-matched.toml"),
+    ),
     ("cooling", include_str!("../scenes/cooling.toml")),
 ];
 
@@ -240,7 +245,7 @@ pub enum SceneError {
         allowed: String,
     },
     #[error(
-        "unknown preset `{0}`: the presets are quick, study and cooling (or give a path to a .toml file)"
+        "unknown preset `{0}`: the presets are quick, study, study-matched and cooling (or give a path to a .toml file)"
     )]
     UnknownPreset(String),
     #[error("--set {0}: expected key=value, e.g. --set system.n=20000")]

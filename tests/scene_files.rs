@@ -101,6 +101,6 @@ fn overrides_are_validated_and_name_the_field() {
     );
     assert_eq!(
         Scene::preset("fast").unwrap_err().to_string(),
-        "unknown preset `fast`: the presets are quick, study and cooling (or give a path to a .toml file)"
+        "unknown preset `fast`: the presets are quick, study, study-matched and cooling (or give a path to a .toml file)"
     );
 }
