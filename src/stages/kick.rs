@@ -46,24 +46,22 @@ pub fn uniform_xi(w: [u32; 4]) -> [f64; 3] {
     ]
 }
 
-/// Three standard normals by Box-Muller, evaluated in f32 on both backends so that only the
-/// device's `log`/`sqrt`/`cos`/`sin` can differ:
+/// Three standard normals by Box-Muller in f32 ([`super::normal::box_muller`], our own `ln`
+/// and `sincos`, so the same bits on every processor and in the AVX2 kernel):
 /// `rho = sqrt(-2 ln U(w0))`, `theta = 2 pi C(w1)`: xi_x = rho cos(theta), xi_y = rho sin(theta);
 /// `rho' = sqrt(-2 ln U(w2))`, `theta' = 2 pi C(w3)`: xi_z = rho' cos(theta') (its sine is
 /// discarded), with U = [`open_unit_f32`] in (0, 1] and C = [`centered_uniform_f32`]. The angle is
-/// centred on 0 because WGSL guarantees its `cos`/`sin` accuracy on [-pi, pi].
+/// centred on 0 because WGSL guarantees its `cos`/`sin` accuracy on [-pi, pi]; the shader uses
+/// WGSL's own `log`, `cos`, `sin`, within their guaranteed errors of these.
 #[inline]
 pub fn gaussian_xi(w: [u32; 4]) -> [f64; 3] {
-    let tau = std::f32::consts::TAU;
-    let rho = (-2.0 * open_unit_f32(w[0]).ln()).sqrt();
-    let theta = tau * centered_uniform_f32(w[1]);
-    let rho2 = (-2.0 * open_unit_f32(w[2]).ln()).sqrt();
-    let theta2 = tau * centered_uniform_f32(w[3]);
-    [
-        (rho * theta.cos()) as f64,
-        (rho * theta.sin()) as f64,
-        (rho2 * theta2.cos()) as f64,
-    ]
+    super::normal::box_muller(
+        open_unit_f32(w[0]),
+        centered_uniform_f32(w[1]),
+        open_unit_f32(w[2]),
+        centered_uniform_f32(w[3]),
+    )
+    .map(f64::from)
 }
 
 /// The three xi of particle `id` for kick `p` in its [`KickParams::kernel_form`]: the kick adds

@@ -4,12 +4,12 @@
 //! Eight slots at a time: [`Philox8`] draws their words, the uniform law turns words 0..2 into
 //! A xi_c = RN(i (A 2^-32)) with i = w ^ 2^31 read as an i32 (the same number as
 //! RN(A centered_uniform(w)): A 2^-32 is exact), interleaved into the velocities' order
-//! (x0 y0 z0 x1 | y1 z1 x2 y2 | ...) by `vpermd` before the conversion; the Gaussian law goes
-//! through the scalar [`gaussian_xi`] lane by lane. The sum is [`ComLanes4`]'s, on the kicked
+//! (x0 y0 z0 x1 | y1 z1 x2 y2 | ...) by `vpermd` before the conversion; the Gaussian law runs
+//! [`normal::box_muller`]'s operations on eight f32 lanes. The sum is [`ComLanes4`]'s, on the kicked
 //! velocities while they are in registers.
 
 use super::com::{ComLanes, ComSum};
-use super::kick::gaussian_xi;
+use super::normal;
 use super::reduce_avx2::{ComLanes4, load_pd, load_si, store_pd};
 use super::{KickParams, NoiseLaw};
 use crate::geometry::Vec3;
@@ -59,20 +59,126 @@ fn uniform_deltas(w: &[__m256i; 4], scale: __m256d) -> [__m256d; 6] {
     [d0, d1, d2, d3, d4, d5]
 }
 
-/// The deltas A xi of the Gaussian law, lane by lane through the scalar Box-Muller.
+/// `ln_unit` of eight lanes: [`normal::ln_unit`]'s operations, lane by lane the same bits.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn ln_unit8(x: __m256) -> __m256 {
+    let bits = _mm256_castps_si256(x);
+    let e = _mm256_cvtepi32_ps(_mm256_sub_epi32(
+        _mm256_srli_epi32::<23>(bits),
+        _mm256_set1_epi32(126),
+    ));
+    let m0 = _mm256_castsi256_ps(_mm256_or_si256(
+        _mm256_and_si256(bits, _mm256_set1_epi32(0x007f_ffff)),
+        _mm256_set1_epi32(0x3f00_0000),
+    ));
+    let one = _mm256_set1_ps(1.0);
+    let small = _mm256_cmp_ps::<_CMP_LT_OQ>(m0, _mm256_set1_ps(normal::SQRT_HALF));
+    // e - 1 where small, e - 0 (the same bits) elsewhere.
+    let e = _mm256_sub_ps(e, _mm256_and_ps(small, one));
+    let m = _mm256_blendv_ps(
+        _mm256_sub_ps(m0, one),
+        _mm256_sub_ps(_mm256_add_ps(m0, m0), one),
+        small,
+    );
+    let z = _mm256_mul_ps(m, m);
+    let mut p = _mm256_set1_ps(normal::LOG_P[0]);
+    for &c in &normal::LOG_P[1..] {
+        p = _mm256_fmadd_ps(p, m, _mm256_set1_ps(c));
+    }
+    let mut y = _mm256_mul_ps(_mm256_mul_ps(p, m), z);
+    y = _mm256_fmadd_ps(e, _mm256_set1_ps(normal::LN2_LO), y);
+    y = _mm256_fmadd_ps(_mm256_set1_ps(-0.5), z, y);
+    _mm256_fmadd_ps(e, _mm256_set1_ps(normal::LN2_HI), _mm256_add_ps(m, y))
+}
+
+/// `sincos_turns` of eight lanes: [`normal::sincos_turns`]'s operations, the same bits.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn sincos_turns8(c: __m256) -> (__m256, __m256) {
+    let q = _mm256_round_ps::<{ _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC }>(_mm256_mul_ps(
+        _mm256_set1_ps(4.0),
+        c,
+    ));
+    let r = _mm256_sub_ps(c, _mm256_mul_ps(_mm256_set1_ps(0.25), q));
+    let x = _mm256_mul_ps(_mm256_set1_ps(std::f32::consts::TAU), r);
+    let z = _mm256_mul_ps(x, x);
+    let k = |c: &[f32; 3]| {
+        _mm256_fmadd_ps(
+            _mm256_fmadd_ps(_mm256_set1_ps(c[0]), z, _mm256_set1_ps(c[1])),
+            z,
+            _mm256_set1_ps(c[2]),
+        )
+    };
+    let s = _mm256_fmadd_ps(_mm256_mul_ps(k(&normal::SIN_P), z), x, x);
+    let co = _mm256_fmadd_ps(
+        _mm256_mul_ps(k(&normal::COS_P), z),
+        z,
+        _mm256_fmadd_ps(_mm256_set1_ps(-0.5), z, _mm256_set1_ps(1.0)),
+    );
+    // Quadrant q & 3: 0 (s, c), 1 (c, -s), 2 (-s, -c), 3 (-c, s).
+    let qi = _mm256_cvtps_epi32(q);
+    let bit = |v: __m256i, b: i32| {
+        let m = _mm256_and_si256(v, _mm256_set1_epi32(b));
+        _mm256_castsi256_ps(_mm256_cmpeq_epi32(m, _mm256_set1_epi32(b)))
+    };
+    let swap = bit(qi, 1);
+    let sin_neg = bit(qi, 2);
+    let cos_neg = bit(_mm256_add_epi32(qi, _mm256_set1_epi32(1)), 2);
+    let sign = _mm256_set1_ps(-0.0);
+    let sin = _mm256_xor_ps(_mm256_blendv_ps(s, co, swap), _mm256_and_ps(sin_neg, sign));
+    let cos = _mm256_xor_ps(_mm256_blendv_ps(co, s, swap), _mm256_and_ps(cos_neg, sign));
+    (sin, cos)
+}
+
+/// [`super::kick::open_unit_f32`] of eight words: RN(u) as hi 2^16 + lo (both exact, one
+/// rounding in the sum, as the scalar conversion), then (RN(u) + 1) 2^-32.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn open_unit8(w: __m256i) -> __m256 {
+    let hi = _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(w));
+    let lo = _mm256_cvtepi32_ps(_mm256_and_si256(w, _mm256_set1_epi32(0xffff)));
+    let u = _mm256_fmadd_ps(hi, _mm256_set1_ps(65536.0), lo);
+    _mm256_mul_ps(
+        _mm256_add_ps(u, _mm256_set1_ps(1.0)),
+        _mm256_set1_ps(1.0 / 4_294_967_296.0),
+    )
+}
+
+/// [`super::kick::centered_uniform_f32`] of eight words.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn centered8(w: __m256i) -> __m256 {
+    _mm256_mul_ps(
+        _mm256_cvtepi32_ps(_mm256_xor_si256(w, _mm256_set1_epi32(i32::MIN))),
+        _mm256_set1_ps(1.0 / 4_294_967_296.0),
+    )
+}
+
+/// The deltas A xi of the Gaussian law: [`normal::box_muller`] on eight lanes at once (the
+/// same bits as the scalar [`super::kick::gaussian_xi`]), then A (xi as f64) in the
+/// velocities' order.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn gaussian_deltas(w: &[__m256i; 4], amplitude: f64) -> [__m256d; 6] {
-    let mut words = [[0u32; 8]; 4];
-    for (o, x) in words.iter_mut().zip(w) {
+    let m2 = _mm256_set1_ps(-2.0);
+    let rho = _mm256_sqrt_ps(_mm256_mul_ps(m2, ln_unit8(open_unit8(w[0]))));
+    let (s, c) = sincos_turns8(centered8(w[1]));
+    let rho2 = _mm256_sqrt_ps(_mm256_mul_ps(m2, ln_unit8(open_unit8(w[2]))));
+    let (_, c2) = sincos_turns8(centered8(w[3]));
+    let mut xs = [[0.0f32; 8]; 3];
+    for (o, v) in xs.iter_mut().zip([
+        _mm256_mul_ps(rho, c),
+        _mm256_mul_ps(rho, s),
+        _mm256_mul_ps(rho2, c2),
+    ]) {
         // SAFETY: `o` is 32 writable bytes; storeu has no alignment requirement.
-        unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast(), *x) };
+        unsafe { _mm256_storeu_ps(o.as_mut_ptr(), v) };
     }
     let mut d = [0.0f64; 24];
     for l in 0..8 {
-        let x = gaussian_xi([words[0][l], words[1][l], words[2][l], words[3][l]]);
         for c in 0..3 {
-            d[3 * l + c] = amplitude * x[c];
+            d[3 * l + c] = amplitude * xs[c][l] as f64;
         }
     }
     // SAFETY: `d` holds 24 f64, read in six groups of four.

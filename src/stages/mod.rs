@@ -38,6 +38,7 @@ pub mod kick;
 #[cfg(target_arch = "x86_64")]
 mod kick_avx2;
 pub mod moments;
+pub mod normal;
 mod pipelines;
 #[cfg(target_arch = "x86_64")]
 mod reduce_avx2;
