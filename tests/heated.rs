@@ -96,6 +96,29 @@ fn cpu_and_gpu_backends_give_the_same_heated_state() {
             settle: 5.0,
             segments: 3,
             threads: 2,
+            dt: None,
+            regime: Some("sweep"),
+        },
+        "cpu",
+        "gpu",
+    );
+}
+
+/// The same comparison with kicks 20x finer (dt = 0.05, ~1/650 of a mean free time at
+/// e = 0.9: the study's kind of step), where the synchronised engine runs its near-list regime:
+/// the GPU stages (kick, COM reset, moments) against the CPU's, in the regime the study runs in.
+#[test]
+fn cpu_and_gpu_backends_give_the_same_heated_state_in_the_near_list_regime() {
+    common::compare_paths(
+        &common::Case {
+            n: 1000,
+            seeds: 4,
+            tau: 50.0,
+            settle: 5.0,
+            segments: 3,
+            threads: 2,
+            dt: Some(0.05),
+            regime: Some("near-list"),
         },
         "cpu",
         "gpu",

@@ -17,7 +17,7 @@ use granular::stages::gpu;
 /// The bound on each segment's difference and on the slope, in standard errors.
 pub const Z: f64 = 3.5;
 
-/// The shape of one two-path comparison (heated, e = 0.9, started at T_ss, default dt).
+/// The shape of one two-path comparison (heated, e = 0.9, started at T_ss).
 pub struct Case {
     pub n: usize,
     pub seeds: u64,
@@ -25,6 +25,10 @@ pub struct Case {
     pub settle: f64,
     pub segments: usize,
     pub threads: usize,
+    /// The kick interval (None: the `quick` preset's, 1.0) and the regime of the synchronised
+    /// engine every task must have run in at its end (None: not checked).
+    pub dt: Option<f64>,
+    pub regime: Option<&'static str>,
 }
 
 /// `(tau, T, a2)` of every sample of every task of a finished run, one list per seed.
@@ -93,6 +97,12 @@ fn run(c: &Case, backend: &str) -> [Vec<Vec<f64>>; 2] {
             format!("execution.threads={}", c.threads),
         ])
         .unwrap();
+    let scene = match c.dt {
+        Some(dt) => scene
+            .with_overrides(&[format!("thermostat.dt={dt}")])
+            .unwrap(),
+        None => scene,
+    };
     let dir = std::env::temp_dir().join(format!(
         "granular-drift-{}-{}-{backend}",
         std::process::id(),
@@ -107,6 +117,16 @@ fn run(c: &Case, backend: &str) -> [Vec<Vec<f64>>; 2] {
         .unwrap()
         .unwrap();
     let s = series(&dir);
+    if let Some(want) = c.regime {
+        for t in std::fs::read_dir(dir.join("tasks")).unwrap() {
+            let json = std::fs::read_to_string(t.unwrap().path().join("run.json")).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+            assert_eq!(
+                v["engine"]["last_regime"], want,
+                "{backend}: the engine's regime"
+            );
+        }
+    }
     std::fs::remove_dir_all(&dir).ok();
     [segment_means(&s, c, 1), segment_means(&s, c, 2)]
 }
