@@ -247,7 +247,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             // Kick, then sample in the middle of the step: T rises by r dt / 12 at each kick
             // and decays between kicks, so a sample just before the kick would sit at the
             // bottom of that sawtooth, r dt / 24 below its time average (first order in dt);
-            // the midpoint is the time average to second order (README, "Accuracy"). The
+            // the midpoint is the time average to second order (docs/accuracy.md). The
             // first sample, T(0), is the state at the switch, before any kick.
             if p.step == 0 && p.samples.is_empty() {
                 let m = stages.moments(&state.vel)?;

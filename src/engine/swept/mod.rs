@@ -51,8 +51,8 @@
 //! machine of the latest rounds, with the 16-byte grid entries ([`entry`]) and columns of 9:
 //! 1.85-2.45 and 2.66-3.59 us at N = 1e5 and 5e5 (lone runs, drifting with the machine's
 //! neighbours; f4a017b, before those, gave 2.19-3.13 and 3.52-6.16 alternating with them),
-//! split at N = 1e5 into the fill 0.68, the sweep 0.49 and the events 0.67 (README,
-//! performance).
+//! split at N = 1e5 into the fill 0.68, the sweep 0.49 and the events 0.67
+//! (docs/performance.md).
 
 mod boxes;
 mod bucket;
