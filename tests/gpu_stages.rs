@@ -347,6 +347,11 @@ fn hardware_only_error_names_the_fix() {
             let (s, why) = stages::create(Backend::Auto, 10_000, Some(1)).unwrap();
             assert!(s.describe().starts_with("cpu"), "{why}");
             assert!(why.contains("no hardware GPU adapter"), "{why}");
+            assert!(
+                why.contains("granular gpu-info") && !why.contains('\n'),
+                "{why}"
+            );
+            assert!(why.len() < 120, "one short line: {why}");
         }
     }
 }

@@ -269,6 +269,11 @@ fn a_damaged_checkpoint_is_refused_and_nothing_is_lost() {
         msg.contains("checksum mismatch (truncated or edited)"),
         "{msg}"
     );
+    assert_eq!(
+        msg.matches("task seed").count(),
+        1,
+        "the task named once: {msg}"
+    );
     assert!(
         ckpt.exists(),
         "the damaged checkpoint must be left for inspection"

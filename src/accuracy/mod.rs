@@ -132,6 +132,8 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
     let mut ks = opts.kicks_per_free_time.clone();
     ks.sort_by(|a, b| b.total_cmp(a));
     let mut rows = Vec::new();
+    let total = backends.len() * ns.len() * opts.restitution.len() * ks.len();
+    let started = Instant::now();
     for &backend in &backends {
         for &n in &ns {
             for &e in &opts.restitution {
@@ -141,6 +143,7 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
                     let row = run_point(base, opts, &point, out, study_shape, &mut fine)?;
                     rows.push(row);
                     write_csv(out, &rows)?;
+                    eprintln!("{}", progress_line(rows.len(), total, started.elapsed()));
                 }
             }
         }
@@ -283,6 +286,25 @@ fn run_point(
     Ok(row)
 }
 
+/// "point 3 of 10 after 2.5 min, eta 5.8 min": the elapsed time over the points done, scaled
+/// to the points left (points differ in cost, so the estimate firms up as the sweep goes).
+fn progress_line(done: usize, total: usize, elapsed: std::time::Duration) -> String {
+    let el = elapsed.as_secs_f64();
+    let eta = el / done.max(1) as f64 * (total - done.min(total)) as f64;
+    let fmt = |s: f64| {
+        if s < 120.0 {
+            format!("{s:.0} s")
+        } else {
+            format!("{:.1} min", s / 60.0)
+        }
+    };
+    format!(
+        "point {done} of {total} after {}, eta {}",
+        fmt(el),
+        fmt(eta)
+    )
+}
+
 fn write_csv(out: &Path, rows: &[AccuracyRow]) -> Result<()> {
     let mut w = csv::Writer::from_writer(Vec::new());
     for r in rows {
@@ -300,4 +322,15 @@ pub fn read_csv(path: &Path) -> Result<Vec<AccuracyRow>> {
         .enumerate()
         .map(|(k, r)| r.with_context(|| format!("{} line {}", path.display(), k + 2)))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn progress_line_scales_the_elapsed_time_to_the_points_left() {
+        let l = super::progress_line(2, 10, std::time::Duration::from_secs(60));
+        assert_eq!(l, "point 2 of 10 after 60 s, eta 4.0 min");
+        let l = super::progress_line(10, 10, std::time::Duration::from_secs(600));
+        assert_eq!(l, "point 10 of 10 after 10.0 min, eta 0 s");
+    }
 }

@@ -244,13 +244,29 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// Seeds below which a steady-state error comes from the tasks' own batch-means errors,
+/// sqrt(sum err_i^2) / n, rather than from the spread over seeds: the spread of 2-4 numbers
+/// has 1-3 degrees of freedom (two seeds that agree by chance printed "0.06800 ± 0.00000"),
+/// while each task's error comes from the many batches of its window.
+pub const FEW_SEEDS: usize = 5;
+
+/// Mean over seeds and its standard error: the spread over seeds from [`FEW_SEEDS`] seeds on,
+/// the combined batch-means errors `errs` below.
+fn steady_over_seeds(values: &[f64], errs: &[f64]) -> (f64, f64) {
+    let (mean, spread) = over_seeds(values, errs.first().copied().unwrap_or(f64::NAN));
+    if values.len() >= FEW_SEEDS {
+        return (mean, spread);
+    }
+    let n = values.len() as f64;
+    (mean, errs.iter().map(|e| e * e).sum::<f64>().sqrt() / n)
+}
+
 fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
     let heated = scene.heated();
-    let single = data.len() == 1;
     let pick = |f: &dyn Fn(&Steady) -> f64, ef: &dyn Fn(&Steady) -> f64| {
-        over_seeds(
+        steady_over_seeds(
             &data.iter().map(|d| f(&d.steady)).collect::<Vec<_>>(),
-            if single { ef(&data[0].steady) } else { 0.0 },
+            &data.iter().map(|d| ef(&d.steady)).collect::<Vec<_>>(),
         )
     };
     let (t_ss, t_ss_err) = pick(&|s| s.temperature, &|s| s.temperature_err);
@@ -375,4 +391,24 @@ fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn few_seeds_combine_their_batch_means_errors() {
+        // Two seeds that agree by chance: the spread says 0, their own errors say 0.01 / sqrt 2.
+        let (m, e) = steady_over_seeds(&[1.0, 1.0], &[0.01, 0.01]);
+        assert_eq!(m, 1.0);
+        assert!((e - 0.01 / 2f64.sqrt()).abs() < 1e-15, "{e}");
+        // One seed: its own error.
+        assert_eq!(steady_over_seeds(&[2.0], &[0.3]), (2.0, 0.3));
+        // From FEW_SEEDS on, the spread over seeds.
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let (m, e) = steady_over_seeds(&v, &[1e-9; 5]);
+        assert_eq!(m, 3.0);
+        assert!((e - (2.5f64 / 5.0).sqrt()).abs() < 1e-15, "{e}");
+    }
 }

@@ -323,7 +323,8 @@ pub fn run_scene(
                     let _guard = locks[(t.seed - scene.seeds.first) as usize]
                         .lock()
                         .expect("seed lock");
-                    task::relaxed_state(&ctx, t.seed)?;
+                    task::relaxed_state(&ctx, t.seed)
+                        .with_context(|| format!("relaxation of seed {}", t.seed))?;
                 }
                 task::run_task(&ctx, t)
             })
@@ -331,8 +332,8 @@ pub fn run_scene(
     });
     ctx.finish_progress();
     let mut interrupted = false;
-    for (t, r) in tasks.iter().zip(results) {
-        match r.with_context(|| format!("task seed {} e {}", t.seed, t.e))? {
+    for r in results {
+        match r? {
             Outcome::Interrupted => interrupted = true,
             Outcome::Finished | Outcome::AlreadyDone => {}
         }

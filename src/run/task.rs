@@ -193,6 +193,11 @@ fn task_dir(ctx: &RunContext, task: &TaskId) -> PathBuf {
 
 /// Run (or resume, or skip if finished) one task.
 pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
+    // The task's name, once, on any error of it.
+    run_task_named(ctx, task).with_context(|| format!("task seed {} e {}", task.seed, task.e))
+}
+
+fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     let dir = task_dir(ctx, task);
     if dir.join("run.json").exists() {
         ctx.add_progress(ctx.scene.run.tau);
@@ -262,7 +267,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             };
             stages.step(&mut state.vel, &state.id, Some(&kick), false)?;
             let half = if want { 0.5 * h } else { h };
-            advance(&mut engine, &mut state, half, task)?;
+            advance(&mut engine, &mut state, half)?;
             if want {
                 let m = stages.moments(&state.vel)?;
                 let t = p.time + half / p.velocity_unit;
@@ -270,7 +275,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
                 if done {
                     break;
                 }
-                advance(&mut engine, &mut state, h - half, task)?;
+                advance(&mut engine, &mut state, h - half)?;
             }
         } else {
             if want {
@@ -280,7 +285,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             if done {
                 break;
             }
-            advance(&mut engine, &mut state, h, task)?;
+            advance(&mut engine, &mut state, h)?;
         }
         p.time += h / p.velocity_unit;
         p.step += 1;
@@ -315,11 +320,9 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     Ok(Outcome::Finished)
 }
 
-/// The exact event-driven advance over `h`, with the task named in the error.
-fn advance(engine: &mut Dynamics, state: &mut State, h: f64, task: &TaskId) -> Result<()> {
-    engine
-        .advance(state, h)
-        .with_context(|| format!("task seed {} e {}", task.seed, task.e))
+/// The exact event-driven advance over `h` (the task is named once, by [`run_task`]).
+fn advance(engine: &mut Dynamics, state: &mut State, h: f64) -> Result<()> {
+    Ok(engine.advance(state, h)?)
 }
 
 /// Record one sample of the current velocities (moments `m`, physical time `t`): the time

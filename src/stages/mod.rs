@@ -332,8 +332,12 @@ fn auto(n: usize, threads: Option<usize>) -> Result<(Box<dyn Stages>, String)> {
     };
     let mut g = match gpu::GpuStages::new(opts) {
         Ok(g) => g,
-        Err(e) => {
-            let why = format!("{}: auto, no hardware GPU adapter ({e:#})", cpu.describe());
+        Err(_) => {
+            // One short line: the adapters, and why each is unusable, are `granular gpu-info`'s.
+            let why = format!(
+                "{}: auto, no hardware GPU adapter (`granular gpu-info` lists the adapters)",
+                cpu.describe()
+            );
             return Ok((Box::new(cpu), why));
         }
     };
