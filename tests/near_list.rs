@@ -1,8 +1,8 @@
 //! The synchronised engine's near-list regime (kicked steps much shorter than the mean free
 //! time) against the brute-force reference and against the sweep regime: the same collision
 //! sequence, pair for pair and bit for bit, with the study's real kick (Philox, uniform xi)
-//! and the centre-of-mass reset summed in id order, so that every engine sees the same
-//! velocities whatever order it keeps its slots in.
+//! and the run's own centre-of-mass reset (a fixed-point sum: the same bits in any slot order),
+//! so that every engine sees the same velocities whatever order it keeps its slots in.
 
 mod common;
 
@@ -10,12 +10,14 @@ use common::engines::{assert_same_log, by_id, gas};
 use granular::engine::{Engine, EngineConfig, Regime};
 use granular::init::VelocityLaw;
 use granular::reference::ReferenceEngine;
-use granular::stages::{KickParams, NoiseLaw, kick};
+use granular::stages::{KickParams, NoiseLaw, com, kick};
 use granular::state::State;
 use granular::theory::{heating_rate, omega_maxwell, steady_temperature};
 
-/// The study's kick of step `step` (uniform xi keyed by id), then the centre-of-mass reset
-/// with the mean summed in id order.
+/// The study's kick of step `step` (uniform xi keyed by id) fused with the fixed-point COM sum,
+/// then the COM reset: the run's own CPU stages (`CpuStages::step` calls these three), whose
+/// mean is the same bits in any slot order, so every engine sees the same velocities whatever
+/// order it keeps its slots in.
 fn kick_and_reset(state: &mut State, step: u64, amplitude: f64) {
     let p = KickParams {
         seed: 17,
@@ -23,23 +25,9 @@ fn kick_and_reset(state: &mut State, step: u64, amplitude: f64) {
         amplitude,
         noise: NoiseLaw::Uniform,
     };
-    kick::kick(&mut state.vel, &state.id, &p);
-    let mut by_id = vec![[0.0; 3]; state.len()];
-    for (&id, v) in state.id.iter().zip(&state.vel) {
-        by_id[id as usize] = *v;
-    }
-    let mut sum = [0.0; 3];
-    for v in &by_id {
-        for k in 0..3 {
-            sum[k] += v[k];
-        }
-    }
-    let mean = sum.map(|s| s / state.len() as f64);
-    for v in &mut state.vel {
-        for k in 0..3 {
-            v[k] -= mean[k];
-        }
-    }
+    let sum = kick::kick_sum(&mut state.vel, &state.id, &p);
+    let mean = com::finish(&sum, &state.vel).unwrap();
+    com::subtract(&mut state.vel, mean);
 }
 
 /// The amplitude sqrt(r h) whose heating balances the cooling at e and T (energy balance at
