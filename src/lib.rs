@@ -14,6 +14,7 @@ pub mod plot;
 pub mod reference;
 pub mod run;
 pub mod scene;
+pub mod snapshot;
 pub mod stages;
 pub mod state;
 pub mod theory;

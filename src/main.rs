@@ -38,6 +38,19 @@ enum Command {
         /// The run directory.
         dir: PathBuf,
     },
+    /// Draw a slice of a particle snapshot (`snapshot_*.xyz` or `.xyz.gz` of a task directory):
+    /// the particles with |z - L/2| < thickness / 2 projected on x-y, coloured by speed.
+    PlotSnapshot {
+        /// The snapshot file.
+        file: PathBuf,
+        /// Output image, PNG (or SVG if it ends in .svg); default FILE without .xyz[.gz] plus
+        /// `_slice.png`.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Thickness of the slab around the mid-plane z = L/2, in diameters.
+        #[arg(long, default_value_t = 4.0)]
+        thickness: f64,
+    },
     /// Scenes.
     #[command(subcommand)]
     Scene(SceneCommand),
@@ -209,6 +222,11 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => run(args),
         Some(Command::Merge { dir }) => merge(&dir),
         Some(Command::Plot { dir }) => plot(&dir),
+        Some(Command::PlotSnapshot {
+            file,
+            out,
+            thickness,
+        }) => plot_snapshot(&file, out, thickness),
         Some(Command::Scene(SceneCommand::Show { name })) => Scene::preset(&name)
             .map(|s| print!("{}", s.to_toml()))
             .map_err(Into::into),
@@ -313,6 +331,21 @@ fn plot(dir: &Path) -> anyhow::Result<()> {
     for f in files {
         println!("{}", f.display());
     }
+    Ok(())
+}
+
+fn plot_snapshot(file: &Path, out: Option<PathBuf>, thickness: f64) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| {
+        let name = file.file_name().map_or_else(String::new, |n| {
+            let n = n.to_string_lossy();
+            let n = n.strip_suffix(".gz").unwrap_or(&n);
+            n.strip_suffix(".xyz").unwrap_or(n).to_string()
+        });
+        file.with_file_name(format!("{name}_slice.png"))
+    });
+    let drawn = granular::plot::plot_snapshot(file, &out, thickness)?;
+    eprintln!("{drawn} particles in the slice");
+    println!("{}", out.display());
     Ok(())
 }
 

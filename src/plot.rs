@@ -21,6 +21,7 @@ mod accuracy;
 mod data;
 mod figures;
 mod pareto;
+mod snapshot;
 mod sonine;
 mod style;
 
@@ -123,6 +124,39 @@ pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Resul
         files.extend(write_figure(dir, "accuracy_n", &Figure::AccuracyN(rows))?);
     }
     Ok(files)
+}
+
+/// Draws a slice of the XYZ snapshot `file` (`.xyz` or `.xyz.gz`, as written by
+/// [`crate::snapshot::write_xyz`]) to `out`: the particles with |z − L/2| < `thickness` / 2
+/// projected on x-y as discs of diameter 1, coloured by speed (viridis up to the slice's 99th
+/// percentile, with a colour bar). PNG, or SVG when `out` ends in `.svg`;
+/// written atomically. Returns the number of particles drawn.
+pub fn plot_snapshot(file: &Path, out: &Path, thickness: f64) -> Result<usize> {
+    register_font()?;
+    let frame = crate::snapshot::read_xyz(file)?;
+    let context = || format!("drawing the slice of {}", file.display());
+    let (w, h) = snapshot::SIZE;
+    let bytes = if out.extension().is_some_and(|e| e == "svg") {
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+            root.fill(&WHITE)?;
+            snapshot::draw(&root, &frame, thickness).with_context(context)?;
+            root.present()?;
+        }
+        svg.into_bytes()
+    } else {
+        let mut rgb = vec![255u8; w as usize * h as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+            root.fill(&WHITE)?;
+            snapshot::draw(&root, &frame, thickness).with_context(context)?;
+            root.present()?;
+        }
+        encode_png(&rgb, w, h)?
+    };
+    write_atomic(out, &bytes)?;
+    Ok(snapshot::slab(&frame, thickness).len())
 }
 
 /// The figures that the data support, with their file names (without extension).

@@ -180,6 +180,22 @@ pub struct Sampling {
     /// (e.g. during the transient), written to `vdf_tau.csv`.
     #[serde(default)]
     pub vdf_at_tau: Vec<f64>,
+    /// Particle snapshots in extended XYZ (OVITO, ASE; `docs/snapshots.md`): one file per
+    /// value, `tasks/<task>/snapshot_tau<value>.xyz`, of the state at the first sample with
+    /// tau >= the value. Distinct values between 0 and `run.tau`; default none. Left out of
+    /// the written scene while empty, so run directories of older builds still resume.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub snapshot_at_tau: Vec<f64>,
+    /// A snapshot of the final state, `tasks/<task>/snapshot_end.xyz`; default false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub snapshot_at_end: bool,
+    /// Write the snapshots gzip-compressed, as `.xyz.gz`; default false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub snapshot_gzip: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl Default for Sampling {
@@ -190,6 +206,9 @@ impl Default for Sampling {
             histogram_bins: 120,
             histogram_range: 6.0,
             vdf_at_tau: Vec::new(),
+            snapshot_at_tau: Vec::new(),
+            snapshot_at_end: false,
+            snapshot_gzip: false,
         }
     }
 }
@@ -468,6 +487,32 @@ impl Scene {
                     "each between 0 and run.tau",
                 );
             }
+        }
+        if sm.snapshot_at_tau.len() > 32 {
+            return range(
+                "sampling.snapshot_at_tau",
+                format!("{:?}", sm.snapshot_at_tau),
+                "at most 32 values",
+            );
+        }
+        for t in &sm.snapshot_at_tau {
+            if !(*t >= 0.0 && *t <= r.tau) {
+                return range(
+                    "sampling.snapshot_at_tau",
+                    t.to_string(),
+                    "each between 0 and run.tau",
+                );
+            }
+        }
+        let mut taus = sm.snapshot_at_tau.clone();
+        taus.sort_by(f64::total_cmp);
+        taus.dedup();
+        if taus.len() != sm.snapshot_at_tau.len() {
+            return range(
+                "sampling.snapshot_at_tau",
+                format!("{:?}", sm.snapshot_at_tau),
+                "distinct values (one file each)",
+            );
         }
         if !(1..=100_000).contains(&self.seeds.count) {
             return range(

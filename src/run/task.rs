@@ -75,6 +75,11 @@ pub struct Progress {
     /// Snapshots of f(x) at the first sample past each `sampling.vdf_at_tau` (tau, histogram).
     #[serde(default)]
     pub snapshots: Vec<(f64, VelocityHistogram)>,
+    /// How many of the sorted `sampling.snapshot_at_tau` have been written as XYZ files (the
+    /// files themselves are in the task directory, written before the checkpoint that counts
+    /// them; a resume from an earlier checkpoint writes the same bytes again).
+    #[serde(default)]
+    pub xyz_written: usize,
     /// Free cooling: physical velocity = unit * simulated velocity.
     pub velocity_unit: f64,
     /// Physical time since the switch.
@@ -213,6 +218,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             samples: Vec::new(),
             histogram: VelocityHistogram::new(scene.sampling.histogram_range, bins),
             snapshots: Vec::new(),
+            xyz_written: 0,
             velocity_unit: 1.0,
             time: 0.0,
             t_switch: state.temperature(),
@@ -234,6 +240,11 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     // One snapshot per requested tau, in increasing order.
     let mut snapshot_taus = scene.sampling.vdf_at_tau.clone();
     snapshot_taus.sort_by(f64::total_cmp);
+    let mut xyz_taus = scene.sampling.snapshot_at_tau.clone();
+    xyz_taus.sort_by(f64::total_cmp);
+    let xyz = |p: &mut Progress, state: &State, t: f64| {
+        write_xyz_snapshots(&dir, scene, &xyz_taus, p, state, t, task.e)
+    };
     loop {
         let tau = state.tau();
         let done = tau >= scene.run.tau;
@@ -252,6 +263,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             if p.step == 0 && p.samples.is_empty() {
                 let m = stages.moments(&state.vel)?;
                 observe(&mut p, scene, &snapshot_taus, &state, &m, 0.0);
+                xyz(&mut p, &state, 0.0)?;
             }
             let want = done || tau >= p.next_sample as f64 * interval;
             let kick = KickParams {
@@ -267,6 +279,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
                 let m = stages.moments(&state.vel)?;
                 let t = p.time + half / p.velocity_unit;
                 observe(&mut p, scene, &snapshot_taus, &state, &m, t);
+                xyz(&mut p, &state, t)?;
                 if done {
                     break;
                 }
@@ -276,6 +289,7 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             if want {
                 let (m, t) = (stages.moments(&state.vel)?, p.time);
                 observe(&mut p, scene, &snapshot_taus, &state, &m, t);
+                xyz(&mut p, &state, t)?;
             }
             if done {
                 break;
@@ -306,6 +320,12 @@ pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
                 return Ok(Outcome::Interrupted);
             }
         }
+    }
+    if scene.sampling.snapshot_at_end {
+        // The loop ends on the final sample: the state and time of the last row.
+        let t = p.samples.last().map_or(p.time, |s| s.t);
+        let path = dir.join(snapshot_name("snapshot_end", scene));
+        crate::snapshot::write_xyz(&path, &state, &frame_info(&p, &state, t, task.e))?;
     }
     p.wall_s = wall_before + started.elapsed().as_secs_f64();
     write_outputs(ctx, task, &dir, &state, &p, &engine, &stages.describe())?;
@@ -360,6 +380,48 @@ fn observe(
         collisions: state.collisions,
     });
     p.next_sample = (tau / scene.sampling.interval_tau).floor() as u64 + 1;
+}
+
+/// `stem.xyz`, or `stem.xyz.gz` under `sampling.snapshot_gzip`.
+fn snapshot_name(stem: &str, scene: &crate::scene::Scene) -> String {
+    let ext = if scene.sampling.snapshot_gzip {
+        "xyz.gz"
+    } else {
+        "xyz"
+    };
+    format!("{stem}.{ext}")
+}
+
+fn frame_info(p: &Progress, state: &State, t: f64, e: f64) -> crate::snapshot::FrameInfo {
+    crate::snapshot::FrameInfo {
+        time: t,
+        tau: state.tau(),
+        restitution: e,
+        velocity_unit: p.velocity_unit,
+    }
+}
+
+/// At a sample (physical time `t`): write the XYZ snapshot of every pending
+/// `sampling.snapshot_at_tau` value (`taus` sorted ascending) that the state has reached, as
+/// `snapshot_tau<value>.xyz[.gz]`, and count it in `p.xyz_written`.
+fn write_xyz_snapshots(
+    dir: &Path,
+    scene: &crate::scene::Scene,
+    taus: &[f64],
+    p: &mut Progress,
+    state: &State,
+    t: f64,
+    e: f64,
+) -> Result<()> {
+    while let Some(&at) = taus.get(p.xyz_written)
+        && state.tau() >= at
+    {
+        // `+ 0.0` spells -0 as 0.
+        let path = dir.join(snapshot_name(&format!("snapshot_tau{}", at + 0.0), scene));
+        crate::snapshot::write_xyz(&path, state, &frame_info(p, state, t, e))?;
+        p.xyz_written += 1;
+    }
+    Ok(())
 }
 
 /// Mean and batch-means standard error (10 batches) of a time series; 0 error if too short.
