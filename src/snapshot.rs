@@ -32,6 +32,7 @@
 //! # }
 //! ```
 
+use std::fmt::Write as _;
 use std::io::{Read, Write};
 use std::path::Path;
 
@@ -113,11 +114,11 @@ pub fn xyz_text(state: &State, info: &FrameInfo) -> Result<String> {
     for &slot in &slot_of {
         let (x, v) = (state.pos[slot], state.vel[slot]);
         out.push_str(SPECIES);
-        for k in 0..3 {
-            out.push_str(&format!(" {:e}", wrap(x[k], l)));
+        for c in x {
+            write!(out, " {:e}", wrap(c, l)).expect("writing to a String");
         }
-        for k in 0..3 {
-            out.push_str(&format!(" {:e}", info.velocity_unit * (v[k] - mean[k])));
+        for (c, m) in v.iter().zip(mean) {
+            write!(out, " {:e}", info.velocity_unit * (c - m)).expect("writing to a String");
         }
         out.push('\n');
     }

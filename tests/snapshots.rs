@@ -215,8 +215,8 @@ fn written_frame_is_the_state_by_id_wrapped_and_in_the_com_frame() {
     // minus the mean.
     let mut mean = [0.0; 3];
     for v in &state.vel {
-        for k in 0..3 {
-            mean[k] += v[k] / n as f64;
+        for (m, c) in mean.iter_mut().zip(v) {
+            *m += c / n as f64;
         }
     }
     let mut seen = vec![false; n];
@@ -224,13 +224,13 @@ fn written_frame_is_the_state_by_id_wrapped_and_in_the_com_frame() {
         let id = id as usize;
         assert!(!seen[id], "id {id} twice");
         seen[id] = true;
-        for k in 0..3 {
+        for (k, m) in mean.iter().enumerate() {
             let mut w = state.pos[slot][k].rem_euclid(l);
             if w == l {
                 w = 0.0;
             }
             assert_eq!(p.pos[id][k].to_bits(), w.to_bits(), "id {id} axis {k}");
-            let v = state.vel[slot][k] - mean[k];
+            let v = state.vel[slot][k] - m;
             assert!(
                 (p.vel[id][k] - v).abs() <= 1e-14 * (1.0 + v.abs()),
                 "id {id} axis {k}: {} vs {v}",
