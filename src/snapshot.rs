@@ -6,13 +6,13 @@
 //! ```text
 //! 4000
 //! Lattice="29.876 0 0 0 29.876 0 0 0 29.876" Properties=species:S:1:pos:R:3:velo:R:3 Time=12.5 tau=40.0005 e=0.8 pbc="T T T"
-//! G 1.2345678901234567e1 3e0 2.875e1 -1.25e-1 4.4e-2 9.1e-3
+//! X 1.2345678901234567e1 3e0 2.875e1 -1.25e-1 4.4e-2 9.1e-3
 //! ...
 //! ```
 //!
 //! (numbers shortened here; the files carry all the digits a round trip needs).
 //!
-//! then one line per particle in id order (`0..N`): the species `G`, the position wrapped into
+//! then one line per particle in id order (`0..N`): the species `X`, the position wrapped into
 //! `[0, L)^3` and the velocity in the centre-of-mass frame (the mean velocity subtracted), every
 //! number in Rust's shortest round-trip form (`{:e}`), so parsing the text gives back the f64
 //! bits. The header values are shortest round-trip decimals (`{}`): `Lattice` is `L 0 0 0 L 0
@@ -42,8 +42,9 @@ use crate::geometry::Vec3;
 use crate::run::files::write_atomic;
 use crate::state::State;
 
-/// The species name of every particle (one kind of grain).
-pub const SPECIES: &str = "G";
+/// The species name of every particle (one kind of grain): `X`, the dummy element, which ASE
+/// accepts (it refuses names that are not elements) and OVITO shows as a particle type.
+pub const SPECIES: &str = "X";
 /// The `Properties` of every frame.
 pub const PROPERTIES: &str = "species:S:1:pos:R:3:velo:R:3";
 

@@ -152,7 +152,7 @@ fn check_frame(p: &Parsed, n: usize, length: f64, e: f64) {
     assert_eq!(p.box_length(), length);
     assert_eq!(p.num("e"), e);
     assert!(p.num("Time").is_finite() && p.num("tau") >= 0.0);
-    assert!(p.species.iter().all(|s| s == "G"));
+    assert!(p.species.iter().all(|s| s == "X"));
     for x in &p.pos {
         for &c in x {
             assert!(
