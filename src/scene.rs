@@ -77,7 +77,8 @@ fn default_placement() -> PlacementKind {
 
 /// Initial velocities (the study gives no law; physics.md fixes uniform components in [-1, 1]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+// A section may name only the fields it changes: the others take their defaults.
+#[serde(default, deny_unknown_fields)]
 pub struct Initial {
     /// "uniform" (components uniform in [-scale, scale], T(0) = scale^2 / 3) or "gaussian"
     /// (a Maxwellian of temperature `scale`).
@@ -104,7 +105,8 @@ pub enum VelocityKind {
 
 /// The elastic relaxation shared by every e of a seed (study: tau = 100, no heating).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+// A section may name only the fields it changes: the others take their defaults.
+#[serde(default, deny_unknown_fields)]
 pub struct Relaxation {
     /// Collisions per particle at e = 1 before the switch (0: start from the raw initial state).
     pub tau: f64,
@@ -128,7 +130,8 @@ pub struct Run {
 
 /// The white-noise thermostat (physics.md), or none (free cooling).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+// A section may name only the fields it changes: the others take their defaults.
+#[serde(default, deny_unknown_fields)]
 pub struct Thermostat {
     /// "white-noise" (kicks every dt, then the COM reset) or "none" (free cooling).
     pub kind: ThermostatKind,
@@ -164,7 +167,8 @@ pub enum ThermostatKind {
 
 /// What is recorded.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+// A section may name only the fields it changes: the others take their defaults.
+#[serde(default, deny_unknown_fields)]
 pub struct Sampling {
     /// Interval between samples of T and a2..a5, in tau. a2 relaxes within one or two
     /// collisions, so samples one collision apart are nearly independent (physics.md).
@@ -215,7 +219,8 @@ impl Default for Sampling {
 
 /// Independent initial conditions.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+// A section may name only the fields it changes: the others take their defaults.
+#[serde(default, deny_unknown_fields)]
 pub struct Seeds {
     /// Number of seeds (study: 50).
     pub count: u64,
@@ -231,7 +236,8 @@ impl Default for Seeds {
 
 /// How the run is executed (never changes the numbers beyond the stated GPU tolerance).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+// A section may name only the fields it changes: the others take their defaults.
+#[serde(default, deny_unknown_fields)]
 pub struct Execution {
     /// Stage backend: "cpu", "gpu", "gpu-f32" (the GPU in f32 even with SHADER_F64) or "auto"
     /// (GPU only where a hardware GPU is faster).

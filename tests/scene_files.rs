@@ -104,3 +104,20 @@ fn overrides_are_validated_and_name_the_field() {
         "unknown preset `fast`: the presets are quick, study, study-matched and cooling (or give a path to a .toml file)"
     );
 }
+
+/// A section that names only the fields it changes takes the documented defaults for the rest
+/// (a `[sampling]` with only `steady_from_tau` was refused for a missing `interval_tau`).
+#[test]
+fn a_section_may_name_only_the_fields_it_changes() {
+    let text = "version = 1\nname = \"t\"\n[system]\nn = 1000\ndensity = 0.02\n\
+                [run]\nrestitution = [0.9]\ntau = 10.0\n[sampling]\nsteady_from_tau = 5.0\n\
+                [thermostat]\ndt = 0.5\n[seeds]\ncount = 3\n";
+    let s = Scene::from_toml(text, "partial").unwrap();
+    let d = granular::scene::Sampling::default();
+    assert_eq!(s.sampling.steady_from_tau, 5.0);
+    assert_eq!(s.sampling.interval_tau, d.interval_tau);
+    assert_eq!(s.sampling.histogram_bins, d.histogram_bins);
+    let t = granular::scene::Thermostat::default();
+    assert_eq!((s.thermostat.dt, s.thermostat.r), (0.5, t.r));
+    assert_eq!((s.seeds.count, s.seeds.first), (3, 1));
+}
