@@ -1,10 +1,12 @@
 //! Figures of a run directory: fixtures written here, every figure checked as PNG and SVG.
 
-use std::collections::HashSet;
+mod common;
+
 use std::fmt::Write as _;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use common::files::png_stats;
 use granular::plot::plot_run_dir;
 use granular::theory::{omega_maxwell, white_noise_sonine};
 
@@ -95,20 +97,6 @@ fn write_run(dir: &Path, es: &[f64], samples: usize, tau_max: f64, bins: usize, 
     }
     let summary = serde_json::json!({"scene": {"n": 500000, "x": {"y": 1}}, "runs": runs});
     fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
-}
-
-/// Decodes a PNG: (width, height, distinct colours, pixels unlike the top-left one).
-fn png_stats(path: &Path) -> (u32, u32, usize, usize) {
-    let file = std::io::BufReader::new(fs::File::open(path).unwrap());
-    let mut reader = png::Decoder::new(file).read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let px = info.color_type.samples();
-    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(px).collect();
-    let background = pixels[0];
-    let differ = pixels.iter().filter(|p| **p != background).count();
-    let colours: HashSet<&[u8]> = pixels.iter().copied().collect();
-    (info.width, info.height, colours.len(), differ)
 }
 
 /// Runs the plotter and checks the files: exactly `expected` (name, width, height) as PNG + SVG.

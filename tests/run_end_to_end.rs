@@ -5,6 +5,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
+mod common;
+
+use common::files::quiet;
 use granular::run::{Control, RunOptions, merge::merge_dir, run_scene, task_list};
 use granular::scene::Scene;
 
@@ -31,13 +34,6 @@ fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("granular-test-{}-{name}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
     dir
-}
-
-fn quiet() -> RunOptions {
-    RunOptions {
-        quiet: true,
-        ..Default::default()
-    }
 }
 
 fn read(p: &Path) -> String {

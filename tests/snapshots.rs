@@ -3,14 +3,17 @@
 //! `granular::snapshot`, and checked against the state (wrapped positions bit for bit, ids,
 //! centre-of-mass velocities), against the run's time series, across gzip and across a resume.
 
+mod common;
+
 use std::collections::{BTreeMap, HashSet};
 use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
+use common::files::{png_stats, quiet};
 use granular::init::initial_state;
-use granular::run::{Control, RunOptions, run_scene, task_list};
+use granular::run::{Control, run_scene, task_list};
 use granular::scene::Scene;
 use granular::snapshot::{FrameInfo, read_xyz, write_xyz};
 
@@ -44,13 +47,6 @@ fn scratch(name: &str) -> PathBuf {
         .join(name);
     std::fs::remove_dir_all(&dir).ok();
     dir
-}
-
-fn quiet() -> RunOptions {
-    RunOptions {
-        quiet: true,
-        ..Default::default()
-    }
 }
 
 /// One frame as parsed here: the header's key=value pairs and the particle lines.
@@ -467,18 +463,4 @@ fn slice_of_a_snapshot_is_drawn_as_png_and_svg() {
         "{err:#}"
     );
     std::fs::remove_dir_all(dir).ok();
-}
-
-/// (width, height, distinct colours, pixels unlike the top-left one) of a PNG.
-fn png_stats(path: &Path) -> (u32, u32, usize, usize) {
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
-    let mut reader = png::Decoder::new(file).read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let px = info.color_type.samples();
-    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(px).collect();
-    let background = pixels[0];
-    let differ = pixels.iter().filter(|p| **p != background).count();
-    let colours: HashSet<&[u8]> = pixels.iter().copied().collect();
-    (info.width, info.height, colours.len(), differ)
 }

@@ -1,10 +1,12 @@
 //! Helpers shared by integration tests: the GPU skip rule, the two-path comparison of long
 //! heated runs (tests/stress_gpu.rs, tests/heated.rs) and the drive to inelastic collapse
 //! (tests/stress.rs, tests/free_flight.rs); `engines`: the checks of the asynchronous engines;
-//! `stages`: the GPU stage tests' adapter and test states.
+//! `stages`: the GPU stage tests' adapter and test states; `files`: quiet run options and PNG
+//! statistics for the tests that run scenes and draw figures.
 #![allow(dead_code)]
 
 pub mod engines;
+pub mod files;
 pub mod stages;
 
 use std::path::Path;

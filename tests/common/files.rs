@@ -1,0 +1,28 @@
+//! Helpers of the tests that run scenes and read what they write.
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use granular::run::RunOptions;
+
+/// Run options without a progress bar.
+pub fn quiet() -> RunOptions {
+    RunOptions {
+        quiet: true,
+        ..Default::default()
+    }
+}
+
+/// Decodes a PNG: (width, height, distinct colours, pixels unlike the top-left one).
+pub fn png_stats(path: &Path) -> (u32, u32, usize, usize) {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut reader = png::Decoder::new(file).read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let px = info.color_type.samples();
+    let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(px).collect();
+    let background = pixels[0];
+    let differ = pixels.iter().filter(|p| **p != background).count();
+    let colours: HashSet<&[u8]> = pixels.iter().copied().collect();
+    (info.width, info.height, colours.len(), differ)
+}
