@@ -105,8 +105,10 @@ fn run(c: &Case, backend: &str) -> [Vec<Vec<f64>>; 2] {
             .unwrap(),
         None => scene,
     };
+    // One directory per case: tests of one binary run concurrently in one process.
+    let dt = c.dt.map_or("default".to_string(), |dt| dt.to_string());
     let dir = std::env::temp_dir().join(format!(
-        "granular-drift-{}-{}-{backend}",
+        "granular-drift-{}-{}-dt{dt}-{backend}",
         std::process::id(),
         c.n
     ));
