@@ -314,21 +314,11 @@ pub fn run_scene(
     let results: Vec<Result<Outcome>> = pool.install(|| {
         use rayon::prelude::*;
         // Seed-major order: the first task of a seed relaxes it, its other tasks wait on the
-        // per-seed lock and then load the shared relaxed state.
-        let locks: Vec<Mutex<()>> = (0..scene.seeds.count).map(|_| Mutex::new(())).collect();
+        // seed's lock file and then load the shared relaxed state (task::relaxed_state).
         tasks
             .par_iter()
             .with_max_len(1)
-            .map(|t| {
-                {
-                    let _guard = locks[(t.seed - scene.seeds.first) as usize]
-                        .lock()
-                        .expect("seed lock");
-                    task::relaxed_state(&ctx, t.seed)
-                        .with_context(|| format!("relaxation of seed {}", t.seed))?;
-                }
-                task::run_task(&ctx, t)
-            })
+            .map(|t| task::run_task(&ctx, t))
             .collect()
     });
     ctx.finish_progress();

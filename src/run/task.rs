@@ -80,6 +80,10 @@ pub struct Progress {
     /// them; a resume from an earlier checkpoint writes the same bytes again).
     #[serde(default)]
     pub xyz_written: usize,
+    /// Whether this task computed its seed's relaxation (false: read the state another task
+    /// of the seed had written to `relaxed/`).
+    #[serde(default)]
+    pub relaxation_computed: bool,
     /// Free cooling: physical velocity = unit * simulated velocity.
     pub velocity_unit: f64,
     /// Physical time since the switch.
@@ -165,10 +169,31 @@ impl Dynamics {
 /// The relaxed state of `seed`, from `relaxed/` if an earlier task left it, else computed
 /// (elastic, unheated, to `relaxation.tau`) and stored there.
 pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
-    let path = ctx.out.join("relaxed").join(format!("seed{seed:04}.ckpt"));
+    Ok(relaxed(ctx, seed)?.0)
+}
+
+/// The relaxed state of `seed` and whether this call computed it (false: read from
+/// `relaxed/`). The tasks of one seed may run at once, as threads of one run or as separate
+/// processes of a job array on a shared file system: an exclusive lock on
+/// `relaxed/seedNNNN.lock` lets the first compute the relaxation while the others wait, then
+/// read its state. The operating system drops the lock if its holder dies, so a killed task
+/// leaves no stale lock; the state itself is written atomically, so a reader never sees half.
+fn relaxed(ctx: &RunContext, seed: u64) -> Result<(State, bool)> {
+    let dir = ctx.out.join("relaxed");
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let lock_path = dir.join(format!("seed{seed:04}.lock"));
+    let lock = std::fs::File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .with_context(|| format!("opening {}", lock_path.display()))?;
+    lock.lock()
+        .with_context(|| format!("locking {}", lock_path.display()))?;
+    let path = dir.join(format!("seed{seed:04}.ckpt"));
     if path.exists() {
         let (state, ()) = checkpoint::load::<()>(&path, &ctx.scene_text)?;
-        return Ok(state);
+        return Ok((state, false));
     }
     let mut state =
         initial_state(&ctx.scene.init_config(seed)).with_context(|| format!("seed {seed}"))?;
@@ -189,7 +214,7 @@ pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
     state.collisions = 0;
     state.energy_dissipated = 0.0;
     checkpoint::save(&path, &ctx.scene_text, &state, &())?;
-    Ok(state)
+    Ok((state, true))
 }
 
 fn task_dir(ctx: &RunContext, task: &TaskId) -> PathBuf {
@@ -215,7 +240,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         ctx.add_progress(state.tau());
         (state, p)
     } else {
-        let state = relaxed_state(ctx, task.seed)?;
+        let (state, computed) = relaxed(ctx, task.seed)?;
         let bins = scene.sampling.histogram_bins;
         let p = Progress {
             step: 0,
@@ -224,6 +249,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             histogram: VelocityHistogram::new(scene.sampling.histogram_range, bins),
             snapshots: Vec::new(),
             xyz_written: 0,
+            relaxation_computed: computed,
             velocity_unit: 1.0,
             time: 0.0,
             t_switch: state.temperature(),
@@ -542,6 +568,7 @@ fn write_outputs(
         "tau": state.tau(),
         "time": p.time,
         "temperature_at_switch": p.t_switch,
+        "relaxation": if p.relaxation_computed { "computed" } else { "read" },
         "steady": steady(&p.samples, ctx.scene.sampling.steady_from_tau),
         "engine": engine.stats(),
         "wall_s": p.wall_s,
