@@ -178,6 +178,8 @@ pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
 /// `relaxed/seedNNNN.lock` lets the first compute the relaxation while the others wait, then
 /// read its state. The operating system drops the lock if its holder dies, so a killed task
 /// leaves no stale lock; the state itself is written atomically, so a reader never sees half.
+/// (On a network file system the lock is only as good as its lock service; NFSv4 and Lustre
+/// with flock enabled honour it.)
 fn relaxed(ctx: &RunContext, seed: u64) -> Result<(State, bool)> {
     let dir = ctx.out.join("relaxed");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
