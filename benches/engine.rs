@@ -34,7 +34,7 @@ fn engine(c: &mut Criterion) {
     for n in sizes() {
         // Kicked: the study's gas at e = 0.8, T_ss of r = 0.001.
         let (e, r) = (0.8, 0.001);
-        let a = white_noise_sonine(e).unwrap_or([0.0; 4]);
+        let a = white_noise_sonine(e);
         let t = steady_temperature(
             DENSITY,
             e,

@@ -59,6 +59,31 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Kinetic theory at given e from the linearised Sonine hierarchy (K = 8): T_ss from the
+    /// energy balance, the collision frequency and a2..a5 for white noise, a2..a5 for the HCS.
+    Theory(TheoryArgs),
+}
+
+#[derive(Args)]
+struct TheoryArgs {
+    /// A preset or scene file to take e, density, r, N and the noise law from (the flags
+    /// below override it).
+    scene: Option<String>,
+    /// Coefficients of restitution, comma-separated (default: the scene's, else 0.8).
+    #[arg(long, value_delimiter = ',')]
+    e: Vec<f64>,
+    /// Number density (default: the scene's, else 0.02).
+    #[arg(long)]
+    density: Option<f64>,
+    /// Kick rate r of the thermostat (default: the scene's, else 0.001).
+    #[arg(long)]
+    r: Option<f64>,
+    /// Number of particles (default: the scene's, else 500000).
+    #[arg(long)]
+    n: Option<usize>,
+    /// Print one JSON line per e.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Subcommand)]
@@ -237,6 +262,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(BenchCommand::Engine(args))) => bench_engine(&args),
         Some(Command::Bench(BenchCommand::Stages(args))) => bench_stages(&args),
         Some(Command::Bench(BenchCommand::Accuracy(args))) => bench_accuracy(args),
+        Some(Command::Theory(args)) => theory(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -357,6 +383,46 @@ fn merge(dir: &Path) -> anyhow::Result<()> {
 fn print_summary(summary: &Path) -> anyhow::Result<()> {
     let md = summary.with_file_name("summary.md");
     print!("{}", std::fs::read_to_string(&md)?);
+    Ok(())
+}
+
+fn theory(args: &TheoryArgs) -> anyhow::Result<()> {
+    use granular::theory::report::{Gas, theory_header, theory_row, theory_text};
+    let mut gas = Gas::default();
+    let mut es = vec![0.8];
+    if let Some(scene) = &args.scene {
+        let (scene, _) = resolve_scene(&RunArgs {
+            scene: scene.clone(),
+            ..Default::default()
+        })?;
+        gas = Gas {
+            density: scene.system.density,
+            r: scene.thermostat.r,
+            n: scene.system.n,
+            noise: scene.thermostat.noise,
+        };
+        es = scene.run.restitution.clone();
+    }
+    if !args.e.is_empty() {
+        es = args.e.clone();
+    }
+    gas.density = args.density.unwrap_or(gas.density);
+    gas.r = args.r.unwrap_or(gas.r);
+    gas.n = args.n.unwrap_or(gas.n);
+    if let Some(e) = es.iter().find(|e| !(0.0..=1.0).contains(*e)) {
+        anyhow::bail!("--e {e}: the coefficient of restitution must lie in [0, 1]");
+    }
+    if !args.json {
+        println!("{}", theory_header(&gas));
+    }
+    for &e in &es {
+        let row = theory_row(e, &gas);
+        if args.json {
+            println!("{}", serde_json::to_string(&row)?);
+        } else {
+            println!("{}", theory_text(&row));
+        }
+    }
     Ok(())
 }
 

@@ -149,7 +149,7 @@ fn relaxation_from_uniform_velocities_reaches_maxwell() {
 #[test]
 fn free_cooling_follows_haff_in_collision_units() {
     let e = 0.9;
-    let [a2, a3, _, _] = hcs_sonine(e).unwrap();
+    let [a2, a3, _, _] = hcs_sonine(e);
     let slope = haff_rate_per_collision(e, a2, a3);
     let checkpoints = [5.0, 10.0, 15.0, 20.0];
     let seeds = 6;

@@ -32,9 +32,9 @@ impl Noise {
     }
 }
 
-/// Steady-state a2..a5 used by the fixtures (the converged table where it has e).
+/// Steady-state a2..a5 used by the fixtures (the converged Sonine hierarchy at e).
 fn a_ss(e: f64) -> [f64; 4] {
-    white_noise_sonine(e).unwrap_or([-0.01, -0.003, -0.0008, -0.0002])
+    white_noise_sonine(e)
 }
 
 /// Writes a run directory resembling a real one: T(tau) from the energy balance (`heated`) or

@@ -191,10 +191,7 @@ fn run_point(
     let Point { backend, n, e, k } = *pt;
     let density = base.system.density;
     let th = &base.thermostat;
-    let (a2_th, a3_th) = theory::white_noise_sonine(e)
-        .map_or((theory::a2_white_noise_first_sonine(e), 0.0), |a| {
-            (a[0], a[1])
-        });
+    let [a2_th, a3_th, _, _] = theory::white_noise_sonine(e);
     let t_th = theory::steady_temperature(
         density,
         e,

@@ -407,11 +407,11 @@ fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
 }
 
 /// The kicked mode's start: e and r of the options, the gas at the steady temperature of that
-/// thermostat (energy balance with the hierarchy's a2, a3 where tabulated), its engine
+/// thermostat (energy balance with the Sonine hierarchy's a2, a3 at e), its engine
 /// configuration and the kick amplitude sqrt(r dt).
 pub(crate) fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, EngineConfig, f64) {
     let e = opts.restitution;
-    let a = white_noise_sonine(e).unwrap_or([0.0; 4]);
+    let a = white_noise_sonine(e);
     let heating = heating_rate(opts.r, opts.n, NoiseLaw::Uniform);
     let temperature = steady_temperature(DENSITY, e, heating, a[0], a[1]);
     let amplitude = (opts.r * dt).sqrt();

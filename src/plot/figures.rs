@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use super::Backend;
 use super::data::RunData;
 use super::style::{self, Bounds, FONT};
-use crate::theory::{a2_white_noise_first_sonine, haff_rate_per_collision, white_noise_sonine};
+use crate::theory::{haff_rate_per_collision, white_noise_sonine};
 
 /// Whether some sample has tau > 0 (needed for the log-log figure).
 pub fn has_positive_tau(run: &RunData) -> bool {
@@ -183,10 +183,7 @@ pub fn vdf<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData, index: usi
         title += &format!("   (measured a₂ = {})", style::fmt_pm(a2, err));
     }
     let root = root.titled(&title, (FONT, style::CAPTION))?;
-    let (a2, source) = match white_noise_sonine(e) {
-        Some(a) => (a[0], "converged"),
-        None => (a2_white_noise_first_sonine(e), "first Sonine"),
-    };
+    let (a2, source) = (white_noise_sonine(e)[0], "converged");
     let panel = VdfPanel {
         color,
         points: vdf

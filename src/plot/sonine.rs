@@ -8,15 +8,19 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::Backend;
 use super::data::{RunData, RunSummary, Summary};
-use super::style::{self, A_COLORS, Bounds, FONT, HCS, Key, Marker, SIM, WHITE_NOISE};
+use super::style::{self, A_COLORS, Bounds, FONT, HCS, Key, SIM, WHITE_NOISE};
 use crate::stages::NoiseLaw;
 use crate::theory::{
     a2_white_noise_first_sonine, hcs_brilliantov_poschel, hcs_sonine, heating_rate,
     steady_temperature, white_noise_sonine,
 };
 
-/// The e values at which `white_noise_sonine` and `hcs_sonine` are tabulated.
-const TABLE_E: [f64; 4] = [0.80, 0.85, 0.90, 0.95];
+/// The e range the a_k(e) figure spans at least (physics.md's reference values).
+const E_SPAN: [f64; 2] = [0.80, 0.95];
+/// Lighter shades of the white-noise and HCS colours for the low-order closures (first Sonine,
+/// Brilliantov-Poschel) beside the converged hierarchy.
+const WHITE_NOISE_FIRST: RGBColor = RGBColor(240, 140, 140);
+const HCS_BP: RGBColor = RGBColor(130, 180, 225);
 /// Height of the legend strip above multi-panel figures.
 const LEGEND_STRIP: u32 = 50;
 
@@ -62,10 +66,7 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
             )
         })
         .collect();
-    if panels
-        .iter()
-        .any(|&i| white_noise_sonine(run.series[i].e).is_some())
-    {
+    if !panels.is_empty() {
         keys.push((
             Key::Line(style::GREY, true),
             "white-noise theory (converged Sonine hierarchy)".into(),
@@ -84,7 +85,7 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
                 y.add_err(r.a[k], r.a_err[k]);
             }
         }
-        theory.iter().flatten().for_each(|&v| y.add(v));
+        theory.iter().for_each(|&v| y.add(v));
         let r = tau.linear(0.0);
         let x = r.start.min(0.0)..if r.end > 0.0 { r.end * 1.02 } else { 1.0 };
         let mut chart = ChartBuilder::on(area)
@@ -118,14 +119,12 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
             }
             let line = pts.iter().map(|p| (p.0, (p.1 + p.2) / 2.0));
             chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
-            if let Some(t) = theory {
-                chart.draw_series(DashedLineSeries::new(
-                    [(x.start, t[k]), (x.end, t[k])],
-                    10,
-                    6,
-                    c.stroke_width(2),
-                ))?;
-            }
+            chart.draw_series(DashedLineSeries::new(
+                [(x.start, theory[k]), (x.end, theory[k])],
+                10,
+                6,
+                c.stroke_width(2),
+            ))?;
         }
     }
     Ok(())
@@ -141,15 +140,19 @@ fn sorted_runs(summary: &Summary) -> Vec<&RunSummary> {
 /// Steady-state a2..a5 against e: simulation against white-noise and HCS theory.
 pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Result<()> {
     let runs = sorted_runs(summary);
-    let e_lo = runs.iter().map(|r| r.e).fold(TABLE_E[0], f64::min) - 0.03;
-    let e_hi = (runs.iter().map(|r| r.e).fold(TABLE_E[3], f64::max) + 0.03).min(1.0);
+    let e_lo = runs.iter().map(|r| r.e).fold(E_SPAN[0], f64::min) - 0.03;
+    let e_hi = (runs.iter().map(|r| r.e).fold(E_SPAN[1], f64::max) + 0.03).min(1.0);
     let x = e_lo..e_hi;
     let grid = style::linspace(e_lo, e_hi, 200);
-    let tables = |k: usize, f: fn(f64) -> Option<[f64; 4]>| -> Vec<(f64, f64)> {
-        TABLE_E
+    // The converged (K = 8) hierarchy of both states over the grid, solved once per e.
+    let hierarchy: Vec<(f64, [f64; 4], [f64; 4])> = grid
+        .iter()
+        .map(|&e| (e, white_noise_sonine(e), hcs_sonine(e)))
+        .collect();
+    let curve = |k: usize, hcs: bool| -> Vec<(f64, f64)> {
+        hierarchy
             .iter()
-            .filter(|e| x.contains(e))
-            .filter_map(|&e| f(e).map(|a| (e, a[k - 2])))
+            .map(|(e, wn, h)| (*e, if hcs { h[k - 2] } else { wn[k - 2] }))
             .collect()
     };
     let root = root.titled(
@@ -162,15 +165,18 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
         &[
             (Key::ErrorMarker(SIM), "simulation".into()),
             (
-                Key::Marker(WHITE_NOISE, Marker::Triangle),
-                "white noise, converged hierarchy".into(),
+                Key::Line(WHITE_NOISE, false),
+                "white noise, Sonine hierarchy (K = 8)".into(),
             ),
             (
-                Key::Line(WHITE_NOISE, false),
+                Key::Line(WHITE_NOISE_FIRST, true),
                 "white noise, first Sonine (van Noije–Ernst)".into(),
             ),
-            (Key::Marker(HCS, Marker::Cross), "HCS, converged".into()),
-            (Key::Line(HCS, true), "HCS, Brilliantov–Pöschel".into()),
+            (
+                Key::Line(HCS, false),
+                "HCS, Sonine hierarchy (K = 8)".into(),
+            ),
+            (Key::Line(HCS_BP, true), "HCS, Brilliantov–Pöschel".into()),
         ],
     )?;
     for (area, k) in body.split_evenly((2, 2)).iter().zip(2..=5) {
@@ -178,8 +184,8 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
             .iter()
             .filter_map(|r| r.a_k(k).map(|(v, err)| (r.e, v, err)))
             .collect();
-        let wn = tables(k, white_noise_sonine);
-        let hcs = tables(k, hcs_sonine);
+        let wn = curve(k, false);
+        let hcs = curve(k, true);
         let first_sonine: Vec<(f64, f64)> = match k {
             2 => grid
                 .iter()
@@ -216,13 +222,15 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
             style::a_name(k),
         )?;
         zero_line(&mut chart, &x)?;
-        chart.draw_series(LineSeries::new(first_sonine, WHITE_NOISE.stroke_width(2)))?;
-        chart.draw_series(DashedLineSeries::new(bp, 10, 6, HCS.stroke_width(2)))?;
-        chart.draw_series(
-            wn.iter()
-                .map(|&p| TriangleMarker::new(p, 8, WHITE_NOISE.filled())),
-        )?;
-        chart.draw_series(hcs.iter().map(|&p| Cross::new(p, 7, HCS.stroke_width(2))))?;
+        chart.draw_series(DashedLineSeries::new(
+            first_sonine,
+            10,
+            6,
+            WHITE_NOISE_FIRST.stroke_width(2),
+        ))?;
+        chart.draw_series(DashedLineSeries::new(bp, 10, 6, HCS_BP.stroke_width(2)))?;
+        chart.draw_series(LineSeries::new(wn, WHITE_NOISE.stroke_width(3)))?;
+        chart.draw_series(LineSeries::new(hcs, HCS.stroke_width(3)))?;
         chart.draw_series(sim.iter().map(|&(e, v, err)| {
             ErrorBar::new_vertical(e, v - err, v, v + err, SIM.stroke_width(2), 10)
         }))?;
@@ -247,8 +255,8 @@ fn thermostat(runs: &[&RunSummary]) -> Option<(f64, f64, usize, NoiseLaw)> {
     })
 }
 
-/// Measured T_ss against e with the energy balance (first-Sonine a2, a3 = 0), and the relative
-/// deviation from it.
+/// Measured T_ss against e with the energy balance (first-Sonine a2, a3 = 0; and the Sonine
+/// hierarchy's a2, a3, dashed), and the relative deviation from the first-Sonine balance.
 pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Result<()> {
     let runs: Vec<&RunSummary> = sorted_runs(summary)
         .into_iter()
@@ -265,20 +273,23 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
     let e_max = sim.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
     let x = e_min - 0.05..(e_max + 0.01).clamp(0.99, 1.0);
     let params = thermostat(&runs);
-    let balance = |e: f64, a2: f64| {
+    let balance = |e: f64, a2: f64, a3: f64| {
         params.map(|(r, density, n, noise)| {
-            steady_temperature(density, e, heating_rate(r, n, noise), a2, 0.0)
+            steady_temperature(density, e, heating_rate(r, n, noise), a2, a3)
         })
     };
-    let first = |e: f64| balance(e, a2_white_noise_first_sonine(e));
-    let curve: Vec<(f64, f64)> = style::linspace(x.start, x.end.min(0.99), 200)
-        .into_iter()
-        .filter_map(|e| first(e).map(|t| (e, t)))
-        .collect();
-    let converged: Vec<(f64, f64)> = TABLE_E
+    let first = |e: f64| balance(e, a2_white_noise_first_sonine(e), 0.0);
+    let e_grid = style::linspace(x.start, x.end.min(0.99), 200);
+    let curve: Vec<(f64, f64)> = e_grid
         .iter()
-        .filter(|e| x.contains(e))
-        .filter_map(|&e| balance(e, white_noise_sonine(e)?[0]).map(|t| (e, t)))
+        .filter_map(|&e| first(e).map(|t| (e, t)))
+        .collect();
+    let converged: Vec<(f64, f64)> = e_grid
+        .iter()
+        .filter_map(|&e| {
+            let a = white_noise_sonine(e);
+            balance(e, a[0], a[1]).map(|t| (e, t))
+        })
         .collect();
     let root = root.titled("Steady-state temperature against e", (FONT, style::CAPTION))?;
     let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
@@ -305,13 +316,16 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
     }
     if !converged.is_empty() {
         chart
-            .draw_series(
-                converged
-                    .iter()
-                    .map(|&p| TriangleMarker::new(p, 8, WHITE_NOISE.filled())),
-            )?
-            .label("energy balance, converged a₂")
-            .legend(|(x, y)| TriangleMarker::new((x + 12, y), 8, WHITE_NOISE.filled()));
+            .draw_series(DashedLineSeries::new(
+                converged.iter().copied(),
+                10,
+                6,
+                WHITE_NOISE.stroke_width(2),
+            ))?
+            .label("energy balance, Sonine hierarchy a₂, a₃ (K = 8)")
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], WHITE_NOISE.stroke_width(2))
+            });
     }
     chart.draw_series(sim.iter().map(|&(e, t, err)| {
         let lo = (t - err).max(y_range.start);
@@ -365,11 +379,12 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
         "T_ss / theory - 1 (%)",
     )?;
     zero_line(&mut chart, &x)?;
-    chart.draw_series(
-        conv_dev
-            .iter()
-            .map(|&p| TriangleMarker::new(p, 8, WHITE_NOISE.filled())),
-    )?;
+    chart.draw_series(DashedLineSeries::new(
+        conv_dev,
+        10,
+        6,
+        WHITE_NOISE.stroke_width(2),
+    ))?;
     chart.draw_series(dev.iter().map(|&(e, v, err)| {
         ErrorBar::new_vertical(e, v - err, v, v + err, SIM.stroke_width(2), 10)
     }))?;

@@ -277,10 +277,6 @@ pub fn thin<T: Copy>(items: &[T], max: usize) -> Vec<T> {
 pub enum Marker {
     /// Filled circle.
     Dot,
-    /// Filled triangle.
-    Triangle,
-    /// Cross (x).
-    Cross,
 }
 
 /// What a legend entry shows.
@@ -288,8 +284,6 @@ pub enum Marker {
 pub enum Key {
     /// A line, solid or dashed.
     Line(RGBColor, bool),
-    /// A marker.
-    Marker(RGBColor, Marker),
     /// A marker with a vertical error bar.
     ErrorMarker(RGBColor),
 }
@@ -303,8 +297,6 @@ pub fn draw_marker<DB: super::Backend>(
 ) -> anyhow::Result<()> {
     match marker {
         Marker::Dot => area.draw(&Circle::new((x, y), 5, color.filled()))?,
-        Marker::Triangle => area.draw(&TriangleMarker::new((x, y), 7, color.filled()))?,
-        Marker::Cross => area.draw(&Cross::new((x, y), 6, color.stroke_width(2)))?,
     }
     Ok(())
 }
@@ -343,7 +335,6 @@ pub fn legend_strip<DB: super::Backend>(
                     c.stroke_width(3),
                 ))?;
             }
-            Key::Marker(c, m) => draw_marker(area, mid, m, c)?,
             Key::ErrorMarker(c) => {
                 area.draw(&PathElement::new(
                     vec![(mid.0, y - 10), (mid.0, y + 10)],

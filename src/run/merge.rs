@@ -40,7 +40,8 @@ pub struct RunSummary {
 pub struct Theory {
     #[serde(rename = "T_ss")]
     pub t_ss: Option<f64>,
-    /// Converged Sonine hierarchy (white noise, or HCS for free cooling) where tabulated.
+    /// Converged (K = 8) linearised Sonine hierarchy a2..a5 at the run's e (white noise, or HCS
+    /// for free cooling); always present (an `Option` so older summaries still read alike).
     pub a: Option<[f64; 4]>,
     /// First-Sonine a2 (van Noije and Ernst) for white noise; Brilliantov-Poschel for HCS.
     pub a2_first_sonine: f64,
@@ -280,25 +281,25 @@ fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
     let density = scene.system.density;
     let th = &scene.thermostat;
     let theory = if heated {
-        let table = theory::white_noise_sonine(e);
+        let hierarchy = theory::white_noise_sonine(e);
         let a2_fs = theory::a2_white_noise_first_sonine(e);
-        let (a2, a3) = table.map_or((a2_fs, 0.0), |t| (t[0], t[1]));
+        let (a2, a3) = (hierarchy[0], hierarchy[1]);
         let t =
             theory::steady_temperature(density, e, theory::heating_rate(th.r, n, th.noise), a2, a3);
         Theory {
             t_ss: Some(t),
-            a: table,
+            a: Some(hierarchy),
             a2_first_sonine: a2_fs,
             collisions_per_particle_per_time: Some(theory::collision_frequency(density, t, a2)),
             haff_slope: None,
         }
     } else {
-        let table = theory::hcs_sonine(e);
-        let (bp2, bp3) = theory::hcs_brilliantov_poschel(e);
-        let (a2, a3) = table.map_or((bp2, bp3), |t| (t[0], t[1]));
+        let hierarchy = theory::hcs_sonine(e);
+        let (bp2, _) = theory::hcs_brilliantov_poschel(e);
+        let (a2, a3) = (hierarchy[0], hierarchy[1]);
         Theory {
             t_ss: None,
-            a: table,
+            a: Some(hierarchy),
             a2_first_sonine: bp2,
             collisions_per_particle_per_time: None,
             haff_slope: Some(theory::haff_rate_per_collision(e, a2, a3)),

@@ -4,6 +4,11 @@ use std::f64::consts::PI;
 
 use crate::stages::NoiseLaw;
 
+pub mod hierarchy;
+pub mod report;
+
+pub use hierarchy::{Hierarchy, K_MAX, State, hcs_sonine, sonine_hierarchy, white_noise_sonine};
+
 /// Carnahan-Starling pair correlation at contact, chi = (1 - phi/2) / (1 - phi)^3.
 pub fn chi_carnahan_starling(density: f64) -> f64 {
     let phi = PI * density / 6.0;
@@ -55,7 +60,8 @@ pub fn a2_white_noise_first_sonine(e: f64) -> f64 {
     16.0 * (1.0 - e) * (1.0 - 2.0 * e * e) / (241.0 - 177.0 * e + 30.0 * e * e - 30.0 * e.powi(3))
 }
 
-/// Brilliantov-Poschel a2, a3 of the homogeneous cooling state (the study's formula).
+/// Brilliantov-Poschel a2, a3 of the homogeneous cooling state (the study's formula); the same
+/// as [`sonine_hierarchy`] truncated at K = 3 for the HCS.
 pub fn hcs_brilliantov_poschel(e: f64) -> (f64, f64) {
     let p = |c: &[f64]| c.iter().rev().fold(0.0, |acc, &x| acc * e + x);
     let c = p(&[
@@ -70,37 +76,6 @@ pub fn hcs_brilliantov_poschel(e: f64) -> (f64, f64) {
             217.0, -386.0, -669.0, 1548.0, 154.0, -1600.0, 816.0, -160.0, 80.0,
         ]);
     (a2, a3)
-}
-
-/// Converged Sonine hierarchy (physics.md tables): e, then a2..a5.
-const WHITE_NOISE: [(f64, [f64; 4]); 4] = [
-    (0.80, [-0.00946, -0.00345, -0.00092, -0.00024]),
-    (0.85, [-0.01218, -0.00346, -0.00082, -0.00019]),
-    (0.90, [-0.01252, -0.00309, -0.00068, -0.00016]),
-    (0.95, [-0.00919, -0.00207, -0.00049, -0.00014]),
-];
-const HCS: [(f64, [f64; 4]); 4] = [
-    (0.80, [-0.01432, -0.00529, -0.00148, -0.00040]),
-    (0.85, [-0.01688, -0.00506, -0.00127, -0.00031]),
-    (0.90, [-0.01579, -0.00421, -0.00099, -0.00025]),
-    (0.95, [-0.01042, -0.00250, -0.00063, -0.00020]),
-];
-
-fn lookup(table: &[(f64, [f64; 4])], e: f64) -> Option<[f64; 4]> {
-    table
-        .iter()
-        .find(|(te, _)| (te - e).abs() < 1e-9)
-        .map(|(_, a)| *a)
-}
-
-/// Converged steady-state a2..a5 of white-noise heating, tabulated at e = 0.80, 0.85, 0.90, 0.95.
-pub fn white_noise_sonine(e: f64) -> Option<[f64; 4]> {
-    lookup(&WHITE_NOISE, e)
-}
-
-/// Converged HCS a2..a5, tabulated at e = 0.80, 0.85, 0.90, 0.95.
-pub fn hcs_sonine(e: f64) -> Option<[f64; 4]> {
-    lookup(&HCS, e)
 }
 
 #[cfg(test)]
@@ -122,7 +97,7 @@ mod tests {
             (0.90, 0.04346),
             (0.95, 0.06777),
         ] {
-            let a = white_noise_sonine(e).unwrap();
+            let a = white_noise_sonine(e);
             let t = steady_temperature(
                 0.02,
                 e,

@@ -1,0 +1,109 @@
+//! What `granular theory` prints: the kinetic-theory values of a heated gas at given e, from
+//! the linearised Sonine hierarchy (K = 8) for white noise and for the HCS.
+
+use serde::Serialize;
+
+use super::{
+    K_MAX, State, collision_frequency, heating_rate, sonine_hierarchy, steady_temperature,
+};
+use crate::stages::NoiseLaw;
+
+/// The gas and thermostat the energy balance needs.
+#[derive(Clone, Copy, Debug)]
+pub struct Gas {
+    /// Number density n.
+    pub density: f64,
+    /// Kick rate r of the thermostat.
+    pub r: f64,
+    /// Number of particles N (the centre-of-mass share of the heating is 1/N).
+    pub n: usize,
+    /// Law of the kicks xi.
+    pub noise: NoiseLaw,
+}
+
+impl Default for Gas {
+    /// The study's gas: n = 0.02, r = 0.001, N = 500000, uniform xi.
+    fn default() -> Self {
+        Gas {
+            density: 0.02,
+            r: 0.001,
+            n: 500_000,
+            noise: NoiseLaw::Uniform,
+        }
+    }
+}
+
+/// White-noise values: a2..a5, T_ss and the collision frequency at T_ss.
+#[derive(Clone, Debug, Serialize)]
+pub struct WhiteNoiseTheory {
+    /// a2..a5 of the hierarchy.
+    pub a: [f64; 4],
+    /// Energy balance with the hierarchy's a2, a3.
+    #[serde(rename = "T_ss")]
+    pub t_ss: f64,
+    /// Enskog collision frequency per particle at T_ss, omega_M (1 - a2/16).
+    pub collision_frequency: f64,
+}
+
+/// HCS values: a2..a5.
+#[derive(Clone, Debug, Serialize)]
+pub struct HcsTheory {
+    /// a2..a5 of the hierarchy.
+    pub a: [f64; 4],
+}
+
+/// One line of `granular theory --json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct TheoryRow {
+    /// Coefficient of restitution.
+    pub e: f64,
+    /// The heated gas.
+    pub white_noise: WhiteNoiseTheory,
+    /// The homogeneous cooling state.
+    pub hcs: HcsTheory,
+}
+
+/// The theory of `gas` at restitution `e`.
+pub fn theory_row(e: f64, gas: &Gas) -> TheoryRow {
+    let wn = sonine_hierarchy(e, State::WhiteNoise, K_MAX).a2_to_a5();
+    let hcs = sonine_hierarchy(e, State::Hcs, K_MAX).a2_to_a5();
+    let heating = heating_rate(gas.r, gas.n, gas.noise);
+    let t_ss = steady_temperature(gas.density, e, heating, wn[0], wn[1]);
+    TheoryRow {
+        e,
+        white_noise: WhiteNoiseTheory {
+            a: wn,
+            t_ss,
+            collision_frequency: collision_frequency(gas.density, t_ss, wn[0]),
+        },
+        hcs: HcsTheory { a: hcs },
+    }
+}
+
+/// The header of the text table of [`theory_text`].
+pub fn theory_header(gas: &Gas) -> String {
+    format!(
+        "Sonine hierarchy (K = {K_MAX}); energy balance for n = {}, r = {}, N = {}, {:?} xi\n\
+         | e | T_ss | coll/particle/time | a2 | a3 | a4 | a5 | a2 HCS | a3 HCS | a4 HCS | a5 HCS |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|",
+        gas.density, gas.r, gas.n, gas.noise
+    )
+}
+
+/// One row of the text table, every number to 5 decimals (the digits physics.md prints).
+pub fn theory_text(row: &TheoryRow) -> String {
+    let a = |v: &[f64; 4]| {
+        v.iter()
+            .map(|x| format!("{x:.5}"))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    };
+    format!(
+        "| {} | {:.5} | {:.5} | {} | {} |",
+        row.e,
+        row.white_noise.t_ss,
+        row.white_noise.collision_frequency,
+        a(&row.white_noise.a),
+        a(&row.hcs.a)
+    )
+}

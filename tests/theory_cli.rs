@@ -1,0 +1,115 @@
+//! `granular theory` against physics.md's reference values, to every printed digit.
+
+use std::process::Command;
+
+fn granular(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_granular"))
+        .args(args)
+        .output()
+        .expect("running granular");
+    assert!(
+        out.status.success(),
+        "granular {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 output")
+}
+
+fn round5(x: f64) -> f64 {
+    (x * 1e5).round() / 1e5
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("an array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+/// physics.md "Reference values": e, T_ss, collisions per particle per unit time, white-noise
+/// a2..a5, HCS a2..a5.
+const ROWS: [(f64, f64, f64, [f64; 4], [f64; 4]); 4] = [
+    (
+        0.80,
+        0.02837,
+        0.02454,
+        [-0.00946, -0.00345, -0.00092, -0.00024],
+        [-0.01432, -0.00529, -0.00148, -0.00040],
+    ),
+    (
+        0.85,
+        0.03376,
+        0.02677,
+        [-0.01218, -0.00346, -0.00082, -0.00019],
+        [-0.01688, -0.00506, -0.00127, -0.00031],
+    ),
+    (
+        0.90,
+        0.04346,
+        0.03037,
+        [-0.01252, -0.00309, -0.00068, -0.00016],
+        [-0.01579, -0.00421, -0.00099, -0.00025],
+    ),
+    (
+        0.95,
+        0.06777,
+        0.03792,
+        [-0.00919, -0.00207, -0.00049, -0.00014],
+        [-0.01042, -0.00250, -0.00063, -0.00020],
+    ),
+];
+
+fn check(line: &str, row: &(f64, f64, f64, [f64; 4], [f64; 4])) {
+    let (e, t_ss, omega, wn, hcs) = *row;
+    let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
+    assert_eq!(v["e"].as_f64(), Some(e));
+    let w = &v["white_noise"];
+    assert_eq!(round5(w["T_ss"].as_f64().unwrap()), t_ss, "T_ss at e = {e}");
+    assert_eq!(
+        round5(w["collision_frequency"].as_f64().unwrap()),
+        omega,
+        "collision frequency at e = {e}"
+    );
+    let a: Vec<f64> = numbers(&w["a"]).into_iter().map(round5).collect();
+    assert_eq!(a, wn, "white-noise a2..a5 at e = {e}");
+    let a: Vec<f64> = numbers(&v["hcs"]["a"]).into_iter().map(round5).collect();
+    assert_eq!(a, hcs, "HCS a2..a5 at e = {e}");
+}
+
+#[test]
+fn theory_e08_reproduces_physics_md() {
+    let out = granular(&["theory", "--e", "0.8", "--json"]);
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 1, "{out}");
+    check(lines[0], &ROWS[0]);
+    // The text table prints the same digits.
+    let text = granular(&["theory", "--e", "0.8"]);
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("| 0.8 |"))
+        .unwrap_or_else(|| panic!("no e = 0.8 row in\n{text}"));
+    assert_eq!(
+        row,
+        "| 0.8 | 0.02837 | 0.02454 | -0.00946 | -0.00345 | -0.00092 | -0.00024 | -0.01432 | -0.00529 | -0.00148 | -0.00040 |"
+    );
+}
+
+#[test]
+fn theory_all_reference_e_and_the_study_scene() {
+    let flags = granular(&["theory", "--e", "0.8,0.85,0.9,0.95", "--json"]);
+    let scene = granular(&["theory", "study", "--json"]);
+    for out in [flags, scene] {
+        let lines: Vec<&str> = out.lines().collect();
+        assert_eq!(lines.len(), 4, "{out}");
+        for line in lines {
+            let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
+            let e = v["e"].as_f64().expect("e");
+            let row = ROWS
+                .iter()
+                .find(|r| r.0 == e)
+                .unwrap_or_else(|| panic!("e = {e} not a reference row"));
+            check(line, row);
+        }
+    }
+}
