@@ -266,22 +266,33 @@ mod tests {
     }
 
     /// K = 6 against K = 8: physics.md says the hierarchy converges by K ~ 6 for e >= 0.7.
-    /// Largest |a_k(6) - a_k(8)| measured: white noise 1.02e-5 and HCS 5.0e-5 at e = 0.7,
-    /// both under 1e-5 from e = 0.75 on.
+    /// Largest |a_k(6) - a_k(8)| on e = 0.70, 0.705, ..., 1 (measured): a2, a3 7.6e-7 (white
+    /// noise) and 9.4e-6 (HCS); a2..a5 4.1e-6 (white noise) and 2.9e-5 (HCS, at e = 0.7; 5.9e-6
+    /// from e = 0.8 on). So 1e-5 holds for every printed a_k of white noise and for a2, a3 of
+    /// the HCS from e = 0.7, for all four HCS a_k from e = 0.8.
     #[test]
     fn converges_by_k6() {
         for i in 0..=60 {
             let e = 0.7 + 0.005 * i as f64;
             for state in [State::WhiteNoise, State::Hcs] {
-                let a6 = sonine_hierarchy(e, state, 6).a;
-                let a8 = sonine_hierarchy(e, state, 8).a;
-                let diff = a6
-                    .iter()
-                    .zip(&a8)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0, f64::max);
-                let tol = if e >= 0.75 { 1e-5 } else { 1e-4 };
-                assert!(diff < tol, "{state:?} e = {e}: {diff:e}");
+                let a6 = sonine_hierarchy(e, state, 6).a2_to_a5();
+                let a8 = sonine_hierarchy(e, state, 8).a2_to_a5();
+                let diff = |n: usize| (0..n).map(|k| (a6[k] - a8[k]).abs()).fold(0.0, f64::max);
+                assert!(
+                    diff(2) < 1e-5,
+                    "{state:?} e = {e}: a2, a3 differ by {:e}",
+                    diff(2)
+                );
+                let tol = if state == State::Hcs && e < 0.8 - 1e-9 {
+                    5e-5
+                } else {
+                    1e-5
+                };
+                assert!(
+                    diff(4) < tol,
+                    "{state:?} e = {e}: a2..a5 differ by {:e}",
+                    diff(4)
+                );
             }
         }
     }
