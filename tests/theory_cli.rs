@@ -29,7 +29,8 @@ fn numbers(v: &serde_json::Value) -> Vec<f64> {
 
 /// physics.md "Reference values": e, T_ss, collisions per particle per unit time, white-noise
 /// a2..a5, HCS a2..a5.
-const ROWS: [(f64, f64, f64, [f64; 4], [f64; 4]); 4] = [
+type Row = (f64, f64, f64, [f64; 4], [f64; 4]);
+const ROWS: [Row; 4] = [
     (
         0.80,
         0.02837,
@@ -60,7 +61,7 @@ const ROWS: [(f64, f64, f64, [f64; 4], [f64; 4]); 4] = [
     ),
 ];
 
-fn check(line: &str, row: &(f64, f64, f64, [f64; 4], [f64; 4])) {
+fn check(line: &str, row: &Row) {
     let (e, t_ss, omega, wn, hcs) = *row;
     let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
     assert_eq!(v["e"].as_f64(), Some(e));

@@ -115,7 +115,7 @@ fn s(p: usize, k: usize) -> f64 {
         return 0.0;
     }
     let c = (0..k).fold(1.0, |acc, j| acc * (p - j) as f64 / (j + 1) as f64);
-    if k % 2 == 0 { c } else { -c }
+    if k.is_multiple_of(2) { c } else { -c }
 }
 
 /// Solves `m x = b` by Gaussian elimination with partial pivoting (`m` is row-major n x n).
@@ -127,12 +127,15 @@ fn solve_dense(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
             .expect("non-empty");
         m.swap(c, piv);
         b.swap(c, piv);
-        for r in c + 1..n {
-            let f = m[r][c] / m[c][c];
-            for j in c..n {
-                m[r][j] -= f * m[c][j];
+        let b_c = b[c];
+        let (top, rest) = m.split_at_mut(c + 1);
+        let pivot_row = &top[c];
+        for (row, br) in rest.iter_mut().zip(&mut b[c + 1..]) {
+            let f = row[c] / pivot_row[c];
+            for (x, p) in row[c..].iter_mut().zip(&pivot_row[c..]) {
+                *x -= f * p;
             }
-            b[r] -= f * b[c];
+            *br -= f * b_c;
         }
     }
     let mut x = vec![0.0; n];
