@@ -148,6 +148,7 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
             }
         }
     }
+    #[cfg(feature = "plot")]
     crate::plot::plot_accuracy(out, &rows)?;
     write_fits(out, &rows)?;
     Ok(rows)

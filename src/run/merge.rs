@@ -240,6 +240,7 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
         summary_markdown(&scene, &runs).as_bytes(),
     )?;
     write_atomic(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    #[cfg(feature = "plot")]
     crate::plot::plot_run_dir(out)
         .with_context(|| format!("drawing the figures of {}", out.display()))?;
     Ok(path)

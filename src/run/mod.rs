@@ -88,11 +88,53 @@ pub struct RunContext<'a> {
     progress: Mutex<Progress>,
 }
 
+/// The terminal's progress bar (indicatif, with the `cli` feature).
+#[cfg(feature = "cli")]
+type Bar = indicatif::ProgressBar;
+
+/// Without the `cli` feature there is no progress bar, only the status lines.
+#[cfg(not(feature = "cli"))]
+enum Bar {}
+
+#[cfg(not(feature = "cli"))]
+impl Bar {
+    fn set_position(&self, _: u64) {
+        match *self {}
+    }
+    fn set_message(&self, _: String) {
+        match *self {}
+    }
+    fn finish_and_clear(&self) {
+        match *self {}
+    }
+}
+
+/// A bar for `total` tau of progress (None without the `cli` feature).
+fn new_bar(total: f64) -> Option<Bar> {
+    #[cfg(feature = "cli")]
+    {
+        let bar = indicatif::ProgressBar::new((total * 100.0) as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {percent}% tau, {msg} eta {eta}",
+            )
+            .expect("template")
+            .progress_chars("=> "),
+        );
+        Some(bar)
+    }
+    #[cfg(not(feature = "cli"))]
+    {
+        let _ = total;
+        None
+    }
+}
+
 struct Progress {
     quiet: bool,
     done: f64,
     total: f64,
-    bar: Option<indicatif::ProgressBar>,
+    bar: Option<Bar>,
     started: Instant,
     last_line: Instant,
 }
@@ -115,17 +157,9 @@ impl<'a> RunContext<'a> {
         drop(probe);
         let seeds = scene.seeds.count as f64;
         let total = tasks as f64 * scene.run.tau + seeds.min(tasks as f64) * scene.relaxation.tau;
-        let bar = (!quiet && console_is_terminal()).then(|| {
-            let bar = indicatif::ProgressBar::new((total * 100.0) as u64);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:40}] {percent}% tau, {msg} eta {eta}",
-                )
-                .expect("template")
-                .progress_chars("=> "),
-            );
-            bar
-        });
+        let bar = (!quiet && console_is_terminal())
+            .then(|| new_bar(total))
+            .flatten();
         Ok(Self {
             scene,
             scene_text: scene.to_toml(),

@@ -28,17 +28,22 @@
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "gpu")]
 pub mod adapter;
+#[cfg(feature = "gpu")]
 pub mod bench;
 pub mod com;
 pub mod fixed;
+#[cfg(feature = "gpu")]
 pub mod gpu;
+#[cfg(feature = "gpu")]
 mod gpu_buffers;
 pub mod kick;
 #[cfg(target_arch = "x86_64")]
 mod kick_avx2;
 pub mod moments;
 pub mod normal;
+#[cfg(feature = "gpu")]
 mod pipelines;
 #[cfg(target_arch = "x86_64")]
 mod reduce_avx2;
@@ -53,17 +58,8 @@ use anyhow::Result;
 pub const CHUNK: usize = 256;
 
 /// Law of the kick variable xi (per particle, per component, per step).
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum NoiseLaw {
     /// xi uniform in [-1/2, 1/2): `centered_uniform(w[k])` of Philox words 0, 1, 2 for x, y, z.
@@ -189,17 +185,8 @@ pub trait Stages: Send {
 }
 
 /// Which implementation to use.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// The f64 rayon reference, always available.
@@ -310,6 +297,12 @@ pub fn create(
             let why = format!("{}: requested with --backend cpu", s.describe());
             Ok((Box::new(s), why))
         }
+        #[cfg(not(feature = "gpu"))]
+        Backend::Gpu | Backend::GpuF32 => anyhow::bail!(
+            "execution.backend = {backend:?}: this build has no GPU stages (built without the \
+             `gpu` feature); choose --backend cpu, or build with the default features"
+        ),
+        #[cfg(feature = "gpu")]
         Backend::Gpu | Backend::GpuF32 => {
             let force_f32 = backend == Backend::GpuF32;
             let g = gpu::GpuStages::new(gpu::GpuOptions {
@@ -324,6 +317,14 @@ pub fn create(
     }
 }
 
+#[cfg(not(feature = "gpu"))]
+fn auto(_n: usize, threads: Option<usize>) -> Result<(Box<dyn Stages>, String)> {
+    let cpu = CpuStages::new(threads)?;
+    let why = format!("{}: auto, built without the `gpu` feature", cpu.describe());
+    Ok((Box::new(cpu), why))
+}
+
+#[cfg(feature = "gpu")]
 fn auto(n: usize, threads: Option<usize>) -> Result<(Box<dyn Stages>, String)> {
     let mut cpu = CpuStages::new(threads)?;
     let opts = gpu::GpuOptions {
@@ -363,7 +364,14 @@ fn auto(n: usize, threads: Option<usize>) -> Result<(Box<dyn Stages>, String)> {
     }
 }
 
+#[cfg(feature = "gpu")]
 pub use gpu::gpu_info;
+
+/// The text of `granular gpu-info` in a build without the `gpu` feature.
+#[cfg(not(feature = "gpu"))]
+pub fn gpu_info() -> String {
+    "stages: this build has no GPU stages (built without the `gpu` feature)".into()
+}
 
 #[cfg(test)]
 mod test_util;

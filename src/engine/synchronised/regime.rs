@@ -33,7 +33,8 @@ pub const PASSES_NS: f64 = 4.0;
 pub const MIN_SKIN: f64 = 0.05;
 
 /// Which regime advances a call of [`Engine::advance`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Regime {
     /// The engine chooses per call (the cost model of this module).
