@@ -2,22 +2,26 @@
 //! each chunk's first positions, and a slice that several threads write at disjoint
 //! positions; and [`pair_mut`], a collision's two distinct elements of one slice.
 
-/// Raw access to a slice for writes at positions that no two threads share.
-pub(in crate::engine) struct DisjointWrites<T> {
+/// Raw access to a slice for writes at positions that no two threads share. It holds the
+/// slice's mutable borrow for its whole life (`'a`), so no other use of the slice, nor a use
+/// of the wrapper after the slice is gone, compiles.
+pub(in crate::engine) struct DisjointWrites<'a, T> {
     ptr: *mut T,
     len: usize,
+    _borrow: std::marker::PhantomData<&'a mut [T]>,
 }
 
 // SAFETY: the writes through it go to disjoint positions (the contract of `write`), so sharing
 // it between threads is sharing disjoint parts of one slice.
-unsafe impl<T: Send> Sync for DisjointWrites<T> {}
+unsafe impl<T: Send> Sync for DisjointWrites<'_, T> {}
 
-impl<T> DisjointWrites<T> {
-    /// Writes into `slice`, which stays borrowed for the wrapper's life.
-    pub(in crate::engine) fn new(slice: &mut [T]) -> Self {
+impl<'a, T> DisjointWrites<'a, T> {
+    /// Writes into `slice`, which stays mutably borrowed for the wrapper's life.
+    pub(in crate::engine) fn new(slice: &'a mut [T]) -> Self {
         Self {
             ptr: slice.as_mut_ptr(),
             len: slice.len(),
+            _borrow: std::marker::PhantomData,
         }
     }
 
