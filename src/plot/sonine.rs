@@ -246,11 +246,12 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
 /// summary without a law, or with an unknown one, is the study's uniform xi).
 fn thermostat(runs: &[&RunSummary]) -> Option<(f64, f64, usize, NoiseLaw)> {
     runs.iter().find_map(|r| {
-        let noise = match r.noise.as_deref().map(str::to_ascii_lowercase).as_deref() {
-            Some("gaussian") => NoiseLaw::Gaussian,
-            Some("matched") => NoiseLaw::Matched,
-            _ => NoiseLaw::Uniform,
-        };
+        // The scene's own spelling, read by NoiseLaw's serde names.
+        let noise = r
+            .noise
+            .as_deref()
+            .and_then(|n| serde_json::from_value(serde_json::Value::String(n.into())).ok())
+            .unwrap_or_default();
         Some((r.r?, r.density?, r.n?.round() as usize, noise))
     })
 }

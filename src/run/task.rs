@@ -307,7 +307,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             };
             stages.step(&mut state.vel, &state.id, Some(&kick), false)?;
             let half = if want { 0.5 * h } else { h };
-            advance(&mut engine, &mut state, half)?;
+            engine.advance(&mut state, half)?;
             if want {
                 let m = stages.moments(&state.vel)?;
                 let t = p.time + half / p.velocity_unit;
@@ -316,7 +316,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
                 if done {
                     break;
                 }
-                advance(&mut engine, &mut state, h - half)?;
+                engine.advance(&mut state, h - half)?;
             }
         } else {
             if want {
@@ -327,7 +327,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             if done {
                 break;
             }
-            advance(&mut engine, &mut state, h)?;
+            engine.advance(&mut state, h)?;
         }
         p.time += h / p.velocity_unit;
         p.step += 1;
@@ -366,11 +366,6 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         std::fs::remove_file(&ckpt).ok();
     }
     Ok(Outcome::Finished)
-}
-
-/// The exact event-driven advance over `h` (the task is named once, by [`run_task`]).
-fn advance(engine: &mut Dynamics, state: &mut State, h: f64) -> Result<()> {
-    Ok(engine.advance(state, h)?)
 }
 
 /// Record one sample of the current velocities (moments `m`, physical time `t`): the time

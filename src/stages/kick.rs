@@ -114,14 +114,15 @@ fn block<const SUM: bool>(
     lanes.fold()
 }
 
-/// The three xi of Philox words `w` under law `noise`.
+/// The three xi of Philox words `w` under law `noise` as the kernels draw them (`Matched`: the
+/// Gaussian ones, whose 1 / sqrt(12) is in [`KickParams::kernel_form`]'s amplitude).
 #[inline(always)]
 pub fn law_xi(noise: NoiseLaw, w: [u32; 4]) -> [f64; 3] {
     match noise {
         NoiseLaw::Uniform => uniform_xi(w),
-        NoiseLaw::Gaussian => gaussian_xi(w),
-        // Run as the Gaussian kernel at A / sqrt(12) (KickParams::kernel_form).
-        NoiseLaw::Matched => gaussian_xi(w).map(|x| x * super::UNIFORM_SD),
+        // Matched runs as the Gaussian kernel, its 1 / sqrt(12) in the amplitude
+        // (KickParams::kernel_form): the kick adds kernel_form().amplitude * xi.
+        NoiseLaw::Gaussian | NoiseLaw::Matched => gaussian_xi(w),
     }
 }
 

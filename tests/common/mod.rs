@@ -82,29 +82,27 @@ fn segment_means(s: &[Vec<[f64; 3]>], c: &Case, col: usize) -> Vec<Vec<f64>> {
 
 /// Segment means of T and of a2 of one path.
 fn run(c: &Case, backend: &str) -> [Vec<Vec<f64>>; 2] {
+    let mut sets = vec![
+        format!("name=drift-{backend}"),
+        format!("system.n={}", c.n),
+        "initial.velocities=\"gaussian\"".into(),
+        "initial.scale=0.0435".into(),
+        "relaxation.tau=0".into(),
+        "run.restitution=[0.9]".into(),
+        format!("run.tau={}", c.tau),
+        format!("sampling.steady_from_tau={}", c.settle),
+        "sampling.vdf_at_tau=[]".into(),
+        format!("seeds.count={}", c.seeds),
+        format!("execution.backend=\"{backend}\""),
+        format!("execution.threads={}", c.threads),
+    ];
+    if let Some(dt) = c.dt {
+        sets.push(format!("thermostat.dt={dt}"));
+    }
     let scene = Scene::preset("quick")
         .unwrap()
-        .with_overrides(&[
-            format!("name=drift-{backend}"),
-            format!("system.n={}", c.n),
-            "initial.velocities=\"gaussian\"".into(),
-            "initial.scale=0.0435".into(),
-            "relaxation.tau=0".into(),
-            "run.restitution=[0.9]".into(),
-            format!("run.tau={}", c.tau),
-            format!("sampling.steady_from_tau={}", c.settle),
-            "sampling.vdf_at_tau=[]".into(),
-            format!("seeds.count={}", c.seeds),
-            format!("execution.backend=\"{backend}\""),
-            format!("execution.threads={}", c.threads),
-        ])
+        .with_overrides(&sets)
         .unwrap();
-    let scene = match c.dt {
-        Some(dt) => scene
-            .with_overrides(&[format!("thermostat.dt={dt}")])
-            .unwrap(),
-        None => scene,
-    };
     // One directory per case: tests of one binary run concurrently in one process.
     let dt = c.dt.map_or("default".to_string(), |dt| dt.to_string());
     let dir = std::env::temp_dir().join(format!(
