@@ -53,8 +53,8 @@ fn engine(c: &mut Criterion) {
             let id = BenchmarkId::new(format!("kicked_step_dt{dt}"), n);
             g.bench_with_input(id, &n, |b, _| {
                 b.iter(|| {
-                    thermostat.kick(&mut s, step);
-                    eng.advance(&mut s, dt).unwrap();
+                    let shift = thermostat.kick(&mut s, step);
+                    eng.advance_shifted(&mut s, dt, shift).unwrap();
                     step += 1;
                 })
             });

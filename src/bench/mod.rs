@@ -20,6 +20,7 @@ use serde::Serialize;
 use crate::engine::{
     Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes, Regime, SweptEngine,
 };
+use crate::geometry::Vec3;
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use crate::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 use crate::state::State;
@@ -99,8 +100,18 @@ impl AnyEngine {
     }
 
     fn advance(&mut self, s: &mut State, h: f64) -> Result<(), EngineError> {
+        self.advance_shifted(s, h, [0.0; 3])
+    }
+
+    /// Subtract `shift` from every velocity (the kick's COM reset), then advance: folded into
+    /// the synchronised engine's reads, a pass of its own for the others.
+    fn advance_shifted(&mut self, s: &mut State, h: f64, shift: Vec3) -> Result<(), EngineError> {
         match self {
-            Self::Synced(e) => e.advance(s, h),
+            Self::Synced(e) => return e.advance_shifted(s, h, shift),
+            Self::Free(_) | Self::Swept(_) => crate::stages::com::subtract(&mut s.vel, shift),
+        }
+        match self {
+            Self::Synced(_) => unreachable!(),
             Self::Free(e) => e.advance(s, h),
             Self::Swept(e) => e.advance(s, h),
         }
@@ -296,17 +307,21 @@ impl Thermostat {
         format!("{}: kick (uniform xi) + COM reset", self.stages.describe())
     }
 
-    /// Kick step `step`, then the COM reset.
-    pub fn kick(&mut self, state: &mut State, step: u64) {
+    /// Kick step `step` and the COM sum: returns the mean velocity, for the engine to
+    /// subtract as it first reads the velocities ([`Engine::advance_shifted`], the way runs
+    /// fold the COM reset; [`AnyEngine`] subtracts it first for the other engines).
+    pub fn kick(&mut self, state: &mut State, step: u64) -> Vec3 {
         let p = KickParams {
             seed: self.seed,
             step,
             amplitude: self.amplitude,
             noise: NoiseLaw::Uniform,
         };
-        self.stages
-            .step(&mut state.vel, &state.id, Some(&p), false)
+        let (_, shift) = self
+            .stages
+            .step_folded(&mut state.vel, &state.id, Some(&p), false)
             .expect("CPU stages");
+        shift
     }
 }
 
@@ -438,8 +453,8 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let mut eng = AnyEngine::new(opts, config);
     let mut thermostat = Thermostat::new(opts.seed, amplitude);
     for step in 0..KICKED_WARM_UP_STEPS {
-        thermostat.kick(&mut s, step);
-        eng.advance(&mut s, dt).expect("warm-up");
+        let shift = thermostat.kick(&mut s, step);
+        eng.advance_shifted(&mut s, dt, shift).expect("warm-up");
     }
     let steps = kicked_steps(opts);
     let before = eng.work();
@@ -447,9 +462,9 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let (mut t_engine, mut t_kick) = (0.0, 0.0);
     for step in KICKED_WARM_UP_STEPS..KICKED_WARM_UP_STEPS + steps {
         let t = Instant::now();
-        thermostat.kick(&mut s, step);
+        let shift = thermostat.kick(&mut s, step);
         let t_mid = Instant::now();
-        eng.advance(&mut s, dt).expect("kicked run");
+        eng.advance_shifted(&mut s, dt, shift).expect("kicked run");
         t_engine += t_mid.elapsed().as_secs_f64();
         t_kick += (t_mid - t).as_secs_f64();
     }

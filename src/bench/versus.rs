@@ -324,13 +324,16 @@ impl Turns {
                 let warm = KICKED_WARM_UP_STEPS;
                 let mut thermostat = Thermostat::new(seed, amplitude);
                 for step in 0..warm + steps {
+                    // The copies are one state in two slot orders: the same COM shift (an
+                    // order-independent sum), which each engine subtracts as it reads.
+                    let mut shift = [0.0; 3];
                     let k = timed(|| {
                         for (_, s) in [&mut *a, &mut *b] {
-                            thermostat.kick(s, step);
+                            shift = thermostat.kick(s, step);
                         }
                     });
                     let (x, y) = turn(step as usize, a, b, |(e, s)| {
-                        e.advance(s, dt).expect("kicked run")
+                        e.advance_shifted(s, dt, shift).expect("kicked run")
                     });
                     if step >= warm {
                         (ta, tb) = (ta + x, tb + y);

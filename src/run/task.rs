@@ -136,9 +136,22 @@ impl Dynamics {
     }
 
     fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        self.advance_shifted(state, h, [0.0; 3])
+    }
+
+    /// Subtract `shift` from every velocity (a folded COM reset), then advance by h.
+    fn advance_shifted(
+        &mut self,
+        state: &mut State,
+        h: f64,
+        shift: crate::geometry::Vec3,
+    ) -> Result<(), EngineError> {
         match self {
-            Dynamics::Kicked(e) => e.advance(state, h),
-            Dynamics::Free(e) => e.advance(state, h),
+            Dynamics::Kicked(e) => e.advance_shifted(state, h, shift),
+            Dynamics::Free(e) => {
+                crate::stages::com::subtract(&mut state.vel, shift);
+                e.advance(state, h)
+            }
         }
     }
 
@@ -305,9 +318,11 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
                 amplitude,
                 noise: th.noise,
             };
-            stages.step(&mut state.vel, &state.id, Some(&kick), false)?;
+            // The COM reset is folded into the engine's first reads of the velocities (the
+            // same bits as subtracting it here, one pass over them fewer).
+            let (_, shift) = stages.step_folded(&mut state.vel, &state.id, Some(&kick), false)?;
             let half = if want { 0.5 * h } else { h };
-            engine.advance(&mut state, half)?;
+            engine.advance_shifted(&mut state, half, shift)?;
             if want {
                 let m = stages.moments(&state.vel)?;
                 let t = p.time + half / p.velocity_unit;

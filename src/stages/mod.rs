@@ -178,6 +178,22 @@ pub trait Stages: Send {
         want_moments: bool,
     ) -> Result<Option<Moments>>;
 
+    /// [`Stages::step`] with the COM subtraction left to the caller: returns the moments and
+    /// the mean velocity still to subtract from every particle (the same bits as `step`
+    /// subtracts; zero where the implementation subtracted it itself, as the GPU does within
+    /// its one pass). The synchronised engine subtracts it as it first reads each velocity
+    /// ([`crate::engine::Engine::advance_shifted`]), which saves the CPU a pass over the
+    /// velocities.
+    fn step_folded(
+        &mut self,
+        vel: &mut [Vec3],
+        ids: &[u32],
+        kick: Option<&KickParams>,
+        want_moments: bool,
+    ) -> Result<(Option<Moments>, Vec3)> {
+        Ok((self.step(vel, ids, kick, want_moments)?, [0.0; 3]))
+    }
+
     /// Bytes moved so far.
     fn traffic(&self) -> Traffic {
         Traffic::default()
@@ -262,24 +278,37 @@ impl Stages for CpuStages {
         kick: Option<&KickParams>,
         want_moments: bool,
     ) -> Result<Option<Moments>> {
+        let (m, mean) = self.step_folded(vel, ids, kick, want_moments)?;
+        if mean != [0.0; 3] {
+            self.run(|| com::subtract(vel, mean));
+        }
+        Ok(m)
+    }
+
+    fn step_folded(
+        &mut self,
+        vel: &mut [Vec3],
+        ids: &[u32],
+        kick: Option<&KickParams>,
+        want_moments: bool,
+    ) -> Result<(Option<Moments>, Vec3)> {
         let m = if want_moments {
             Some(self.moments(vel)?)
         } else {
             None
         };
+        let mut mean = [0.0; 3];
         if let Some(p) = kick {
             anyhow::ensure!(
                 ids.len() == vel.len(),
                 "ids and velocities differ in length"
             );
-            self.run(|| -> Result<()> {
+            mean = self.run(|| -> Result<Vec3> {
                 let s = kick::kick_sum(vel, ids, p);
-                let mean = com::finish(&s, vel)?;
-                com::subtract(vel, mean);
-                Ok(())
+                com::finish(&s, vel)
             })?;
         }
-        Ok(m)
+        Ok((m, mean))
     }
 }
 

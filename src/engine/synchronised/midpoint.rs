@@ -73,7 +73,9 @@ impl MidpointSet {
 
     /// Find the midpoint slots ([`is_midpoint`]) among `vel` for a first substep of length
     /// `h` and skin `skin`, from the plan's candidates when they hold all of them.
-    pub fn mark(&mut self, vel: &[Vec3], h: f64, skin: f64) {
+    /// The velocities are `vel` less the uniform `shift` (see `Engine::advance_shifted`); the
+    /// candidates are already shifted.
+    pub fn mark(&mut self, vel: &[Vec3], shift: Vec3, h: f64, skin: f64) {
         let threshold = (skin / h) * (skin / h);
         // A midpoint slot has v^2 > threshold (1 - round-off), above a bound <= 0.9 of it.
         let from_candidates = self.bound() <= 0.9 * threshold;
@@ -85,7 +87,10 @@ impl MidpointSet {
                 .filter(|(_, v)| is_midpoint(norm2(*v), h, skin));
             self.members.extend(kept);
         } else {
-            let all = vel.iter().enumerate().map(|(k, v)| (k as u32, *v));
+            let all = vel
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (k as u32, sub(*v, shift)));
             self.members
                 .extend(all.filter(|(_, v)| is_midpoint(norm2(*v), h, skin)));
         }
@@ -148,7 +153,7 @@ mod tests {
         ] {
             collect(&mut set, &vel);
             let candidates = set.candidates.clone();
-            set.mark(&vel, h, skin);
+            set.mark(&vel, [0.0; 3], h, skin);
             let members = exact(&vel, h, skin);
             assert!(
                 members.len() > 100,

@@ -131,6 +131,19 @@ pub struct Engine {
     last_regime: Regime,
     /// The calls' typical length (see `near_list_skin`).
     typical_h: f64,
+    /// The uniform velocity this call subtracts as it first reads the state's velocities
+    /// (see [`Engine::advance_shifted`]).
+    shift: Vec3,
+}
+
+/// Subtract `shift` from every velocity in place (nothing for a zero shift), as
+/// [`crate::stages::com::subtract`] does.
+fn subtract(vel: &mut [Vec3], shift: Vec3) {
+    if shift != [0.0; 3] {
+        for v in vel {
+            *v = crate::geometry::sub(*v, shift);
+        }
+    }
 }
 
 /// What one substep sees: the end of its window and the live skin.
@@ -152,12 +165,27 @@ impl Engine {
     /// Advance `state` exactly from `state.time` to `state.time + h`, processing every collision
     /// in time order; on return every particle is synchronised at the new time and wrapped.
     pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
-        let pool = self.pool.clone();
-        run_on(pool.as_deref(), || self.advance_here(state, h))
+        self.advance_shifted(state, h, [0.0; 3])
     }
 
-    /// [`Self::advance`] on the calling thread.
-    fn advance_here(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+    /// Subtract the uniform velocity `shift` from every particle, then [`Self::advance`]: the
+    /// same bits as [`crate::stages::com::subtract`]`(&mut state.vel, shift)` followed by
+    /// `advance`, without the subtraction's own pass over the velocities (the sweep regime
+    /// subtracts as it first reads each velocity). This is how a kicked run folds its
+    /// centre-of-mass reset into the engine (a uniform shift changes no relative velocity,
+    /// hence no collision; [`crate::stages::Stages::step_folded`] returns the mean unsubtracted).
+    pub fn advance_shifted(
+        &mut self,
+        state: &mut State,
+        h: f64,
+        shift: Vec3,
+    ) -> Result<(), EngineError> {
+        let pool = self.pool.clone();
+        run_on(pool.as_deref(), || self.advance_here(state, h, shift))
+    }
+
+    /// [`Self::advance_shifted`] on the calling thread.
+    fn advance_here(&mut self, state: &mut State, h: f64, shift: Vec3) -> Result<(), EngineError> {
         assert!(
             h >= 0.0 && h.is_finite(),
             "step length must be finite and >= 0"
@@ -168,13 +196,22 @@ impl Engine {
                 length: state.bbox.length,
             });
         }
+        let mut first_sum_v2 = 0.0;
         if n > 1 && h > 0.0 {
             let t0 = Instant::now();
-            let v_max = regime::max_speed(&state.vel)?;
+            // One pass: the largest speed, the plan's sum of v^2 and its midpoint candidates.
+            let bound = self.midpoints.bound();
+            let scan =
+                regime::scan_velocities(&state.vel, shift, bound, &mut self.midpoints.candidates)?;
             self.phases.plan += t0.elapsed().as_secs_f64();
-            if let Some(skin) = self.near_list_skin(state, h, v_max) {
-                return self.advance_near_list(state, h, v_max, skin);
+            if let Some(skin) = self.near_list_skin(state, h, scan.v_max) {
+                subtract(&mut state.vel, shift);
+                return self.advance_near_list(state, h, scan.v_max, skin);
             }
+            first_sum_v2 = scan.sum_v2;
+            self.shift = shift;
+        } else {
+            subtract(&mut state.vel, shift);
         }
         self.near.invalidate();
         self.last_regime = Regime::Sweep;
@@ -184,7 +221,7 @@ impl Engine {
         let mut first = true;
         while now < t_final && n > 1 {
             let t0 = Instant::now();
-            let win = self.plan_substep(state, first, now, t_final)?;
+            let win = self.plan_substep(state, first.then_some(first_sum_v2), now, t_final)?;
             let t1 = Instant::now();
             self.rebuild(state, first, now, win);
             first = false;
@@ -258,6 +295,7 @@ impl Engine {
             order: &self.order,
             midpoint: &self.grid.shifted,
             skin: win.skin,
+            shift: self.shift,
         };
         let window = (now, win.end);
         match &self.pool {

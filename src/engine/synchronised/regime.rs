@@ -17,7 +17,7 @@
 use super::Engine;
 use super::near_list::{self, cells_per_side};
 use crate::engine::kernel::EngineError;
-use crate::geometry::{Vec3, norm2};
+use crate::geometry::{Vec3, norm2, sub};
 use crate::state::State;
 
 /// Cost of a sweep-regime call per particle (ns), for calls shorter than its substep.
@@ -47,17 +47,61 @@ pub enum Regime {
     NearList,
 }
 
-/// Largest speed |v| of `vel`, refusing a non-finite velocity (the error names its slot).
-pub(super) fn max_speed(vel: &[Vec3]) -> Result<f64, EngineError> {
-    let mut m = 0.0f64;
-    for v in vel {
-        m = m.max(norm2(*v));
+/// What one pass over a call's incoming velocities finds: the largest speed (the regime's
+/// choice, the near list's bound) and the sum of v^2 (the first substep's plan).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct VelocityScan {
+    pub v_max: f64,
+    pub sum_v2: f64,
+}
+
+/// One pass over `vel` less the uniform `shift` (each velocity `v - shift`, the same bits as
+/// [`crate::stages::com::subtract`] gives): the largest speed and the sum of v^2, with every
+/// slot whose v^2 exceeds `bound` listed in `above` (slot, shifted velocity; ascending).
+/// Refuses a non-finite velocity (the error names its slot). Four independent accumulators
+/// (the sum and the max are latency-bound chains otherwise: 2.9 ns per particle-step for two
+/// separate passes at N = 5e5); the sum's order is fixed, so its bits are too.
+pub(super) fn scan_velocities(
+    vel: &[Vec3],
+    shift: Vec3,
+    bound: f64,
+    above: &mut Vec<(u32, Vec3)>,
+) -> Result<VelocityScan, EngineError> {
+    above.clear();
+    let (mut sum, mut max) = ([0.0f64; 4], [0.0f64; 4]);
+    let mut visit = |lane: usize, slot: usize, v: &Vec3| {
+        let w = sub(*v, shift);
+        let v2 = norm2(w);
+        sum[lane] += v2;
+        max[lane] = max[lane].max(v2);
+        if v2 > bound {
+            above.push((slot as u32, w));
+        }
+    };
+    let quads = vel.chunks_exact(4);
+    let (tail, first_tail) = (quads.remainder(), vel.len() / 4 * 4);
+    for (q, quad) in quads.enumerate() {
+        for (lane, v) in quad.iter().enumerate() {
+            visit(lane, 4 * q + lane, v);
+        }
     }
-    if !m.is_finite() {
-        let slot = vel.iter().position(|v| !norm2(*v).is_finite()).unwrap_or(0);
+    for (lane, v) in tail.iter().enumerate() {
+        visit(lane, first_tail + lane, v);
+    }
+    let sum_v2 = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+    // A NaN or an infinity makes the sum non-finite (max ignores a NaN).
+    if !sum_v2.is_finite() {
+        let slot = vel
+            .iter()
+            .position(|v| !norm2(sub(*v, shift)).is_finite())
+            .unwrap_or(0);
         return Err(EngineError::NonFiniteVelocity { slot });
     }
-    Ok(m.sqrt())
+    let max_v2 = max[0].max(max[1]).max(max[2].max(max[3]));
+    Ok(VelocityScan {
+        v_max: max_v2.sqrt(),
+        sum_v2,
+    })
 }
 
 /// The near-list regime's modelled cost per particle-step (ns) with skin D, for a call of

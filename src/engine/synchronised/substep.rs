@@ -24,27 +24,20 @@ pub(super) const PINNED: u8 = 2;
 pub(super) const REANCHORED: u8 = 3;
 
 impl Engine {
-    /// Choose the substep's end and skin from the rms speed (of the state at a call's first
-    /// substep, of the records after).
+    /// Choose the substep's end and skin from the rms speed: at a call's first substep from
+    /// `first_sum_v2`, the sum of v^2 of the call's scan (which also collected the midpoint
+    /// candidates), after it from the records.
     pub(super) fn plan_substep(
         &mut self,
         state: &State,
-        first: bool,
+        first_sum_v2: Option<f64>,
         now: f64,
         t_final: f64,
     ) -> Result<Window, EngineError> {
         let bbox = state.bbox;
-        let sum_v2 = if first {
-            // The pass also collects the midpoint candidates (see `MidpointSet`).
-            let (bound, out) = (self.midpoints.bound(), &mut self.midpoints.candidates);
-            out.clear();
-            checked_sum_of_speed2(state.vel.iter(), |slot, v2, v| {
-                if v2 > bound {
-                    out.push((slot as u32, *v));
-                }
-            })?
-        } else {
-            checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel), |_, _, _| {})?
+        let sum_v2 = match first_sum_v2 {
+            Some(s) => s,
+            None => checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel), |_, _, _| {})?,
         };
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
         let (dims_max, _) = ColumnGrid::layout(&bbox, self.config.max_skin);
@@ -95,7 +88,7 @@ impl Engine {
         let (bbox, dims, n) = (state.bbox, self.grid.dims, state.len());
         if first {
             let h = win.end - now;
-            self.midpoints.mark(&state.vel, h, win.skin);
+            self.midpoints.mark(&state.vel, self.shift, h, win.skin);
             self.stats.midpoints += self.midpoints.members().len() as u64;
             let anchors = Anchors {
                 at: &state.pos,

@@ -9,7 +9,7 @@ use crate::engine::kernel::prefilter::Filter;
 use crate::engine::kernel::queue::{ESCAPE, NONE};
 use crate::engine::kernel::record::Record;
 use crate::engine::synchronised::midpoint::midpoint_escape;
-use crate::geometry::{PeriodicBox, Vec3, norm2};
+use crate::geometry::{PeriodicBox, Vec3, norm2, sub};
 
 /// The earliest events a sweep may update: its own slots `own_lo..` and, in a parallel sweep,
 /// a private copy (the spill) of the slots of the next thread's first plane, `spill_lo..`.
@@ -123,6 +123,9 @@ pub struct Gather<'a> {
     pub midpoint: &'a [u8],
     /// The substep's skin D (for the escapes, [`first_event`]).
     pub skin: f64,
+    /// The uniform velocity subtracted from every velocity as it is read (the call's folded
+    /// centre-of-mass reset, `Engine::advance_shifted`; zero for a plain call).
+    pub shift: Vec3,
 }
 
 impl Gather<'_> {
@@ -145,7 +148,7 @@ impl Gather<'_> {
                 prefetch_line(&self.vel[o as usize]);
             }
             let o = self.order[first + k] as usize;
-            let (pos, vel) = (self.pos[o], self.vel[o]);
+            let (pos, vel) = (self.pos[o], sub(self.vel[o], self.shift));
             *r = Record::new(pos, vel, now, self.id[o]);
             let midpoint = self.midpoint[first + k] != 0;
             (*t, *p) = first_event(pos, vel, midpoint, (now, end), self.skin);

@@ -285,6 +285,7 @@ fn fused_sweep_gathers_everything_and_lists_every_near_pair() {
         order: &order,
         midpoint: &grid.shifted,
         skin,
+        shift: [0.0; 3],
     };
     let mut scratch = Scratch::default();
     let fused_tests = half_shell(
