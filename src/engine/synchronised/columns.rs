@@ -30,10 +30,9 @@ mod parallel;
 mod search;
 #[path = "columns_sorts.rs"]
 mod sorts;
-use parallel::split_by_columns;
 use search::Arrival;
-use sorts::insertion_sort;
 pub(in crate::engine) use sorts::prefix_sum;
+use sorts::sort_by_key;
 
 /// Marks "no slot" in the linked lists (the kernel's event queue defines it).
 pub use crate::engine::kernel::queue::NONE;
@@ -56,13 +55,12 @@ pub const BINS_PER_WIDTH: usize = 2;
 const MAX_DIMS: usize = 1 << 15;
 const _: () = assert!(BINS_PER_WIDTH * MAX_DIMS <= 1 << 16);
 
-/// A slot as the counting sort moves it: its key, where it came from, and its column (with
-/// [`SHIFTED`] set where its anchor is shifted).
+/// A slot as a long column's sort moves it: its key and its flagged slot (see
+/// `sorts::sort_by_key`).
 #[derive(Clone, Copy, Debug, Default)]
 struct Entry {
     key: f64,
     slot: u32,
-    col: u32,
 }
 
 /// The bit of a binned column index that marks a shifted anchor (column indices stay below
@@ -126,8 +124,7 @@ pub struct ColumnGrid {
     arrivals: Vec<Arrival>,
     /// Columns whose `arrival_head` must be cleared at the next rebuild.
     touched: Vec<u32>,
-    /// Scratch for the counting sort: the entries in column order, and the old columns.
-    sorted: Vec<Entry>,
+    /// Scratch for the counting sort: each slot's column (with [`SHIFTED`]).
     col_before: Vec<u32>,
 }
 
@@ -189,90 +186,54 @@ impl ColumnGrid {
         self.touched.clear();
         self.arrivals.clear();
         let pool = crate::engine::kernel::threads::pool_for(pool, n);
+        assert!(
+            n < SHIFTED as usize,
+            "the column grid takes fewer than 2^31 slots"
+        );
         let mut cols = std::mem::take(&mut self.col_before);
-        // Every entry is overwritten below: no need to clear the old ones first.
-        self.sorted.resize(n, Entry::default());
-        match pool {
-            None => self.bin_by_column(bbox, anchors, &mut cols),
-            Some(pool) => self.bin_by_column_parallel(bbox, anchors, &mut cols, pool),
-        }
-        debug_assert_eq!(self.start[nc], n as u32);
-        // Within a column by x. The previous order was sorted by the previous keys, which moved
-        // by at most a skin, so this is nearly sorted and the (adaptive, stable) sort is cheap.
-        // One column holds everything when dims == 1, and then every pair is a candidate
-        // anyway: no sort.
-        if dims > 1 {
-            let sort = |part: &mut [Entry], columns: std::ops::Range<usize>| {
-                let base = self.start[columns.start] as usize;
-                for c in columns {
-                    let (s, e) = (self.start[c] as usize, self.start[c + 1] as usize);
-                    insertion_sort(&mut part[s - base..e - base]);
-                }
-            };
-            match pool {
-                None => sort(&mut self.sorted, 0..nc),
-                Some(pool) => {
-                    let parts = split_by_columns(&mut self.sorted, &self.start, pool);
-                    pool.install(|| {
-                        use rayon::prelude::*;
-                        parts.into_par_iter().for_each(|(cs, part)| sort(part, cs));
-                    });
-                }
-            }
-        }
-        // Unzip (sized first, then zipped iterators: one tight loop with no capacity checks).
+        // Every key and order entry is overwritten by the counting sort: no need to clear.
         order.resize(n, 0);
         self.key.resize(n, 0.0);
+        match pool {
+            None => self.bin_by_column(bbox, anchors, &mut cols, order),
+            Some(pool) => self.bin_by_column_parallel(bbox, anchors, &mut cols, order, pool),
+        }
+        debug_assert_eq!(self.start[nc], n as u32);
+        self.col_before = cols;
+        // Then each column: its slots by x, and their columns, bins and shifted flags. The
+        // previous order was sorted by the previous keys, which moved by at most a skin, so
+        // each column is nearly sorted and the (adaptive, stable) sort is cheap; done column
+        // by column, while the column's keys are in L1. One column holds everything when
+        // dims == 1, and then every pair is a candidate anyway: no sort.
         self.col_of.resize(n, 0);
         self.bin.resize(n, 0);
         self.shifted.resize(n, 0);
-        let (inv_bin, last) = (self.inv_bin, self.bins() - 1);
-        // Also lists the shifted slots (with their columns and bins) for `arrive_shifted`.
-        let unzip = |first: usize,
-                     sorted: &[Entry],
-                     (order, key): (&mut [u32], &mut [f64]),
-                     (col, bin, shifted): (&mut [u32], &mut [u16], &mut [u8]),
-                     list: &mut Vec<(u32, u32, u16)>| {
-            let outs =
-                (order.iter_mut().zip(key)).zip(col.iter_mut().zip(bin.iter_mut().zip(shifted)));
-            for (k, (e, ((o, x), (c, (b, s))))) in sorted.iter().zip(outs).enumerate() {
-                (*o, *x, *c) = (e.slot, e.key, e.col & !SHIFTED);
-                *b = bin_index(e.key, inv_bin, last);
-                *s = (e.col >> 31) as u8;
-                if e.col & SHIFTED != 0 {
-                    list.push(((first + k) as u32, *c, *b));
-                }
-            }
-        };
         let mut list = std::mem::take(&mut self.shifted_slots);
         list.clear();
+        let finish = ColumnFinish {
+            start: &self.start,
+            inv_bin: self.inv_bin,
+            last: self.bins() - 1,
+            sort: dims > 1,
+        };
+        let outs = ColumnOuts {
+            key: &mut self.key,
+            order,
+            col_of: &mut self.col_of,
+            bin: &mut self.bin,
+            shifted: &mut self.shifted,
+        };
         match pool {
-            None => unzip(
-                0,
-                &self.sorted,
-                (order, &mut self.key),
-                (&mut self.col_of, &mut self.bin, &mut self.shifted),
-                &mut list,
-            ),
+            None => finish.columns(0..nc, outs, &mut list),
             Some(pool) => {
                 use rayon::prelude::*;
-                let chunk = n.div_ceil(pool.current_num_threads());
-                let outs = (order
-                    .par_chunks_mut(chunk)
-                    .zip(self.key.par_chunks_mut(chunk)))
-                .zip(
-                    self.col_of.par_chunks_mut(chunk).zip(
-                        self.bin
-                            .par_chunks_mut(chunk)
-                            .zip(self.shifted.par_chunks_mut(chunk)),
-                    ),
-                );
+                let parts = outs.split_by_columns(&self.start, pool);
                 let lists: Vec<Vec<_>> = pool.install(|| {
-                    (self.sorted.par_chunks(chunk).zip(outs))
-                        .enumerate()
-                        .map(|(k, (s, ((o, x), (c, (b, f)))))| {
+                    parts
+                        .into_par_iter()
+                        .map(|(cs, part)| {
                             let mut list = Vec::new();
-                            unzip(k * chunk, s, (o, x), (c, b, f), &mut list);
+                            finish.columns(cs, part, &mut list);
                             list
                         })
                         .collect()
@@ -281,14 +242,20 @@ impl ColumnGrid {
             }
         }
         self.shifted_slots = list;
-        self.col_before = cols;
     }
 
-    /// The counting sort by column of [`Self::rebuild`]: `start` and the entries of `sorted`
-    /// in column order, stable. Count into start[c], prefix-sum to column ends, then place
-    /// slots from the last to the first at --start[c]; that leaves start[c] at the column's
-    /// first slot and keeps the order stable.
-    fn bin_by_column(&mut self, bbox: &PeriodicBox, anchors: Anchors<'_>, cols: &mut Vec<u32>) {
+    /// The counting sort by column of [`Self::rebuild`]: `start`, and the keys and slots
+    /// (`key`, `order`, the slot with [`SHIFTED`] set for a shifted anchor) in column order,
+    /// stable. Count into start[c], prefix-sum to column ends, then place slots from the last
+    /// to the first at --start[c]; that leaves start[c] at the column's first slot and keeps
+    /// the order stable.
+    fn bin_by_column(
+        &mut self,
+        bbox: &PeriodicBox,
+        anchors: Anchors<'_>,
+        cols: &mut Vec<u32>,
+        order: &mut [u32],
+    ) {
         let nc = self.dims * self.dims;
         let mut start = std::mem::take(&mut self.start);
         start.clear();
@@ -296,28 +263,20 @@ impl ColumnGrid {
         // Every entry is overwritten: no need to clear the old ones first.
         cols.resize(anchors.at.len(), 0);
         self.bin_columns(bbox, anchors, 0, cols, &mut start);
-        self.start = start;
         let mut sum = 0;
-        for x in self.start.iter_mut() {
+        for x in start.iter_mut() {
             sum += *x;
             *x = sum;
         }
         let mut shifted = anchors.shifted.iter().rev();
         for (k, &c) in cols.iter().enumerate().rev() {
-            let end = &mut self.start[(c & !SHIFTED) as usize];
+            let end = &mut start[(c & !SHIFTED) as usize];
             *end -= 1;
-            let x = if c & SHIFTED != 0 {
-                let &(_, v) = shifted.next().expect("a shifted slot is listed");
-                anchors.shifted_anchor(k, v)[0]
-            } else {
-                anchors.at[k][0]
-            };
-            self.sorted[*end as usize] = Entry {
-                key: bbox.wrap_coord(x),
-                slot: k as u32,
-                col: c,
-            };
+            let (key, slot) = entry(bbox, anchors, k, c, &mut shifted);
+            self.key[*end as usize] = key;
+            order[*end as usize] = slot;
         }
+        self.start = start;
     }
 
     /// The columns of slots `first..first + cols.len()` of `anchors` into `cols`, with
@@ -398,6 +357,78 @@ impl ColumnGrid {
     #[inline(always)]
     pub fn forward_columns(&self, y: usize, z: usize) -> [usize; 4] {
         FORWARD.map(|(dy, dz)| self.offset(y, z, dy, dz))
+    }
+}
+
+/// The key and the flagged slot of slot k, binned in column `c` (with [`SHIFTED`] set for a
+/// shifted anchor, whose velocity `shifted` yields next: the shifted slots in the order the
+/// caller visits them).
+#[inline(always)]
+fn entry<'a>(
+    bbox: &PeriodicBox,
+    anchors: Anchors<'_>,
+    k: usize,
+    c: u32,
+    shifted: &mut impl Iterator<Item = &'a (u32, Vec3)>,
+) -> (f64, u32) {
+    let x = if c & SHIFTED != 0 {
+        let &(_, v) = shifted.next().expect("a shifted slot is listed");
+        anchors.shifted_anchor(k, v)[0]
+    } else {
+        anchors.at[k][0]
+    };
+    (bbox.wrap_coord(x), k as u32 | (c & SHIFTED))
+}
+
+/// What the per-column pass of the rebuild writes: the slots' keys and flagged slots (in,
+/// then sorted and unflagged) and their columns, bins and shifted flags (out), all indexed
+/// by new slot from the first slot of the first column handed over.
+struct ColumnOuts<'a> {
+    key: &'a mut [f64],
+    order: &'a mut [u32],
+    col_of: &'a mut [u32],
+    bin: &'a mut [u16],
+    shifted: &'a mut [u8],
+}
+
+/// What the per-column pass reads.
+#[derive(Clone, Copy)]
+struct ColumnFinish<'a> {
+    start: &'a [u32],
+    inv_bin: f64,
+    last: usize,
+    sort: bool,
+}
+
+impl ColumnFinish<'_> {
+    /// Sort each of `columns` by key (if `sort`), then fill its slots' columns, bins and
+    /// shifted flags, clear the flags of `order`, and list the shifted slots (slot, column,
+    /// bin) in `list`.
+    fn columns(
+        &self,
+        columns: std::ops::Range<usize>,
+        o: ColumnOuts<'_>,
+        list: &mut Vec<(u32, u32, u16)>,
+    ) {
+        let base = self.start[columns.start] as usize;
+        for c in columns {
+            let (s, e) = (
+                self.start[c] as usize - base,
+                self.start[c + 1] as usize - base,
+            );
+            if self.sort {
+                sort_by_key(&mut o.key[s..e], &mut o.order[s..e]);
+            }
+            for k in s..e {
+                let b = bin_index(o.key[k], self.inv_bin, self.last);
+                let flag = o.order[k] >> 31;
+                o.order[k] &= !SHIFTED;
+                (o.col_of[k], o.bin[k], o.shifted[k]) = (c as u32, b, flag as u8);
+                if flag != 0 {
+                    list.push(((base + k) as u32, c as u32, b));
+                }
+            }
+        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! The column grid's rebuild on a pool's threads: the counting sort by column and the cut of
-//! the sorted entries for the per-column sorts (see [`ColumnGrid::rebuild`]).
+//! its outputs at column boundaries for the per-column pass (see [`ColumnGrid::rebuild`]).
 
-use super::{Anchors, ColumnGrid, Entry, SHIFTED};
+use super::{Anchors, ColumnGrid, ColumnOuts, SHIFTED, entry};
 use crate::engine::kernel::disjoint::{DisjointWrites, chunk_offsets};
 use crate::geometry::PeriodicBox;
 
@@ -14,6 +14,7 @@ impl ColumnGrid {
         bbox: &PeriodicBox,
         anchors: Anchors<'_>,
         cols: &mut Vec<u32>,
+        order: &mut [u32],
         pool: &rayon::ThreadPool,
     ) {
         use rayon::prelude::*;
@@ -36,7 +37,10 @@ impl ColumnGrid {
         self.start.clear();
         self.start.resize(nc + 1, 0);
         self.start[nc] = chunk_offsets(&mut counts, &mut self.start[..nc]);
-        let out = DisjointWrites::new(&mut self.sorted);
+        let (keys, slots) = (
+            DisjointWrites::new(&mut self.key),
+            DisjointWrites::new(order),
+        );
         pool.install(|| {
             (cols.par_chunks(chunk).zip(counts.par_iter_mut()))
                 .enumerate()
@@ -48,22 +52,14 @@ impl ColumnGrid {
                     let mut shifted = anchors.shifted[lo..].iter();
                     for (i, &c) in cs.iter().enumerate() {
                         let at = &mut next[(c & !SHIFTED) as usize];
-                        let slot = first + i;
-                        let x = if c & SHIFTED != 0 {
-                            let &(_, v) = shifted.next().expect("a shifted slot is listed");
-                            anchors.shifted_anchor(slot, v)[0]
-                        } else {
-                            anchors.at[slot][0]
-                        };
-                        let entry = Entry {
-                            key: bbox.wrap_coord(x),
-                            slot: slot as u32,
-                            col: c,
-                        };
+                        let (key, slot) = entry(bbox, anchors, first + i, c, &mut shifted);
                         // SAFETY: the positions handed out by the chunks' counters are
                         // disjoint (each column's range split among the chunks by their
                         // counts) and below n.
-                        unsafe { out.write(*at as usize, entry) };
+                        unsafe {
+                            keys.write(*at as usize, key);
+                            slots.write(*at as usize, slot);
+                        }
                         *at += 1;
                     }
                 });
@@ -71,22 +67,44 @@ impl ColumnGrid {
     }
 }
 
-/// `sorted` cut at column boundaries into about 4 parts per thread of `pool`: (columns,
-/// their entries).
-pub(super) fn split_by_columns<'a>(
-    sorted: &'a mut [Entry],
-    start: &[u32],
-    pool: &rayon::ThreadPool,
-) -> Vec<(std::ops::Range<usize>, &'a mut [Entry])> {
-    let nc = start.len() - 1;
-    let parts = (4 * pool.current_num_threads()).min(nc.max(1));
-    let mut out = Vec::with_capacity(parts);
-    let mut rest = sorted;
-    for k in 1..=parts {
-        let (c0, c1) = ((k - 1) * nc / parts, k * nc / parts);
-        let (part, tail) = rest.split_at_mut((start[c1] - start[c0]) as usize);
-        out.push((c0..c1, part));
-        rest = tail;
+impl<'a> ColumnOuts<'a> {
+    /// The outputs cut at column boundaries into about 4 parts per thread of `pool`:
+    /// (columns, their slots' outputs).
+    pub(super) fn split_by_columns(
+        self,
+        start: &[u32],
+        pool: &rayon::ThreadPool,
+    ) -> Vec<(std::ops::Range<usize>, ColumnOuts<'a>)> {
+        let nc = start.len() - 1;
+        let parts = (4 * pool.current_num_threads()).min(nc.max(1));
+        let mut out = Vec::with_capacity(parts);
+        let mut rest = self;
+        for k in 1..=parts {
+            let (c0, c1) = ((k - 1) * nc / parts, k * nc / parts);
+            let m = (start[c1] - start[c0]) as usize;
+            let (key, key_rest) = rest.key.split_at_mut(m);
+            let (order, order_rest) = rest.order.split_at_mut(m);
+            let (col_of, col_rest) = rest.col_of.split_at_mut(m);
+            let (bin, bin_rest) = rest.bin.split_at_mut(m);
+            let (shifted, shifted_rest) = rest.shifted.split_at_mut(m);
+            out.push((
+                c0..c1,
+                ColumnOuts {
+                    key,
+                    order,
+                    col_of,
+                    bin,
+                    shifted,
+                },
+            ));
+            rest = ColumnOuts {
+                key: key_rest,
+                order: order_rest,
+                col_of: col_rest,
+                bin: bin_rest,
+                shifted: shifted_rest,
+            };
+        }
+        out
     }
-    out
 }

@@ -1,26 +1,37 @@
 //! The small sorts and scans of the column grid's rebuild: a stable insertion sort for nearly
-//! sorted columns (on the kernel's [`insertion_sort_by`], which the swept engine's fill and the
-//! event schedules share), and the bin tables' running sum.
+//! sorted columns (of keys and slots in step), and the bin tables' running sum.
 
 use super::Entry;
-use crate::engine::kernel::sort::insertion_sort_by;
 
-/// Stable sort by key of a short, nearly sorted slice: one comparison per element that is
-/// already in place. A first rebuild from a random order costs O(m^2) per column of m slots,
-/// which is fine at the ~30 slots per column the layout gives; past 64 the library's adaptive
-/// merge sort takes over.
-pub(super) fn insertion_sort(v: &mut [Entry]) {
-    if v.len() > 64 {
+/// Stable sort of a column's slots `slot` by their keys `key` (the two slices in step), short
+/// and nearly sorted: one comparison per slot that is already in place. A first rebuild from
+/// a random order costs O(m^2) per column of m slots, which is fine at the ~30 slots per
+/// column the layout gives; past 64 the library's adaptive merge sort takes over.
+pub(super) fn sort_by_key(key: &mut [f64], slot: &mut [u32]) {
+    debug_assert_eq!(key.len(), slot.len());
+    if key.len() > 64 {
+        let mut v: Vec<Entry> = (key.iter().zip(slot.iter()))
+            .map(|(&key, &slot)| Entry { key, slot })
+            .collect();
         v.sort_by(|a, b| a.key.total_cmp(&b.key));
+        for (e, (k, s)) in v.iter().zip(key.iter_mut().zip(slot.iter_mut())) {
+            (*k, *s) = (e.key, e.slot);
+        }
         return;
     }
-    insertion_sort_by_key(v, |e| e.key);
-}
-
-/// Stable insertion sort by an f64 key (see [`insertion_sort_by`]).
-#[inline(always)]
-pub(in crate::engine) fn insertion_sort_by_key<T: Copy>(v: &mut [T], key: impl Fn(&T) -> f64) {
-    insertion_sort_by(v, |a, b| key(a) > key(b));
+    for i in 1..key.len() {
+        if key[i - 1] <= key[i] {
+            continue; // in place: no store
+        }
+        let (k, s) = (key[i], slot[i]);
+        let mut j = i;
+        while j > 0 && key[j - 1] > k {
+            key[j] = key[j - 1];
+            slot[j] = slot[j - 1];
+            j -= 1;
+        }
+        (key[j], slot[j]) = (k, s);
+    }
 }
 
 /// Replace each element of `row` by `first` plus the sum of the elements up to it (an
