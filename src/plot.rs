@@ -12,7 +12,8 @@
 //! | `sonine_vs_e` | steady-state a2..a5 against e with white-noise and HCS theory |
 //! | `tss_vs_e` | steady-state T against e with the energy balance, and the relative deviation |
 //!
-//! A free-cooling run (every `T_ss` in `summary.json` null) gets only the two temperature figures;
+//! A free-cooling run (every `T_ss` in `summary.json` null) gets the two temperature figures and
+//! `sonine_vs_tau` against the homogeneous cooling state's theory;
 //! without `vdf.csv` or `summary.json` the figures that need them are left out. Text is drawn with
 //! the bundled DejaVu Sans (`assets/DejaVuSans.ttf`), so no system font library is needed; SVG
 //! files name the `sans-serif` family and leave the font to the viewer.
@@ -175,6 +176,10 @@ fn figure_list(run: &RunData) -> Vec<(String, Figure<'_>)> {
         ));
     }
     if run.summary.as_ref().is_some_and(|s| s.free_cooling()) {
+        // The homogeneous cooling state's a_k(tau) against its theory; no steady state.
+        if !sonine::tau_panels(run).is_empty() {
+            list.push(("sonine_vs_tau".into(), Figure::SonineTau(run)));
+        }
         return list;
     }
     for (index, vdf) in run.vdf.iter().enumerate() {

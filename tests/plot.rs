@@ -176,8 +176,10 @@ fn study_like_run() {
     check(&dir, &expected);
 }
 
+/// Free cooling: the temperature figures and a_k(tau) against the homogeneous cooling state's
+/// theory (the converged hierarchy and Brilliantov-Poschel), no steady-state figures.
 #[test]
-fn free_cooling_run_draws_temperature_only() {
+fn free_cooling_run_draws_temperature_and_hcs_sonine() {
     let dir = fresh_dir("free_cooling");
     write_run(&dir, &[0.8], 50, 200.0, 0, false);
     check(
@@ -185,7 +187,17 @@ fn free_cooling_run_draws_temperature_only() {
         &[
             ("temperature_semilog", 900, 600),
             ("temperature_loglog", 900, 600),
+            ("sonine_vs_tau", 900, 690),
         ],
+    );
+    let svg = fs::read_to_string(dir.join("figures/sonine_vs_tau.svg")).unwrap();
+    assert!(
+        svg.contains("HCS theory") && svg.contains("Brilliantov"),
+        "HCS legend"
+    );
+    assert!(
+        !svg.contains("white-noise"),
+        "no white-noise theory in free cooling"
     );
 }
 

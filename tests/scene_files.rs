@@ -121,3 +121,25 @@ fn a_section_may_name_only_the_fields_it_changes() {
     assert_eq!((s.thermostat.dt, s.thermostat.r), (0.5, t.r));
     assert_eq!((s.seeds.count, s.seeds.first), (3, 1));
 }
+
+/// Free cooling says when its box is too large for the homogeneous cooling state: never for
+/// the `cooling` preset; for the study's box (L = 292) with the thermostat off, at e <= 0.9
+/// (shear-instability lengths 209.6, 282.0 and 389.4 at e = 0.8, 0.9, 0.95), with the fix.
+#[test]
+fn free_cooling_warns_where_the_box_is_unstable() {
+    use granular::run::homogeneity_warnings;
+    assert!(homogeneity_warnings(&Scene::preset("cooling").unwrap()).is_empty());
+    let mut study = Scene::preset("study").unwrap();
+    assert!(homogeneity_warnings(&study).is_empty(), "heated: no limit");
+    study.thermostat.kind = granular::scene::ThermostatKind::None;
+    study.run.restitution = vec![0.8, 0.9, 0.95];
+    let w = homogeneity_warnings(&study);
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert_eq!(
+        w[0],
+        "free cooling at e = 0.8 in a box of L = 292.4 > L_c = 209.6: shear modes grow and the \
+         gas leaves the homogeneous cooling state (its a_k are then not the HCS's); for the HCS \
+         take N < 184160 at n = 0.02"
+    );
+    assert!(w[1].starts_with("free cooling at e = 0.9 in a box of L = 292.4 > L_c = 282.0"));
+}

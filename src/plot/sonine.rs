@@ -21,6 +21,8 @@ const E_SPAN: [f64; 2] = [0.80, 0.95];
 /// Brilliantov-Poschel) beside the converged hierarchy.
 const WHITE_NOISE_FIRST: RGBColor = RGBColor(240, 140, 140);
 const HCS_BP: RGBColor = RGBColor(130, 180, 225);
+/// The legend's shade of the Brilliantov-Poschel lines (drawn in each a_k's colour, lighter).
+const BP_GREY: RGBColor = RGBColor(175, 175, 175);
 /// Height of the legend strip above multi-panel figures.
 const LEGEND_STRIP: u32 = 50;
 
@@ -53,11 +55,14 @@ fn zero_line<DB: Backend>(
     Ok(())
 }
 
-/// a2..a5 against tau, one panel per e, with the converged white-noise values as dashed lines.
+/// a2..a5 against tau, one panel per e, with the converged hierarchy's values as dashed lines:
+/// of white noise for a heated run; for free cooling of the homogeneous cooling state, with
+/// Brilliantov and Poschel's a2, a3 (the study's formula) as short dashes beside them.
 pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Result<()> {
     let root = root.titled("Sonine coefficients against τ", (FONT, style::CAPTION))?;
     let (legend, body) = root.split_vertically(LEGEND_STRIP);
     let panels = tau_panels(run);
+    let cooling = run.summary.as_ref().is_some_and(|s| s.free_cooling());
     let mut keys: Vec<(Key, String)> = (0..4)
         .map(|k| {
             (
@@ -67,15 +72,27 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
         })
         .collect();
     if !panels.is_empty() {
+        let state = if cooling { "HCS" } else { "white-noise" };
         keys.push((
             Key::Line(style::GREY, true),
-            "white-noise theory (converged Sonine hierarchy)".into(),
+            format!("{state} theory (converged Sonine hierarchy)"),
         ));
+        if cooling {
+            keys.push((
+                Key::Line(BP_GREY, true),
+                "HCS, Brilliantov-Pöschel (a₂, a₃)".into(),
+            ));
+        }
     }
     style::legend_strip(&legend, &keys)?;
     for (area, &i) in body.split_evenly(grid(panels.len())).iter().zip(&panels) {
         let s = &run.series[i];
-        let theory = white_noise_sonine(s.e);
+        let (theory, bp) = if cooling {
+            let (a2, a3) = hcs_brilliantov_poschel(s.e);
+            (hcs_sonine(s.e), Some([a2, a3]))
+        } else {
+            (white_noise_sonine(s.e), None)
+        };
         let mut y = Bounds::default();
         let mut tau = Bounds::default();
         y.add(0.0);
@@ -85,7 +102,10 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
                 y.add_err(r.a[k], r.a_err[k]);
             }
         }
-        theory.iter().for_each(|&v| y.add(v));
+        theory
+            .iter()
+            .chain(bp.iter().flatten())
+            .for_each(|&v| y.add(v));
         let r = tau.linear(0.0);
         let x = r.start.min(0.0)..if r.end > 0.0 { r.end * 1.02 } else { 1.0 };
         let mut chart = ChartBuilder::on(area)
@@ -125,6 +145,14 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
                 6,
                 c.stroke_width(2),
             ))?;
+            if let Some(v) = bp.and_then(|bp| bp.get(k).copied()) {
+                chart.draw_series(DashedLineSeries::new(
+                    [(x.start, v), (x.end, v)],
+                    3,
+                    5,
+                    c.mix(0.6).stroke_width(2),
+                ))?;
+            }
         }
     }
     Ok(())

@@ -299,6 +299,33 @@ pub fn prepare_dir(scene: &Scene, out: &Path, force: bool) -> Result<()> {
 
 /// Run a scene into `out`: all tasks on all cores (or one with `opts.task`), then merge.
 /// Returns the merged summary's path, or None for a single task or an interrupted run.
+/// For free cooling: each e whose homogeneous cooling state is unstable in the scene's box
+/// (L above the shear-instability length L_c, [`crate::theory::instability`]), said with the
+/// numbers and the fix. Heated runs have no such limit here.
+pub fn homogeneity_warnings(scene: &Scene) -> Vec<String> {
+    if scene.thermostat.kind != crate::scene::ThermostatKind::None {
+        return Vec::new();
+    }
+    let (n, density) = (scene.system.n as f64, scene.system.density);
+    let l = (n / density).cbrt();
+    scene
+        .run
+        .restitution
+        .iter()
+        .filter_map(|&e| {
+            let lc = crate::theory::shear_critical_length(e, density);
+            (l > lc).then(|| {
+                format!(
+                    "free cooling at e = {e} in a box of L = {l:.1} > L_c = {lc:.1}: shear modes \
+                     grow and the gas leaves the homogeneous cooling state (its a_k are then not \
+                     the HCS's); for the HCS take N < {:.0} at n = {density}",
+                    density * lc.powi(3)
+                )
+            })
+        })
+        .collect()
+}
+
 pub fn run_scene(
     scene: &Scene,
     out: &Path,
@@ -306,6 +333,11 @@ pub fn run_scene(
     control: Arc<Control>,
 ) -> Result<Option<PathBuf>> {
     prepare_dir(scene, out, opts.force)?;
+    if !opts.quiet {
+        for w in homogeneity_warnings(scene) {
+            eprintln!("warning: {w}");
+        }
+    }
     let tasks = task_list(scene);
     if let Some(k) = opts.task {
         if k >= tasks.len() {

@@ -5,9 +5,11 @@ use std::f64::consts::PI;
 use crate::stages::NoiseLaw;
 
 pub mod hierarchy;
+pub mod instability;
 pub mod report;
 
 pub use hierarchy::{Hierarchy, K_MAX, State, hcs_sonine, sonine_hierarchy, white_noise_sonine};
+pub use instability::shear_critical_length;
 
 /// Carnahan-Starling pair correlation at contact, chi = (1 - phi/2) / (1 - phi)^3.
 pub fn chi_carnahan_starling(density: f64) -> f64 {

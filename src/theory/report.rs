@@ -4,7 +4,8 @@
 use serde::Serialize;
 
 use super::{
-    K_MAX, State, collision_frequency, heating_rate, sonine_hierarchy, steady_temperature,
+    K_MAX, State, collision_frequency, heating_rate, shear_critical_length, sonine_hierarchy,
+    steady_temperature,
 };
 use crate::stages::NoiseLaw;
 
@@ -45,11 +46,14 @@ pub struct WhiteNoiseTheory {
     pub collision_frequency: f64,
 }
 
-/// HCS values: a2..a5.
+/// HCS values: a2..a5, and the largest box in which the state is homogeneous.
 #[derive(Clone, Debug, Serialize)]
 pub struct HcsTheory {
     /// a2..a5 of the hierarchy.
     pub a: [f64; 4],
+    /// L_c (diameters): free cooling at this e and n stays homogeneous in a periodic cube of
+    /// side L < L_c; shear modes grow in a larger one ([`super::instability`]).
+    pub shear_critical_length: f64,
 }
 
 /// One line of `granular theory --json`.
@@ -76,7 +80,10 @@ pub fn theory_row(e: f64, gas: &Gas) -> TheoryRow {
             t_ss,
             collision_frequency: collision_frequency(gas.density, t_ss, wn[0]),
         },
-        hcs: HcsTheory { a: hcs },
+        hcs: HcsTheory {
+            a: hcs,
+            shear_critical_length: shear_critical_length(e, gas.density),
+        },
     }
 }
 
@@ -84,8 +91,8 @@ pub fn theory_row(e: f64, gas: &Gas) -> TheoryRow {
 pub fn theory_header(gas: &Gas) -> String {
     format!(
         "Sonine hierarchy (K = {K_MAX}); energy balance for n = {}, r = {}, N = {}, {:?} xi\n\
-         | e | T_ss | coll/particle/time | a2 | a3 | a4 | a5 | a2 HCS | a3 HCS | a4 HCS | a5 HCS |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|",
+         | e | T_ss | coll/particle/time | a2 | a3 | a4 | a5 | a2 HCS | a3 HCS | a4 HCS | a5 HCS | HCS L_c |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|",
         gas.density, gas.r, gas.n, gas.noise
     )
 }
@@ -99,11 +106,12 @@ pub fn theory_text(row: &TheoryRow) -> String {
             .join(" | ")
     };
     format!(
-        "| {} | {:.5} | {:.5} | {} | {} |",
+        "| {} | {:.5} | {:.5} | {} | {} | {:.1} |",
         row.e,
         row.white_noise.t_ss,
         row.white_noise.collision_frequency,
         a(&row.white_noise.a),
-        a(&row.hcs.a)
+        a(&row.hcs.a),
+        row.hcs.shear_critical_length
     )
 }
