@@ -3,6 +3,8 @@
 
 use std::sync::Arc;
 
+use granular::formats::read_json;
+use granular::formats::summary::Summary;
 use granular::run::{Control, RunOptions, run_scene};
 use granular::scene::Scene;
 
@@ -29,11 +31,17 @@ fn main() -> anyhow::Result<()> {
     };
     let summary =
         run_scene(&scene, &out, &opts, Arc::new(Control::default()))?.expect("not interrupted");
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary)?)?;
-    let run = &json["runs"][0];
+    // summary.json read back through its one definition.
+    let summary: Summary = read_json(&summary)?;
+    let run = &summary.runs[0];
+    let num = |x: Option<f64>| x.unwrap_or(f64::NAN);
     println!(
         "e = {}: T_ss = {} +- {} (energy balance {}), a2 = {}",
-        run["e"], run["T_ss"], run["T_ss_err"], run["theory"]["T_ss"], run["a"][0]
+        run.e,
+        num(run.t_ss),
+        num(run.t_ss_err),
+        num(run.theory.t_ss),
+        run.a[0]
     );
     println!("outputs and figures in {}", out.display());
     Ok(())

@@ -12,6 +12,7 @@ pub mod accuracy;
 pub mod bench;
 pub mod collision;
 pub mod engine;
+pub mod formats;
 pub mod geometry;
 pub mod init;
 pub mod observables;

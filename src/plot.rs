@@ -244,4 +244,4 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-use crate::run::files::write_atomic;
+use crate::formats::files::write_atomic;

@@ -38,8 +38,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail, ensure};
 
+use crate::formats::files::write_atomic;
 use crate::geometry::Vec3;
-use crate::run::files::write_atomic;
 use crate::state::State;
 
 /// The species name of every particle (one kind of grain): `X`, the dummy element, which ASE

@@ -373,10 +373,9 @@ fn bench_rows_are_json_lines() {
     assert_eq!(rep.rows.iter().filter(|r| r.backend == "cpu").count(), 5);
     assert_eq!(rep.rows.iter().any(|r| r.backend == "gpu"), has_gpu);
     for r in &rep.rows {
-        let v: serde_json::Value = serde_json::from_str(&r.json()).unwrap();
-        for key in ["stage", "backend", "n", "threads", "ms"] {
-            assert!(v.get(key).is_some(), "{key} missing in {}", r.json());
-        }
+        // Read back through the same definition: the same row.
+        let back: stages::bench::BenchRow = serde_json::from_str(&r.json()).unwrap();
+        assert_eq!(&back, r, "{}", r.json());
         assert!(r.ms > 0.0 && r.ms.is_finite());
     }
 }

@@ -5,6 +5,8 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+use granular::formats::read_json;
+use granular::formats::run::{Relaxation, RunJson};
 use granular::scene::Scene;
 
 fn scratch(name: &str) -> PathBuf {
@@ -58,14 +60,13 @@ fn tasks_of_one_seed_at_once_relax_it_once_and_share_the_state() {
     let mut switch = Vec::new();
     for t in granular::run::task_list(&scene) {
         let path = out.join("tasks").join(t.dir_name()).join("run.json");
-        let v: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        match v["relaxation"].as_str().unwrap() {
-            "computed" => computed += 1,
-            "read" => {}
-            other => panic!("{}: relaxation {other}", path.display()),
+        let run: RunJson = read_json(&path).unwrap();
+        match run.relaxation {
+            Some(Relaxation::Computed) => computed += 1,
+            Some(Relaxation::Read) => {}
+            None => panic!("{}: no relaxation", path.display()),
         }
-        switch.push(v["temperature_at_switch"].as_f64().unwrap());
+        switch.push(run.temperature_at_switch);
     }
     assert_eq!(computed, 1, "the seed's relaxation ran {computed} times");
     assert!(

@@ -7,7 +7,11 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use common::files::png_stats;
+use granular::formats::summary::{RunSummary, Summary, Theory};
+use granular::formats::write_json;
 use granular::plot::plot_run_dir;
+use granular::scene::Scene;
+use granular::stages::NoiseLaw;
 use granular::theory::{omega_maxwell, white_noise_sonine};
 
 /// A fresh directory under cargo's per-target scratch space (kept after the test for a look).
@@ -82,21 +86,41 @@ fn write_run(dir: &Path, es: &[f64], samples: usize, tau_max: f64, bins: usize, 
             .unwrap();
         }
         let t_ss = heated.then_some(t);
-        runs.push(serde_json::json!({
-            "e": e, "T_ss": t_ss, "T_ss_err": heated.then_some(t * 0.002),
-            "a": if heated { a.map(|v| v * 1.05).to_vec() } else { vec![] },
-            "a_err": [4e-4, 3e-4, 2e-4, 2e-4],
-            "collisions_per_particle_per_time": 0.025,
-            "theory": {"T_ss": t_ss, "a": [a[0], null, null, null]},
-            "r": r, "density": density, "n": 500000, "noise": "uniform", "extra": [1, 2]
-        }));
+        runs.push(RunSummary {
+            e,
+            seeds: seeds as usize,
+            t_ss,
+            t_ss_err: heated.then_some(t * 0.002),
+            // Free cooling: no steady a_k (NaN, `null` in the file).
+            a: if heated {
+                a.map(|v| v * 1.05)
+            } else {
+                [f64::NAN; 4]
+            },
+            a_err: [4e-4, 3e-4, 2e-4, 2e-4],
+            collisions_per_particle_per_time: 0.025,
+            haff_slope: None,
+            theory: Theory {
+                t_ss,
+                a: Some([a[0], f64::NAN, f64::NAN, f64::NAN]),
+                a2_first_sonine: a[0],
+                collisions_per_particle_per_time: None,
+                haff_slope: None,
+            },
+            r,
+            density,
+            n: 500000,
+            noise: NoiseLaw::Uniform,
+            heated,
+            warnings: Vec::new(),
+        });
     }
     fs::write(dir.join("timeseries.csv"), ts).unwrap();
     if heated {
         fs::write(dir.join("vdf.csv"), vdf).unwrap();
     }
-    let summary = serde_json::json!({"scene": {"n": 500000, "x": {"y": 1}}, "runs": runs});
-    fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+    let scene = Scene::preset("quick").unwrap();
+    write_json(&dir.join("summary.json"), &Summary { scene, runs }).unwrap();
 }
 
 /// Runs the plotter and checks the files: exactly `expected` (name, width, height) as PNG + SVG.

@@ -113,13 +113,13 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
         1 + 2 * 2 * 20,
         "2 e x 2 snapshots x 20 bins"
     );
-    let json: serde_json::Value = serde_json::from_str(&read(&all.join("summary.json"))).unwrap();
-    let runs = json["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 2);
-    for r in runs {
-        assert!(r["T_ss"].as_f64().unwrap() > 0.0);
-        assert_eq!(r["a"].as_array().unwrap().len(), 4);
-        assert!(r["theory"]["T_ss"].as_f64().unwrap() > 0.0);
+    let summary: granular::formats::summary::Summary =
+        granular::formats::read_json(&all.join("summary.json")).unwrap();
+    assert_eq!(summary.runs.len(), 2);
+    for r in &summary.runs {
+        assert!(r.t_ss.unwrap() > 0.0);
+        assert!(r.a.iter().all(|a| a.is_finite()));
+        assert!(r.theory.t_ss.unwrap() > 0.0);
     }
 
     // The same scene as a job array, one task at a time, then merged.

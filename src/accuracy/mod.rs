@@ -17,20 +17,23 @@
 pub mod fit;
 mod groups;
 
+use crate::formats::bench::write_accuracy_csv;
+pub use crate::formats::bench::{AccuracyRow, read_accuracy_csv as read_csv};
 pub use groups::{BiasModel, GroupFit, LawFit, fit_groups};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
-use serde::{Deserialize, Serialize};
-
-use crate::run::files::write_atomic;
+use crate::formats::files::write_atomic;
+use crate::formats::read_json;
+use crate::formats::run::RunJson;
+use crate::formats::summary::Summary;
 use crate::run::{Control, RunOptions, run_scene};
 use crate::scene::Scene;
 use crate::stages::Backend;
 use crate::theory;
+use anyhow::{Context, Result};
 
 /// The sweep.
 #[derive(Clone, Debug, Default)]
@@ -66,49 +69,6 @@ impl AccuracyOptions {
     }
 }
 
-/// One point of the sweep.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct AccuracyRow {
-    /// Stage backend as requested (`cpu`, `gpu`, `gpu-f32`) and as described by the stages.
-    pub backend: String,
-    pub e: f64,
-    pub kicks_per_free_time: f64,
-    pub dt: f64,
-    pub n: usize,
-    pub seeds: u64,
-    /// Collisions per particle averaged over (per seed).
-    pub window: f64,
-    /// Law of xi (`thermostat.noise`: uniform, gaussian, matched). Empty in CSVs written
-    /// before the column existed: read as the study's uniform xi (see [`AccuracyRow::noise`]).
-    #[serde(default)]
-    pub noise: String,
-    #[serde(rename = "T_ss")]
-    pub t_ss: f64,
-    #[serde(rename = "T_ss_err")]
-    pub t_ss_err: f64,
-    #[serde(rename = "T_theory")]
-    pub t_theory: f64,
-    pub a2: f64,
-    pub a2_err: f64,
-    pub a3: f64,
-    pub a3_err: f64,
-    pub a2_theory: f64,
-    pub a3_theory: f64,
-    /// T_ss / T_ss(smallest dt) - 1.
-    pub t_bias_vs_fine: f64,
-    /// a2 - a2(smallest dt).
-    pub a2_bias_vs_fine: f64,
-    /// The standard errors this point's per-sample statistics give at the `study` scene's N,
-    /// window and seeds: of T_ss relative, of a2, of a3.
-    #[serde(rename = "T_rel_err_at_study")]
-    pub t_rel_err_at_study: f64,
-    pub a2_err_at_study: f64,
-    pub a3_err_at_study: f64,
-    pub wall_s: f64,
-    /// Engine plus stage seconds per particle per collision, the cost of one sample.
-    pub us_per_particle_tau: f64,
-}
-
 /// Run the sweep on `base` (N, density, r, noise, seeds and backend are taken from it) into
 /// `out`; returns the rows and writes `out/accuracy.csv`.
 pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<AccuracyRow>> {
@@ -142,7 +102,7 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
                     let point = Point { backend, n, e, k };
                     let row = run_point(base, opts, &point, out, study_shape, &mut fine)?;
                     rows.push(row);
-                    write_csv(out, &rows)?;
+                    write_accuracy_csv(&out.join("accuracy.csv"), &rows)?;
                     eprintln!("{}", progress_line(rows.len(), total, started.elapsed()));
                 }
             }
@@ -157,6 +117,7 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
 /// Fit every group of `rows` and write `out/accuracy_fit.json` (also done by `granular plot`).
 pub fn write_fits(out: &Path, rows: &[AccuracyRow]) -> Result<Vec<GroupFit>> {
     let fits = fit_groups(rows);
+    // In the fields' order, as always (not json_text's sorted keys).
     write_atomic(
         &out.join("accuracy_fit.json"),
         serde_json::to_string_pretty(&fits)?.as_bytes(),
@@ -230,21 +191,21 @@ fn run_point(
     let summary = run_scene(&scene, &dir, &opts_run, Arc::new(Control::default()))?
         .context("accuracy run interrupted")?;
     let wall = started.elapsed().as_secs_f64();
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary)?)?;
-    let r = &json["runs"][0];
-    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-    let (t, a2) = (f(&r["T_ss"]), f(&r["a"][0]));
+    let summary: Summary = read_json(&summary)?;
+    let r = summary
+        .runs
+        .first()
+        .context("accuracy run: the summary has no entry")?;
+    let (t, a2) = (r.t_ss.unwrap_or(f64::NAN), r.a[0]);
     let (t_ref, a2_ref) = *fine.get_or_insert((t, a2));
     let scale = |err: f64| fit::scale_error(err, n, window, seeds, study_shape);
-    let (t_err, a2_err, a3_err) = (f(&r["T_ss_err"]), f(&r["a_err"][0]), f(&r["a_err"][1]));
+    let (t_err, a2_err, a3_err) = (r.t_ss_err.unwrap_or(f64::NAN), r.a_err[0], r.a_err[1]);
     let label = match backend {
         // What auto chose, from a task's run.json ("cpu (f64 ...)" or the adapter's name).
         Backend::Auto => {
             let task = crate::run::task_list(&scene)[0].dir_name();
-            let run_json = dir.join("tasks").join(task).join("run.json");
-            let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_json)?)?;
-            let chosen = v["backend"].as_str().unwrap_or("?");
-            let first = chosen.split_whitespace().next().unwrap_or("?");
+            let run: RunJson = read_json(&dir.join("tasks").join(task).join("run.json"))?;
+            let first = run.backend.split_whitespace().next().unwrap_or("?");
             format!("auto={first}")
         }
         b => backend_name(b).into(),
@@ -263,7 +224,7 @@ fn run_point(
         t_theory: t_th,
         a2,
         a2_err,
-        a3: f(&r["a"][1]),
+        a3: r.a[1],
         a3_err,
         a2_theory: a2_th,
         a3_theory: a3_th,
@@ -301,25 +262,6 @@ fn progress_line(done: usize, total: usize, elapsed: std::time::Duration) -> Str
         fmt(el),
         fmt(eta)
     )
-}
-
-fn write_csv(out: &Path, rows: &[AccuracyRow]) -> Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in rows {
-        w.serialize(r)?;
-    }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-    write_atomic(&out.join("accuracy.csv"), &bytes)
-}
-
-/// The rows of an `accuracy.csv` written by [`run`].
-pub fn read_csv(path: &Path) -> Result<Vec<AccuracyRow>> {
-    let mut rdr =
-        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
-    rdr.deserialize()
-        .enumerate()
-        .map(|(k, r)| r.with_context(|| format!("{} line {}", path.display(), k + 2)))
-        .collect()
 }
 
 #[cfg(test)]

@@ -15,11 +15,12 @@
 
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::engine::{
     Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes, Regime, SweptEngine,
 };
+pub use crate::formats::engine_bench::{BenchMode, CostUnit, EngineBenchRow, VersusRow};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use crate::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 use crate::state::State;
@@ -28,13 +29,13 @@ use crate::theory::{
 };
 
 mod versus;
-pub use versus::{Versus, VersusRow, run_versus};
+pub use versus::{Versus, run_versus};
 
 /// Number density of both modes (the study's).
 pub const DENSITY: f64 = 0.02;
 
 /// Which engine a benchmark runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum EngineKind {
     /// [`Engine`]: synchronised substeps, no cell crossings.
@@ -62,19 +63,46 @@ enum AnyEngine {
     Swept(Box<SweptEngine>),
 }
 
-/// Work counters common to both engines.
+/// The engines' work counters, each under its own name (None where an engine has no such
+/// counter): the rows report their differences over a measurement.
 #[derive(Clone, Copy, Default)]
 struct Work {
     /// Phase times of the synchronised engine.
     phases: Option<PhaseTimes>,
-    substeps: u64,
-    /// Escapes (synchronised engine) or cell crossings (free flight).
-    escapes: u64,
+    /// Substeps (synchronised and swept-box engines).
+    substeps: Option<u64>,
+    /// Calls of `advance` (free flight, swept boxes).
+    calls: Option<u64>,
+    /// Escapes (synchronised engine).
+    escapes: Option<u64>,
+    /// Cell crossings (free flight).
+    crossings: Option<u64>,
+    /// Truncated substeps (swept boxes).
+    truncations: Option<u64>,
     pair_tests: u64,
     /// Column entries of the swept-box engine's fills.
     entries: u64,
     /// Near-list rebuilds of the synchronised engine (at calls' starts and within calls).
     rebuilds: u64,
+}
+
+/// `now - before` of a counter the engine has.
+fn since(now: Option<u64>, before: Option<u64>) -> Option<u64> {
+    Some(now? - before?)
+}
+
+impl Work {
+    /// The per-engine event counts from `before` to `self` (the other fields left at 0).
+    fn counts_since(&self, before: &Work) -> Work {
+        Work {
+            substeps: since(self.substeps, before.substeps),
+            calls: since(self.calls, before.calls),
+            escapes: since(self.escapes, before.escapes),
+            crossings: since(self.crossings, before.crossings),
+            truncations: since(self.truncations, before.truncations),
+            ..Work::default()
+        }
+    }
 }
 
 impl AnyEngine {
@@ -110,27 +138,26 @@ impl AnyEngine {
         match self {
             Self::Synced(e) => Work {
                 phases: Some(e.phases),
-                substeps: e.stats.substeps,
-                escapes: e.stats.escapes,
+                substeps: Some(e.stats.substeps),
+                escapes: Some(e.stats.escapes),
                 pair_tests: e.stats.pair_tests + e.near_list_stats().pair_tests,
-                entries: 0,
                 rebuilds: e.near_list_stats().rebuilds + e.near_list_stats().inner_rebuilds,
+                ..Work::default()
             },
             Self::Free(e) => Work {
-                phases: None,
-                substeps: e.stats.calls,
-                escapes: e.stats.crossings,
+                calls: Some(e.stats.calls),
+                crossings: Some(e.stats.crossings),
                 pair_tests: e.stats.pair_tests,
-                entries: 0,
-                rebuilds: 0,
+                ..Work::default()
             },
             Self::Swept(e) => Work {
                 phases: Some(e.phases),
-                substeps: e.stats.substeps,
-                escapes: e.stats.truncations,
+                substeps: Some(e.stats.substeps),
+                calls: Some(e.stats.calls),
+                truncations: Some(e.stats.truncations),
                 pair_tests: e.stats.pair_tests,
                 entries: e.stats.entries,
-                rebuilds: 0,
+                ..Work::default()
             },
         }
     }
@@ -141,78 +168,6 @@ impl AnyEngine {
             Self::Synced(e) => Some(e.last_regime()),
             _ => None,
         }
-    }
-}
-
-/// One benchmark measurement.
-#[derive(Clone, Debug, Serialize)]
-pub struct EngineBenchRow {
-    pub n: usize,
-    pub mode: &'static str,
-    /// The engine measured.
-    pub engine: EngineKind,
-    /// Cell side of the free-flight engine, column side of the swept-box engine (diameters).
-    pub cell_width: Option<f64>,
-    /// Substep reach of the swept-box engine (diameters at the rms speed).
-    pub reach: Option<f64>,
-    pub threads: usize,
-    pub collisions: u64,
-    pub us_per_collision: f64,
-    /// Engine only, per particle and kick interval (kicked mode).
-    pub ns_per_particle_step: Option<f64>,
-    /// Engine plus the CPU stages: Philox kick and COM reset (kicked mode).
-    pub ns_per_particle_step_with_kick: Option<f64>,
-    pub steps: u64,
-    /// Restitution e of the kicked mode's gas.
-    pub restitution: Option<f64>,
-    /// The stages timed with the engine (kicked mode): the real CPU stages.
-    pub stages: Option<String>,
-    /// Kicks per mean free time at the gas's temperature (kicked mode): 1 / (omega dt).
-    pub kicks_per_free_time: Option<f64>,
-    /// The regime the synchronised engine chose (its last call's).
-    pub regime: Option<Regime>,
-    /// Near-list rebuilds per kicked step (synchronised engine, kicked mode).
-    pub rebuilds_per_step: Option<f64>,
-    /// Substeps (synchronised engine) or calls (free flight).
-    pub substeps: u64,
-    /// Escapes (synchronised engine) or cell crossings (free flight).
-    pub escapes: u64,
-    pub pair_tests_per_collision: f64,
-    /// Column entries per particle and substep (swept-box engine).
-    pub entries_per_particle_substep: Option<f64>,
-    /// Where the synchronised engine's time goes, per particle-step in ns (kicked mode).
-    pub phase_ns_per_particle_step: Option<PhaseTimes>,
-    /// Where the synchronised engine's time goes, per collision in us (elastic mode).
-    pub phase_us_per_collision: Option<PhaseTimes>,
-    pub temperature: f64,
-    pub kick_dt: Option<f64>,
-    pub wall_s: f64,
-}
-
-impl EngineBenchRow {
-    /// One human-readable line (the JSON row is the record).
-    pub fn summary(&self) -> String {
-        format!(
-            "n={} mode={} engine={:?}{} threads={}{}{}: {:.2} us/collision{}{}",
-            self.n,
-            self.mode,
-            self.engine,
-            self.regime.map(|r| format!(" ({r:?})")).unwrap_or_default(),
-            self.threads,
-            self.cell_width
-                .map(|w| format!(" cell={w}"))
-                .unwrap_or_default(),
-            self.reach
-                .map(|r| format!(" reach={r}"))
-                .unwrap_or_default(),
-            self.us_per_collision,
-            self.ns_per_particle_step
-                .map(|x| format!(", {x:.1} ns/particle-step"))
-                .unwrap_or_default(),
-            self.ns_per_particle_step_with_kick
-                .map(|x| format!(" ({x:.1} with the stages)"))
-                .unwrap_or_default()
-        )
     }
 }
 
@@ -345,9 +300,10 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     }
     let wall = t.elapsed().as_secs_f64();
     let collisions = s.collisions - c0;
+    let counts = eng.work().counts_since(&before);
     EngineBenchRow {
         n: opts.n,
-        mode: "elastic",
+        mode: BenchMode::Elastic,
         engine: opts.engine,
         cell_width: cell_width(opts),
         reach: (opts.engine == EngineKind::Swept)
@@ -363,8 +319,11 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         kicks_per_free_time: None,
         regime: None,
         rebuilds_per_step: None,
-        substeps: eng.work().substeps - before.substeps,
-        escapes: eng.work().escapes - before.escapes,
+        substeps: counts.substeps,
+        calls: counts.calls,
+        escapes: counts.escapes,
+        crossings: counts.crossings,
+        truncations: counts.truncations,
         entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
         pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions as f64,
@@ -388,7 +347,8 @@ fn entries_per_particle_substep(
     eng: &AnyEngine,
     before: &Work,
 ) -> Option<f64> {
-    let (now, substeps) = (eng.work(), eng.work().substeps - before.substeps);
+    let now = eng.work();
+    let substeps = since(now.substeps, before.substeps)?;
     (opts.engine == EngineKind::Swept && substeps > 0)
         .then(|| (now.entries - before.entries) as f64 / (substeps as f64 * opts.n as f64))
 }
@@ -454,10 +414,11 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         t_kick += (t_mid - t).as_secs_f64();
     }
     let collisions = s.collisions - c0;
+    let counts = eng.work().counts_since(&before);
     let particle_steps = (steps * opts.n as u64) as f64;
     EngineBenchRow {
         n: opts.n,
-        mode: "kicked",
+        mode: BenchMode::Kicked,
         engine: opts.engine,
         cell_width: cell_width(opts),
         reach: (opts.engine == EngineKind::Swept)
@@ -474,8 +435,11 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         regime: eng.regime(),
         rebuilds_per_step: (opts.engine == EngineKind::Synced)
             .then(|| (eng.work().rebuilds - before.rebuilds) as f64 / steps as f64),
-        substeps: eng.work().substeps - before.substeps,
-        escapes: eng.work().escapes - before.escapes,
+        substeps: counts.substeps,
+        calls: counts.calls,
+        escapes: counts.escapes,
+        crossings: counts.crossings,
+        truncations: counts.truncations,
         entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
         pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
             / collisions.max(1) as f64,

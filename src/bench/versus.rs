@@ -18,11 +18,12 @@
 use std::str::FromStr;
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{
-    AnyEngine, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind, KICKED_WARM_UP_STEPS,
-    Thermostat, elastic_chunk, elastic_setup, kicked_setup, kicked_steps,
+    AnyEngine, BenchMode, CostUnit, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind,
+    KICKED_WARM_UP_STEPS, Thermostat, VersusRow, elastic_chunk, elastic_setup, kicked_setup,
+    kicked_steps,
 };
 use crate::engine::{EngineConfig, Regime};
 use crate::state::State;
@@ -33,7 +34,7 @@ use crate::theory::omega_maxwell;
 const TURNS_PER_CHUNK: f64 = 8.0;
 
 /// The parameter the second engine of a comparison changes (the first keeps the options').
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "parameter", content = "value", rename_all = "kebab-case")]
 pub enum Versus {
     /// The swept-box engine's column side or the free-flight engine's cell side (diameters).
@@ -135,63 +136,6 @@ impl Versus {
     }
 }
 
-/// A comparison of two engines that differ in one parameter.
-#[derive(Clone, Debug, Serialize)]
-pub struct VersusRow {
-    pub n: usize,
-    pub mode: &'static str,
-    pub engine: EngineKind,
-    pub threads: usize,
-    /// The second engine's parameter (the first runs with the options' values).
-    pub versus: Versus,
-    /// `us_per_collision` (elastic) or `ns_per_particle_step` (kicked, engine only).
-    pub unit: &'static str,
-    /// The first engine's cost and the second's, in `unit`.
-    pub cost: f64,
-    pub versus_cost: f64,
-    /// `versus_cost / cost`.
-    pub ratio: f64,
-    /// Median and quartiles of the rounds' ratios (their spread is the noise of one round).
-    pub round_ratio_median: f64,
-    pub round_ratio_quartiles: [f64; 2],
-    /// The CPU stages' cost (kick and COM reset, the same for both; kicked mode), in
-    /// `unit`: add it to `cost` and `versus_cost` for a step's whole cost.
-    pub stages_ns_per_particle_step: Option<f64>,
-    /// The synchronised engines' regimes (their last calls').
-    pub regime: Option<Regime>,
-    pub versus_regime: Option<Regime>,
-    /// Rounds: turns of each engine (calls, or kicked steps).
-    pub rounds: usize,
-    pub collisions: u64,
-    pub versus_collisions: u64,
-}
-
-impl VersusRow {
-    /// One human-readable line (the JSON row is the record).
-    pub fn summary(&self) -> String {
-        format!(
-            "n={} mode={} engine={:?}{} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds){}",
-            self.n,
-            self.mode,
-            self.engine,
-            self.regime.map(|r| format!(" ({r:?})")).unwrap_or_default(),
-            self.threads,
-            self.cost,
-            self.versus_cost,
-            self.unit,
-            self.versus,
-            self.ratio,
-            self.round_ratio_median,
-            self.round_ratio_quartiles[0],
-            self.round_ratio_quartiles[1],
-            self.rounds,
-            self.stages_ns_per_particle_step
-                .map(|x| format!("; stages {x:.1}"))
-                .unwrap_or_default()
-        )
-    }
-}
-
 /// Time one turn of `advance`, in seconds.
 fn timed(advance: impl FnOnce()) -> f64 {
     let t = Instant::now();
@@ -227,19 +171,19 @@ pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
     let (ta, tb, rounds, t_stages) = turns.run(&mut a, &mut b);
     let (ca, cb) = (a.1.collisions - c0, b.1.collisions - c0);
     let (unit, scale_a, scale_b) = match opts.kick_dt {
-        None => ("us_per_collision", 1e6 / ca as f64, 1e6 / cb as f64),
+        None => (CostUnit::UsPerCollision, 1e6 / ca as f64, 1e6 / cb as f64),
         Some(_) => {
             let ps = (rounds.len() * opts.n) as f64;
-            ("ns_per_particle_step", 1e9 / ps, 1e9 / ps)
+            (CostUnit::NsPerParticleStep, 1e9 / ps, 1e9 / ps)
         }
     };
     let (median, q) = quartiles(rounds.iter().map(|&(x, y)| y / x).collect());
     VersusRow {
         n: opts.n,
         mode: if opts.kick_dt.is_some() {
-            "kicked"
+            BenchMode::Kicked
         } else {
-            "elastic"
+            BenchMode::Elastic
         },
         engine: opts.engine,
         threads: opts.threads,

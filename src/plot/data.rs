@@ -1,4 +1,5 @@
-//! Reading a run directory's aggregated files: `timeseries.csv`, `vdf.csv` and `summary.json`.
+//! Reading a run directory's aggregated files: `timeseries.csv`, `vdf.csv` and `summary.json`
+//! (the last through its one definition, [`crate::formats::summary`]).
 //!
 //! Parse errors name the file and the line (`path:line: what`). Missing numbers (an empty field,
 //! `nan`) read as NaN and are left out of the figures; only `e`, `tau` and `T_mean` must be real.
@@ -7,10 +8,8 @@ use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use serde::Deserialize;
 
-/// Two values of e closer than this are the same e.
-const E_TOL: f64 = 1e-9;
+pub use crate::formats::summary::{E_TOL, RunSummary, Summary};
 
 /// One sample of `timeseries.csv`.
 #[derive(Debug, Clone, Copy)]
@@ -60,67 +59,6 @@ pub struct Vdf {
     pub rows: Vec<VdfRow>,
 }
 
-/// `summary.json`: one entry per e (the scene and unknown fields are ignored).
-#[derive(Debug, Clone, Default, Deserialize)]
-pub struct Summary {
-    /// One entry per e.
-    #[serde(default)]
-    pub runs: Vec<RunSummary>,
-}
-
-/// The steady-state results of one e in `summary.json`.
-#[derive(Debug, Clone, Default, Deserialize)]
-pub struct RunSummary {
-    /// Coefficient of restitution.
-    pub e: f64,
-    /// Steady-state temperature; `null` in a free-cooling run.
-    #[serde(default, rename = "T_ss")]
-    pub t_ss: Option<f64>,
-    /// Standard error of `t_ss`.
-    #[serde(default, rename = "T_ss_err")]
-    pub t_ss_err: Option<f64>,
-    /// Steady-state a2..a5.
-    #[serde(default)]
-    pub a: Vec<Option<f64>>,
-    /// Standard errors of `a`.
-    #[serde(default)]
-    pub a_err: Vec<Option<f64>>,
-    /// Thermostat amplitude r.
-    #[serde(default)]
-    pub r: Option<f64>,
-    /// Number density n.
-    #[serde(default)]
-    pub density: Option<f64>,
-    /// Number of particles N.
-    #[serde(default)]
-    pub n: Option<f64>,
-    /// Noise law of the kicks: `uniform` (the study's) or `gaussian`.
-    #[serde(default)]
-    pub noise: Option<String>,
-}
-
-impl RunSummary {
-    /// Steady-state a_k (k = 2..5) and its error, when both are known numbers (error 0 if absent).
-    pub fn a_k(&self, k: usize) -> Option<(f64, f64)> {
-        let v = self.a.get(k - 2).copied().flatten()?;
-        let err = self.a_err.get(k - 2).copied().flatten().unwrap_or(0.0);
-        v.is_finite()
-            .then_some((v, if err.is_finite() { err } else { 0.0 }))
-    }
-}
-
-impl Summary {
-    /// The entry of this e, if any.
-    pub fn run(&self, e: f64) -> Option<&RunSummary> {
-        self.runs.iter().find(|r| (r.e - e).abs() < E_TOL)
-    }
-
-    /// True when the runs are free cooling: entries exist and none has a steady-state T.
-    pub fn free_cooling(&self) -> bool {
-        !self.runs.is_empty() && self.runs.iter().all(|r| r.t_ss.is_none())
-    }
-}
-
 /// Everything the figures are drawn from.
 #[derive(Debug, Clone)]
 pub struct RunData {
@@ -143,7 +81,7 @@ pub fn load(dir: &Path) -> Result<RunData> {
     };
     let summary_path = dir.join("summary.json");
     let summary = if summary_path.exists() {
-        Some(read_summary(&summary_path)?)
+        Some(crate::formats::read_json(&summary_path)?)
     } else {
         None
     };
@@ -151,19 +89,6 @@ pub fn load(dir: &Path) -> Result<RunData> {
         series,
         vdf,
         summary,
-    })
-}
-
-/// Parses `summary.json`; errors name the file, line and column.
-pub fn read_summary(path: &Path) -> Result<Summary> {
-    let text = read_text(path)?;
-    serde_json::from_str(&text).map_err(|err| {
-        anyhow::anyhow!(
-            "{}:{}: column {}: {err}",
-            path.display(),
-            err.line(),
-            err.column()
-        )
     })
 }
 

@@ -242,18 +242,10 @@ pub fn vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -> Re
     Ok(())
 }
 
-/// The thermostat of the runs: (r, density, N, noise law), from the first run naming all (a
-/// summary without a law, or with an unknown one, is the study's uniform xi).
+/// The thermostat of the runs: (r, density, N, noise law), from the first run (None without
+/// runs).
 fn thermostat(runs: &[&RunSummary]) -> Option<(f64, f64, usize, NoiseLaw)> {
-    runs.iter().find_map(|r| {
-        // The scene's own spelling, read by NoiseLaw's serde names.
-        let noise = r
-            .noise
-            .as_deref()
-            .and_then(|n| serde_json::from_value(serde_json::Value::String(n.into())).ok())
-            .unwrap_or_default();
-        Some((r.r?, r.density?, r.n?.round() as usize, noise))
-    })
+    runs.first().map(|r| (r.r, r.density, r.n, r.noise))
 }
 
 /// Measured T_ss against e with the energy balance (first-Sonine a2, a3 = 0; and the Sonine
@@ -343,7 +335,7 @@ pub fn tss_vs_e<DB: Backend>(root: &DrawingArea<DB, Shift>, summary: &Summary) -
 
     if params.is_none() {
         right.draw(&Text::new(
-            "summary.json names no r, density and n: no theory to compare with",
+            "no run with a steady temperature: no theory to compare with",
             (
                 right.dim_in_pixel().0 as i32 / 2,
                 right.dim_in_pixel().1 as i32 / 2,

@@ -65,7 +65,7 @@ pub fn save<P: Serialize>(path: &Path, scene: &str, state: &State, progress: &P)
     }
     let crc = crc32fast::hash(&out);
     out.extend_from_slice(&crc.to_le_bytes());
-    super::files::write_atomic(path, &out)
+    crate::formats::files::write_atomic(path, &out)
 }
 
 /// Read a checkpoint written under `scene` (TOML text), refusing a damaged file, another

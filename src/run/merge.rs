@@ -4,54 +4,17 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use serde::Serialize;
-
-use super::files::{csv_text, num, write_atomic};
 use super::task::{Sample, Steady, TaskId};
+use crate::formats::files::{csv_text, num, read_numbers, write_atomic};
+use crate::formats::run::RunJson;
+use crate::formats::summary::{RunSummary, Summary, Theory};
+use crate::formats::{read_json, write_json};
 use crate::scene::Scene;
-use crate::stages::NoiseLaw;
 use crate::theory;
-
-/// One e of the summary.
-#[derive(Clone, Debug, Serialize)]
-pub struct RunSummary {
-    pub e: f64,
-    pub seeds: usize,
-    #[serde(rename = "T_ss")]
-    pub t_ss: Option<f64>,
-    #[serde(rename = "T_ss_err")]
-    pub t_ss_err: Option<f64>,
-    pub a: [f64; 4],
-    pub a_err: [f64; 4],
-    pub collisions_per_particle_per_time: f64,
-    /// Free cooling: measured d ln T / d tau over the window.
-    pub haff_slope: Option<f64>,
-    pub theory: Theory,
-    pub r: f64,
-    pub density: f64,
-    pub n: usize,
-    pub noise: NoiseLaw,
-    pub heated: bool,
-}
-
-/// Kinetic-theory values beside a measurement (physics.md).
-#[derive(Clone, Debug, Serialize)]
-pub struct Theory {
-    #[serde(rename = "T_ss")]
-    pub t_ss: Option<f64>,
-    /// Converged (K = 8) linearised Sonine hierarchy a2..a5 at the run's e (white noise, or HCS
-    /// for free cooling); always present (an `Option` so older summaries still read alike).
-    pub a: Option<[f64; 4]>,
-    /// First-Sonine a2 (van Noije and Ernst) for white noise; Brilliantov-Poschel for HCS.
-    pub a2_first_sonine: f64,
-    /// Enskog collision frequency at T_ss (or None for free cooling).
-    pub collisions_per_particle_per_time: Option<f64>,
-    /// Haff's law in collision units, d ln T / d tau (free cooling).
-    pub haff_slope: Option<f64>,
-}
+use anyhow::{Context, Result, bail};
 
 struct TaskData {
+    seed: u64,
     samples: Vec<Sample>,
     vdf: Vec<[f64; 4]>,
     /// Rows (tau, x, f, f_err) of the snapshots at `sampling.vdf_at_tau`.
@@ -59,30 +22,7 @@ struct TaskData {
     steady: Steady,
 }
 
-/// Rows of a CSV file of numbers (after the header), each with `N` columns.
-fn read_numbers<const N: usize>(path: &Path) -> Result<Vec<[f64; N]>> {
-    let mut rdr =
-        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (line, rec) in rdr.records().enumerate() {
-        let rec = rec.with_context(|| format!("{} line {}", path.display(), line + 2))?;
-        let mut row = [0.0; N];
-        for (k, x) in row.iter_mut().enumerate() {
-            *x = rec.get(k).and_then(|x| x.parse().ok()).with_context(|| {
-                format!(
-                    "{} line {}: column {} is not a number",
-                    path.display(),
-                    line + 2,
-                    k + 1
-                )
-            })?;
-        }
-        rows.push(row);
-    }
-    Ok(rows)
-}
-
-fn read_task(dir: &Path) -> Result<TaskData> {
+fn read_task(dir: &Path, seed: u64) -> Result<TaskData> {
     let samples = read_numbers::<9>(&dir.join("timeseries.csv"))?
         .into_iter()
         .map(|r| Sample {
@@ -102,18 +42,13 @@ fn read_task(dir: &Path) -> Result<TaskData> {
     } else {
         Vec::new()
     };
-    let rp = dir.join("run.json");
-    let run: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(&rp).with_context(|| format!("reading {}", rp.display()))?,
-    )
-    .with_context(|| format!("parsing {}", rp.display()))?;
-    let steady: Steady = serde_json::from_value(run["steady"].clone())
-        .with_context(|| format!("{}: field steady", rp.display()))?;
+    let run: RunJson = read_json(&dir.join("run.json"))?;
     Ok(TaskData {
+        seed,
         samples,
         vdf,
         vdf_tau,
-        steady,
+        steady: run.steady,
     })
 }
 
@@ -173,9 +108,27 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
         let group: Vec<&TaskId> = tasks.iter().filter(|t| t.e_index == e_index).collect();
         let data: Vec<TaskData> = group
             .iter()
-            .map(|t| read_task(&out.join("tasks").join(t.dir_name())))
+            .map(|t| read_task(&out.join("tasks").join(t.dir_name()), t.seed))
             .collect::<Result<_>>()?;
-        let rows = data.iter().map(|d| d.samples.len()).min().unwrap_or(0);
+        // Histograms of unequal bins have no common x: refused.
+        let bins = equal_length(&data, |d| d.vdf.len()).map_err(|each| {
+            anyhow::anyhow!(
+                "cannot merge {}: e = {e}: the seeds' vdf.csv have unequal numbers of bins ({each}); {RERUN}",
+                out.display()
+            )
+        })?;
+        let mut warnings = Vec::new();
+        let rows = common_rows(
+            "timeseries.csv",
+            e,
+            &data,
+            |d| d.samples.len(),
+            &mut warnings,
+        );
+        let snaps = common_rows("vdf_tau.csv", e, &data, |d| d.vdf_tau.len(), &mut warnings);
+        for w in &warnings {
+            eprintln!("warning: {}: {w}", out.display());
+        }
         let seeds = data.len();
         for k in 0..rows {
             let col = |f: &dyn Fn(&Sample) -> f64| {
@@ -195,7 +148,6 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
             row.push(seeds.to_string());
             ts_rows.push(row);
         }
-        let bins = data.iter().map(|d| d.vdf.len()).min().unwrap_or(0);
         for b in 0..bins {
             let (f, f_err) = over_seeds(
                 &data.iter().map(|d| d.vdf[b][1]).collect::<Vec<_>>(),
@@ -209,7 +161,6 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
                 num(data[0].vdf[b][3]),
             ]);
         }
-        let snaps = data.iter().map(|d| d.vdf_tau.len()).min().unwrap_or(0);
         for b in 0..snaps {
             let (f, f_err) = over_seeds(
                 &data.iter().map(|d| d.vdf_tau[b][2]).collect::<Vec<_>>(),
@@ -218,7 +169,10 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
             let r = data[0].vdf_tau[b];
             snap_rows.push(vec![num(e), num(r[0]), num(r[1]), num(f), num(f_err)]);
         }
-        runs.push(summarise(&scene, e, &data));
+        runs.push(RunSummary {
+            warnings,
+            ..summarise(&scene, e, &data)
+        });
     }
     let header = [
         "e", "tau", "T_mean", "T_err", "a2_mean", "a2_err", "a3_mean", "a3_err", "a4_mean",
@@ -233,17 +187,53 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
         &out.join("vdf_tau.csv"),
         &csv_text(&["e", "tau", "x", "f_mean", "f_err"], snap_rows)?,
     )?;
-    let summary = serde_json::json!({ "scene": scene, "runs": runs });
     let path = out.join("summary.json");
     write_atomic(
         &out.join("summary.md"),
         summary_markdown(&scene, &runs).as_bytes(),
     )?;
-    write_atomic(&path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    write_json(&path, &Summary { scene, runs })?;
     #[cfg(feature = "plot")]
     crate::plot::plot_run_dir(out)
         .with_context(|| format!("drawing the figures of {}", out.display()))?;
     Ok(path)
+}
+
+/// The number of rows every seed of `data` (the tasks of one e) has, by `len`; where the
+/// seeds differ, each seed's length (`seed 1: 41, seed 2: 38`).
+fn equal_length(data: &[TaskData], len: impl Fn(&TaskData) -> usize) -> Result<usize, String> {
+    let common = data.iter().map(&len).min().unwrap_or(0);
+    if data.iter().all(|d| len(d) == common) {
+        return Ok(common);
+    }
+    let each: Vec<String> = data
+        .iter()
+        .map(|d| format!("seed {}: {}", d.seed, len(d)))
+        .collect();
+    Err(each.join(", "))
+}
+
+/// What rerunning a task whose file is short takes.
+const RERUN: &str = "a task's file is short when it was cut, edited or written by another build: delete that task's directory, rerun it (`granular run DIR --task K`) and merge again";
+
+/// The rows that every seed of `data` has in `file` (rows are averaged sample by sample
+/// across seeds); where the seeds differ, a warning pushed to `warnings` naming each seed's
+/// length: the ensemble is then taken over the rows all seeds have, the later rows of the
+/// longer seeds left out (their steady-state averages, from `run.json`, stay whole).
+fn common_rows(
+    file: &str,
+    e: f64,
+    data: &[TaskData],
+    len: fn(&TaskData) -> usize,
+    warnings: &mut Vec<String>,
+) -> usize {
+    equal_length(data, len).unwrap_or_else(|each| {
+        let common = data.iter().map(len).min().unwrap_or(0);
+        warnings.push(format!(
+            "e = {e}: the seeds' {file} have unequal numbers of rows ({each}); the ensemble is taken over the first {common} rows, which every seed has, the longer seeds' later rows left out; {RERUN}"
+        ));
+        common
+    })
 }
 
 /// Seeds below which a steady-state error comes from the tasks' own batch-means errors,
@@ -333,6 +323,7 @@ fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
         n,
         noise: th.noise,
         heated,
+        warnings: Vec::new(),
     }
 }
 
@@ -391,6 +382,9 @@ fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
                 r.theory.a.map_or("-".into(), |a| format!("{:.5}", a[0]))
             );
         }
+    }
+    for w in runs.iter().flat_map(|r| &r.warnings) {
+        s += &format!("\nWarning: {w}.\n");
     }
     s
 }

@@ -8,7 +8,6 @@
 //! `summary.json`, `summary.md` and `figures/`.
 
 pub mod checkpoint;
-pub mod files;
 pub mod merge;
 pub mod task;
 
@@ -292,7 +291,7 @@ pub fn prepare_dir(scene: &Scene, out: &Path, force: bool) -> Result<()> {
             );
         }
     } else {
-        files::write_atomic(&scene_path, scene.to_toml().as_bytes())?;
+        crate::formats::files::write_atomic(&scene_path, scene.to_toml().as_bytes())?;
     }
     Ok(())
 }

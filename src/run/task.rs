@@ -17,9 +17,10 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
 
-use super::files::{csv_text, num, write_atomic};
 use super::{RunContext, checkpoint};
 use crate::engine::{Engine, EngineConfig, EngineError, SweptEngine};
+use crate::formats::files::{csv_text, num, write_atomic};
+use crate::formats::run::{EngineCounters, Relaxation, RunJson};
 use crate::init::initial_state;
 use crate::observables::{VelocityHistogram, maxwellian_vx};
 use crate::stages::KickParams;
@@ -94,16 +95,7 @@ pub struct Progress {
     pub wall_s: f64,
 }
 
-/// Steady-state averages of one task.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Steady {
-    pub samples: usize,
-    pub temperature: f64,
-    pub temperature_err: f64,
-    pub a: [f64; 4],
-    pub a_err: [f64; 4],
-    pub collisions_per_particle_per_time: f64,
-}
+pub use crate::formats::run::Steady;
 
 /// What happened to a task.
 #[derive(Debug, PartialEq)]
@@ -142,26 +134,24 @@ impl Dynamics {
         }
     }
 
-    fn stats(&self) -> serde_json::Value {
+    fn stats(&self) -> EngineCounters {
         match self {
             Dynamics::Kicked(e) => {
                 let near = e.near_list_stats();
-                serde_json::json!({
-                    "engine": "synchronised",
-                    "last_regime": e.last_regime(),
-                    "substeps": e.stats.substeps,
-                    "escapes": e.stats.escapes,
-                    "pair_tests": e.stats.pair_tests + near.pair_tests,
-                    "near_list_rebuilds": near.rebuilds + near.inner_rebuilds,
-                })
+                EngineCounters::Synchronised {
+                    last_regime: Some(e.last_regime()),
+                    substeps: e.stats.substeps,
+                    escapes: e.stats.escapes,
+                    pair_tests: e.stats.pair_tests + near.pair_tests,
+                    near_list_rebuilds: Some(near.rebuilds + near.inner_rebuilds),
+                }
             }
-            Dynamics::Free(e) => serde_json::json!({
-                "engine": "swept-box",
-                "calls": e.stats.calls,
-                "substeps": e.stats.substeps,
-                "truncations": e.stats.truncations,
-                "pair_tests": e.stats.pair_tests,
-            }),
+            Dynamics::Free(e) => EngineCounters::SweptBox {
+                calls: e.stats.calls,
+                substeps: e.stats.substeps,
+                truncations: e.stats.truncations,
+                pair_tests: e.stats.pair_tests,
+            },
         }
     }
 }
@@ -549,29 +539,30 @@ fn write_outputs(
         &dir.join("vdf_tau.csv"),
         &csv_text(&["tau", "x", "f", "f_err"], snap_rows)?,
     )?;
-    let summary = serde_json::json!({
-        "program_version": env!("CARGO_PKG_VERSION"),
-        "scene": ctx.scene,
-        "seed": task.seed,
-        "e": task.e,
-        "e_index": task.e_index,
-        "kick_seed": task.kick_seed(),
-        "backend": backend,
-        "backend_choice": ctx.backend_note,
-        "n": state.len(),
-        "box_length": state.bbox.length,
-        "steps": p.step,
-        "collisions": state.collisions,
-        "tau": state.tau(),
-        "time": p.time,
-        "temperature_at_switch": p.t_switch,
-        "relaxation": if p.relaxation_computed { "computed" } else { "read" },
-        "steady": steady(&p.samples, ctx.scene.sampling.steady_from_tau),
-        "engine": engine.stats(),
-        "wall_s": p.wall_s,
-    });
-    write_atomic(
-        &dir.join("run.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )
+    let run = RunJson {
+        program_version: env!("CARGO_PKG_VERSION").into(),
+        scene: ctx.scene.clone(),
+        seed: task.seed,
+        e: task.e,
+        e_index: task.e_index,
+        kick_seed: task.kick_seed(),
+        backend: backend.into(),
+        backend_choice: ctx.backend_note.clone(),
+        n: state.len(),
+        box_length: state.bbox.length,
+        steps: p.step,
+        collisions: state.collisions,
+        tau: state.tau(),
+        time: p.time,
+        temperature_at_switch: p.t_switch,
+        relaxation: Some(if p.relaxation_computed {
+            Relaxation::Computed
+        } else {
+            Relaxation::Read
+        }),
+        steady: steady(&p.samples, ctx.scene.sampling.steady_from_tau),
+        engine: engine.stats(),
+        wall_s: p.wall_s,
+    };
+    crate::formats::write_json(&dir.join("run.json"), &run)
 }

@@ -9,37 +9,9 @@ use super::{CpuStages, KickParams, NoiseLaw, Stages};
 use crate::geometry::Vec3;
 use crate::philox::{self, Stream};
 use anyhow::Result;
-use serde::Serialize;
 use std::time::Instant;
 
-/// One measurement.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct BenchRow {
-    /// `kick`, `com`, `moments`, `step` (moments + kick + COM, a sampling step), `kick+com` (the
-    /// step without moments: the thermostat's cost at every other step), `upload` (velocities +
-    /// ids + parameters), `download` (velocities).
-    pub stage: String,
-    /// `cpu` or `gpu`.
-    pub backend: String,
-    /// Number of particles N.
-    pub n: usize,
-    /// CPU threads (rayon pool size); 0 for GPU rows.
-    pub threads: usize,
-    /// Median wall time per call, in milliseconds.
-    pub ms: f64,
-    /// Whether the time includes moving the velocities between host and device (always true on
-    /// the CPU, where there is nothing to move).
-    pub transfers: bool,
-    /// Implementation description (device name, precision).
-    pub device: String,
-}
-
-impl BenchRow {
-    /// The row as one JSON line.
-    pub fn json(&self) -> String {
-        serde_json::to_string(self).expect("plain struct serialises")
-    }
-}
+pub use crate::formats::bench::BenchRow;
 
 /// Result of [`run`]: the rows and notes (e.g. why GPU rows are missing).
 #[derive(Clone, Debug, Default)]

@@ -122,9 +122,15 @@ fn run(c: &Case, backend: &str) -> [Vec<Vec<f64>>; 2] {
     if let Some(want) = c.regime {
         for t in std::fs::read_dir(dir.join("tasks")).unwrap() {
             let json = std::fs::read_to_string(t.unwrap().path().join("run.json")).unwrap();
-            let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+            let run: granular::formats::run::RunJson = serde_json::from_str(&json).unwrap();
+            let granular::formats::run::EngineCounters::Synchronised { last_regime, .. } =
+                run.engine
+            else {
+                panic!("{backend}: a heated task on another engine than the synchronised one");
+            };
             assert_eq!(
-                v["engine"]["last_regime"], want,
+                serde_json::to_value(last_regime).unwrap(),
+                want,
                 "{backend}: the engine's regime"
             );
         }

@@ -139,7 +139,7 @@ impl CollisionRecord {
 /// Wall time of each phase of [`Engine::advance`](crate::engine::Engine::advance), cumulative
 /// over the engine's life, in seconds: where a step's time goes (`granular bench engine`
 /// reports it). A few clock reads per substep, far below a substep's cost.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTimes {
     /// Choosing the substep (one pass over the velocities).
     pub plan: f64,

@@ -33,7 +33,7 @@ pub const PASSES_NS: f64 = 4.0;
 pub const MIN_SKIN: f64 = 0.05;
 
 /// Which regime advances a call of [`Engine::advance`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Regime {

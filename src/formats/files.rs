@@ -1,5 +1,7 @@
-//! Atomic output: every file is written to a temporary sibling and renamed into place, so a
-//! reader (or a crash) never sees a half-written file and a finished file is never damaged.
+//! Files on disk: atomic output (every file is written to a temporary sibling and renamed into
+//! place, so a reader, or a crash, never sees a half-written file and a finished file is never
+//! damaged), and the numeric CSV files of a run, written from formatted fields and read back
+//! as rows of numbers.
 
 use std::io::Write;
 use std::path::Path;
@@ -37,4 +39,28 @@ pub fn csv_text(header: &[&str], rows: impl IntoIterator<Item = Vec<String>>) ->
 /// Shortest round-trip text of an f64 (what `{}` prints), so CSV files reproduce the numbers.
 pub fn num(x: f64) -> String {
     format!("{x}")
+}
+
+/// Rows of a CSV file of numbers (after the header), each with `N` columns; an error names the
+/// file, the line and the column.
+pub fn read_numbers<const N: usize>(path: &Path) -> Result<Vec<[f64; N]>> {
+    let mut rdr =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut rows = Vec::new();
+    for (line, rec) in rdr.records().enumerate() {
+        let rec = rec.with_context(|| format!("{} line {}", path.display(), line + 2))?;
+        let mut row = [0.0; N];
+        for (k, x) in row.iter_mut().enumerate() {
+            *x = rec.get(k).and_then(|x| x.parse().ok()).with_context(|| {
+                format!(
+                    "{} line {}: column {} is not a number",
+                    path.display(),
+                    line + 2,
+                    k + 1
+                )
+            })?;
+        }
+        rows.push(row);
+    }
+    Ok(rows)
 }

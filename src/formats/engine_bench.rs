@@ -1,0 +1,235 @@
+//! The JSON lines of `granular bench engine`: [`EngineBenchRow`] (one measurement) and, with
+//! `--versus`, [`VersusRow`] (two engines that differ in one parameter).
+//!
+//! Each engine counts its own kind of bookkeeping event, and each has its own field:
+//! `escapes` (synchronised engine: a particle reaching the edge of its skin), `crossings`
+//! (free flight: a cell crossing), `truncations` (swept boxes: a substep ended early); the
+//! others' fields are `null`. Likewise `substeps` (synchronised and swept-box engines) and
+//! `calls` (free flight, swept boxes). Rows of builds before these fields put all three events
+//! in `escapes` and the free-flight calls in `substeps`; [`EngineBenchRow::from_json`] reads
+//! them with each count under its own name.
+
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+
+use crate::bench::{EngineKind, Versus};
+use crate::engine::{PhaseTimes, Regime};
+
+/// The two modes of the engine benchmark.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BenchMode {
+    /// A Maxwellian gas at T = 1 in long steps; cost per collision.
+    Elastic,
+    /// The study's regime, every velocity kicked every dt; cost per particle-step.
+    Kicked,
+}
+
+impl std::fmt::Display for BenchMode {
+    /// `elastic` or `kicked`, as in the rows.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Elastic => "elastic",
+            Self::Kicked => "kicked",
+        })
+    }
+}
+
+/// One engine benchmark measurement.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EngineBenchRow {
+    /// Particles N.
+    pub n: usize,
+    /// The mode measured.
+    pub mode: BenchMode,
+    /// The engine measured.
+    pub engine: EngineKind,
+    /// Cell side of the free-flight engine, column side of the swept-box engine (diameters).
+    pub cell_width: Option<f64>,
+    /// Substep reach of the swept-box engine (diameters at the rms speed).
+    pub reach: Option<f64>,
+    /// Engine threads.
+    pub threads: usize,
+    /// Collisions in the measurement.
+    pub collisions: u64,
+    /// Engine microseconds per collision.
+    pub us_per_collision: f64,
+    /// Engine only, per particle and kick interval (kicked mode).
+    pub ns_per_particle_step: Option<f64>,
+    /// Engine plus the CPU stages: Philox kick and COM reset (kicked mode).
+    pub ns_per_particle_step_with_kick: Option<f64>,
+    /// Kicked steps measured (0 in the elastic mode).
+    pub steps: u64,
+    /// Restitution e of the kicked mode's gas.
+    pub restitution: Option<f64>,
+    /// The stages timed with the engine (kicked mode): the real CPU stages.
+    pub stages: Option<String>,
+    /// Kicks per mean free time at the gas's temperature (kicked mode): 1 / (omega dt).
+    pub kicks_per_free_time: Option<f64>,
+    /// The regime the synchronised engine chose (its last call's).
+    pub regime: Option<Regime>,
+    /// Near-list rebuilds per kicked step (synchronised engine, kicked mode).
+    pub rebuilds_per_step: Option<f64>,
+    /// Substeps (synchronised and swept-box engines; `null` for free flight, which has none).
+    pub substeps: Option<u64>,
+    /// Calls of `advance` (free flight and swept boxes).
+    #[serde(default)]
+    pub calls: Option<u64>,
+    /// Escapes of the synchronised engine: a particle reaching the edge of its skin,
+    /// re-anchored into its new column.
+    pub escapes: Option<u64>,
+    /// Cell crossings of the free-flight engine.
+    #[serde(default)]
+    pub crossings: Option<u64>,
+    /// Substeps of the swept-box engine ended early by a collision that made a box too long.
+    #[serde(default)]
+    pub truncations: Option<u64>,
+    /// Pair-time evaluations per collision.
+    pub pair_tests_per_collision: f64,
+    /// Column entries per particle and substep (swept-box engine).
+    pub entries_per_particle_substep: Option<f64>,
+    /// Where the synchronised engine's time goes, per particle-step in ns (kicked mode).
+    pub phase_ns_per_particle_step: Option<PhaseTimes>,
+    /// Where the synchronised engine's time goes, per collision in us (elastic mode).
+    pub phase_us_per_collision: Option<PhaseTimes>,
+    /// The gas's temperature at the end.
+    pub temperature: f64,
+    /// Kick interval dt (kicked mode).
+    pub kick_dt: Option<f64>,
+    /// Wall seconds measured.
+    pub wall_s: f64,
+}
+
+impl EngineBenchRow {
+    /// One human-readable line (the JSON row is the record).
+    pub fn summary(&self) -> String {
+        format!(
+            "n={} mode={} engine={:?}{} threads={}{}{}: {:.2} us/collision{}{}",
+            self.n,
+            self.mode,
+            self.engine,
+            self.regime.map(|r| format!(" ({r:?})")).unwrap_or_default(),
+            self.threads,
+            self.cell_width
+                .map(|w| format!(" cell={w}"))
+                .unwrap_or_default(),
+            self.reach
+                .map(|r| format!(" reach={r}"))
+                .unwrap_or_default(),
+            self.us_per_collision,
+            self.ns_per_particle_step
+                .map(|x| format!(", {x:.1} ns/particle-step"))
+                .unwrap_or_default(),
+            self.ns_per_particle_step_with_kick
+                .map(|x| format!(" ({x:.1} with the stages)"))
+                .unwrap_or_default()
+        )
+    }
+
+    /// A row from its JSON line, a line of an earlier build included: there `escapes` held
+    /// the free-flight engine's crossings and the swept-box engine's truncations, and
+    /// `substeps` the free-flight engine's calls; they are moved to their own fields.
+    pub fn from_json(line: &str) -> Result<Self> {
+        let mut row: Self = serde_json::from_str(line)?;
+        match row.engine {
+            EngineKind::Synced => {}
+            EngineKind::FreeFlight if row.escapes.is_some() => {
+                row.crossings = row.escapes.take();
+                row.calls = row.substeps.take();
+            }
+            EngineKind::Swept if row.escapes.is_some() => {
+                row.truncations = row.escapes.take();
+            }
+            EngineKind::FreeFlight | EngineKind::Swept => {}
+        }
+        Ok(row)
+    }
+}
+
+/// The unit of a [`VersusRow`]'s costs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CostUnit {
+    /// Engine microseconds per collision (elastic mode).
+    UsPerCollision,
+    /// Engine nanoseconds per particle-step (kicked mode).
+    NsPerParticleStep,
+}
+
+impl std::fmt::Display for CostUnit {
+    /// `us_per_collision` or `ns_per_particle_step`, as in the rows.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::UsPerCollision => "us_per_collision",
+            Self::NsPerParticleStep => "ns_per_particle_step",
+        })
+    }
+}
+
+/// A comparison of two engines that differ in one parameter.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VersusRow {
+    /// Particles N.
+    pub n: usize,
+    /// The mode measured.
+    pub mode: BenchMode,
+    /// The engine compared with itself.
+    pub engine: EngineKind,
+    /// Engine threads.
+    pub threads: usize,
+    /// The second engine's parameter (the first runs with the options' values).
+    pub versus: Versus,
+    /// `us_per_collision` (elastic) or `ns_per_particle_step` (kicked, engine only).
+    pub unit: CostUnit,
+    /// The first engine's cost, in `unit`.
+    pub cost: f64,
+    /// The second engine's cost, in `unit`.
+    pub versus_cost: f64,
+    /// `versus_cost / cost`.
+    pub ratio: f64,
+    /// Median of the rounds' ratios (their spread is the noise of one round).
+    pub round_ratio_median: f64,
+    /// Quartiles of the rounds' ratios.
+    pub round_ratio_quartiles: [f64; 2],
+    /// The CPU stages' cost (kick and COM reset, the same for both; kicked mode), in
+    /// `unit`: add it to `cost` and `versus_cost` for a step's whole cost.
+    pub stages_ns_per_particle_step: Option<f64>,
+    /// The first synchronised engine's regime (its last call's).
+    pub regime: Option<Regime>,
+    /// The second's.
+    pub versus_regime: Option<Regime>,
+    /// Rounds: turns of each engine (calls, or kicked steps).
+    pub rounds: usize,
+    /// Collisions of the first engine.
+    pub collisions: u64,
+    /// Collisions of the second (the same: both engines are exact).
+    pub versus_collisions: u64,
+}
+
+impl VersusRow {
+    /// One human-readable line (the JSON row is the record).
+    pub fn summary(&self) -> String {
+        format!(
+            "n={} mode={} engine={:?}{} threads={}: {:.4} against {:.4} {} with {}: ratio {:.4} (rounds: median {:.4}, quartiles {:.4}-{:.4}, {} rounds){}",
+            self.n,
+            self.mode,
+            self.engine,
+            self.regime.map(|r| format!(" ({r:?})")).unwrap_or_default(),
+            self.threads,
+            self.cost,
+            self.versus_cost,
+            self.unit,
+            self.versus,
+            self.ratio,
+            self.round_ratio_median,
+            self.round_ratio_quartiles[0],
+            self.round_ratio_quartiles[1],
+            self.rounds,
+            self.stages_ns_per_particle_step
+                .map(|x| format!("; stages {x:.1}"))
+                .unwrap_or_default()
+        )
+    }
+}
