@@ -30,8 +30,8 @@ pub struct RunSummary {
     /// Steady-state temperature; None (`null`) for free cooling.
     #[serde(rename = "T_ss")]
     pub t_ss: Option<f64>,
-    /// Its standard error (`merge::FEW_SEEDS`: below 5 seeds the tasks' batch-means errors
-    /// combined, from 5 on the spread over seeds).
+    /// Its standard error ([`crate::run::merge::FEW_SEEDS`]: below 5 seeds the tasks'
+    /// batch-means errors combined, from 5 on the spread over seeds).
     #[serde(rename = "T_ss_err")]
     pub t_ss_err: Option<f64>,
     /// Steady-state a2..a5 (NaN, `null` in the file, where unknown).

@@ -1,8 +1,17 @@
 //! `granular merge DIR`: ensemble averages over seeds of finished task directories, the
 //! summary against kinetic theory, and the figures. The same code serves the all-in-one run, so
 //! a job array merged afterwards gives the very same files.
+//!
+//! The seeds of one e are averaged row by row. Where their `timeseries.csv` or `vdf_tau.csv`
+//! have unequal numbers of rows (a task's file cut, edited or written by another build), the
+//! ensemble is taken over the rows all seeds have and the merge says so, naming each seed's
+//! length, on stderr, in `summary.md` and in the e's `warnings` in `summary.json`; the
+//! steady-state averages come whole from each task's `run.json`. Histograms (`vdf.csv`) of
+//! unequal bins have no common x and are refused.
 
 use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
 
 use super::task::{Sample, Steady, TaskId};
 use crate::formats::files::{csv_text, num, read_numbers, write_atomic};
@@ -11,7 +20,6 @@ use crate::formats::summary::{RunSummary, Summary, Theory};
 use crate::formats::{read_json, write_json};
 use crate::scene::Scene;
 use crate::theory;
-use anyhow::{Context, Result, bail};
 
 struct TaskData {
     seed: u64,
