@@ -84,6 +84,10 @@ fn theory_e08_reproduces_physics_md() {
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines.len(), 1, "{out}");
     check(lines[0], &ROWS[0]);
+    // The HCS's shear-instability length in the study's box (src/theory/instability.rs).
+    let v: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    let lc = v["hcs"]["shear_critical_length"].as_f64().unwrap();
+    assert!((lc - 209.6).abs() < 0.05, "L_c = {lc}");
     // The text table prints the same digits.
     let text = granular(&["theory", "--e", "0.8"]);
     let row = text
@@ -92,7 +96,7 @@ fn theory_e08_reproduces_physics_md() {
         .unwrap_or_else(|| panic!("no e = 0.8 row in\n{text}"));
     assert_eq!(
         row,
-        "| 0.8 | 0.02837 | 0.02454 | -0.00946 | -0.00345 | -0.00092 | -0.00024 | -0.01432 | -0.00529 | -0.00148 | -0.00040 |"
+        "| 0.8 | 0.02837 | 0.02454 | -0.00946 | -0.00345 | -0.00092 | -0.00024 | -0.01432 | -0.00529 | -0.00148 | -0.00040 | 209.6 |"
     );
 }
 
