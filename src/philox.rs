@@ -108,6 +108,17 @@ pub enum Stream {
     Velocities = 2,
     /// Tests and benchmarks.
     Test = 3,
+    /// DSMC collision attempts of a task (`crate::dsmc`): counter (word, attempt / 4), 8 words
+    /// per attempt.
+    Dsmc = 4,
+    /// DSMC continuum thermostat: the Wiener increment of a touched particle, counter (0 or 1
+    /// for the pair's first or second particle, attempt).
+    DsmcNoise = 5,
+    /// DSMC continuum thermostat: the Wiener increments of the sync at the end of an advance,
+    /// counter (particle id, sync number).
+    DsmcSync = 6,
+    /// DSMC collision attempts of the elastic relaxation of a seed (keyed by the seed itself).
+    DsmcRelax = 7,
 }
 
 /// The four words for `(seed, stream, step, particle)`.

@@ -1,0 +1,165 @@
+use super::*;
+use crate::geometry::PeriodicBox;
+use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
+use crate::theory::omega_maxwell;
+
+fn gas(n: usize, seed: u64) -> State {
+    initial_state(&InitConfig {
+        n,
+        density: 0.02,
+        velocities: VelocityLaw::Gaussian { temperature: 1.0 },
+        placement: Placement::Lattice,
+        seed,
+    })
+    .unwrap()
+}
+
+fn config(e: f64, diffusion: Option<f64>) -> DsmcConfig {
+    DsmcConfig {
+        restitution: e,
+        density: 0.02,
+        key: 7,
+        stream: Stream::Dsmc,
+        diffusion,
+    }
+}
+
+#[test]
+fn pick_covers_the_range_without_going_past_it() {
+    assert_eq!(pick(0, 0, 10), 0);
+    assert_eq!(pick(u32::MAX, u32::MAX, 10), 9);
+    assert_eq!(pick(0, 1 << 31, 10), 5);
+}
+
+/// At e = 1 the gas stays Maxwellian (T fixed exactly up to rounding), so the collision
+/// frequency per particle is the Enskog value 4 sqrt(pi) n chi sqrt(T) exactly; the count of
+/// collisions is Poisson, so its relative standard error is 1 / sqrt(collisions).
+#[test]
+fn elastic_collision_frequency_is_enskog_within_poisson_errors() {
+    let mut s = gas(4000, 1);
+    let t = s.temperature();
+    let p0 = s.momentum();
+    let mut d = Dsmc::new(config(1.0, None));
+    let omega = omega_maxwell(0.02, t);
+    let time = 20.0 / omega;
+    for _ in 0..10 {
+        d.advance(&mut s, time / 10.0).unwrap();
+    }
+    let c = s.collisions as f64;
+    let measured = s.tau() / time;
+    let sigma = omega / c.sqrt();
+    assert!(
+        (measured - omega).abs() < 4.0 * sigma,
+        "omega {measured} against {omega} +- {sigma}"
+    );
+    assert!(
+        (s.temperature() / t - 1.0).abs() < 1e-12,
+        "elastic: T changed"
+    );
+    let p = s.momentum();
+    for k in 0..3 {
+        assert!((p[k] - p0[k]).abs() < 1e-10, "momentum changed: {p:?}");
+    }
+    assert_eq!(d.stats.bound_exceeded, 0);
+    assert!(d.stats.accepted as f64 == c);
+}
+
+/// Free cooling from a Maxwellian: over each short interval h the energy lost is that of
+/// Haff's law from the interval's starting T_s, `1.5 N (T_s - T_s / (1 + zeta_M(T_s) h / 2)^2)`,
+/// zeta_M = (1 - e^2)/3 omega_M (a Maxwellian's rate, a2 = 0). The loss per collision is
+/// (1 - e^2)/4 (n.g)^2, so this checks the kernel's weighting of |g . n_hat| and the restitution
+/// rule together. Statistical error from the spread of the 20 intervals' ratios; the a2 the gas
+/// develops by tau = 0.5 (toward the HCS's -0.014 at e = 0.8) moves the rate by 3 a2 / 16, at
+/// most 3e-3, allowed for.
+#[test]
+fn energy_loss_rate_is_the_maxwellian_cooling_rate() {
+    let n = 20_000;
+    let mut s = gas(n, 2);
+    let e = 0.8;
+    let mut d = Dsmc::new(config(e, None));
+    let k0 = s.kinetic_energy();
+    let intervals = 20;
+    let h = 0.5 / omega_maxwell(0.02, s.temperature()) / intervals as f64;
+    let mut ratios = Vec::new();
+    for _ in 0..intervals {
+        let (ts, lost) = (s.temperature(), s.energy_dissipated);
+        d.advance(&mut s, h).unwrap();
+        let zeta = (1.0 - e * e) / 3.0 * omega_maxwell(0.02, ts);
+        let want = 1.5 * n as f64 * (ts - ts / (1.0 + 0.5 * zeta * h).powi(2));
+        ratios.push((s.energy_dissipated - lost) / want);
+    }
+    let m = ratios.iter().sum::<f64>() / intervals as f64;
+    let var = ratios.iter().map(|r| (r - m) * (r - m)).sum::<f64>() / (intervals - 1) as f64;
+    let se = (var / intervals as f64).sqrt();
+    assert!(
+        (m - 1.0).abs() < 4.0 * se + 3e-3,
+        "loss rate / Haff {m} +- {se}"
+    );
+    // The energy budget closes: initial = final + dissipated.
+    assert!((k0 - s.kinetic_energy() - s.energy_dissipated).abs() < 1e-9 * k0);
+}
+
+/// Counters are the whole generator state: an engine rebuilt from them continues bit for bit.
+#[test]
+fn counters_resume_bit_for_bit() {
+    for diffusion in [None, Some(1e-3)] {
+        let mut a = gas(500, 3);
+        let mut b = a.clone();
+        let mut da = Dsmc::new(config(0.8, diffusion));
+        let mut db = Dsmc::new(config(0.8, diffusion));
+        for _ in 0..6 {
+            da.advance(&mut a, 3.0).unwrap();
+        }
+        for _ in 0..3 {
+            db.advance(&mut b, 3.0).unwrap();
+        }
+        let mut dc = Dsmc::new(config(0.8, diffusion));
+        dc.counters = db.counters;
+        let mut c = b.clone();
+        for _ in 0..3 {
+            dc.advance(&mut c, 3.0).unwrap();
+        }
+        assert_eq!(a, c, "diffusion {diffusion:?}");
+        assert!(a.collisions > 100);
+    }
+}
+
+/// The continuum thermostat heats at D (1 - 1/N) per component and unit time before any
+/// collision matters (e = 1, so collisions conserve energy): T grows by 3 D (1 - 1/N) t / 3.
+/// The mean of N Gaussian increments has the standard error of the chi-square sum.
+#[test]
+fn continuum_thermostat_heats_at_the_kicks_rate() {
+    let n = 20_000;
+    let d_rate = 0.01;
+    let mut s = gas(n, 4);
+    let t0 = s.temperature();
+    let mut d = Dsmc::new(config(1.0, Some(d_rate)));
+    let time = 5.0;
+    for _ in 0..5 {
+        d.advance(&mut s, time / 5.0).unwrap();
+    }
+    let gain = s.temperature() - t0;
+    let want = d_rate * (1.0 - 1.0 / n as f64) * time;
+    // Each component's increment w has <w^2> = D time, and 2 v w + w^2 has variance
+    // 4 T D time + 2 (D time)^2; per T (mean of 3N components over 3): sd below.
+    let var = 4.0 * s.temperature().max(t0) * d_rate * time + 2.0 * (d_rate * time).powi(2);
+    let sd = (var / (3.0 * n as f64)).sqrt();
+    assert!(
+        (gain - want).abs() < 4.0 * sd,
+        "gain {gain} against {want} +- {sd}"
+    );
+    let p = s.momentum();
+    assert!(norm2(p).sqrt() < 1e-9, "the sync removes the COM: {p:?}");
+    assert_eq!(d.stats.bound_exceeded, 0);
+}
+
+#[test]
+fn a_non_finite_velocity_is_an_error() {
+    let mut s = State::new(
+        PeriodicBox::new(10.0),
+        vec![[0.0; 3]; 3],
+        vec![[0.0; 3], [f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0]],
+    );
+    let mut d = Dsmc::new(config(0.8, None));
+    assert!(d.advance(&mut s, 1.0).is_err());
+}
