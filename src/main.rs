@@ -131,6 +131,29 @@ enum BenchCommand {
     Stages(StagesBenchArgs),
     /// Run time against error as the kick interval dt varies (CSV).
     Accuracy(AccuracyArgs),
+    /// Cost of the DSMC per collision on one core (JSON lines).
+    Dsmc(DsmcBenchArgs),
+}
+
+#[derive(Args)]
+struct DsmcBenchArgs {
+    /// Particle counts (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![100_000])]
+    n: Vec<usize>,
+    /// Kick intervals dt (comma-separated; 0: the continuum thermostat): the gas at the steady
+    /// temperature of `--e` and `--r`, kicked by the CPU stages every dt. Without it, the
+    /// elastic mode (e = 1, T = 1).
+    #[arg(long, value_delimiter = ',')]
+    kick_dt: Vec<f64>,
+    /// Restitution e of the heated modes.
+    #[arg(long, default_value_t = 0.8)]
+    e: f64,
+    /// Heating strength r of the heated modes (the study's).
+    #[arg(long, default_value_t = 0.001)]
+    r: f64,
+    /// Collisions per measurement.
+    #[arg(long, default_value_t = 2e7)]
+    work: f64,
 }
 
 #[derive(Args)]
@@ -262,6 +285,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(BenchCommand::Engine(args))) => bench_engine(&args),
         Some(Command::Bench(BenchCommand::Stages(args))) => bench_stages(&args),
         Some(Command::Bench(BenchCommand::Accuracy(args))) => bench_accuracy(args),
+        Some(Command::Bench(BenchCommand::Dsmc(args))) => bench_dsmc(&args),
         Some(Command::Theory(args)) => theory(&args),
     };
     match result {
@@ -449,6 +473,27 @@ fn bench_accuracy(args: AccuracyArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&f)?);
     }
     eprintln!("wrote {}", args.out.join("accuracy.csv").display());
+    Ok(())
+}
+
+fn bench_dsmc(args: &DsmcBenchArgs) -> anyhow::Result<()> {
+    let dts: Vec<Option<f64>> = if args.kick_dt.is_empty() {
+        vec![None]
+    } else {
+        args.kick_dt.iter().map(|&d| Some(d)).collect()
+    };
+    for &n in &args.n {
+        for &kick_dt in &dts {
+            let row = granular::dsmc::bench::run(&granular::dsmc::bench::DsmcBenchOptions {
+                n,
+                restitution: args.e,
+                r: args.r,
+                kick_dt,
+                work: args.work,
+            })?;
+            println!("{}", serde_json::to_string(&row)?);
+        }
+    }
     Ok(())
 }
 

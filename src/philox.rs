@@ -108,8 +108,7 @@ pub enum Stream {
     Velocities = 2,
     /// Tests and benchmarks.
     Test = 3,
-    /// DSMC collision attempts of a task (`crate::dsmc`): counter (word, attempt / 4), 8 words
-    /// per attempt.
+    /// DSMC collision attempts of a task (`crate::dsmc`): counter (attempt % 64, attempt / 64).
     Dsmc = 4,
     /// DSMC continuum thermostat: the Wiener increment of a touched particle, counter (0 or 1
     /// for the pair's first or second particle, attempt).
@@ -119,6 +118,8 @@ pub enum Stream {
     DsmcSync = 6,
     /// DSMC collision attempts of the elastic relaxation of a seed (keyed by the seed itself).
     DsmcRelax = 7,
+    /// DSMC: the scattering direction of an accepted attempt, counter (0, attempt).
+    DsmcScatter = 8,
 }
 
 /// The four words for `(seed, stream, step, particle)`.

@@ -33,9 +33,10 @@
 //! speed still exceeds B (the thinning would then be inexact) is counted in
 //! [`DsmcStats::bound_exceeded`], which the runs report.
 //!
-//! Random numbers: Philox keyed by the task key, attempt a uses the eight words of lanes
-//! `2 (a % 4)` and `2 (a % 4) + 1` of `draw_lanes(key, stream, a / 4, 0..8)`; the Wiener
-//! increments use their own streams ([`Stream::DsmcNoise`], [`Stream::DsmcSync`]). The attempt
+//! Random numbers: Philox keyed by the task key; attempt a uses the four words of
+//! `draw(key, stream, a / 64, a % 64)` (waiting time, i, j, acceptance; eight attempts a batch
+//! on AVX2 lanes), an accepted one the words of `draw(key, DsmcScatter, a, 0)` for omega_hat;
+//! the Wiener increments use their own streams ([`Stream::DsmcNoise`], [`Stream::DsmcSync`]). The attempt
 //! that would fall past the end of an advance is discarded (memoryless waiting times), so the
 //! whole generator state is [`DsmcCounters`], and a checkpoint holding it resumes bit for bit.
 
@@ -53,8 +54,9 @@ use crate::stages::normal::{ln_unit, sincos_turns};
 use crate::state::State;
 use crate::theory::chi_carnahan_starling;
 
-/// Attempts per Philox batch: 32 words of eight lanes, eight words an attempt.
-const PER_BATCH: u64 = 4;
+/// Attempts per Philox batch: one four-word block each, counter (attempt % 64, attempt / 64),
+/// so that eight AVX2 lanes draw eight attempts at one step word.
+const PER_BATCH: u64 = 64;
 
 /// Parameters of a DSMC run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -119,16 +121,37 @@ pub struct Dsmc {
     pub stats: DsmcStats,
     /// Time each particle was last brought up to date (continuum thermostat), by slot.
     touched: Vec<f64>,
-    /// Words of batch `batch_of`.
-    words: [[u32; 8]; 4],
+    /// The attempts of batch `batch_of`, decoded.
+    batch: Box<Batch>,
     batch_of: u64,
 }
 
-/// Uniform index in `0..n` from a 64-bit word pair (multiply-shift: bias below n 2^-64).
+/// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
+/// rule, the index is uniform given that the low word of `u n` is at least `2^32 mod n`
+/// ([`reject_share`]). A DSMC attempt whose index fails it is a null event, and the attempt
+/// rate is raised by the inverse of the share kept, so the thinning stays exact.
 #[inline(always)]
-fn pick(lo: u32, hi: u32, n: usize) -> usize {
-    let u = ((hi as u64) << 32) | lo as u64;
-    ((u as u128 * n as u128) >> 64) as usize
+fn pick(u: u32, n: usize) -> (usize, bool) {
+    let m = u as u64 * n as u64;
+    let threshold = ((1u64 << 32) % n as u64) as u32;
+    ((m >> 32) as usize, (m as u32) >= threshold)
+}
+
+/// The share of words for which [`pick`] over `0..n` is rejected: `(2^32 mod n) / 2^32`.
+fn reject_share(n: usize) -> f64 {
+    ((1u64 << 32) % n as u64) as f64 / 4_294_967_296.0
+}
+
+/// The attempts of one Philox batch, decoded.
+#[derive(Clone, Debug)]
+struct Batch {
+    /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of word 0, in f32).
+    wait: [f64; PER_BATCH as usize],
+    /// The pair (i, j), i != j, from words 1 and 2; `u32::MAX` for a null attempt (an index
+    /// outside [`pick`]'s exact share).
+    pair: [[u32; 2]; PER_BATCH as usize],
+    /// Acceptance uniform in [0, 1) from word 3.
+    accept: [f64; PER_BATCH as usize],
 }
 
 /// Uniform in [0, 1) from a word, exact in f64.
@@ -161,7 +184,11 @@ impl Dsmc {
             counters: DsmcCounters::default(),
             stats: DsmcStats::default(),
             touched: Vec::new(),
-            words: [[0; 8]; 4],
+            batch: Box::new(Batch {
+                wait: [0.0; PER_BATCH as usize],
+                pair: [[0; 2]; PER_BATCH as usize],
+                accept: [0.0; PER_BATCH as usize],
+            }),
             batch_of: u64::MAX,
         }
     }
@@ -173,32 +200,83 @@ impl Dsmc {
         0.5 * (n as f64 - 1.0) * PI * d * chi_carnahan_starling(d)
     }
 
-    /// The eight words of attempt `a`.
+    /// Draw and decode the attempts of `batch` (AVX2 Philox where the processor has it, else
+    /// the portable lanes: the same bits), and prefetch their pairs' velocities.
     #[inline(always)]
-    fn attempt_words(&mut self, a: u64) -> [u32; 8] {
-        let batch = a / PER_BATCH;
-        if batch != self.batch_of {
-            const LANES: [u32; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
-            let w = philox::draw_lanes(self.config.key, self.config.stream, batch, &LANES);
-            for k in 0..PER_BATCH as usize {
-                for (q, word) in w.iter().enumerate() {
-                    self.words[k][q] = word[2 * k];
-                    self.words[k][4 + q] = word[2 * k + 1];
-                }
+    fn fill(&mut self, batch: u64, vel: &[Vec3]) {
+        let (key, stream) = (self.config.key, self.config.stream);
+        let mut words = [[0u32; PER_BATCH as usize]; 4];
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = crate::stages::kick::uses_avx2();
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the processor has AVX2 (checked at run time just above).
+        let p8 = avx2.then(|| unsafe { philox::avx2::Philox8::new(key, stream, batch) });
+        for g in 0..(PER_BATCH / 8) as usize {
+            let ids: [u32; 8] = std::array::from_fn(|l| (8 * g + l) as u32);
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `p8` exists only where the processor has AVX2.
+            let w = match &p8 {
+                Some(p) => unsafe { p.draw_array(&ids) },
+                None => philox::draw_lanes(key, stream, batch, &ids),
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let w = philox::draw_lanes(key, stream, batch, &ids);
+            for q in 0..4 {
+                words[q][8 * g..8 * g + 8].copy_from_slice(&w[q]);
             }
-            self.batch_of = batch;
         }
-        self.words[(a % PER_BATCH) as usize]
+        let b = &mut *self.batch;
+        // Element-wise loops, so that they vectorise.
+        for (x, &u) in b.wait.iter_mut().zip(&words[0]) {
+            *x = -f64::from(ln_unit(open_unit_f32(u)));
+        }
+        for (x, &u) in b.accept.iter_mut().zip(&words[3]) {
+            *x = unit(u);
+        }
+        let n = vel.len();
+        for k in 0..PER_BATCH as usize {
+            let (i, ok_i) = pick(words[1][k], n);
+            let (j, ok_j) = pick(words[2][k], n - 1);
+            let j = j + usize::from(j >= i);
+            b.pair[k] = if ok_i & ok_j {
+                prefetch(vel, i);
+                prefetch(vel, j);
+                [i as u32, j as u32]
+            } else {
+                [u32::MAX; 2]
+            };
+        }
+        self.batch_of = batch;
     }
 
     /// Advance the velocities of `state` by a time `h` (`state.time` moves by `h`; positions
-    /// stay), counting collisions and dissipated energy in `state`.
+    /// stay), counting collisions and dissipated energy in `state`. Built twice, for AVX2 + FMA
+    /// where the processor has them (the f32 `ln` and `sincos` fuse their multiply-adds in
+    /// hardware instead of calling `fmaf`) and portably: the same operations, so the same bits.
     pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), DsmcError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::stages::kick::uses_avx2() {
+            // SAFETY: the processor has AVX2 and FMA (checked at run time just above).
+            return unsafe { self.advance_fma(state, h) };
+        }
+        self.advance_body(state, h)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn advance_fma(&mut self, state: &mut State, h: f64) -> Result<(), DsmcError> {
+        self.advance_body(state, h)
+    }
+
+    #[inline(always)]
+    fn advance_body(&mut self, state: &mut State, h: f64) -> Result<(), DsmcError> {
         let n = state.len();
         let t0 = state.time;
         let t_end = t0 + h;
         let e = self.config.restitution;
-        let per_bound = self.attempt_rate_per_bound(n);
+        // Attempts with a biased index are null events: raise the rate by the share kept.
+        let kept = (1.0 - reject_share(n)) * (1.0 - reject_share(n - 1));
+        let per_bound = self.attempt_rate_per_bound(n) / kept;
         let v2 = max_speed2(&state.vel);
         if !v2.is_finite() {
             return Err(DsmcError { speed: v2.sqrt() });
@@ -214,23 +292,28 @@ impl Dsmc {
         };
         let mut v_bound = v2.sqrt() + margin;
         let mut bound = 2.0 * v_bound;
-        let mut rate = per_bound * bound;
+        let mut inv_rate = 1.0 / (per_bound * bound);
         let mut t = t0;
         let vel = &mut state.vel;
         loop {
             let a = self.counters.attempts;
-            let w = self.attempt_words(a);
+            if a / PER_BATCH != self.batch_of {
+                self.fill(a / PER_BATCH, vel);
+            }
+            let k = (a % PER_BATCH) as usize;
             self.counters.attempts += 1;
             self.stats.attempts += 1;
-            t += -f64::from(ln_unit(open_unit_f32(w[0]))) / rate;
-            if !(t <= t_end) || rate == 0.0 {
+            t += self.batch.wait[k] * inv_rate;
+            if !(t <= t_end) {
                 break;
             }
             // The bound this attempt was drawn under: its acceptance is g / b_gen.
             let b_gen = bound;
-            let i = pick(w[1], w[2], n);
-            let mut j = pick(w[3], w[4], n - 1);
-            j += usize::from(j >= i);
+            let [i, j] = self.batch.pair[k];
+            if i == u32::MAX {
+                continue;
+            }
+            let (i, j) = (i as usize, j as usize);
             if let Some(d) = self.config.diffusion {
                 let mut raised = false;
                 for (k, p) in [i, j].into_iter().enumerate() {
@@ -254,18 +337,19 @@ impl Dsmc {
                 if raised {
                     self.stats.bound_raises += 1;
                     bound = 2.0 * v_bound;
-                    rate = per_bound * bound;
+                    inv_rate = 1.0 / (per_bound * bound);
                 }
             }
             let g = collision_g(vel, i, j);
             let g2 = norm2(g);
-            let u = unit(w[5]) * b_gen;
+            let u = self.batch.accept[k] * b_gen;
             if u * u >= g2 {
                 continue;
             }
             // omega_hat uniform on the sphere: z uniform in [-1, 1), azimuth 2 pi C.
-            let z = 2.0 * philox::centered_uniform(w[6]);
-            let (s, c) = sincos_turns(centered_uniform_f32(w[7]));
+            let ws = philox::draw(self.config.key, Stream::DsmcScatter, a, 0);
+            let z = 2.0 * philox::centered_uniform(ws[0]);
+            let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
             let rho = (1.0 - z * z).max(0.0).sqrt();
             let gm = g2.sqrt();
             let omega = [rho * f64::from(c), rho * f64::from(s), z];
@@ -287,7 +371,7 @@ impl Dsmc {
                 if s > v_bound * v_bound {
                     v_bound = s.sqrt();
                     bound = 2.0 * v_bound;
-                    rate = per_bound * bound;
+                    inv_rate = 1.0 / (per_bound * bound);
                     self.stats.bound_raises += 1;
                 }
             }
@@ -312,6 +396,23 @@ impl Dsmc {
         }
         Ok(())
     }
+}
+
+/// Ask for the cache lines of `vel[i]` (24 bytes, at most two lines) if `i` is a slot.
+#[inline(always)]
+fn prefetch(vel: &[Vec3], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v) = vel.get(i) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = v.as_ptr().cast::<i8>();
+        // SAFETY: prefetches never fault; both addresses lie within (or one past) `v`.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.add(16));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (vel, i);
 }
 
 /// `v_i - v_j`.

@@ -25,10 +25,14 @@ fn config(e: f64, diffusion: Option<f64>) -> DsmcConfig {
 }
 
 #[test]
-fn pick_covers_the_range_without_going_past_it() {
-    assert_eq!(pick(0, 0, 10), 0);
-    assert_eq!(pick(u32::MAX, u32::MAX, 10), 9);
-    assert_eq!(pick(0, 1 << 31, 10), 5);
+fn pick_covers_the_range_and_rejects_exactly_the_biased_words() {
+    assert_eq!(pick(0, 10), (0, true));
+    assert_eq!(pick(u32::MAX, 10).0, 9);
+    assert_eq!(pick(1 << 31, 10).0, 5);
+    // Over all 2^32 words every index of 0..n would be kept equally often: counted for a small
+    // n by the rule's arithmetic, 2^32 mod 3 = 1 word rejected.
+    assert_eq!(reject_share(3) * 4_294_967_296.0, 1.0);
+    assert!(!pick(0, 3).1 && pick(1, 3).1);
 }
 
 /// At e = 1 the gas stays Maxwellian (T fixed exactly up to rounding), so the collision
