@@ -34,6 +34,13 @@ pub struct Scene {
     pub version: u32,
     /// Name of the run; the default output directory is `runs/<name>`.
     pub name: String,
+    /// The dynamics: "md" (event-driven molecular dynamics, the default: the study's method)
+    /// or "dsmc" (direct simulation Monte Carlo of the homogeneous Enskog-Boltzmann equation of
+    /// the same model, `crate::dsmc`: the Boltzmann limit, without the velocity correlations of
+    /// a finite density). Left out of the written scene for "md", so run directories of older
+    /// builds still resume.
+    #[serde(default, skip_serializing_if = "Method::is_md")]
+    pub method: Method,
     pub system: System,
     #[serde(default)]
     pub initial: Initial,
@@ -48,6 +55,32 @@ pub struct Scene {
     pub seeds: Seeds,
     #[serde(default)]
     pub execution: Execution,
+}
+
+/// How the velocities evolve between samples (`method`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Event-driven molecular dynamics of the hard spheres in their box.
+    #[default]
+    Md,
+    /// Direct simulation Monte Carlo of the homogeneous gas (velocities only).
+    Dsmc,
+}
+
+impl Method {
+    /// Whether this is the default, MD (serde's skip test).
+    pub fn is_md(&self) -> bool {
+        *self == Method::Md
+    }
+
+    /// The scene's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Md => "md",
+            Method::Dsmc => "dsmc",
+        }
+    }
 }
 
 /// The gas and its box.
@@ -138,7 +171,7 @@ pub struct Thermostat {
     /// Noise strength r (the study's xi_0 = 0.001): each kick adds r dt / 12 to <v_x^2>.
     pub r: f64,
     /// Kick interval dt in simulation time units, the accuracy/cost knob (README, "Accuracy
-    /// against cost"). A uniform xi biases a2 in proportion to dt (-1.2e-4 dt at e = 0.8,
+    /// against cost"). 0 is the continuum limit (Wiener increments, `method = "dsmc"` only). A uniform xi biases a2 in proportion to dt (-1.2e-4 dt at e = 0.8,
     /// r = 0.001; T is unbiased within 5e-5 dt), so take the largest dt whose bias is below the
     /// scene's statistical error: the `study` preset uses 0.04, `quick` and this default 1.0
     /// (~40 kicks per mean free time at e = 0.8, the knee of the cost curve).
@@ -441,11 +474,18 @@ impl Scene {
                     "a positive finite noise strength (study: 0.001)",
                 );
             }
-            if !(t.dt > 0.0 && t.dt.is_finite()) {
+            if !(t.dt >= 0.0 && t.dt.is_finite()) {
                 return range(
                     "thermostat.dt",
                     t.dt.to_string(),
                     "a positive finite kick interval (default 1.0)",
+                );
+            }
+            if t.dt == 0.0 && self.method == Method::Md {
+                return range(
+                    "thermostat.dt",
+                    t.dt.to_string(),
+                    "a positive finite kick interval for method = \"md\" (the molecular dynamics kicks at discrete steps); 0, the continuum limit, needs method = \"dsmc\"",
                 );
             }
         }

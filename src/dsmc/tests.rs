@@ -26,7 +26,8 @@ fn config(e: f64, diffusion: Option<f64>) -> DsmcConfig {
 
 #[test]
 fn pick_covers_the_range_and_rejects_exactly_the_biased_words() {
-    assert_eq!(pick(0, 10), (0, true));
+    assert_eq!(pick(0, 10).0, 0);
+    assert!(!pick(0, 10).1, "2^32 mod 10 = 6 low words are rejected");
     assert_eq!(pick(u32::MAX, 10).0, 9);
     assert_eq!(pick(1 << 31, 10).0, 5);
     // Over all 2^32 words every index of 0..n would be kept equally often: counted for a small

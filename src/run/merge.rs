@@ -16,6 +16,8 @@ use crate::theory;
 /// One e of the summary.
 #[derive(Clone, Debug, Serialize)]
 pub struct RunSummary {
+    /// The dynamics that ran ("md" or "dsmc").
+    pub method: crate::scene::Method,
     pub e: f64,
     pub seeds: usize,
     #[serde(rename = "T_ss")]
@@ -319,6 +321,7 @@ fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
         slopes.iter().sum::<f64>() / slopes.len() as f64
     });
     RunSummary {
+        method: scene.method,
         e,
         seeds: data.len(),
         t_ss: heated.then_some(t_ss),
@@ -341,6 +344,9 @@ fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
         "# {}: N = {}, n = {}, {} seeds\n\n",
         scene.name, scene.system.n, scene.system.density, scene.seeds.count
     );
+    if scene.method == crate::scene::Method::Dsmc {
+        s += "Method: DSMC (the homogeneous Enskog-Boltzmann limit, time in Enskog units).\n\n";
+    }
     let fmt = |x: f64, e: f64| format!("{x:.5} ± {e:.5}");
     if scene.heated() {
         s += &format!(

@@ -3,7 +3,9 @@
 //! 1. The relaxed state of the seed: an elastic, unheated run to `relaxation.tau` from the
 //!    seed's initial state, computed once and shared (in `relaxed/`) by every e of the seed.
 //! 2. The switch: e < 1 and the thermostat on, counters reset (tau and t count from here).
-//! 3. Steps of dt: kick and COM reset (the stages), then the exact event-driven advance over dt;
+//! 3. Steps of dt: kick and COM reset (the stages), then the exact advance over dt (event-driven
+//!    MD, or the DSMC under `method = "dsmc"`, whose `thermostat.dt = 0` heats continuously
+//!    inside its advance and samples at step boundaries);
 //!    on sampling steps the advance is cut in two halves and the moments are taken between
 //!    them. Free cooling has no kicks and takes steps of half a sampling interval, rescaling
 //!    velocities (after a COM reset) when T falls by 1e4.
@@ -19,9 +21,12 @@ use serde::{Deserialize, Serialize};
 
 use super::files::{csv_text, num, write_atomic};
 use super::{RunContext, checkpoint};
-use crate::engine::{Engine, EngineConfig, EngineError, SweptEngine};
+use crate::dsmc::{Dsmc, DsmcConfig, DsmcCounters};
+use crate::engine::{Engine, EngineConfig, SweptEngine};
 use crate::init::initial_state;
 use crate::observables::{VelocityHistogram, maxwellian_vx};
+use crate::philox::Stream;
+use crate::scene::{Method, Scene};
 use crate::stages::KickParams;
 use crate::state::State;
 use crate::theory::omega_maxwell;
@@ -92,6 +97,9 @@ pub struct Progress {
     pub t_switch: f64,
     /// Wall seconds spent so far (across resumes).
     pub wall_s: f64,
+    /// The DSMC's generator state (`method = "dsmc"`; absent for MD, whose noise needs none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dsmc: Option<DsmcCounters>,
 }
 
 /// Steady-state averages of one task.
@@ -116,14 +124,32 @@ pub enum Outcome {
 /// The engine of a task: the synchronised [`Engine`] when kicks change every velocity each dt,
 /// the [`SweptEngine`] for unheated runs (relaxation, free cooling), whose substeps follow
 /// each particle's own reach (the fastest engine there, `granular bench engine --engine
-/// swept,free-flight`). Both give the same collision sequence.
+/// swept,free-flight`). Both give the same collision sequence. Under `method = "dsmc"` the
+/// [`Dsmc`] instead (velocities only; its continuum thermostat for `thermostat.dt = 0`).
 enum Dynamics {
     Kicked(Box<Engine>),
     Free(Box<SweptEngine>),
+    Dsmc(Box<Dsmc>),
 }
 
 impl Dynamics {
-    fn new(heated: bool, e: f64) -> Self {
+    /// The dynamics of `scene` at restitution `e`, heated or not; `key` is the Philox key of
+    /// the DSMC (the task's kick seed, or the seed for the relaxation, with `relaxation` true).
+    fn new(scene: &Scene, heated: bool, e: f64, key: u64, relaxation: bool) -> Self {
+        if scene.method == Method::Dsmc {
+            let th = &scene.thermostat;
+            return Dynamics::Dsmc(Box::new(Dsmc::new(DsmcConfig {
+                restitution: e,
+                density: scene.system.density,
+                key,
+                stream: if relaxation {
+                    Stream::DsmcRelax
+                } else {
+                    Stream::Dsmc
+                },
+                diffusion: (heated && th.dt == 0.0).then(|| th.r * th.noise.variance()),
+            })));
+        }
         let config = EngineConfig {
             restitution: e,
             ..Default::default()
@@ -135,10 +161,27 @@ impl Dynamics {
         }
     }
 
-    fn advance(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+    fn advance(&mut self, state: &mut State, h: f64) -> Result<()> {
         match self {
-            Dynamics::Kicked(e) => e.advance(state, h),
-            Dynamics::Free(e) => e.advance(state, h),
+            Dynamics::Kicked(e) => e.advance(state, h)?,
+            Dynamics::Free(e) => e.advance(state, h)?,
+            Dynamics::Dsmc(e) => e.advance(state, h)?,
+        }
+        Ok(())
+    }
+
+    /// The generator state a checkpoint must hold (the DSMC's; MD needs none).
+    fn counters(&self) -> Option<DsmcCounters> {
+        match self {
+            Dynamics::Dsmc(e) => Some(e.counters),
+            _ => None,
+        }
+    }
+
+    /// Continue from a checkpoint's generator state.
+    fn restore(&mut self, counters: Option<DsmcCounters>) {
+        if let (Dynamics::Dsmc(e), Some(c)) = (self, counters) {
+            e.counters = c;
         }
     }
 
@@ -161,6 +204,14 @@ impl Dynamics {
                 "substeps": e.stats.substeps,
                 "truncations": e.stats.truncations,
                 "pair_tests": e.stats.pair_tests,
+            }),
+            Dynamics::Dsmc(e) => serde_json::json!({
+                "engine": "dsmc",
+                "attempts": e.stats.attempts,
+                "accepted": e.stats.accepted,
+                "bound_raises": e.stats.bound_raises,
+                "bound_exceeded": e.stats.bound_exceeded,
+                "counters": e.counters,
             }),
         }
     }
@@ -199,7 +250,7 @@ fn relaxed(ctx: &RunContext, seed: u64) -> Result<(State, bool)> {
     }
     let mut state =
         initial_state(&ctx.scene.init_config(seed)).with_context(|| format!("seed {seed}"))?;
-    let mut engine = Dynamics::new(false, 1.0);
+    let mut engine = Dynamics::new(ctx.scene, false, 1.0, seed, true);
     let density = state.density();
     while state.tau() < ctx.scene.relaxation.tau {
         // A few collisions per particle per call: the engine's set-up is then small.
@@ -256,13 +307,18 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
             time: 0.0,
             t_switch: state.temperature(),
             wall_s: 0.0,
+            dsmc: None,
         };
         (state, p)
     };
     let (mut stages, _) = ctx.make_stages(state.len())?;
     let heated = scene.heated();
-    let mut engine = Dynamics::new(heated, task.e);
+    let mut engine = Dynamics::new(scene, heated, task.e, task.kick_seed(), false);
+    engine.restore(p.dsmc);
     let th = &scene.thermostat;
+    // Discrete kicks; heated with dt = 0 is the DSMC's continuum thermostat, sampled at step
+    // boundaries like an unheated run (no kick sawtooth to average over).
+    let kicked = heated && th.dt > 0.0;
     let amplitude = KickParams::amplitude_for(th.r, th.dt);
     let interval = scene.sampling.interval_tau;
     let density = state.density();
@@ -282,12 +338,12 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         let tau = state.tau();
         let done = tau >= scene.run.tau;
         let want = done || tau >= p.next_sample as f64 * interval;
-        let h = if heated {
+        let h = if kicked {
             th.dt
         } else {
             0.5 * interval / omega_maxwell(density, state.temperature())
         };
-        if heated {
+        if kicked {
             // Kick, then sample in the middle of the step: T rises by r dt / 12 at each kick
             // and decays between kicks, so a sample just before the kick would sit at the
             // bottom of that sawtooth, r dt / 24 below its time average (first order in dt);
@@ -346,6 +402,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         let due = last_checkpoint.elapsed().as_secs_f64() >= scene.execution.checkpoint_interval_s;
         if stop || due || epoch != epoch_seen {
             p.wall_s = wall_before + started.elapsed().as_secs_f64();
+            p.dsmc = engine.counters();
             checkpoint::save(&ckpt, &ctx.scene_text, &state, &p)?;
             last_checkpoint = Instant::now();
             epoch_seen = epoch;
@@ -552,6 +609,7 @@ fn write_outputs(
     let summary = serde_json::json!({
         "program_version": env!("CARGO_PKG_VERSION"),
         "scene": ctx.scene,
+        "method": ctx.scene.method.name(),
         "seed": task.seed,
         "e": task.e,
         "e_index": task.e_index,
