@@ -1,0 +1,312 @@
+//! DSMC (`method = "dsmc"`) against independent values: the Maxwellian at e = 1, the energy
+//! balance of the white-noise steady state with its own measured a2, a3, the K = 8 Sonine
+//! hierarchy, and the run pipeline (resume bit for bit, the quick scene end to end). Every
+//! tolerance is a multiple of the run's own standard error (batch means, merge.rs), plus the
+//! known estimator bias of a2 where it could matter.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+mod common;
+
+use common::files::quiet;
+use granular::run::{Control, run_scene, task_list};
+use granular::scene::Scene;
+use granular::stages::NoiseLaw;
+use granular::theory;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("granular-dsmc-{}-{name}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    dir
+}
+
+fn scene(sets: &[&str]) -> Scene {
+    let mut all = vec![
+        "method=dsmc".to_string(),
+        "execution.backend=\"cpu\"".into(),
+        "execution.threads=2".into(),
+        "sampling.vdf_at_tau=[]".into(),
+    ];
+    all.extend(sets.iter().map(|s| s.to_string()));
+    Scene::preset("quick").unwrap().with_overrides(&all).unwrap()
+}
+
+/// The merged summary's runs.
+fn run(scene: &Scene, dir: &Path) -> Vec<serde_json::Value> {
+    let summary = run_scene(scene, dir, &quiet(), Arc::new(Control::default()))
+        .unwrap()
+        .unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
+    v["runs"].as_array().unwrap().clone()
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap()
+}
+
+/// Known bias of the a2 estimator (a ratio of one snapshot's moments) for N velocities,
+/// about -2 / (3 N) (physics.md "Sonine coefficients"): allowed for, not subtracted.
+fn a2_bias(n: usize) -> f64 {
+    2.0 / (3.0 * n as f64)
+}
+
+/// Elastic DSMC without heating is the Boltzmann equilibrium: a2..a5 vanish within errors.
+#[test]
+fn elastic_dsmc_is_maxwellian() {
+    let n = 10_000;
+    let s = scene(&[
+        "name=dsmc-elastic",
+        &format!("system.n={n}"),
+        "thermostat.kind=\"none\"",
+        "run.restitution=[1.0]",
+        "relaxation.tau=20",
+        "run.tau=300",
+        "sampling.steady_from_tau=0",
+        "seeds.count=2",
+    ]);
+    let dir = scratch("elastic");
+    let runs = run(&s, &dir);
+    for k in 0..4 {
+        let (a, err) = (f(&runs[0]["a"][k]), f(&runs[0]["a_err"][k]));
+        eprintln!("e = 1: a{} = {a:.6} +- {err:.6}", k + 2);
+        assert!(err > 0.0 && err < 1e-3, "a{}: error {err}", k + 2);
+        assert!(
+            a.abs() < 3.0 * err + a2_bias(n),
+            "a{} = {a} +- {err} is not 0",
+            k + 2
+        );
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// The continuum white-noise steady state at e = 0.8 (thermostat.dt = 0: the heating rate is
+/// exactly r / 12 (1 - 1/N)): T_ss within 0.1% (and within 3 standard errors) of the energy
+/// balance evaluated with the run's own a2, a3; a2, a3 within 3 standard errors of the K = 8
+/// hierarchy (-0.00946, -0.00345).
+#[test]
+fn white_noise_steady_state_matches_balance_and_hierarchy() {
+    let n = 20_000;
+    let e = 0.8;
+    let s = scene(&[
+        "name=dsmc-heated",
+        &format!("system.n={n}"),
+        "thermostat.dt=0",
+        "initial.velocities=\"gaussian\"",
+        "initial.scale=0.0284",
+        "relaxation.tau=0",
+        "run.restitution=[0.8]",
+        "run.tau=1000",
+        "sampling.steady_from_tau=100",
+        "seeds.count=2",
+    ]);
+    let dir = scratch("heated");
+    let runs = run(&s, &dir);
+    let r = &runs[0];
+    assert_eq!(r["method"], "dsmc");
+    let (t, t_err) = (f(&r["T_ss"]), f(&r["T_ss_err"]));
+    let a: Vec<f64> = (0..4).map(|k| f(&r["a"][k])).collect();
+    let a_err: Vec<f64> = (0..4).map(|k| f(&r["a_err"][k])).collect();
+    let heating = theory::heating_rate(0.001, n, NoiseLaw::Uniform);
+    let balance = theory::steady_temperature(0.02, e, heating, a[0], a[1]);
+    let dev = t / balance - 1.0;
+    eprintln!(
+        "T_ss {t:.6} +- {t_err:.6}, balance with own a2, a3: {balance:.6} ({:+.3}% +- {:.3}%)",
+        100.0 * dev,
+        100.0 * t_err / balance
+    );
+    assert!(t_err > 0.0 && t_err < 3e-4 * t, "T_ss error {t_err}");
+    assert!(dev.abs() < 1e-3, "T_ss {:+.3}% from the balance", 100.0 * dev);
+    assert!(
+        (t - balance).abs() < 3.0 * t_err,
+        "T_ss {t} +- {t_err} against {balance}"
+    );
+    let h = theory::white_noise_sonine(e);
+    for k in 0..2 {
+        eprintln!(
+            "a{} = {:.6} +- {:.6}, hierarchy {:.6}",
+            k + 2,
+            a[k],
+            a_err[k],
+            h[k]
+        );
+        assert!(a_err[k] > 0.0 && a_err[k] < 3e-4, "a{} error", k + 2);
+        let allow = 3.0 * a_err[k] + if k == 0 { a2_bias(n) } else { 0.0 };
+        assert!(
+            (a[k] - h[k]).abs() < allow,
+            "a{} = {} +- {} against the hierarchy's {}",
+            k + 2,
+            a[k],
+            a_err[k],
+            h[k]
+        );
+    }
+    // The continuum thermostat's majorant held at every attempt.
+    for t in task_list(&s) {
+        let json = std::fs::read_to_string(dir.join("tasks").join(t.dir_name()).join("run.json"))
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        assert_eq!(v["method"], "dsmc");
+        assert_eq!(v["engine"]["bound_exceeded"], 0);
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A DSMC run stopped at a step and resumed from its checkpoints writes the same files as an
+/// uninterrupted one, with discrete kicks and with the continuum thermostat.
+#[test]
+fn dsmc_resume_is_bit_for_bit() {
+    for dt in ["1.0", "0"] {
+        let s = scene(&[
+            "name=dsmc-resume",
+            "system.n=600",
+            "relaxation.tau=4",
+            "run.restitution=[0.8,0.9]",
+            "run.tau=12",
+            "sampling.steady_from_tau=6",
+            "sampling.histogram_bins=20",
+            "sampling.vdf_at_tau=[1.0,5.0]",
+            "seeds.count=2",
+            &format!("thermostat.dt={dt}"),
+        ]);
+        let whole = scratch(&format!("whole-{dt}"));
+        run(&s, &whole);
+        let split = scratch(&format!("split-{dt}"));
+        let stop = Control::default();
+        stop.stop_at_step.store(if dt == "0" { 5 } else { 150 }, Ordering::Relaxed);
+        assert!(
+            run_scene(&s, &split, &quiet(), Arc::new(stop))
+                .unwrap()
+                .is_none(),
+            "dt {dt}: should be interrupted"
+        );
+        let ckpts = task_list(&s)
+            .iter()
+            .filter(|t| {
+                split
+                    .join("tasks")
+                    .join(t.dir_name())
+                    .join("checkpoint.ckpt")
+                    .exists()
+            })
+            .count();
+        assert_eq!(ckpts, 4, "dt {dt}: every task should have a checkpoint");
+        run_scene(&s, &split, &quiet(), Arc::new(Control::default()))
+            .unwrap()
+            .unwrap();
+        for file in ["timeseries.csv", "vdf.csv", "vdf_tau.csv", "summary.json"] {
+            assert_eq!(
+                std::fs::read_to_string(whole.join(file)).unwrap(),
+                std::fs::read_to_string(split.join(file)).unwrap(),
+                "dt {dt}: {file} differs after resume"
+            );
+        }
+        for d in [whole, split] {
+            std::fs::remove_dir_all(d).ok();
+        }
+    }
+}
+
+/// `--set method=dsmc` on the quick scene (shortened) runs end to end: every output and figure,
+/// the method named in run.json, summary.json and summary.md, and the collision frequency of
+/// Enskog's theory at the measured T_ss (omega_M (1 - a2/16)) within 1%.
+#[test]
+fn quick_scene_runs_under_dsmc() {
+    let s = Scene::preset("quick")
+        .unwrap()
+        .with_overrides(&[
+            "method=dsmc".into(),
+            "run.tau=120".into(),
+            "sampling.steady_from_tau=60".into(),
+            "execution.backend=\"cpu\"".into(),
+            "execution.threads=2".into(),
+        ])
+        .unwrap();
+    let dir = scratch("quick");
+    let runs = run(&s, &dir);
+    assert_eq!(runs.len(), 3);
+    for r in &runs {
+        assert_eq!(r["method"], "dsmc");
+        let t = f(&r["T_ss"]);
+        let omega = theory::collision_frequency(0.02, t, f(&r["a"][0]));
+        let measured = f(&r["collisions_per_particle_per_time"]);
+        assert!(
+            (measured / omega - 1.0).abs() < 0.01,
+            "e {}: omega {measured} against {omega}",
+            r["e"]
+        );
+    }
+    let md = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(md.contains("Method: DSMC"), "{md}");
+    for f in [
+        "timeseries.csv",
+        "vdf.csv",
+        "vdf_tau.csv",
+        "figures/vdf_e0.80.png",
+        "figures/sonine_vs_tau.png",
+        "figures/tss_vs_e.png",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// The full check of issue 18 (docs/dsmc.md records its output): at e = 0.8, 0.85, 0.9,
+/// 0.95, the continuum white-noise steady state with a2's standard error at most 1e-4, and
+/// a2..a5 within 3 standard errors of the K = 8 hierarchy. About 3 minutes on 2 cores:
+/// `cargo test --release --test dsmc -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn sonine_coefficients_match_the_hierarchy_at_four_e() {
+    let n = 100_000;
+    let s = scene(&[
+        "name=dsmc-hierarchy",
+        &format!("system.n={n}"),
+        "thermostat.dt=0",
+        "relaxation.tau=20",
+        "run.restitution=[0.8,0.85,0.9,0.95]",
+        "run.tau=1500",
+        "sampling.steady_from_tau=200",
+        "seeds.count=1",
+    ]);
+    let dir = scratch("hierarchy");
+    let runs = run(&s, &dir);
+    let mut failures = Vec::new();
+    for r in &runs {
+        let e = f(&r["e"]);
+        let h = theory::white_noise_sonine(e);
+        let a: Vec<f64> = (0..4).map(|k| f(&r["a"][k])).collect();
+        let err: Vec<f64> = (0..4).map(|k| f(&r["a_err"][k])).collect();
+        let heating = theory::heating_rate(0.001, n, NoiseLaw::Uniform);
+        let balance = theory::steady_temperature(0.02, e, heating, a[0], a[1]);
+        let t = f(&r["T_ss"]);
+        println!(
+            "| {e} | {t:.6} ± {:.6} | {:+.3}% | {} |",
+            f(&r["T_ss_err"]),
+            100.0 * (t / balance - 1.0),
+            (0..4)
+                .map(|k| format!("{:.5} ± {:.5} ({:.5})", a[k], err[k], h[k]))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+        if err[0] > 1e-4 {
+            failures.push(format!("e {e}: a2 error {} above 1e-4", err[0]));
+        }
+        for k in 0..4 {
+            let allow = 3.0 * err[k] + if k == 0 { a2_bias(n) } else { 0.0 };
+            if (a[k] - h[k]).abs() >= allow {
+                failures.push(format!(
+                    "e {e}: a{} = {} +- {} against {}",
+                    k + 2,
+                    a[k],
+                    err[k],
+                    h[k]
+                ));
+            }
+        }
+    }
+    std::fs::remove_dir_all(dir).ok();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
