@@ -88,7 +88,7 @@ fn elastic_dsmc_is_maxwellian() {
 /// hierarchy (-0.00946, -0.00345).
 #[test]
 fn white_noise_steady_state_matches_balance_and_hierarchy() {
-    let n = 20_000;
+    let n = 30_000;
     let e = 0.8;
     let s = scene(&[
         "name=dsmc-heated",
@@ -98,7 +98,7 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
         "initial.scale=0.0284",
         "relaxation.tau=0",
         "run.restitution=[0.8]",
-        "run.tau=1000",
+        "run.tau=1300",
         "sampling.steady_from_tau=100",
         "seeds.count=2",
     ]);
@@ -117,7 +117,8 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
         100.0 * dev,
         100.0 * t_err / balance
     );
-    assert!(t_err > 0.0 && t_err < 3e-4 * t, "T_ss error {t_err}");
+    // The 0.1% claim must be resolved: 3 standard errors below it.
+    assert!(t_err > 0.0 && 3.0 * t_err < 1e-3 * t, "T_ss error {t_err}");
     assert!(dev.abs() < 1e-3, "T_ss {:+.3}% from the balance", 100.0 * dev);
     assert!(
         (t - balance).abs() < 3.0 * t_err,
