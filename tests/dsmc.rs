@@ -30,7 +30,10 @@ fn scene(sets: &[&str]) -> Scene {
         "sampling.vdf_at_tau=[]".into(),
     ];
     all.extend(sets.iter().map(|s| s.to_string()));
-    Scene::preset("quick").unwrap().with_overrides(&all).unwrap()
+    Scene::preset("quick")
+        .unwrap()
+        .with_overrides(&all)
+        .unwrap()
 }
 
 /// The merged summary's runs.
@@ -69,8 +72,14 @@ fn elastic_dsmc_is_maxwellian() {
     ]);
     let dir = scratch("elastic");
     let runs = run(&s, &dir);
-    for k in 0..4 {
-        let (a, err) = (f(&runs[0]["a"][k]), f(&runs[0]["a_err"][k]));
+    let (a_all, err_all) = (&runs[0]["a"], &runs[0]["a_err"]);
+    let pairs = a_all
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(err_all.as_array().unwrap());
+    for (k, (a, err)) in pairs.enumerate() {
+        let (a, err) = (f(a), f(err));
         eprintln!("e = 1: a{} = {a:.6} +- {err:.6}", k + 2);
         assert!(err > 0.0 && err < 1e-3, "a{}: error {err}", k + 2);
         assert!(
@@ -119,7 +128,11 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
     );
     // The 0.1% claim must be resolved: 3 standard errors below it.
     assert!(t_err > 0.0 && 3.0 * t_err < 1e-3 * t, "T_ss error {t_err}");
-    assert!(dev.abs() < 1e-3, "T_ss {:+.3}% from the balance", 100.0 * dev);
+    assert!(
+        dev.abs() < 1e-3,
+        "T_ss {:+.3}% from the balance",
+        100.0 * dev
+    );
     assert!(
         (t - balance).abs() < 3.0 * t_err,
         "T_ss {t} +- {t_err} against {balance}"
@@ -146,8 +159,8 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
     }
     // The continuum thermostat's majorant held at every attempt.
     for t in task_list(&s) {
-        let json = std::fs::read_to_string(dir.join("tasks").join(t.dir_name()).join("run.json"))
-            .unwrap();
+        let json =
+            std::fs::read_to_string(dir.join("tasks").join(t.dir_name()).join("run.json")).unwrap();
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
         assert_eq!(v["method"], "dsmc");
         assert_eq!(v["engine"]["bound_exceeded"], 0);
@@ -176,7 +189,8 @@ fn dsmc_resume_is_bit_for_bit() {
         run(&s, &whole);
         let split = scratch(&format!("split-{dt}"));
         let stop = Control::default();
-        stop.stop_at_step.store(if dt == "0" { 5 } else { 150 }, Ordering::Relaxed);
+        stop.stop_at_step
+            .store(if dt == "0" { 5 } else { 150 }, Ordering::Relaxed);
         assert!(
             run_scene(&s, &split, &quiet(), Arc::new(stop))
                 .unwrap()
@@ -256,7 +270,7 @@ fn quick_scene_runs_under_dsmc() {
 
 /// The full check of issue 18 (docs/dsmc.md records its output): at e = 0.8, 0.85, 0.9,
 /// 0.95, the continuum white-noise steady state with a2's standard error at most 1e-4, and
-/// a2..a5 within 3 standard errors of the K = 8 hierarchy. About 3 minutes on 2 cores:
+/// a2..a5 within 3 standard errors of the K = 8 hierarchy. About 5 minutes on 2 cores:
 /// `cargo test --release --test dsmc -- --ignored --nocapture`.
 #[test]
 #[ignore]
@@ -268,9 +282,9 @@ fn sonine_coefficients_match_the_hierarchy_at_four_e() {
         "thermostat.dt=0",
         "relaxation.tau=20",
         "run.restitution=[0.8,0.85,0.9,0.95]",
-        "run.tau=1500",
+        "run.tau=1200",
         "sampling.steady_from_tau=200",
-        "seeds.count=1",
+        "seeds.count=2",
     ]);
     let dir = scratch("hierarchy");
     let runs = run(&s, &dir);

@@ -234,11 +234,11 @@ impl Dsmc {
             *x = unit(u);
         }
         let n = vel.len();
-        for k in 0..PER_BATCH as usize {
-            let (i, ok_i) = pick(words[1][k], n);
-            let (j, ok_j) = pick(words[2][k], n - 1);
+        for (pair, (&wi, &wj)) in b.pair.iter_mut().zip(words[1].iter().zip(&words[2])) {
+            let (i, ok_i) = pick(wi, n);
+            let (j, ok_j) = pick(wj, n - 1);
             let j = j + usize::from(j >= i);
-            b.pair[k] = if ok_i & ok_j {
+            *pair = if ok_i & ok_j {
                 prefetch(vel, i);
                 prefetch(vel, j);
                 [i as u32, j as u32]
@@ -304,7 +304,8 @@ impl Dsmc {
             self.counters.attempts += 1;
             self.stats.attempts += 1;
             t += self.batch.wait[k] * inv_rate;
-            if !(t <= t_end) {
+            // Past the end (or NaN): the attempt is discarded.
+            if t.is_nan() || t > t_end {
                 break;
             }
             // The bound this attempt was drawn under: its acceptance is g / b_gen.
