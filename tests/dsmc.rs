@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 
 mod common;
 
@@ -188,25 +187,8 @@ fn dsmc_resume_is_bit_for_bit() {
         let whole = scratch(&format!("whole-{dt}"));
         run(&s, &whole);
         let split = scratch(&format!("split-{dt}"));
-        let stop = Control::default();
-        stop.stop_at_step
-            .store(if dt == "0" { 5 } else { 150 }, Ordering::Relaxed);
-        assert!(
-            run_scene(&s, &split, &quiet(), Arc::new(stop))
-                .unwrap()
-                .is_none(),
-            "dt {dt}: should be interrupted"
-        );
-        let ckpts = task_list(&s)
-            .iter()
-            .filter(|t| {
-                split
-                    .join("tasks")
-                    .join(t.dir_name())
-                    .join("checkpoint.ckpt")
-                    .exists()
-            })
-            .count();
+        let step = if dt == "0" { 5 } else { 150 };
+        let ckpts = common::files::run_until_step(&s, &split, step);
         assert_eq!(ckpts, 4, "dt {dt}: every task should have a checkpoint");
         run_scene(&s, &split, &quiet(), Arc::new(Control::default()))
             .unwrap()

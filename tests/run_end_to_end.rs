@@ -178,24 +178,7 @@ fn resumed_run_equals_uninterrupted_bit_for_bit() {
         .unwrap()
         .unwrap();
     let split = scratch("split");
-    let stop = Control::default();
-    stop.stop_at_step.store(150, Ordering::Relaxed);
-    assert!(
-        run_scene(&scene, &split, &quiet(), Arc::new(stop))
-            .unwrap()
-            .is_none(),
-        "should be interrupted"
-    );
-    let ckpts = task_list(&scene)
-        .iter()
-        .filter(|t| {
-            split
-                .join("tasks")
-                .join(t.dir_name())
-                .join("checkpoint.ckpt")
-                .exists()
-        })
-        .count();
+    let ckpts = common::files::run_until_step(&scene, &split, 150);
     assert_eq!(
         ckpts, 4,
         "every task should have stopped at step 150 with a checkpoint"

@@ -13,6 +13,30 @@ pub fn quiet() -> RunOptions {
     }
 }
 
+/// Run `scene` into `dir` until every task reaches step `step`; returns how many tasks left a
+/// checkpoint (panics if the run was not interrupted).
+pub fn run_until_step(scene: &granular::scene::Scene, dir: &Path, step: u64) -> usize {
+    use granular::run::{Control, run_scene, task_list};
+    let stop = Control::default();
+    stop.stop_at_step
+        .store(step, std::sync::atomic::Ordering::Relaxed);
+    assert!(
+        run_scene(scene, dir, &quiet(), std::sync::Arc::new(stop))
+            .unwrap()
+            .is_none(),
+        "should be interrupted"
+    );
+    task_list(scene)
+        .iter()
+        .filter(|t| {
+            dir.join("tasks")
+                .join(t.dir_name())
+                .join("checkpoint.ckpt")
+                .exists()
+        })
+        .count()
+}
+
 /// Decodes a PNG: (width, height, distinct colours, pixels unlike the top-left one).
 pub fn png_stats(path: &Path) -> (u32, u32, usize, usize) {
     let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
