@@ -87,6 +87,7 @@ fn write_run(dir: &Path, es: &[f64], samples: usize, tau_max: f64, bins: usize, 
         }
         let t_ss = heated.then_some(t);
         runs.push(RunSummary {
+            method: Default::default(),
             e,
             seeds: seeds as usize,
             t_ss,

@@ -16,6 +16,10 @@ pub struct RunJson {
     pub program_version: String,
     /// The resolved scene of the run.
     pub scene: Scene,
+    /// The dynamics that ran: written only for `dsmc` (absent: `md`, so MD files keep the
+    /// bytes of the builds before the field).
+    #[serde(default, skip_serializing_if = "crate::scene::Method::is_md")]
+    pub method: crate::scene::Method,
     /// The task's seed.
     pub seed: u64,
     /// Its restitution coefficient e.
@@ -123,6 +127,21 @@ pub enum EngineCounters {
         truncations: u64,
         /// Pair-time evaluations.
         pair_tests: u64,
+    },
+    /// The DSMC of the homogeneous gas ([`crate::dsmc::Dsmc`], `method = "dsmc"`).
+    #[serde(rename = "dsmc")]
+    Dsmc {
+        /// Collision attempts drawn by this process.
+        attempts: u64,
+        /// Attempts accepted (collisions).
+        accepted: u64,
+        /// Times the majorant bound rose within an advance.
+        bound_raises: u64,
+        /// Attempts whose relative speed exceeded the bound in force (continuum thermostat;
+        /// 0: the thinning was exact).
+        bound_exceeded: u64,
+        /// The generator state at the end (what a checkpoint holds).
+        counters: crate::dsmc::DsmcCounters,
     },
 }
 

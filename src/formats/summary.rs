@@ -23,6 +23,10 @@ pub struct Summary {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSummary {
+    /// The dynamics that ran: written only for `dsmc` (absent: `md`, so MD files keep the
+    /// bytes of the builds before the field).
+    #[serde(default, skip_serializing_if = "crate::scene::Method::is_md")]
+    pub method: crate::scene::Method,
     /// Coefficient of restitution.
     pub e: f64,
     /// Seeds averaged.

@@ -1,0 +1,427 @@
+//! DSMC: direct simulation Monte Carlo of the homogeneous Enskog-Boltzmann equation of the same
+//! model (`method = "dsmc"`, docs/physics.md "DSMC").
+//!
+//! Only velocities matter: the gas is homogeneous, positions are never moved. Collisions are a
+//! Poisson process over the N (N - 1) / 2 pairs, pair (i, j) colliding at the rate
+//! `pi chi g_ij / V` (V = N / n, sigma = 1, chi = Carnahan-Starling's contact value at the
+//! scene's density), so that the collision frequency per particle is
+//! `omega = 4 sqrt(pi) n chi sqrt(T) (1 - a2/16 ...)`, the Enskog frequency the program prints
+//! and that MD has at the same density: the time unit, T_ss and tau are those of the MD and of
+//! the printed energy balance. chi only sets the time scale (the homogeneous Enskog operator is
+//! chi times Boltzmann's); the a_k are Boltzmann values.
+//!
+//! The majorant (null-collision) method, exact in continuous time: attempts come at the total
+//! rate `Lambda = (N - 1) pi n chi B / 2` (exponential waiting times), each picks a uniform pair and
+//! is accepted with probability `g_ij / B`, with `B = 2 v_bound >= |v_i| + |v_j| >= g_ij`. The
+//! accepted pair collides with an impact direction n_hat of density `|g . n_hat|` on the sphere
+//! (the hard-sphere kernel), drawn through its elastic image: the elastically scattered relative
+//! velocity `g omega_hat` is uniform on the sphere of radius g, and n_hat is along
+//! `g - g omega_hat`; the velocities then change by [`collision::collide`], the MD's own
+//! restitution rule. `v_bound` is the exact largest speed at the start of each
+//! [`Dsmc::advance`] and is raised whenever a collision (or a Wiener increment) makes a faster
+//! particle; raising the attempt rate whenever the bound rises keeps the thinning exact (a
+//! majorant may depend on the past, it only has to bound the rates at every instant).
+//!
+//! Continuum thermostat (`thermostat.dt = 0`): each velocity component gets the Wiener increment
+//! of variance `D s` over a time s, `D = r Var(xi)` (the discrete kicks' heating rate per
+//! component, [`crate::theory::heating_rate`]). A particle is brought up to date when it is
+//! touched (picked for an attempt) and at the end of every advance (the sync), with Gaussian
+//! increments over the time since it was last touched, then the centre-of-mass velocity is
+//! removed ([`crate::stages::com::remove_com`]), as the kicks' COM reset does in the limit
+//! dt -> 0. Between touches the true velocities would diffuse, so `v_bound` gets a margin of 6
+//! standard deviations of the norm of the increment over the advance; an attempt whose relative
+//! speed still exceeds B (the thinning would then be inexact) is counted in
+//! [`DsmcStats::bound_exceeded`], which the runs report.
+//!
+//! Random numbers: Philox keyed by the task key; attempt a uses the four words of
+//! `draw(key, stream, a / 64, a % 64)` (waiting time, i, j, acceptance; eight attempts a batch
+//! on AVX2 lanes), an accepted one the words of `draw(key, DsmcScatter, a, 0)` for omega_hat;
+//! the Wiener increments use their own streams ([`Stream::DsmcNoise`], [`Stream::DsmcSync`]). The attempt
+//! that would fall past the end of an advance is discarded (memoryless waiting times), so the
+//! whole generator state is [`DsmcCounters`], and a checkpoint holding it resumes bit for bit.
+
+pub mod bench;
+
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+use crate::collision;
+use crate::geometry::{Vec3, norm2};
+use crate::philox::{self, Stream};
+use crate::stages::kick::{centered_uniform_f32, gaussian_xi, open_unit_f32};
+use crate::stages::normal::{ln_unit, sincos_turns};
+use crate::state::State;
+use crate::theory::chi_carnahan_starling;
+
+/// Attempts per Philox batch: one four-word block each, counter (attempt % 64, attempt / 64),
+/// so that eight AVX2 lanes draw eight attempts at one step word.
+const PER_BATCH: u64 = 64;
+
+/// Parameters of a DSMC run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DsmcConfig {
+    /// Normal coefficient of restitution e.
+    pub restitution: f64,
+    /// Number density n (sigma^-3): with chi(n) it sets the time unit (module doc).
+    pub density: f64,
+    /// Philox key of the attempts and Wiener increments (the task's kick seed, or the seed for
+    /// the relaxation).
+    pub key: u64,
+    /// The stream of the attempts: [`Stream::Dsmc`] for tasks, [`Stream::DsmcRelax`] for the
+    /// relaxation.
+    pub stream: Stream,
+    /// Continuum thermostat: the variance per component and unit time `D = r Var(xi)` of the
+    /// Wiener increments (`None`: no continuum heating; discrete kicks are the stages').
+    pub diffusion: Option<f64>,
+}
+
+/// The generator state of a DSMC run: what a checkpoint must hold to resume bit for bit.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DsmcCounters {
+    /// Collision attempts drawn so far (including each advance's discarded last one).
+    pub attempts: u64,
+    /// Syncs of the continuum thermostat so far (one per advance with `diffusion`).
+    pub syncs: u64,
+}
+
+/// Work counters (not part of the results, reported in run.json).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct DsmcStats {
+    /// Attempts drawn (this process, not across resumes).
+    pub attempts: u64,
+    /// Attempts accepted (collisions).
+    pub accepted: u64,
+    /// Times the bound rose within an advance (a collision or increment made a faster particle).
+    pub bound_raises: u64,
+    /// Attempts whose relative speed exceeded the bound in force (continuum thermostat only;
+    /// 0 means the thinning was exact).
+    pub bound_exceeded: u64,
+}
+
+/// A velocity that is not finite: the run cannot go on.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error(
+    "DSMC: a velocity is not finite (largest speed {speed}); check thermostat.r and the initial velocities"
+)]
+pub struct DsmcError {
+    /// The largest speed found (NaN or infinite).
+    pub speed: f64,
+}
+
+/// The DSMC engine: advances the velocities of a [`State`] by collisions (and the continuum
+/// thermostat), keeping its counters.
+#[derive(Clone, Debug)]
+pub struct Dsmc {
+    /// The run's parameters.
+    pub config: DsmcConfig,
+    /// The generator state (checkpointed).
+    pub counters: DsmcCounters,
+    /// Work counters.
+    pub stats: DsmcStats,
+    /// Time each particle was last brought up to date (continuum thermostat), by slot.
+    touched: Vec<f64>,
+    /// The attempts of batch `batch_of`, decoded.
+    batch: Box<Batch>,
+    batch_of: u64,
+}
+
+/// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
+/// rule, the index is uniform given that the low word of `u n` is at least `2^32 mod n`
+/// ([`reject_share`]). A DSMC attempt whose index fails it is a null event, and the attempt
+/// rate is raised by the inverse of the share kept, so the thinning stays exact.
+#[inline(always)]
+fn pick(u: u32, n: usize) -> (usize, bool) {
+    let m = u as u64 * n as u64;
+    let threshold = ((1u64 << 32) % n as u64) as u32;
+    ((m >> 32) as usize, (m as u32) >= threshold)
+}
+
+/// The share of words for which [`pick`] over `0..n` is rejected: `(2^32 mod n) / 2^32`.
+fn reject_share(n: usize) -> f64 {
+    ((1u64 << 32) % n as u64) as f64 / 4_294_967_296.0
+}
+
+/// The attempts of one Philox batch, decoded.
+#[derive(Clone, Debug)]
+struct Batch {
+    /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of word 0, in f32).
+    wait: [f64; PER_BATCH as usize],
+    /// The pair (i, j), i != j, from words 1 and 2; `u32::MAX` for a null attempt (an index
+    /// outside [`pick`]'s exact share).
+    pair: [[u32; 2]; PER_BATCH as usize],
+    /// Acceptance uniform in [0, 1) from word 3.
+    accept: [f64; PER_BATCH as usize],
+}
+
+/// Uniform in [0, 1) from a word, exact in f64.
+#[inline(always)]
+fn unit(u: u32) -> f64 {
+    u as f64 * (1.0 / 4_294_967_296.0)
+}
+
+/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite).
+fn max_speed2(vel: &[Vec3]) -> f64 {
+    vel.iter()
+        .map(|v| norm2(*v))
+        .fold(0.0, |m, s| if s > m || s.is_nan() { s } else { m })
+}
+
+/// Add the Wiener increment `sd xi` (xi three unit normals of words `w`) to `v`.
+#[inline(always)]
+fn wiener(v: &mut Vec3, sd: f64, w: [u32; 4]) {
+    let xi = gaussian_xi(w);
+    for c in 0..3 {
+        v[c] += sd * xi[c];
+    }
+}
+
+impl Dsmc {
+    /// A DSMC engine at counter zero.
+    pub fn new(config: DsmcConfig) -> Self {
+        Self {
+            config,
+            counters: DsmcCounters::default(),
+            stats: DsmcStats::default(),
+            touched: Vec::new(),
+            batch: Box::new(Batch {
+                wait: [0.0; PER_BATCH as usize],
+                pair: [[0; 2]; PER_BATCH as usize],
+                accept: [0.0; PER_BATCH as usize],
+            }),
+            batch_of: u64::MAX,
+        }
+    }
+
+    /// Collision attempts per unit time and unit bound B for N particles:
+    /// `(N - 1) pi n chi / 2`, the N (N - 1) / 2 pairs times the pair rate `pi chi B / V`.
+    pub fn attempt_rate_per_bound(&self, n: usize) -> f64 {
+        let d = self.config.density;
+        0.5 * (n as f64 - 1.0) * PI * d * chi_carnahan_starling(d)
+    }
+
+    /// Draw and decode the attempts of `batch` (AVX2 Philox where the processor has it, else
+    /// the portable lanes: the same bits), and prefetch their pairs' velocities.
+    #[inline(always)]
+    fn fill(&mut self, batch: u64, vel: &[Vec3]) {
+        let (key, stream) = (self.config.key, self.config.stream);
+        let mut words = [[0u32; PER_BATCH as usize]; 4];
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = crate::stages::kick::uses_avx2();
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the processor has AVX2 (checked at run time just above).
+        let p8 = avx2.then(|| unsafe { philox::avx2::Philox8::new(key, stream, batch) });
+        for g in 0..(PER_BATCH / 8) as usize {
+            let ids: [u32; 8] = std::array::from_fn(|l| (8 * g + l) as u32);
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `p8` exists only where the processor has AVX2.
+            let w = match &p8 {
+                Some(p) => unsafe { p.draw_array(&ids) },
+                None => philox::draw_lanes(key, stream, batch, &ids),
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let w = philox::draw_lanes(key, stream, batch, &ids);
+            for q in 0..4 {
+                words[q][8 * g..8 * g + 8].copy_from_slice(&w[q]);
+            }
+        }
+        let b = &mut *self.batch;
+        // Element-wise loops, so that they vectorise.
+        for (x, &u) in b.wait.iter_mut().zip(&words[0]) {
+            *x = -f64::from(ln_unit(open_unit_f32(u)));
+        }
+        for (x, &u) in b.accept.iter_mut().zip(&words[3]) {
+            *x = unit(u);
+        }
+        let n = vel.len();
+        for (pair, (&wi, &wj)) in b.pair.iter_mut().zip(words[1].iter().zip(&words[2])) {
+            let (i, ok_i) = pick(wi, n);
+            let (j, ok_j) = pick(wj, n - 1);
+            let j = j + usize::from(j >= i);
+            *pair = if ok_i & ok_j {
+                prefetch(vel, i);
+                prefetch(vel, j);
+                [i as u32, j as u32]
+            } else {
+                [u32::MAX; 2]
+            };
+        }
+        self.batch_of = batch;
+    }
+
+    /// Advance the velocities of `state` by a time `h` (`state.time` moves by `h`; positions
+    /// stay), counting collisions and dissipated energy in `state`. Built twice, for AVX2 + FMA
+    /// where the processor has them (the f32 `ln` and `sincos` fuse their multiply-adds in
+    /// hardware instead of calling `fmaf`) and portably: the same operations, so the same bits.
+    pub fn advance(&mut self, state: &mut State, h: f64) -> Result<(), DsmcError> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::stages::kick::uses_avx2() {
+            // SAFETY: the processor has AVX2 and FMA (checked at run time just above).
+            return unsafe { self.advance_fma(state, h) };
+        }
+        self.advance_body(state, h)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn advance_fma(&mut self, state: &mut State, h: f64) -> Result<(), DsmcError> {
+        self.advance_body(state, h)
+    }
+
+    #[inline(always)]
+    fn advance_body(&mut self, state: &mut State, h: f64) -> Result<(), DsmcError> {
+        let n = state.len();
+        let t0 = state.time;
+        let t_end = t0 + h;
+        let e = self.config.restitution;
+        // Attempts with a biased index are null events: raise the rate by the share kept.
+        let kept = (1.0 - reject_share(n)) * (1.0 - reject_share(n - 1));
+        let per_bound = self.attempt_rate_per_bound(n) / kept;
+        let v2 = max_speed2(&state.vel);
+        if !v2.is_finite() {
+            return Err(DsmcError { speed: v2.sqrt() });
+        }
+        // Continuum thermostat: every particle is up to date at t0 (synced at the last end).
+        let margin = match self.config.diffusion {
+            Some(d) => {
+                self.touched.clear();
+                self.touched.resize(n, t0);
+                6.0 * (3.0 * d * h).sqrt()
+            }
+            None => 0.0,
+        };
+        let mut v_bound = v2.sqrt() + margin;
+        let mut bound = 2.0 * v_bound;
+        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut t = t0;
+        let vel = &mut state.vel;
+        loop {
+            let a = self.counters.attempts;
+            if a / PER_BATCH != self.batch_of {
+                self.fill(a / PER_BATCH, vel);
+            }
+            let k = (a % PER_BATCH) as usize;
+            self.counters.attempts += 1;
+            self.stats.attempts += 1;
+            t += self.batch.wait[k] * inv_rate;
+            // Past the end (or NaN): the attempt is discarded.
+            if t.is_nan() || t > t_end {
+                break;
+            }
+            // The bound this attempt was drawn under: its acceptance is g / b_gen.
+            let b_gen = bound;
+            let [i, j] = self.batch.pair[k];
+            if i == u32::MAX {
+                continue;
+            }
+            let (i, j) = (i as usize, j as usize);
+            if let Some(d) = self.config.diffusion {
+                let mut raised = false;
+                for (k, p) in [i, j].into_iter().enumerate() {
+                    let sd = (d * (t - self.touched[p])).sqrt();
+                    wiener(
+                        &mut vel[p],
+                        sd,
+                        philox::draw(self.config.key, Stream::DsmcNoise, a, k as u32),
+                    );
+                    self.touched[p] = t;
+                    let s = norm2(vel[p]).sqrt();
+                    if s > v_bound {
+                        v_bound = s;
+                        raised = true;
+                    }
+                }
+                let g2 = norm2(collision_g(vel, i, j));
+                if g2 > b_gen * b_gen {
+                    self.stats.bound_exceeded += 1;
+                }
+                if raised {
+                    self.stats.bound_raises += 1;
+                    bound = 2.0 * v_bound;
+                    inv_rate = 1.0 / (per_bound * bound);
+                }
+            }
+            let g = collision_g(vel, i, j);
+            let g2 = norm2(g);
+            let u = self.batch.accept[k] * b_gen;
+            if u * u >= g2 {
+                continue;
+            }
+            // omega_hat uniform on the sphere: z uniform in [-1, 1), azimuth 2 pi C.
+            let ws = philox::draw(self.config.key, Stream::DsmcScatter, a, 0);
+            let z = 2.0 * philox::centered_uniform(ws[0]);
+            let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
+            let rho = (1.0 - z * z).max(0.0).sqrt();
+            let gm = g2.sqrt();
+            let omega = [rho * f64::from(c), rho * f64::from(s), z];
+            let dr = [
+                g[0] - gm * omega[0],
+                g[1] - gm * omega[1],
+                g[2] - gm * omega[2],
+            ];
+            if norm2(dr) > 0.0 {
+                let (lo, hi) = if i < j { (i, j) } else { (j, i) };
+                let (a_lo, a_hi) = vel.split_at_mut(hi);
+                let (vi, vj) = if i < j {
+                    (&mut a_lo[lo], &mut a_hi[0])
+                } else {
+                    (&mut a_hi[0], &mut a_lo[lo])
+                };
+                state.energy_dissipated += collision::collide(vi, vj, dr, e);
+                let s = norm2(*vi).max(norm2(*vj));
+                if s > v_bound * v_bound {
+                    v_bound = s.sqrt();
+                    bound = 2.0 * v_bound;
+                    inv_rate = 1.0 / (per_bound * bound);
+                    self.stats.bound_raises += 1;
+                }
+            }
+            state.collisions += 1;
+            self.stats.accepted += 1;
+        }
+        state.time = t_end;
+        if let Some(d) = self.config.diffusion {
+            let s = self.counters.syncs;
+            for (p, v) in state.vel.iter_mut().enumerate() {
+                let sd = (d * (t_end - self.touched[p])).sqrt();
+                wiener(
+                    v,
+                    sd,
+                    philox::draw(self.config.key, Stream::DsmcSync, s, state.id[p]),
+                );
+            }
+            self.counters.syncs += 1;
+            crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
+                speed: max_speed2(&state.vel).sqrt(),
+            })?;
+        }
+        Ok(())
+    }
+}
+
+/// Ask for the cache lines of `vel[i]` (24 bytes, at most two lines) if `i` is a slot.
+#[inline(always)]
+fn prefetch(vel: &[Vec3], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v) = vel.get(i) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = v.as_ptr().cast::<i8>();
+        // SAFETY: prefetches never fault; both addresses lie within (or one past) `v`.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.add(16));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (vel, i);
+}
+
+/// `v_i - v_j`.
+#[inline(always)]
+fn collision_g(vel: &[Vec3], i: usize, j: usize) -> Vec3 {
+    crate::geometry::sub(vel[i], vel[j])
+}
+
+#[cfg(test)]
+#[path = "tests.rs"]
+mod tests;
