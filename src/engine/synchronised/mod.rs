@@ -204,7 +204,7 @@ impl Engine {
             let scan =
                 regime::scan_velocities(&state.vel, shift, bound, &mut self.midpoints.candidates)?;
             self.phases.plan += t0.elapsed().as_secs_f64();
-            if let Some(skin) = self.near_list_skin(state, h, scan.v_max) {
+            if let Some(skin) = self.near_list_skin(state, h, scan) {
                 subtract(&mut state.vel, shift);
                 return self.advance_near_list(state, h, scan.v_max, skin);
             }

@@ -6,13 +6,22 @@
 //!   whatever h is.
 //! - The *near-list* regime ([`super::near_list`]) keeps the pairs within `sigma + D` across
 //!   calls and rebuilds them only when the skin D is used up, after about
-//!   `K = D / (2 v_max h)` calls. Per particle-step it costs a list rebuild spread over K calls,
-//!   the listed pairs' tests (`n (2 pi / 3) (1 + D)^3` per particle) and two passes over the
-//!   particles (the largest speed, the streaming to the call's end).
+//!   `K = D / (2 v_max h)` calls. Per particle-step it costs a list rebuild spread over K calls;
+//!   the listed pairs' checks (`n (2 pi / 3) (1 + D)^3` per particle), of which those that may
+//!   close their gap within the call are tested exactly (a share that grows with the reach
+//!   `v_max h` and saturates once the reach spans the list's typical gaps, ~0.1 diameters);
+//!   the call's collisions, each re-predicting both partners over their lists; and two passes
+//!   over the particles (the largest speed, the streaming to the call's end).
 //!
 //! The engine takes the skin that minimises the near-list cost model below and the near-list
-//! regime wherever that cost is below the sweep's. The constants are one-thread figures of
-//! `granular bench engine --kick-dt ... --regime near-list,sweep` at n = 0.02 (N = 1e5-5e5).
+//! regime wherever that cost is below the sweep's. The constants are one-thread figures at
+//! n = 0.02 and the study's T_ss (N = 1e5, 5e5): `granular bench engine --n 100000,500000
+//! --kick-dt 0.2,0.3,0.45,0.7,1 --regime near-list --versus regime=sweep` (the two regimes side
+//! by side: their ratio), with the per-phase split of `--regime near-list` alone, in units
+//! where a sweep-regime step costs [`SWEEP_NS`]. The measured crossover lies at dt = 0.3
+//! (near list / sweep = 1.0 at N = 5e5, 1.09 at 1e5; 136 kicks per mean free time), the
+//! model's at dt = 0.27 (150 kicks per mean free time); below it the near list wins by up to
+//! 7x (dt = 0.01), above it the sweep by up to 3x (dt = 1).
 
 use super::Engine;
 use super::near_list::{self, cells_per_side};
@@ -20,14 +29,22 @@ use crate::engine::kernel::EngineError;
 use crate::geometry::{Vec3, norm2, sub};
 use crate::state::State;
 
-/// Cost of a sweep-regime call per particle (ns), for calls shorter than its substep.
-pub const SWEEP_NS: f64 = 70.0;
+/// Cost of a sweep-regime call per particle (ns), for calls shorter than its substep: 80 at
+/// N = 5e5, dt = 1 (`granular bench engine --n 500000 --kick-dt 1`, the engine alone).
+pub const SWEEP_NS: f64 = 80.0;
 /// Cost of a near-list rebuild per particle (ns): cell sort, slot reorder, pair search.
-pub const REBUILD_NS: f64 = 120.0;
-/// Cost of one listed pair's test per call (ns).
-pub const PAIR_NS: f64 = 8.0;
+pub const REBUILD_NS: f64 = 210.0;
+/// Cost of one listed pair's check per call (ns).
+pub const PAIR_NS: f64 = 4.0;
+/// Extra cost of a listed pair's exact test (ns), times the share of pairs tested.
+pub const PAIR_TEST_NS: f64 = 17.0;
+/// The reach `v_max h` (diameters) over which the share of listed pairs tested saturates:
+/// `1 - exp(-v_max h / PAIR_TEST_REACH)`.
+pub const PAIR_TEST_REACH: f64 = 0.1;
+/// Cost of one collision per particle (ns): the event and both partners' re-predictions.
+pub const COLLISION_NS: f64 = 500.0;
 /// Cost of the near-list regime's passes over all particles per call (ns).
-pub const PASSES_NS: f64 = 4.0;
+pub const PASSES_NS: f64 = 5.0;
 /// Smallest skin the near-list regime builds (diameters): below it the list's rebuilds
 /// outweigh anything its shorter pair list saves.
 pub const MIN_SKIN: f64 = 0.05;
@@ -104,17 +121,30 @@ pub(super) fn scan_velocities(
     })
 }
 
-/// The near-list regime's modelled cost per particle-step (ns) with skin D, for a call of
-/// length h at largest speed `v_max` and density n.
-pub fn near_list_cost(skin: f64, v_max_h: f64, density: f64) -> f64 {
-    let pairs = density * (2.0 * std::f64::consts::PI / 3.0) * (1.0 + skin).powi(3);
-    REBUILD_NS * 2.0 * v_max_h / skin + PAIR_NS * pairs + PASSES_NS
+/// What the near-list cost model takes of a call: its reach `v_max h` (diameters), the
+/// collisions per particle it holds (`omega h`, omega the Enskog collision frequency at the
+/// gas's temperature) and the density n.
+#[derive(Clone, Copy, Debug)]
+pub struct CallShape {
+    pub v_max_h: f64,
+    pub collisions_per_particle: f64,
+    pub density: f64,
+}
+
+/// The near-list regime's modelled cost per particle-step (ns) with skin D (module doc).
+pub fn near_list_cost(skin: f64, call: CallShape) -> f64 {
+    let pairs = call.density * (2.0 * std::f64::consts::PI / 3.0) * (1.0 + skin).powi(3);
+    let tested = 1.0 - (-call.v_max_h / PAIR_TEST_REACH).exp();
+    REBUILD_NS * 2.0 * call.v_max_h / skin
+        + pairs * (PAIR_NS + PAIR_TEST_NS * tested)
+        + COLLISION_NS * call.collisions_per_particle
+        + PASSES_NS
 }
 
 /// The skin that minimises [`near_list_cost`] on `[lo, hi]` (the cost is convex in D: a
 /// golden-section search) and its cost.
-pub fn best_skin(v_max_h: f64, density: f64, lo: f64, hi: f64) -> (f64, f64) {
-    let f = |d: f64| near_list_cost(d, v_max_h, density);
+pub fn best_skin(call: CallShape, lo: f64, hi: f64) -> (f64, f64) {
+    let f = |d: f64| near_list_cost(d, call);
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let (mut a, mut b) = (lo, hi);
     for _ in 0..60 {
@@ -131,7 +161,12 @@ impl Engine {
     /// The choice follows the calls' typical length, the largest of the recent ones (each
     /// call's length, decayed by 10% a call), not the call's own: a run's sampling steps are
     /// cut in two halves, which should not switch the regime (each switch costs a rebuild).
-    pub(super) fn near_list_skin(&mut self, state: &State, h: f64, v_max: f64) -> Option<f64> {
+    pub(super) fn near_list_skin(
+        &mut self,
+        state: &State,
+        h: f64,
+        scan: VelocityScan,
+    ) -> Option<f64> {
         self.typical_h = h.max(0.9 * self.typical_h);
         let h = self.typical_h;
         // The largest skin whose cells still fit 3 to the box side.
@@ -140,7 +175,14 @@ impl Engine {
         if hi <= lo || cells_per_side(&state.bbox, lo) == 0 {
             return None;
         }
-        let (skin, cost) = best_skin(v_max * h, state.density(), lo, hi);
+        let n = state.len().max(1) as f64;
+        let temperature = scan.sum_v2 / (3.0 * n);
+        let call = CallShape {
+            v_max_h: scan.v_max * h,
+            collisions_per_particle: crate::theory::omega_maxwell(state.density(), temperature) * h,
+            density: state.density(),
+        };
+        let (skin, cost) = best_skin(call, lo, hi);
         match self.config.regime {
             Regime::Sweep => None,
             Regime::NearList => Some(skin),
@@ -181,5 +223,43 @@ impl Engine {
     /// The near-list regime's counters.
     pub fn near_list_stats(&self) -> near_list::NearListStats {
         self.near.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::theory::omega_maxwell;
+
+    /// The model's crossover at the study's gas (n = 0.02, T_ss = 0.02837, a largest speed of
+    /// 5.4 thermal speeds at N = 5e5) is where the side-by-side benchmark puts it (dt = 0.3,
+    /// 136 kicks per mean free time; module doc), within the benchmark's own scatter (the
+    /// ratio near list / sweep reads 0.92-1.19 between dt = 0.2 and 0.3): between 110 and
+    /// 210 kicks per mean free time. And the model's cost rises with dt.
+    #[test]
+    fn the_model_switches_where_the_benchmark_does() {
+        let (n, t) = (0.02, 0.02837);
+        let omega = omega_maxwell(n, t);
+        let v_max = 5.4 * t.sqrt();
+        let cost = |dt: f64| {
+            let call = CallShape {
+                v_max_h: v_max * dt,
+                collisions_per_particle: omega * dt,
+                density: n,
+            };
+            best_skin(call, MIN_SKIN, 90.0).1
+        };
+        let dts: Vec<f64> = (1..=400).map(|k| k as f64 * 0.0025).collect();
+        assert!(dts.windows(2).all(|w| cost(w[1]) > cost(w[0])));
+        let switch = dts
+            .iter()
+            .find(|&&dt| cost(dt) >= SWEEP_NS)
+            .copied()
+            .unwrap();
+        let kicks = 1.0 / (omega * switch);
+        assert!(
+            (110.0..210.0).contains(&kicks),
+            "switch at dt = {switch}: {kicks} kicks"
+        );
     }
 }
