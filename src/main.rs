@@ -37,6 +37,10 @@ enum Command {
     Plot {
         /// The run directory.
         dir: PathBuf,
+        /// Another run directory whose a_k(tau) are drawn beside this run's in
+        /// `sonine_vs_tau` (the same scene under `--set method=dsmc`, say), for the e both have.
+        #[arg(long)]
+        beside: Option<PathBuf>,
     },
     /// Draw a slice of a particle snapshot (`snapshot_*.xyz` or `.xyz.gz` of a task directory):
     /// the particles with |z - L/2| < thickness / 2 projected on x-y, coloured by speed.
@@ -269,7 +273,7 @@ fn main() -> ExitCode {
         }),
         Some(Command::Run(args)) => run(args),
         Some(Command::Merge { dir }) => merge(&dir),
-        Some(Command::Plot { dir }) => plot(&dir),
+        Some(Command::Plot { dir, beside }) => plot(&dir, beside.as_deref()),
         Some(Command::PlotSnapshot {
             file,
             out,
@@ -368,7 +372,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn plot(dir: &Path) -> anyhow::Result<()> {
+fn plot(dir: &Path, beside: Option<&Path>) -> anyhow::Result<()> {
     let files = if dir.join("accuracy.csv").is_file() && !dir.join("timeseries.csv").is_file() {
         let rows = granular::accuracy::read_csv(&dir.join("accuracy.csv"))?;
         for f in granular::accuracy::write_fits(dir, &rows)? {
@@ -376,7 +380,7 @@ fn plot(dir: &Path) -> anyhow::Result<()> {
         }
         granular::plot::plot_accuracy(dir, &rows)?
     } else {
-        granular::plot::plot_run_dir(dir)?
+        granular::plot::plot_run_dir_beside(dir, beside)?
     };
     for f in files {
         println!("{}", f.display());

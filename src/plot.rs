@@ -54,9 +54,16 @@ fn register_font() -> Result<()> {
 
 /// One figure and what it is drawn from.
 enum Figure<'a> {
-    Temperature { run: &'a RunData, log_tau: bool },
-    Vdf { run: &'a RunData, index: usize },
-    SonineTau(&'a RunData),
+    Temperature {
+        run: &'a RunData,
+        log_tau: bool,
+    },
+    Vdf {
+        run: &'a RunData,
+        index: usize,
+    },
+    /// A run's a_k(tau), and another run's beside it (`granular plot --beside`).
+    SonineTau(&'a RunData, Option<&'a RunData>),
     SonineE(&'a data::Summary),
     Tss(&'a data::Summary),
     Accuracy(&'a [crate::accuracy::AccuracyRow]),
@@ -74,7 +81,7 @@ impl Figure<'_> {
             | Figure::Accuracy(_)
             | Figure::AccuracyN(_)
             | Figure::Pareto(_) => (2 * w, h + 40),
-            Figure::SonineTau(run) => {
+            Figure::SonineTau(run, _) => {
                 let (rows, cols) = sonine::grid(sonine::tau_panels(run).len());
                 (cols as u32 * w, rows as u32 * h + 90)
             }
@@ -86,7 +93,7 @@ impl Figure<'_> {
         match self {
             Figure::Temperature { run, log_tau } => figures::temperature(root, run, *log_tau),
             Figure::Vdf { run, index } => figures::vdf(root, run, *index),
-            Figure::SonineTau(run) => sonine::vs_tau(root, run),
+            Figure::SonineTau(run, beside) => sonine::vs_tau(root, run, *beside),
             Figure::SonineE(summary) => sonine::vs_e(root, summary),
             Figure::Tss(summary) => sonine::tss_vs_e(root, summary),
             Figure::Accuracy(rows) => accuracy::draw(root, rows),
@@ -102,12 +109,20 @@ impl Figure<'_> {
 /// Each file is written to a temporary file in `dir/figures/` and renamed into place, so a reader
 /// never sees a partial figure. Errors name the file (and, for parse errors, the line).
 pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>> {
+    plot_run_dir_beside(dir, None)
+}
+
+/// [`plot_run_dir`], with the a_k(tau) of the run in `beside` (another run directory: the same
+/// scene under the other method, say) drawn in `sonine_vs_tau` beside this run's, panel by
+/// panel for the values of e both have.
+pub fn plot_run_dir_beside(dir: &Path, beside: Option<&Path>) -> Result<Vec<PathBuf>> {
     register_font()?;
     let run = data::load(dir)?;
+    let other = beside.map(data::load).transpose()?;
     let out = dir.join("figures");
     fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut written = Vec::new();
-    for (name, figure) in figure_list(&run) {
+    for (name, figure) in figure_list(&run, other.as_ref()) {
         written.extend(write_figure(&out, &name, &figure)?);
     }
     Ok(written)
@@ -161,7 +176,7 @@ pub fn plot_snapshot(file: &Path, out: &Path, thickness: f64) -> Result<usize> {
 }
 
 /// The figures that the data support, with their file names (without extension).
-fn figure_list(run: &RunData) -> Vec<(String, Figure<'_>)> {
+fn figure_list<'a>(run: &'a RunData, beside: Option<&'a RunData>) -> Vec<(String, Figure<'a>)> {
     let mut list = vec![(
         "temperature_semilog".to_string(),
         Figure::Temperature {
@@ -178,7 +193,7 @@ fn figure_list(run: &RunData) -> Vec<(String, Figure<'_>)> {
     if run.summary.as_ref().is_some_and(|s| s.free_cooling()) {
         // The homogeneous cooling state's a_k(tau) against its theory; no steady state.
         if !sonine::tau_panels(run).is_empty() {
-            list.push(("sonine_vs_tau".into(), Figure::SonineTau(run)));
+            list.push(("sonine_vs_tau".into(), Figure::SonineTau(run, beside)));
         }
         return list;
     }
@@ -191,7 +206,7 @@ fn figure_list(run: &RunData) -> Vec<(String, Figure<'_>)> {
         }
     }
     if !sonine::tau_panels(run).is_empty() {
-        list.push(("sonine_vs_tau".into(), Figure::SonineTau(run)));
+        list.push(("sonine_vs_tau".into(), Figure::SonineTau(run, beside)));
     }
     if let Some(summary) = &run.summary {
         if summary

@@ -377,3 +377,28 @@ fn accuracy_csv_draws_the_dt_and_pareto_figures() {
     let labels = svg.lines().filter(|l| l.trim() == "300").count();
     assert_eq!(labels, 4, "each point labelled with K: 2 panels x 2 e");
 }
+
+/// `granular plot DIR --beside OTHER`: the other run's a_k(tau) drawn in the same panels,
+/// labelled with its method (here a DSMC run of the same e), and the other figures unchanged.
+#[test]
+fn a_run_beside_is_drawn_in_sonine_vs_tau() {
+    let (dir, other) = (fresh_dir("beside_md"), fresh_dir("beside_dsmc"));
+    write_run(&dir, &[0.8], 50, 200.0, 0, false);
+    write_run(&other, &[0.8], 50, 200.0, 0, false);
+    let path = other.join("summary.json");
+    let mut s: Summary = granular::formats::read_json(&path).unwrap();
+    for r in &mut s.runs {
+        r.method = granular::scene::Method::Dsmc;
+    }
+    write_json(&path, &s).unwrap();
+    granular::plot::plot_run_dir_beside(&dir, Some(&other)).unwrap();
+    let svg = fs::read_to_string(dir.join("figures/sonine_vs_tau.svg")).unwrap();
+    assert!(svg.contains("DSMC (the run beside"), "the beside run's key");
+    // Alone, the same figure has no such key and fewer lines.
+    let alone = fresh_dir("beside_alone");
+    write_run(&alone, &[0.8], 50, 200.0, 0, false);
+    plot_run_dir(&alone).unwrap();
+    let svg_alone = fs::read_to_string(alone.join("figures/sonine_vs_tau.svg")).unwrap();
+    assert!(!svg_alone.contains("the run beside"));
+    assert!(svg.matches("<polyline").count() >= svg_alone.matches("<polyline").count() + 4);
+}

@@ -21,6 +21,20 @@ const E_SPAN: [f64; 2] = [0.80, 0.95];
 /// Brilliantov-Poschel) beside the converged hierarchy.
 const WHITE_NOISE_FIRST: RGBColor = RGBColor(240, 140, 140);
 const HCS_BP: RGBColor = RGBColor(130, 180, 225);
+/// The legend's shade of the lines of a run drawn beside (`granular plot --beside`).
+const BESIDE_GREY: RGBColor = RGBColor(140, 140, 140);
+
+/// The legend's name of a run drawn beside: its method, from its summary.
+fn beside_label(other: &RunData) -> String {
+    let dsmc = other.summary.as_ref().is_some_and(|s| {
+        s.runs
+            .iter()
+            .any(|r| r.method == crate::scene::Method::Dsmc)
+    });
+    let method = if dsmc { "DSMC" } else { "MD" };
+    format!("{method} (the run beside, thin)")
+}
+
 /// The legend's shade of the Brilliantov-Poschel lines (drawn in each a_k's colour, lighter).
 const BP_GREY: RGBColor = RGBColor(175, 175, 175);
 /// Height of the legend strip above multi-panel figures.
@@ -58,7 +72,14 @@ fn zero_line<DB: Backend>(
 /// a2..a5 against tau, one panel per e, with the converged hierarchy's values as dashed lines:
 /// of white noise for a heated run; for free cooling of the homogeneous cooling state, with
 /// Brilliantov and Poschel's a2, a3 (the study's formula) as short dashes beside them.
-pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Result<()> {
+///
+/// `beside`: another run (the same scene under the other method, say), whose a_k(tau) at the
+/// same e are drawn as thin lines in the same colours, labelled with its method.
+pub fn vs_tau<DB: Backend>(
+    root: &DrawingArea<DB, Shift>,
+    run: &RunData,
+    beside: Option<&RunData>,
+) -> Result<()> {
     let root = root.titled("Sonine coefficients against τ", (FONT, style::CAPTION))?;
     let (legend, body) = root.split_vertically(LEGEND_STRIP);
     let panels = tau_panels(run);
@@ -82,6 +103,9 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
                 Key::Line(BP_GREY, true),
                 "HCS, Brilliantov-Pöschel (a₂, a₃)".into(),
             ));
+        }
+        if let Some(other) = beside {
+            keys.push((Key::Line(BESIDE_GREY, false), beside_label(other)));
         }
     }
     style::legend_strip(&legend, &keys)?;
@@ -116,8 +140,16 @@ pub fn vs_tau<DB: Backend>(root: &DrawingArea<DB, Shift>, run: &RunData) -> Resu
             .build_cartesian_2d(x.clone(), y.linear(0.08))?;
         style::mesh(&mut chart, "τ (collisions per particle)", "a₂, a₃, a₄, a₅")?;
         zero_line(&mut chart, &x)?;
+        let other = beside.and_then(|b| b.series.iter().find(|o| (o.e - s.e).abs() < 1e-9));
         for k in 0..4 {
             let c = A_COLORS[k];
+            if let Some(o) = other {
+                let line = o.rows.iter().filter(|r| r.a[k].is_finite());
+                chart.draw_series(LineSeries::new(
+                    line.map(|r| (r.tau, r.a[k])),
+                    c.mix(0.55).stroke_width(1),
+                ))?;
+            }
             let pts: Vec<(f64, f64, f64)> = s
                 .rows
                 .iter()
