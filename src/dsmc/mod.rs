@@ -40,6 +40,7 @@
 //! that would fall past the end of an advance is discarded (memoryless waiting times), so the
 //! whole generator state is [`DsmcCounters`], and a checkpoint holding it resumes bit for bit.
 
+mod batched;
 pub mod bench;
 
 use std::f64::consts::PI;
@@ -124,6 +125,10 @@ pub struct Dsmc {
     /// The attempts of batch `batch_of`, decoded.
     batch: Box<Batch>,
     batch_of: u64,
+    /// The attempts of batch `next_of` for `next_n` particles, decoded one batch ahead so that
+    /// their velocities' prefetches have a batch's time to arrive.
+    next: Box<Batch>,
+    next_of: (u64, usize),
 }
 
 /// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
@@ -147,11 +152,22 @@ fn reject_share(n: usize) -> f64 {
 struct Batch {
     /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of word 0, in f32).
     wait: [f64; PER_BATCH as usize],
-    /// The pair (i, j), i != j, from words 1 and 2; `u32::MAX` for a null attempt (an index
+    /// The first index i of the pair, from word 1; `u32::MAX` for a null attempt (an index
     /// outside [`pick`]'s exact share).
-    pair: [[u32; 2]; PER_BATCH as usize],
+    pi: [u32; PER_BATCH as usize],
+    /// The second index j != i, from word 2; `u32::MAX` for a null attempt.
+    pj: [u32; PER_BATCH as usize],
     /// Acceptance uniform in [0, 1) from word 3.
     accept: [f64; PER_BATCH as usize],
+}
+
+impl Batch {
+    const EMPTY: Batch = Batch {
+        wait: [0.0; PER_BATCH as usize],
+        pi: [0; PER_BATCH as usize],
+        pj: [0; PER_BATCH as usize],
+        accept: [0.0; PER_BATCH as usize],
+    };
 }
 
 /// Uniform in [0, 1) from a word, exact in f64.
@@ -160,8 +176,19 @@ fn unit(u: u32) -> f64 {
     u as f64 * (1.0 / 4_294_967_296.0)
 }
 
-/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite).
+/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite): a
+/// branch-free pass that vectorises, the ordered fold only where a speed is not finite.
+#[inline(always)]
 fn max_speed2(vel: &[Vec3]) -> f64 {
+    let (mut m, mut finite) = (0.0f64, true);
+    for v in vel {
+        let s = norm2(*v);
+        m = if s > m { s } else { m };
+        finite &= s.is_finite();
+    }
+    if finite {
+        return m;
+    }
     vel.iter()
         .map(|v| norm2(*v))
         .fold(0.0, |m, s| if s > m || s.is_nan() { s } else { m })
@@ -184,12 +211,10 @@ impl Dsmc {
             counters: DsmcCounters::default(),
             stats: DsmcStats::default(),
             touched: Vec::new(),
-            batch: Box::new(Batch {
-                wait: [0.0; PER_BATCH as usize],
-                pair: [[0; 2]; PER_BATCH as usize],
-                accept: [0.0; PER_BATCH as usize],
-            }),
+            batch: Box::new(Batch::EMPTY),
             batch_of: u64::MAX,
+            next: Box::new(Batch::EMPTY),
+            next_of: (u64::MAX, 0),
         }
     }
 
@@ -200,53 +225,19 @@ impl Dsmc {
         0.5 * (n as f64 - 1.0) * PI * d * chi_carnahan_starling(d)
     }
 
-    /// Draw and decode the attempts of `batch` (AVX2 Philox where the processor has it, else
-    /// the portable lanes: the same bits), and prefetch their pairs' velocities.
+    /// Make `batch` the current batch (decoded one batch ahead where it was the next one), then
+    /// decode the one after it and prefetch its pairs' velocities.
     #[inline(always)]
     fn fill(&mut self, batch: u64, vel: &[Vec3]) {
-        let (key, stream) = (self.config.key, self.config.stream);
-        let mut words = [[0u32; PER_BATCH as usize]; 4];
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = crate::stages::kick::uses_avx2();
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the processor has AVX2 (checked at run time just above).
-        let p8 = avx2.then(|| unsafe { philox::avx2::Philox8::new(key, stream, batch) });
-        for g in 0..(PER_BATCH / 8) as usize {
-            let ids: [u32; 8] = std::array::from_fn(|l| (8 * g + l) as u32);
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `p8` exists only where the processor has AVX2.
-            let w = match &p8 {
-                Some(p) => unsafe { p.draw_array(&ids) },
-                None => philox::draw_lanes(key, stream, batch, &ids),
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let w = philox::draw_lanes(key, stream, batch, &ids);
-            for q in 0..4 {
-                words[q][8 * g..8 * g + 8].copy_from_slice(&w[q]);
-            }
-        }
-        let b = &mut *self.batch;
-        // Element-wise loops, so that they vectorise.
-        for (x, &u) in b.wait.iter_mut().zip(&words[0]) {
-            *x = -f64::from(ln_unit(open_unit_f32(u)));
-        }
-        for (x, &u) in b.accept.iter_mut().zip(&words[3]) {
-            *x = unit(u);
-        }
         let n = vel.len();
-        for (pair, (&wi, &wj)) in b.pair.iter_mut().zip(words[1].iter().zip(&words[2])) {
-            let (i, ok_i) = pick(wi, n);
-            let (j, ok_j) = pick(wj, n - 1);
-            let j = j + usize::from(j >= i);
-            *pair = if ok_i & ok_j {
-                prefetch(vel, i);
-                prefetch(vel, j);
-                [i as u32, j as u32]
-            } else {
-                [u32::MAX; 2]
-            };
+        if self.next_of == (batch, n) {
+            std::mem::swap(&mut self.batch, &mut self.next);
+        } else {
+            decode(&self.config, batch, vel, &mut self.batch);
         }
         self.batch_of = batch;
+        decode(&self.config, batch + 1, vel, &mut self.next);
+        self.next_of = (batch + 1, n);
     }
 
     /// Advance the velocities of `state` by a time `h` (`state.time` moves by `h`; positions
@@ -281,6 +272,10 @@ impl Dsmc {
         if !v2.is_finite() {
             return Err(DsmcError { speed: v2.sqrt() });
         }
+        if self.config.diffusion.is_none() {
+            self.advance_batched(state, t_end, per_bound, v2);
+            return Ok(());
+        }
         // Continuum thermostat: every particle is up to date at t0 (synced at the last end).
         let margin = match self.config.diffusion {
             Some(d) => {
@@ -310,7 +305,7 @@ impl Dsmc {
             }
             // The bound this attempt was drawn under: its acceptance is g / b_gen.
             let b_gen = bound;
-            let [i, j] = self.batch.pair[k];
+            let (i, j) = (self.batch.pi[k], self.batch.pj[k]);
             if i == u32::MAX {
                 continue;
             }
@@ -347,34 +342,22 @@ impl Dsmc {
             if u * u >= g2 {
                 continue;
             }
-            // omega_hat uniform on the sphere: z uniform in [-1, 1), azimuth 2 pi C.
-            let ws = philox::draw(self.config.key, Stream::DsmcScatter, a, 0);
-            let z = 2.0 * philox::centered_uniform(ws[0]);
-            let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
-            let rho = (1.0 - z * z).max(0.0).sqrt();
-            let gm = g2.sqrt();
-            let omega = [rho * f64::from(c), rho * f64::from(s), z];
-            let dr = [
-                g[0] - gm * omega[0],
-                g[1] - gm * omega[1],
-                g[2] - gm * omega[2],
-            ];
-            if norm2(dr) > 0.0 {
-                let (lo, hi) = if i < j { (i, j) } else { (j, i) };
-                let (a_lo, a_hi) = vel.split_at_mut(hi);
-                let (vi, vj) = if i < j {
-                    (&mut a_lo[lo], &mut a_hi[0])
-                } else {
-                    (&mut a_hi[0], &mut a_lo[lo])
-                };
-                state.energy_dissipated += collision::collide(vi, vj, dr, e);
-                let s = norm2(*vi).max(norm2(*vj));
-                if s > v_bound * v_bound {
-                    v_bound = s.sqrt();
-                    bound = 2.0 * v_bound;
-                    inv_rate = 1.0 / (per_bound * bound);
-                    self.stats.bound_raises += 1;
-                }
+            let s = scatter(
+                vel,
+                i,
+                j,
+                g,
+                g2,
+                self.config.key,
+                a,
+                e,
+                &mut state.energy_dissipated,
+            );
+            if s > v_bound * v_bound {
+                v_bound = s.sqrt();
+                bound = 2.0 * v_bound;
+                inv_rate = 1.0 / (per_bound * bound);
+                self.stats.bound_raises += 1;
             }
             state.collisions += 1;
             self.stats.accepted += 1;
@@ -399,6 +382,54 @@ impl Dsmc {
     }
 }
 
+/// Draw and decode the attempts of `batch` into `b` (AVX2 Philox where the processor has it,
+/// else the portable lanes: the same bits), and prefetch their pairs' velocities.
+#[inline(always)]
+fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batch) {
+    let (key, stream) = (config.key, config.stream);
+    let mut words = [[0u32; PER_BATCH as usize]; 4];
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = crate::stages::kick::uses_avx2();
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the processor has AVX2 (checked at run time just above).
+    let p8 = avx2.then(|| unsafe { philox::avx2::Philox8::new(key, stream, batch) });
+    for g in 0..(PER_BATCH / 8) as usize {
+        let ids: [u32; 8] = std::array::from_fn(|l| (8 * g + l) as u32);
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `p8` exists only where the processor has AVX2.
+        let w = match &p8 {
+            Some(p) => unsafe { p.draw_array(&ids) },
+            None => philox::draw_lanes(key, stream, batch, &ids),
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let w = philox::draw_lanes(key, stream, batch, &ids);
+        for q in 0..4 {
+            words[q][8 * g..8 * g + 8].copy_from_slice(&w[q]);
+        }
+    }
+
+    // Element-wise loops, so that they vectorise.
+    for (x, &u) in b.wait.iter_mut().zip(&words[0]) {
+        *x = -f64::from(ln_unit(open_unit_f32(u)));
+    }
+    for (x, &u) in b.accept.iter_mut().zip(&words[3]) {
+        *x = unit(u);
+    }
+    let n = vel.len();
+    for k in 0..PER_BATCH as usize {
+        let (i, ok_i) = pick(words[1][k], n);
+        let (j, ok_j) = pick(words[2][k], n - 1);
+        let j = j + usize::from(j >= i);
+        (b.pi[k], b.pj[k]) = if ok_i & ok_j {
+            prefetch(vel, i);
+            prefetch(vel, j);
+            (i as u32, j as u32)
+        } else {
+            (u32::MAX, u32::MAX)
+        };
+    }
+}
+
 /// Ask for the cache lines of `vel[i]` (24 bytes, at most two lines) if `i` is a slot.
 #[inline(always)]
 fn prefetch(vel: &[Vec3], i: usize) {
@@ -414,6 +445,49 @@ fn prefetch(vel: &[Vec3], i: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (vel, i);
+}
+
+/// Collide the accepted pair (i, j) of attempt `a` (relative velocity `g`, `g2 = |g|^2`): the
+/// impact direction through its elastic image, `omega_hat` uniform on the sphere from the words
+/// of `draw(key, DsmcScatter, a, 0)` (z uniform in [-1, 1), azimuth 2 pi C), then
+/// [`collision::collide`] with `dr = g - |g| omega_hat`, adding the energy lost to `lost`.
+/// Returns the larger of the two new speeds squared (0 if `dr` vanished and nothing changed).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scatter(
+    vel: &mut [Vec3],
+    i: usize,
+    j: usize,
+    g: Vec3,
+    g2: f64,
+    key: u64,
+    a: u64,
+    e: f64,
+    lost: &mut f64,
+) -> f64 {
+    let ws = philox::draw(key, Stream::DsmcScatter, a, 0);
+    let z = 2.0 * philox::centered_uniform(ws[0]);
+    let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
+    let rho = (1.0 - z * z).max(0.0).sqrt();
+    let gm = g2.sqrt();
+    let omega = [rho * f64::from(c), rho * f64::from(s), z];
+    let dr = [
+        g[0] - gm * omega[0],
+        g[1] - gm * omega[1],
+        g[2] - gm * omega[2],
+    ];
+    if !(norm2(dr) > 0.0) {
+        return 0.0;
+    }
+    let (lo, hi) = if i < j { (i, j) } else { (j, i) };
+    let (a_lo, a_hi) = vel.split_at_mut(hi);
+    let (vi, vj) = if i < j {
+        (&mut a_lo[lo], &mut a_hi[0])
+    } else {
+        (&mut a_hi[0], &mut a_lo[lo])
+    };
+    *lost += collision::collide(vi, vj, dr, e);
+    norm2(*vi).max(norm2(*vj))
 }
 
 /// `v_i - v_j`.

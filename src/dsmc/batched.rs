@@ -1,0 +1,135 @@
+//! The DSMC advance without the continuum thermostat, a batch of attempts at a time.
+//!
+//! The same attempts, decisions and collisions as the sequential loop of
+//! [`Dsmc::advance`] (bit for bit: the same words, the same arithmetic, in the same order), but
+//! the work is split by kind over the [`PER_BATCH`] attempts of a Philox batch: first the
+//! attempt times (the running sum `t += w / Lambda`, in attempt order) and where the advance
+//! ends, then every attempt's acceptance `(u B)^2 < g^2` into a bit mask without a branch, then
+//! the accepted attempts in order. A decision stays valid until a collision changes one of its
+//! two velocities or the bound: after each collision the later attempts of the batch are
+//! checked for either particle (a vectorised scan), and on a hit or a bound raise the later
+//! decisions (and, for a raise, the times) are recomputed from the current velocities. Only
+//! the continuum thermostat, which changes both velocities at every attempt, needs the
+//! sequential loop.
+
+use super::{Batch, Dsmc, PER_BATCH, collision_g, scatter};
+use crate::geometry::norm2;
+use crate::state::State;
+
+const B: usize = PER_BATCH as usize;
+
+/// Attempt times from `start` on, `t += wait[k] * inv_rate` in order, into `times`; returns the
+/// first attempt past `t_end` (or whose time is NaN: it is discarded, the advance ends), or
+/// [`B`] if the batch ends first.
+#[inline(always)]
+fn times_from(
+    wait: &[f64; B],
+    start: usize,
+    mut t: f64,
+    inv_rate: f64,
+    t_end: f64,
+    times: &mut [f64; B],
+) -> usize {
+    for k in start..B {
+        t += wait[k] * inv_rate;
+        times[k] = t;
+        if t.is_nan() || t > t_end {
+            return k;
+        }
+    }
+    B
+}
+
+/// The accepted attempts among `start..end` at bound `bound`, as bits: attempt k is accepted
+/// unless `(accept_k bound)^2 >= g^2` (null attempts never are).
+#[inline(always)]
+fn decide(b: &Batch, vel: &[crate::geometry::Vec3], start: usize, end: usize, bound: f64) -> u64 {
+    let mut mask = 0u64;
+    for k in start..end {
+        let i = b.pi[k];
+        if i == u32::MAX {
+            continue;
+        }
+        let g2 = norm2(collision_g(vel, i as usize, b.pj[k] as usize));
+        let u = b.accept[k] * bound;
+        mask |= u64::from(!(u * u >= g2)) << k;
+    }
+    mask
+}
+
+/// Whether an attempt of `from..end` involves particle i or j.
+#[inline(always)]
+fn touches(b: &Batch, from: usize, end: usize, i: usize, j: usize) -> bool {
+    let (i, j) = (i as u32, j as u32);
+    let mut hit = false;
+    for (&x, &y) in b.pi[from..end].iter().zip(&b.pj[from..end]) {
+        hit |= (x == i) | (x == j) | (y == i) | (y == j);
+    }
+    hit
+}
+
+impl Dsmc {
+    /// Advance to `t_end` without the continuum thermostat, from the largest speed squared
+    /// `v2` (the module doc's bound), at `per_bound` attempts per unit time and unit bound.
+    #[inline(always)]
+    pub(super) fn advance_batched(
+        &mut self,
+        state: &mut State,
+        t_end: f64,
+        per_bound: f64,
+        v2: f64,
+    ) {
+        let e = self.config.restitution;
+        let key = self.config.key;
+        let mut v_bound = v2.sqrt();
+        let mut bound = 2.0 * v_bound;
+        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut t = state.time;
+        let mut times = [0.0f64; B];
+        loop {
+            let a = self.counters.attempts;
+            let batch = a / PER_BATCH;
+            if batch != self.batch_of {
+                self.fill(batch, &state.vel);
+            }
+            let start = (a % PER_BATCH) as usize;
+            let b = &*self.batch;
+            let vel = &mut state.vel;
+            let mut end = times_from(&b.wait, start, t, inv_rate, t_end, &mut times);
+            let mut mask = decide(b, vel, start, end, bound);
+            while mask != 0 {
+                let k = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (i, j) = (b.pi[k] as usize, b.pj[k] as usize);
+                let g = collision_g(vel, i, j);
+                let g2 = norm2(g);
+                let lost = &mut state.energy_dissipated;
+                let s = scatter(vel, i, j, g, g2, key, batch * PER_BATCH + k as u64, e, lost);
+                state.collisions += 1;
+                self.stats.accepted += 1;
+                if s > v_bound * v_bound {
+                    v_bound = s.sqrt();
+                    bound = 2.0 * v_bound;
+                    inv_rate = 1.0 / (per_bound * bound);
+                    self.stats.bound_raises += 1;
+                    end = times_from(&b.wait, k + 1, times[k], inv_rate, t_end, &mut times);
+                    mask = decide(b, vel, k + 1, end, bound);
+                } else if touches(b, k + 1, end, i, j) {
+                    mask = decide(b, vel, k + 1, end, bound);
+                }
+            }
+            if end < B {
+                // Attempt `end` fell past the end of the advance: drawn and discarded.
+                let used = (end + 1 - start) as u64;
+                self.counters.attempts += used;
+                self.stats.attempts += used;
+                break;
+            }
+            let used = (B - start) as u64;
+            self.counters.attempts += used;
+            self.stats.attempts += used;
+            t = times[B - 1];
+        }
+        state.time = t_end;
+    }
+}
