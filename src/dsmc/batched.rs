@@ -2,21 +2,27 @@
 //!
 //! The same attempts, decisions and collisions as the sequential loop of
 //! [`Dsmc::advance`] (bit for bit: the same words, the same arithmetic, in the same order), but
-//! the work is split by kind over the [`PER_BATCH`] attempts of a Philox batch: first the
-//! attempt times (the running sum `t += w / Lambda`, in attempt order) and where the advance
-//! ends, then every attempt's acceptance `(u B)^2 < g^2` into a bit mask without a branch, then
-//! the accepted attempts in order. A decision stays valid until a collision changes one of its
-//! two velocities or the bound: after each collision the later attempts of the batch are
-//! checked for either particle (a vectorised scan), and on a hit or a bound raise the later
-//! decisions (and, for a raise, the times) are recomputed from the current velocities. Only
+//! the work is split by kind over the [`PER_BATCH`] attempts of a batch: first the attempt
+//! times (the running sum `t += w / Lambda`, in attempt order) and where the advance ends,
+//! then, a window of [`WINDOW`] attempts at a time, every attempt's acceptance
+//! `(u B)^2 < g^2` into a bit mask without a branch, the scattering words of the accepted ones
+//! drawn eight Philox lanes at a time, and the accepted attempts in order. A decision stays
+//! valid until a collision changes one of its two velocities or the bound: after each
+//! collision the later attempts of the window are checked for either particle (a vectorised
+//! scan), and on a hit or a bound raise the later decisions (and, for a raise, the times) are
+//! recomputed from the current velocities. Only
 //! the continuum thermostat, which changes both velocities at every attempt, needs the
 //! sequential loop.
 
+use super::words::ScatterWords;
 use super::{Batch, Dsmc, PER_BATCH, collision_g, scatter};
 use crate::geometry::norm2;
 use crate::state::State;
 
 const B: usize = PER_BATCH as usize;
+
+/// Attempts decided at once: a collision's check of the later decisions scans at most this many.
+const WINDOW: usize = 32;
 
 /// Attempt times from `start` on, `t += wait[k] * inv_rate` in order, into `times`; returns the
 /// first attempt past `t_end` (or whose time is NaN: it is discarded, the advance ends), or
@@ -96,27 +102,35 @@ impl Dsmc {
             let b = &*self.batch;
             let vel = &mut state.vel;
             let mut end = times_from(&b.wait, start, t, inv_rate, t_end, &mut times);
-            let mut mask = decide(b, vel, start, end, bound);
-            while mask != 0 {
-                let k = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let (i, j) = (b.pi[k] as usize, b.pj[k] as usize);
-                let g = collision_g(vel, i, j);
-                let g2 = norm2(g);
-                let lost = &mut state.energy_dissipated;
-                let s = scatter(vel, i, j, g, g2, key, batch * PER_BATCH + k as u64, e, lost);
-                state.collisions += 1;
-                self.stats.accepted += 1;
-                if s > v_bound * v_bound {
-                    v_bound = s.sqrt();
-                    bound = 2.0 * v_bound;
-                    inv_rate = 1.0 / (per_bound * bound);
-                    self.stats.bound_raises += 1;
-                    end = times_from(&b.wait, k + 1, times[k], inv_rate, t_end, &mut times);
-                    mask = decide(b, vel, k + 1, end, bound);
-                } else if touches(b, k + 1, end, i, j) {
-                    mask = decide(b, vel, k + 1, end, bound);
+            let mut scatter_words = ScatterWords::new(key, batch);
+            let mut w0 = start;
+            while w0 < end {
+                let mut w1 = (w0 + WINDOW).min(end);
+                let mut mask = decide(b, vel, w0, w1, bound);
+                scatter_words.draw(mask);
+                while mask != 0 {
+                    let k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let (i, j) = (b.pi[k] as usize, b.pj[k] as usize);
+                    let g = collision_g(vel, i, j);
+                    let g2 = norm2(g);
+                    let ws = scatter_words.get(k);
+                    let s = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
+                    state.collisions += 1;
+                    self.stats.accepted += 1;
+                    if s > v_bound * v_bound {
+                        v_bound = s.sqrt();
+                        bound = 2.0 * v_bound;
+                        inv_rate = 1.0 / (per_bound * bound);
+                        self.stats.bound_raises += 1;
+                        end = times_from(&b.wait, k + 1, times[k], inv_rate, t_end, &mut times);
+                        w1 = (w0 + WINDOW).min(end);
+                        mask = decide(b, vel, k + 1, w1, bound);
+                    } else if touches(b, k + 1, w1, i, j) {
+                        mask = decide(b, vel, k + 1, w1, bound);
+                    }
                 }
+                w0 = w1;
             }
             if end < B {
                 // Attempt `end` fell past the end of the advance: drawn and discarded.

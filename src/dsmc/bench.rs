@@ -60,6 +60,11 @@ pub struct DsmcBenchRow {
     pub attempts_per_collision: f64,
     /// Wall time per collision, DSMC alone, in ns.
     pub ns_per_collision: f64,
+    /// Processor time of the DSMC's thread per collision, in ns (Linux: `/proc/thread-self/schedstat`
+    /// over the timed part; the kicks run on the stages' own thread). Unlike the wall time it
+    /// does not count the time other processes hold the core, so it compares builds on a
+    /// loaded machine.
+    pub cpu_ns_per_collision: Option<f64>,
     /// Wall time per collision including the kicks and COM resets of the stages (kicked mode).
     pub ns_per_collision_with_kick: Option<f64>,
     /// Wall seconds of the timed part.
@@ -122,12 +127,14 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
     };
     one(&mut state, &mut dsmc)?;
     let (c0, a0) = (state.collisions, dsmc.stats.attempts);
+    let cpu0 = thread_cpu_ns();
     let (mut engine_s, mut kick_s) = (0.0, 0.0);
     while ((state.collisions - c0) as f64) < opts.work {
         let (d, k) = one(&mut state, &mut dsmc)?;
         engine_s += d;
         kick_s += k;
     }
+    let cpu = thread_cpu_ns().zip(cpu0).map(|(b, a)| b.saturating_sub(a));
     let collisions = state.collisions - c0;
     let per = |s: f64| s * 1e9 / collisions as f64;
     Ok(DsmcBenchRow {
@@ -141,7 +148,14 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
         collisions,
         attempts_per_collision: (dsmc.stats.attempts - a0) as f64 / collisions as f64,
         ns_per_collision: per(engine_s),
+        cpu_ns_per_collision: cpu.map(|ns| ns as f64 / collisions as f64),
         ns_per_collision_with_kick: kicked.then(|| per(engine_s + kick_s)),
         wall_s: engine_s + kick_s,
     })
+}
+
+/// Processor time of the calling thread so far, in ns (Linux; `None` elsewhere).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
 }

@@ -42,6 +42,9 @@
 
 mod batched;
 pub mod bench;
+mod words;
+
+use words::decode;
 
 use std::f64::consts::PI;
 
@@ -51,7 +54,7 @@ use crate::collision;
 use crate::geometry::{Vec3, norm2};
 use crate::philox::{self, Stream};
 use crate::stages::kick::{centered_uniform_f32, gaussian_xi, open_unit_f32};
-use crate::stages::normal::{ln_unit, sincos_turns};
+use crate::stages::normal::sincos_turns;
 use crate::state::State;
 use crate::theory::chi_carnahan_starling;
 
@@ -342,17 +345,14 @@ impl Dsmc {
             if u * u >= g2 {
                 continue;
             }
-            let s = scatter(
-                vel,
-                i,
-                j,
-                g,
-                g2,
+            let w = philox::draw(
                 self.config.key,
-                a,
-                e,
-                &mut state.energy_dissipated,
+                Stream::DsmcScatter,
+                a / PER_BATCH,
+                k as u32,
             );
+            let lost = &mut state.energy_dissipated;
+            let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
             if s > v_bound * v_bound {
                 v_bound = s.sqrt();
                 bound = 2.0 * v_bound;
@@ -382,54 +382,6 @@ impl Dsmc {
     }
 }
 
-/// Draw and decode the attempts of `batch` into `b` (AVX2 Philox where the processor has it,
-/// else the portable lanes: the same bits), and prefetch their pairs' velocities.
-#[inline(always)]
-fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batch) {
-    let (key, stream) = (config.key, config.stream);
-    let mut words = [[0u32; PER_BATCH as usize]; 4];
-    #[cfg(target_arch = "x86_64")]
-    let avx2 = crate::stages::kick::uses_avx2();
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: the processor has AVX2 (checked at run time just above).
-    let p8 = avx2.then(|| unsafe { philox::avx2::Philox8::new(key, stream, batch) });
-    for g in 0..(PER_BATCH / 8) as usize {
-        let ids: [u32; 8] = std::array::from_fn(|l| (8 * g + l) as u32);
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `p8` exists only where the processor has AVX2.
-        let w = match &p8 {
-            Some(p) => unsafe { p.draw_array(&ids) },
-            None => philox::draw_lanes(key, stream, batch, &ids),
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        let w = philox::draw_lanes(key, stream, batch, &ids);
-        for q in 0..4 {
-            words[q][8 * g..8 * g + 8].copy_from_slice(&w[q]);
-        }
-    }
-
-    // Element-wise loops, so that they vectorise.
-    for (x, &u) in b.wait.iter_mut().zip(&words[0]) {
-        *x = -f64::from(ln_unit(open_unit_f32(u)));
-    }
-    for (x, &u) in b.accept.iter_mut().zip(&words[3]) {
-        *x = unit(u);
-    }
-    let n = vel.len();
-    for k in 0..PER_BATCH as usize {
-        let (i, ok_i) = pick(words[1][k], n);
-        let (j, ok_j) = pick(words[2][k], n - 1);
-        let j = j + usize::from(j >= i);
-        (b.pi[k], b.pj[k]) = if ok_i & ok_j {
-            prefetch(vel, i);
-            prefetch(vel, j);
-            (i as u32, j as u32)
-        } else {
-            (u32::MAX, u32::MAX)
-        };
-    }
-}
-
 /// Ask for the cache lines of `vel[i]` (24 bytes, at most two lines) if `i` is a slot.
 #[inline(always)]
 fn prefetch(vel: &[Vec3], i: usize) {
@@ -447,9 +399,9 @@ fn prefetch(vel: &[Vec3], i: usize) {
     let _ = (vel, i);
 }
 
-/// Collide the accepted pair (i, j) of attempt `a` (relative velocity `g`, `g2 = |g|^2`): the
-/// impact direction through its elastic image, `omega_hat` uniform on the sphere from the words
-/// of `draw(key, DsmcScatter, a, 0)` (z uniform in [-1, 1), azimuth 2 pi C), then
+/// Collide an accepted pair (i, j) (relative velocity `g`, `g2 = |g|^2`): the impact
+/// direction through its elastic image, `omega_hat` uniform on the sphere from the scattering
+/// words `ws` of its attempt (z uniform in [-1, 1), azimuth 2 pi C), then
 /// [`collision::collide`] with `dr = g - |g| omega_hat`, adding the energy lost to `lost`.
 /// Returns the larger of the two new speeds squared (0 if `dr` vanished and nothing changed).
 #[inline(always)]
@@ -460,12 +412,10 @@ fn scatter(
     j: usize,
     g: Vec3,
     g2: f64,
-    key: u64,
-    a: u64,
+    ws: [u32; 2],
     e: f64,
     lost: &mut f64,
 ) -> f64 {
-    let ws = philox::draw(key, Stream::DsmcScatter, a, 0);
     let z = 2.0 * philox::centered_uniform(ws[0]);
     let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
     let rho = (1.0 - z * z).max(0.0).sqrt();

@@ -1,0 +1,171 @@
+//! The random words of the DSMC: Philox keys every batch of [`PER_BATCH`] attempts, a fast
+//! generator expands it.
+//!
+//! Batch b of a run's attempts is a pure function of `(key, stream, b)`: one eight-lane Philox
+//! draw `draw(key, stream, b, l)`, l = 0..8, gives the 32 words that seed four xoshiro256++
+//! states (Blackman-Vigna; lane l of state word c is the 64-bit pair of words 8c + 2l, +1), and
+//! 32 steps of the four lanes give the 128 64-bit outputs `x[4 s + l]`: attempt k of the batch
+//! uses `x[k]` (waiting time from the high word, i from the low) and `x[64 + k]` (j from the
+//! high word, the acceptance uniform from the low). A resumed run regenerates the batch of its
+//! attempt counter and starts inside it, so the counters stay the whole generator state. The
+//! scattering direction of an accepted attempt k uses words 0 and 1 of
+//! `draw(key, DsmcScatter, b, k)`, drawn eight accepted attempts at a time.
+
+use super::{Batch, DsmcConfig, PER_BATCH, open_unit_f32, pick, prefetch, unit};
+use crate::geometry::Vec3;
+use crate::philox::{self, Stream};
+use crate::stages::normal::ln_unit;
+
+const B: usize = PER_BATCH as usize;
+
+/// Eight Philox lanes at one `(key, stream, step)`: AVX2 where the processor has it, else the
+/// portable lanes (the same bits).
+pub(super) struct Lanes {
+    key: u64,
+    stream: Stream,
+    step: u64,
+    #[cfg(target_arch = "x86_64")]
+    avx2: Option<philox::avx2::Philox8>,
+}
+
+impl Lanes {
+    #[inline(always)]
+    pub(super) fn new(key: u64, stream: Stream, step: u64) -> Self {
+        Self {
+            key,
+            stream,
+            step,
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the processor has AVX2 (checked at run time in the same expression).
+            avx2: crate::stages::kick::uses_avx2()
+                .then(|| unsafe { philox::avx2::Philox8::new(key, stream, step) }),
+        }
+    }
+
+    /// `out[w][l] == philox::draw(key, stream, step, ids[l])[w]`.
+    #[inline(always)]
+    pub(super) fn draw(&self, ids: &[u32; 8]) -> [[u32; 8]; 4] {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(p) = &self.avx2 {
+            // SAFETY: `avx2` exists only where the processor has AVX2.
+            return unsafe { p.draw_array(ids) };
+        }
+        philox::draw_lanes(self.key, self.stream, self.step, ids)
+    }
+}
+
+/// One step of four xoshiro256++ lanes (state word c of lane l in `s[c][l]`).
+#[inline(always)]
+fn xoshiro_step(s: &mut [[u64; 4]; 4]) -> [u64; 4] {
+    let mut out = [0u64; 4];
+    for l in 0..4 {
+        out[l] = s[0][l]
+            .wrapping_add(s[3][l])
+            .rotate_left(23)
+            .wrapping_add(s[0][l]);
+        let t = s[1][l] << 17;
+        s[2][l] ^= s[0][l];
+        s[3][l] ^= s[1][l];
+        s[1][l] ^= s[2][l];
+        s[0][l] ^= s[3][l];
+        s[2][l] ^= t;
+        s[3][l] = s[3][l].rotate_left(45);
+    }
+    out
+}
+
+/// Draw and decode the attempts of `batch` into `b` (module doc), and prefetch their pairs'
+/// velocities.
+#[inline(always)]
+pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batch) {
+    let seed = Lanes::new(config.key, config.stream, batch).draw(&[0, 1, 2, 3, 4, 5, 6, 7]);
+    let mut s = [[0u64; 4]; 4];
+    for (c, sc) in s.iter_mut().enumerate() {
+        for (l, x) in sc.iter_mut().enumerate() {
+            // Words 8c + 2l and 8c + 2l + 1 of the 32 (word w is word w % 4 of lane w / 4).
+            let w = |m: usize| u64::from(seed[m % 4][m / 4]);
+            *x = w(8 * c + 2 * l) | (w(8 * c + 2 * l + 1) << 32);
+        }
+    }
+    for l in 0..4 {
+        // The all-zero state is xoshiro's one fixed point (a 2^-256 chance).
+        if (0..4).all(|c| s[c][l] == 0) {
+            s[0][l] = 1;
+        }
+    }
+    let mut x = [0u64; 2 * B];
+    for chunk in x.chunks_exact_mut(4) {
+        chunk.copy_from_slice(&xoshiro_step(&mut s));
+    }
+    // Element-wise loops, so that they vectorise.
+    for (w, &u) in b.wait.iter_mut().zip(&x[..B]) {
+        *w = -f64::from(ln_unit(open_unit_f32((u >> 32) as u32)));
+    }
+    for (a, &u) in b.accept.iter_mut().zip(&x[B..]) {
+        *a = unit(u as u32);
+    }
+    let n = vel.len();
+    for k in 0..B {
+        let (i, ok_i) = pick(x[k] as u32, n);
+        let (j, ok_j) = pick((x[B + k] >> 32) as u32, n - 1);
+        let j = j + usize::from(j >= i);
+        (b.pi[k], b.pj[k]) = if ok_i & ok_j {
+            prefetch(vel, i);
+            prefetch(vel, j);
+            (i as u32, j as u32)
+        } else {
+            (u32::MAX, u32::MAX)
+        };
+    }
+}
+
+/// The scattering words (z, azimuth) of a batch's accepted attempts, by attempt.
+pub(super) struct ScatterWords {
+    lanes: Lanes,
+    words: [[u32; 2]; B],
+    /// Attempts whose words are in `words`.
+    valid: u64,
+}
+
+impl ScatterWords {
+    #[inline(always)]
+    pub(super) fn new(key: u64, batch: u64) -> Self {
+        Self {
+            lanes: Lanes::new(key, Stream::DsmcScatter, batch),
+            words: [[0; 2]; B],
+            valid: 0,
+        }
+    }
+
+    /// Draw the words of the attempts in `mask`, eight lanes at a time.
+    #[inline(always)]
+    pub(super) fn draw(&mut self, mask: u64) {
+        let mut rest = mask & !self.valid;
+        while rest != 0 {
+            let mut ids = [0u32; 8];
+            let mut used = 0;
+            while rest != 0 && used < 8 {
+                ids[used] = rest.trailing_zeros();
+                rest &= rest - 1;
+                used += 1;
+            }
+            for l in used..8 {
+                ids[l] = ids[0];
+            }
+            let w = self.lanes.draw(&ids);
+            for l in 0..used {
+                self.words[ids[l] as usize] = [w[0][l], w[1][l]];
+                self.valid |= 1 << ids[l];
+            }
+        }
+    }
+
+    /// The words of attempt k (drawn now if they were not).
+    #[inline(always)]
+    pub(super) fn get(&mut self, k: usize) -> [u32; 2] {
+        if self.valid & (1 << k) == 0 {
+            self.draw(1 << k);
+        }
+        self.words[k]
+    }
+}
