@@ -53,7 +53,7 @@ use serde::{Deserialize, Serialize};
 use crate::collision;
 use crate::geometry::{Vec3, norm2};
 use crate::philox::{self, Stream};
-use crate::stages::kick::{centered_uniform_f32, gaussian_xi, open_unit_f32};
+use crate::stages::kick::{centered_uniform_f32, open_unit_f32};
 use crate::stages::normal::sincos_turns;
 use crate::state::State;
 use crate::theory::chi_carnahan_starling;
@@ -160,8 +160,11 @@ struct Batch {
     pi: [u32; PER_BATCH as usize],
     /// The second index j != i, from word 2; `u32::MAX` for a null attempt.
     pj: [u32; PER_BATCH as usize],
-    /// Acceptance uniform in [0, 1) from word 3.
+    /// Acceptance uniform in [0, 1).
     accept: [f64; PER_BATCH as usize],
+    /// The unit normals of the Wiener increments of the pair's two particles (continuum
+    /// thermostat only).
+    noise: [[[f32; 3]; 2]; PER_BATCH as usize],
 }
 
 impl Batch {
@@ -170,6 +173,7 @@ impl Batch {
         pi: [0; PER_BATCH as usize],
         pj: [0; PER_BATCH as usize],
         accept: [0.0; PER_BATCH as usize],
+        noise: [[[0.0; 3]; 2]; PER_BATCH as usize],
     };
 }
 
@@ -197,13 +201,24 @@ fn max_speed2(vel: &[Vec3]) -> f64 {
         .fold(0.0, |m, s| if s > m || s.is_nan() { s } else { m })
 }
 
-/// Add the Wiener increment `sd xi` (xi three unit normals of words `w`) to `v`.
+/// Add the Wiener increment `sd xi` (xi three unit normals) to `v`.
 #[inline(always)]
-fn wiener(v: &mut Vec3, sd: f64, w: [u32; 4]) {
-    let xi = gaussian_xi(w);
+fn wiener(v: &mut Vec3, sd: f64, xi: [f32; 3]) {
     for c in 0..3 {
-        v[c] += sd * xi[c];
+        v[c] += sd * f64::from(xi[c]);
     }
+}
+
+/// The three unit normals of Philox or xoshiro words `w` ([`crate::stages::kick::gaussian_xi`]'s
+/// Box-Muller, inlined so that it fuses its multiply-adds where the caller has FMA).
+#[inline(always)]
+fn normals(w: [u32; 4]) -> [f32; 3] {
+    crate::stages::normal::box_muller(
+        open_unit_f32(w[0]),
+        centered_uniform_f32(w[1]),
+        open_unit_f32(w[2]),
+        centered_uniform_f32(w[3]),
+    )
 }
 
 impl Dsmc {
@@ -241,6 +256,14 @@ impl Dsmc {
         self.batch_of = batch;
         decode(&self.config, batch + 1, vel, &mut self.next);
         self.next_of = (batch + 1, n);
+        if self.touched.len() == n {
+            for (&i, &j) in self.next.pi.iter().zip(&self.next.pj) {
+                if i != u32::MAX {
+                    prefetch(&self.touched, i as usize);
+                    prefetch(&self.touched, j as usize);
+                }
+            }
+        }
     }
 
     /// Advance the velocities of `state` by a time `h` (`state.time` moves by `h`; positions
@@ -315,13 +338,9 @@ impl Dsmc {
             let (i, j) = (i as usize, j as usize);
             if let Some(d) = self.config.diffusion {
                 let mut raised = false;
-                for (k, p) in [i, j].into_iter().enumerate() {
+                for (q, p) in [i, j].into_iter().enumerate() {
                     let sd = (d * (t - self.touched[p])).sqrt();
-                    wiener(
-                        &mut vel[p],
-                        sd,
-                        philox::draw(self.config.key, Stream::DsmcNoise, a, k as u32),
-                    );
+                    wiener(&mut vel[p], sd, self.batch.noise[k][q]);
                     self.touched[p] = t;
                     let s = norm2(vel[p]).sqrt();
                     if s > v_bound {
@@ -364,14 +383,15 @@ impl Dsmc {
         }
         state.time = t_end;
         if let Some(d) = self.config.diffusion {
-            let s = self.counters.syncs;
-            for (p, v) in state.vel.iter_mut().enumerate() {
-                let sd = (d * (t_end - self.touched[p])).sqrt();
-                wiener(
-                    v,
-                    sd,
-                    philox::draw(self.config.key, Stream::DsmcSync, s, state.id[p]),
-                );
+            let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
+            for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
+                let mut id8 = [ids[0]; 8];
+                id8[..ids.len()].copy_from_slice(ids);
+                let w = lanes.draw(&id8);
+                for (l, v) in vs.iter_mut().enumerate() {
+                    let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
+                    wiener(v, sd, normals([w[0][l], w[1][l], w[2][l], w[3][l]]));
+                }
             }
             self.counters.syncs += 1;
             crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
@@ -382,17 +402,20 @@ impl Dsmc {
     }
 }
 
-/// Ask for the cache lines of `vel[i]` (24 bytes, at most two lines) if `i` is a slot.
+/// Ask for the cache lines of `vel[i]` (at most 24 bytes, at most two lines) if `i` is a slot.
 #[inline(always)]
-fn prefetch(vel: &[Vec3], i: usize) {
+fn prefetch<T>(vel: &[T], i: usize) {
     #[cfg(target_arch = "x86_64")]
     if let Some(v) = vel.get(i) {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let p = v.as_ptr().cast::<i8>();
-        // SAFETY: prefetches never fault; both addresses lie within (or one past) `v`.
+        let p = (v as *const T).cast::<i8>();
+        // SAFETY: prefetches never fault; the addresses lie within `v` (the second one is only
+        // asked for where `v` is wider than 16 bytes).
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.add(16));
+            if size_of::<T>() > 16 {
+                _mm_prefetch::<_MM_HINT_T0>(p.add(16));
+            }
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

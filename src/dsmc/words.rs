@@ -6,12 +6,15 @@
 //! states (Blackman-Vigna; lane l of state word c is the 64-bit pair of words 8c + 2l, +1), and
 //! 32 steps of the four lanes give the 128 64-bit outputs `x[4 s + l]`: attempt k of the batch
 //! uses `x[k]` (waiting time from the high word, i from the low) and `x[64 + k]` (j from the
-//! high word, the acceptance uniform from the low). A resumed run regenerates the batch of its
+//! high word, the acceptance uniform from the low); with the continuum thermostat, 64 more steps
+//! give the words of the two Wiener increments of each attempt's pair (particle q = 0, 1 of
+//! attempt k: the low and high words of `x[(2 + 2q) 64 + k]`, then of `x[(3 + 2q) 64 + k]`,
+//! Box-Muller as the kicks' Gaussian law). A resumed run regenerates the batch of its
 //! attempt counter and starts inside it, so the counters stay the whole generator state. The
 //! scattering direction of an accepted attempt k uses words 0 and 1 of
 //! `draw(key, DsmcScatter, b, k)`, drawn eight accepted attempts at a time.
 
-use super::{Batch, DsmcConfig, PER_BATCH, open_unit_f32, pick, prefetch, unit};
+use super::{Batch, DsmcConfig, PER_BATCH, normals, open_unit_f32, pick, prefetch, unit};
 use crate::geometry::Vec3;
 use crate::philox::{self, Stream};
 use crate::stages::normal::ln_unit;
@@ -93,9 +96,24 @@ pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batc
             s[0][l] = 1;
         }
     }
-    let mut x = [0u64; 2 * B];
-    for chunk in x.chunks_exact_mut(4) {
+    // Two outputs per attempt, four more with the continuum thermostat.
+    let mut x = [0u64; 6 * B];
+    let used = if config.diffusion.is_some() {
+        6 * B
+    } else {
+        2 * B
+    };
+    for chunk in x[..used].chunks_exact_mut(4) {
         chunk.copy_from_slice(&xoshiro_step(&mut s));
+    }
+    if config.diffusion.is_some() {
+        for k in 0..B {
+            for q in 0..2 {
+                let (u, v) = (x[(2 + 2 * q) * B + k], x[(3 + 2 * q) * B + k]);
+                let w = [u as u32, (u >> 32) as u32, v as u32, (v >> 32) as u32];
+                b.noise[k][q] = normals(w);
+            }
+        }
     }
     // Element-wise loops, so that they vectorise.
     for (w, &u) in b.wait.iter_mut().zip(&x[..B]) {
