@@ -91,12 +91,14 @@ fn elastic_dsmc_is_maxwellian() {
 }
 
 /// The continuum white-noise steady state at e = 0.8 (thermostat.dt = 0: the heating rate is
-/// exactly r / 12 (1 - 1/N)): T_ss within 0.1% (and within 3 standard errors) of the energy
-/// balance evaluated with the run's own a2, a3; a2, a3 within 3 standard errors of the K = 8
-/// hierarchy (-0.00946, -0.00345).
-#[test]
-fn white_noise_steady_state_matches_balance_and_hierarchy() {
-    let n = 30_000;
+/// exactly r / 12 (1 - 1/N)) of N particles over `tau` collisions per particle from the steady
+/// T (window from `from`), 2 seeds: T_ss within 3 standard errors of the energy balance
+/// evaluated with the run's own a2, a3, and a2, a3 within 3 standard errors of the K = 8
+/// hierarchy (-0.00946, -0.00345). `claim`: also resolve the 0.1% (3 standard errors
+/// below it) and meet it. `a_err_max` is about 1.4 times the a2 error the size gives (1.4e-4 at
+/// N = 30000 over 1200 collisions per particle and 2 seeds, as 1 / sqrt(N window)): a run that
+/// resolves a2 worse than that is broken, not unlucky.
+fn heated_check(n: usize, tau: f64, from: f64, claim: bool, a_err_max: f64) {
     let e = 0.8;
     let s = scene(&[
         "name=dsmc-heated",
@@ -106,11 +108,11 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
         "initial.scale=0.0284",
         "relaxation.tau=0",
         "run.restitution=[0.8]",
-        "run.tau=1300",
-        "sampling.steady_from_tau=100",
+        &format!("run.tau={tau}"),
+        &format!("sampling.steady_from_tau={from}"),
         "seeds.count=2",
     ]);
-    let dir = scratch("heated");
+    let dir = scratch(&format!("heated-{n}"));
     let runs = run(&s, &dir);
     let r = &runs[0];
     assert_eq!(r["method"], "dsmc");
@@ -121,17 +123,20 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
     let balance = theory::steady_temperature(0.02, e, heating, a[0], a[1]);
     let dev = t / balance - 1.0;
     eprintln!(
-        "T_ss {t:.6} +- {t_err:.6}, balance with own a2, a3: {balance:.6} ({:+.3}% +- {:.3}%)",
+        "N {n}: T_ss {t:.6} +- {t_err:.6}, balance with own a2, a3: {balance:.6} ({:+.3}% +- {:.3}%)",
         100.0 * dev,
         100.0 * t_err / balance
     );
-    // The 0.1% claim must be resolved: 3 standard errors below it.
-    assert!(t_err > 0.0 && 3.0 * t_err < 1e-3 * t, "T_ss error {t_err}");
-    assert!(
-        dev.abs() < 1e-3,
-        "T_ss {:+.3}% from the balance",
-        100.0 * dev
-    );
+    assert!(t_err > 0.0, "T_ss error {t_err}");
+    if claim {
+        // The 0.1% claim must be resolved: 3 standard errors below it.
+        assert!(3.0 * t_err < 1e-3 * t, "T_ss error {t_err}");
+        assert!(
+            dev.abs() < 1e-3,
+            "T_ss {:+.3}% from the balance",
+            100.0 * dev
+        );
+    }
     assert!(
         (t - balance).abs() < 3.0 * t_err,
         "T_ss {t} +- {t_err} against {balance}"
@@ -145,7 +150,7 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
             a_err[k],
             h[k]
         );
-        assert!(a_err[k] > 0.0 && a_err[k] < 3e-4, "a{} error", k + 2);
+        assert!(a_err[k] > 0.0 && a_err[k] < a_err_max, "a{} error", k + 2);
         let allow = 3.0 * a_err[k] + if k == 0 { a2_bias(n) } else { 0.0 };
         assert!(
             (a[k] - h[k]).abs() < allow,
@@ -163,6 +168,68 @@ fn white_noise_steady_state_matches_balance_and_hierarchy() {
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
         assert_eq!(v["method"], "dsmc");
         assert_eq!(v["engine"]["bound_exceeded"], 0);
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// The white-noise check at a size that runs in seconds: N = 20000 over 770 collisions per
+/// particle (a2 error about 2.2e-4 by the scaling of [`heated_check`]). Its T error, about
+/// 0.037%, cannot resolve the 0.1% claim (that needs 0.033%): 3 standard errors only here, the
+/// claim in the ignored test below.
+#[test]
+fn white_noise_steady_state_matches_balance_and_hierarchy() {
+    heated_check(20_000, 800.0, 30.0, false, 3e-4);
+}
+
+/// The white-noise check with the 0.1% on T_ss resolved: N = 30000 over 1200
+/// collisions per particle (T error about 0.024%). About a minute on 2 idle cores:
+/// `cargo test --release --test dsmc white_noise -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn white_noise_steady_state_resolves_the_balance_to_0_1_percent() {
+    heated_check(30_000, 1300.0, 100.0, true, 3e-4);
+}
+
+/// Free cooling under DSMC (the `cooling` preset, `thermostat.kind = "none"`): the homogeneous
+/// cooling state's a2, a3 within 3 standard errors of the K = 8 hierarchy's HCS values at
+/// e = 0.8, 0.9, 0.95 (the a_k relax within a few collisions per particle, so the window
+/// starts at 20; rescaling keeps T finite). N = 40000 over 80 collisions per particle and 4
+/// seeds: a2 errors about 3e-4.
+#[test]
+fn homogeneous_cooling_state_matches_the_hierarchy() {
+    let s = Scene::preset("cooling")
+        .unwrap()
+        .with_overrides(&[
+            "method=dsmc".into(),
+            "execution.backend=\"cpu\"".into(),
+            "execution.threads=2".into(),
+            "sampling.vdf_at_tau=[]".into(),
+            "run.tau=100".into(),
+        ])
+        .unwrap();
+    let n = s.system.n;
+    let dir = scratch("hcs");
+    let runs = run(&s, &dir);
+    assert_eq!(runs.len(), 3);
+    for r in &runs {
+        let e = f(&r["e"]);
+        let h = theory::hcs_sonine(e);
+        for k in 0..2 {
+            let (a, err) = (f(&r["a"][k]), f(&r["a_err"][k]));
+            eprintln!(
+                "HCS e = {e}: a{} = {a:.6} +- {err:.6}, hierarchy {:.6}",
+                k + 2,
+                h[k]
+            );
+            assert!(err > 0.0 && err < 1e-3, "e {e}: a{} error {err}", k + 2);
+            let allow = 3.0 * err + if k == 0 { a2_bias(n) } else { 0.0 };
+            assert!(
+                (a - h[k]).abs() < allow,
+                "e {e}: a{} = {a} +- {err} against the hierarchy's {}",
+                k + 2,
+                h[k]
+            );
+        }
     }
     std::fs::remove_dir_all(dir).ok();
 }
@@ -206,7 +273,8 @@ fn dsmc_resume_is_bit_for_bit() {
     }
 }
 
-/// `--set method=dsmc` on the quick scene (shortened) runs end to end: every output and figure,
+/// `--set method=dsmc` on the quick scene (shortened: 3e5 collisions a run in the window, a
+/// Poisson error of 0.2% on the frequency) runs end to end: every output and figure,
 /// the method named in run.json, summary.json and summary.md, and the collision frequency of
 /// Enskog's theory at the measured T_ss (omega_M (1 - a2/16)) within 1%.
 #[test]
@@ -215,8 +283,9 @@ fn quick_scene_runs_under_dsmc() {
         .unwrap()
         .with_overrides(&[
             "method=dsmc".into(),
-            "run.tau=120".into(),
-            "sampling.steady_from_tau=60".into(),
+            "relaxation.tau=10".into(),
+            "run.tau=60".into(),
+            "sampling.steady_from_tau=30".into(),
             "execution.backend=\"cpu\"".into(),
             "execution.threads=2".into(),
         ])
