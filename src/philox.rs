@@ -108,17 +108,19 @@ pub enum Stream {
     Velocities = 2,
     /// Tests and benchmarks.
     Test = 3,
-    /// DSMC collision attempts of a task (`crate::dsmc`): counter (attempt % 64, attempt / 64).
+    /// DSMC collision attempts of a task (`crate::dsmc`): counter (lane 0..8, attempt / 64),
+    /// the seed of the batch's xoshiro256++ lanes.
     Dsmc = 4,
-    /// DSMC continuum thermostat: the Wiener increment of a touched particle, counter (0 or 1
-    /// for the pair's first or second particle, attempt).
+    /// Formerly the DSMC's Wiener increments at touches, now drawn with the attempts' batch;
+    /// kept so that no stream number is reused.
     DsmcNoise = 5,
     /// DSMC continuum thermostat: the Wiener increments of the sync at the end of an advance,
     /// counter (particle id, sync number).
     DsmcSync = 6,
     /// DSMC collision attempts of the elastic relaxation of a seed (keyed by the seed itself).
     DsmcRelax = 7,
-    /// DSMC: the scattering direction of an accepted attempt, counter (0, attempt).
+    /// DSMC: the scattering direction of an accepted attempt, counter (attempt % 64,
+    /// attempt / 64).
     DsmcScatter = 8,
 }
 

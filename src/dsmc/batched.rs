@@ -58,7 +58,8 @@ fn decide(b: &Batch, vel: &[crate::geometry::Vec3], start: usize, end: usize, bo
         }
         let g2 = norm2(collision_g(vel, i as usize, b.pj[k] as usize));
         let u = b.accept[k] * bound;
-        mask |= u64::from(!(u * u >= g2)) << k;
+        // `!(u * u >= g2)`, as the sequential loop: a NaN g2 is accepted (and caught next advance).
+        mask |= u64::from((u * u < g2) | g2.is_nan()) << k;
     }
     mask
 }

@@ -33,10 +33,12 @@
 //! speed still exceeds B (the thinning would then be inexact) is counted in
 //! [`DsmcStats::bound_exceeded`], which the runs report.
 //!
-//! Random numbers: Philox keyed by the task key; attempt a uses the four words of
-//! `draw(key, stream, a / 64, a % 64)` (waiting time, i, j, acceptance; eight attempts a batch
-//! on AVX2 lanes), an accepted one the words of `draw(key, DsmcScatter, a, 0)` for omega_hat;
-//! the Wiener increments use their own streams ([`Stream::DsmcNoise`], [`Stream::DsmcSync`]). The attempt
+//! Random numbers (`words.rs`): Philox keyed by the task key seeds each batch of 64 attempts
+//! (four xoshiro256++ lanes from `draw(key, stream, a / 64, 0..8)`), which give attempt a its
+//! waiting time, i, j, acceptance and, with the continuum thermostat, the two Wiener increments
+//! of its pair; an accepted one takes the words of `draw(key, DsmcScatter, a / 64, a % 64)` for
+//! omega_hat; the syncs use [`Stream::DsmcSync`]. Without the continuum thermostat the
+//! attempts are handled a batch at a time (`batched.rs`), with the same result. The attempt
 //! that would fall past the end of an advance is discarded (memoryless waiting times), so the
 //! whole generator state is [`DsmcCounters`], and a checkpoint holding it resumes bit for bit.
 
@@ -58,8 +60,8 @@ use crate::stages::normal::sincos_turns;
 use crate::state::State;
 use crate::theory::chi_carnahan_starling;
 
-/// Attempts per Philox batch: one four-word block each, counter (attempt % 64, attempt / 64),
-/// so that eight AVX2 lanes draw eight attempts at one step word.
+/// Attempts per batch: one eight-lane Philox draw at step word `attempt / 64` seeds its words
+/// (`words.rs`).
 const PER_BATCH: u64 = 64;
 
 /// Parameters of a DSMC run.
@@ -132,6 +134,9 @@ pub struct Dsmc {
     /// their velocities' prefetches have a batch's time to arrive.
     next: Box<Batch>,
     next_of: (u64, usize),
+    /// Take the attempt-by-attempt loop even without the continuum thermostat (the unit tests'
+    /// reference for the batched one).
+    sequential: bool,
 }
 
 /// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
@@ -153,12 +158,12 @@ fn reject_share(n: usize) -> f64 {
 /// The attempts of one Philox batch, decoded.
 #[derive(Clone, Debug)]
 struct Batch {
-    /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of word 0, in f32).
+    /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of a word, in f32).
     wait: [f64; PER_BATCH as usize],
-    /// The first index i of the pair, from word 1; `u32::MAX` for a null attempt (an index
+    /// The first index i of the pair, from a word by [`pick`]; `u32::MAX` for a null attempt (an index
     /// outside [`pick`]'s exact share).
     pi: [u32; PER_BATCH as usize],
-    /// The second index j != i, from word 2; `u32::MAX` for a null attempt.
+    /// The second index j != i, from another word; `u32::MAX` for a null attempt.
     pj: [u32; PER_BATCH as usize],
     /// Acceptance uniform in [0, 1).
     accept: [f64; PER_BATCH as usize],
@@ -233,6 +238,7 @@ impl Dsmc {
             batch_of: u64::MAX,
             next: Box::new(Batch::EMPTY),
             next_of: (u64::MAX, 0),
+            sequential: false,
         }
     }
 
@@ -298,7 +304,7 @@ impl Dsmc {
         if !v2.is_finite() {
             return Err(DsmcError { speed: v2.sqrt() });
         }
-        if self.config.diffusion.is_none() {
+        if self.config.diffusion.is_none() && !self.sequential {
             self.advance_batched(state, t_end, per_bound, v2);
             return Ok(());
         }
@@ -449,7 +455,8 @@ fn scatter(
         g[1] - gm * omega[1],
         g[2] - gm * omega[2],
     ];
-    if !(norm2(dr) > 0.0) {
+    let d2 = norm2(dr);
+    if d2.is_nan() || d2 <= 0.0 {
         return 0.0;
     }
     let (lo, hi) = if i < j { (i, j) } else { (j, i) };

@@ -129,6 +129,40 @@ fn counters_resume_bit_for_bit() {
     }
 }
 
+/// The batched advance (decisions a window at a time, redone where a collision touches their
+/// particles or raises the bound) gives the attempt-by-attempt loop's states bit for bit, in a
+/// small gas where later attempts often share a particle with a collision, cooling (bound
+/// falls) and after a kick that makes one particle the fastest (bound raises).
+#[test]
+fn batched_advance_is_the_sequential_loop_bit_for_bit() {
+    let mut raises = 0;
+    for (n, e) in [(40, 0.8), (500, 1.0), (3000, 0.9)] {
+        let mut a = gas(n, 5);
+        a.vel[n / 2][0] += 3.0;
+        let mut b = a.clone();
+        let mut da = Dsmc::new(config(e, None));
+        let mut db = Dsmc::new(config(e, None));
+        db.sequential = true;
+        // Three collisions per particle a step.
+        let h = 3.0 / omega_maxwell(0.02, a.temperature());
+        for step in 0..8 {
+            da.advance(&mut a, h).unwrap();
+            db.advance(&mut b, h).unwrap();
+            assert_eq!(a, b, "N {n}, e {e}, step {step}");
+            assert_eq!(da.counters, db.counters);
+            assert_eq!(da.stats.accepted, db.stats.accepted);
+            assert_eq!(da.stats.bound_raises, db.stats.bound_raises);
+        }
+        raises += da.stats.bound_raises;
+        assert!(
+            a.collisions > 5 * n as u64,
+            "N {n}: {} collisions",
+            a.collisions
+        );
+    }
+    assert!(raises > 0, "no bound raise was tested");
+}
+
 /// The continuum thermostat heats at D (1 - 1/N) per component and unit time before any
 /// collision matters (e = 1, so collisions conserve energy): T grows by 3 D (1 - 1/N) t / 3.
 /// The mean of N Gaussian increments has the standard error of the chi-square sum.

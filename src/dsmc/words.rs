@@ -90,9 +90,10 @@ pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batc
             *x = w(8 * c + 2 * l) | (w(8 * c + 2 * l + 1) << 32);
         }
     }
-    for l in 0..4 {
-        // The all-zero state is xoshiro's one fixed point (a 2^-256 chance).
-        if (0..4).all(|c| s[c][l] == 0) {
+    // The all-zero state is xoshiro's one fixed point (a 2^-256 chance).
+    let zero: [bool; 4] = std::array::from_fn(|l| s.iter().all(|c| c[l] == 0));
+    for (l, z) in zero.into_iter().enumerate() {
+        if z {
             s[0][l] = 1;
         }
     }
