@@ -33,14 +33,20 @@
 //! speed still exceeds B (the thinning would then be inexact) is counted in
 //! [`DsmcStats::bound_exceeded`], which the runs report.
 //!
-//! Random numbers: Philox keyed by the task key; attempt a uses the four words of
-//! `draw(key, stream, a / 64, a % 64)` (waiting time, i, j, acceptance; eight attempts a batch
-//! on AVX2 lanes), an accepted one the words of `draw(key, DsmcScatter, a, 0)` for omega_hat;
-//! the Wiener increments use their own streams ([`Stream::DsmcNoise`], [`Stream::DsmcSync`]). The attempt
+//! Random numbers (`words.rs`): Philox keyed by the task key seeds each batch of 64 attempts
+//! (four xoshiro256++ lanes from `draw(key, stream, a / 64, 0..8)`), which give attempt a its
+//! waiting time, i, j, acceptance and, with the continuum thermostat, the two Wiener increments
+//! of its pair; an accepted one takes the words of `draw(key, DsmcScatter, a / 64, a % 64)` for
+//! omega_hat; the syncs use [`Stream::DsmcSync`]. Without the continuum thermostat the
+//! attempts are handled a batch at a time (`batched.rs`), with the same result. The attempt
 //! that would fall past the end of an advance is discarded (memoryless waiting times), so the
 //! whole generator state is [`DsmcCounters`], and a checkpoint holding it resumes bit for bit.
 
+mod batched;
 pub mod bench;
+mod words;
+
+use words::decode;
 
 use std::f64::consts::PI;
 
@@ -49,13 +55,13 @@ use serde::{Deserialize, Serialize};
 use crate::collision;
 use crate::geometry::{Vec3, norm2};
 use crate::philox::{self, Stream};
-use crate::stages::kick::{centered_uniform_f32, gaussian_xi, open_unit_f32};
-use crate::stages::normal::{ln_unit, sincos_turns};
+use crate::stages::kick::{centered_uniform_f32, open_unit_f32};
+use crate::stages::normal::sincos_turns;
 use crate::state::State;
 use crate::theory::chi_carnahan_starling;
 
-/// Attempts per Philox batch: one four-word block each, counter (attempt % 64, attempt / 64),
-/// so that eight AVX2 lanes draw eight attempts at one step word.
+/// Attempts per batch: one eight-lane Philox draw at step word `attempt / 64` seeds its words
+/// (`words.rs`).
 const PER_BATCH: u64 = 64;
 
 /// Parameters of a DSMC run.
@@ -124,6 +130,13 @@ pub struct Dsmc {
     /// The attempts of batch `batch_of`, decoded.
     batch: Box<Batch>,
     batch_of: u64,
+    /// The attempts of batch `next_of` for `next_n` particles, decoded one batch ahead so that
+    /// their velocities' prefetches have a batch's time to arrive.
+    next: Box<Batch>,
+    next_of: (u64, usize),
+    /// Take the attempt-by-attempt loop even without the continuum thermostat (the unit tests'
+    /// reference for the batched one).
+    sequential: bool,
 }
 
 /// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
@@ -145,13 +158,28 @@ fn reject_share(n: usize) -> f64 {
 /// The attempts of one Philox batch, decoded.
 #[derive(Clone, Debug)]
 struct Batch {
-    /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of word 0, in f32).
+    /// Unit exponential waiting times (`-ln U`, U = [`open_unit_f32`] of a word, in f32).
     wait: [f64; PER_BATCH as usize],
-    /// The pair (i, j), i != j, from words 1 and 2; `u32::MAX` for a null attempt (an index
+    /// The first index i of the pair, from a word by [`pick`]; `u32::MAX` for a null attempt (an index
     /// outside [`pick`]'s exact share).
-    pair: [[u32; 2]; PER_BATCH as usize],
-    /// Acceptance uniform in [0, 1) from word 3.
+    pi: [u32; PER_BATCH as usize],
+    /// The second index j != i, from another word; `u32::MAX` for a null attempt.
+    pj: [u32; PER_BATCH as usize],
+    /// Acceptance uniform in [0, 1).
     accept: [f64; PER_BATCH as usize],
+    /// The unit normals of the Wiener increments of the pair's two particles (continuum
+    /// thermostat only).
+    noise: [[[f32; 3]; 2]; PER_BATCH as usize],
+}
+
+impl Batch {
+    const EMPTY: Batch = Batch {
+        wait: [0.0; PER_BATCH as usize],
+        pi: [0; PER_BATCH as usize],
+        pj: [0; PER_BATCH as usize],
+        accept: [0.0; PER_BATCH as usize],
+        noise: [[[0.0; 3]; 2]; PER_BATCH as usize],
+    };
 }
 
 /// Uniform in [0, 1) from a word, exact in f64.
@@ -160,20 +188,42 @@ fn unit(u: u32) -> f64 {
     u as f64 * (1.0 / 4_294_967_296.0)
 }
 
-/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite).
+/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite): a
+/// branch-free pass that vectorises, the ordered fold only where a speed is not finite.
+#[inline(always)]
 fn max_speed2(vel: &[Vec3]) -> f64 {
+    let (mut m, mut finite) = (0.0f64, true);
+    for v in vel {
+        let s = norm2(*v);
+        m = if s > m { s } else { m };
+        finite &= s.is_finite();
+    }
+    if finite {
+        return m;
+    }
     vel.iter()
         .map(|v| norm2(*v))
         .fold(0.0, |m, s| if s > m || s.is_nan() { s } else { m })
 }
 
-/// Add the Wiener increment `sd xi` (xi three unit normals of words `w`) to `v`.
+/// Add the Wiener increment `sd xi` (xi three unit normals) to `v`.
 #[inline(always)]
-fn wiener(v: &mut Vec3, sd: f64, w: [u32; 4]) {
-    let xi = gaussian_xi(w);
+fn wiener(v: &mut Vec3, sd: f64, xi: [f32; 3]) {
     for c in 0..3 {
-        v[c] += sd * xi[c];
+        v[c] += sd * f64::from(xi[c]);
     }
+}
+
+/// The three unit normals of Philox or xoshiro words `w` ([`crate::stages::kick::gaussian_xi`]'s
+/// Box-Muller, inlined so that it fuses its multiply-adds where the caller has FMA).
+#[inline(always)]
+fn normals(w: [u32; 4]) -> [f32; 3] {
+    crate::stages::normal::box_muller(
+        open_unit_f32(w[0]),
+        centered_uniform_f32(w[1]),
+        open_unit_f32(w[2]),
+        centered_uniform_f32(w[3]),
+    )
 }
 
 impl Dsmc {
@@ -184,12 +234,11 @@ impl Dsmc {
             counters: DsmcCounters::default(),
             stats: DsmcStats::default(),
             touched: Vec::new(),
-            batch: Box::new(Batch {
-                wait: [0.0; PER_BATCH as usize],
-                pair: [[0; 2]; PER_BATCH as usize],
-                accept: [0.0; PER_BATCH as usize],
-            }),
+            batch: Box::new(Batch::EMPTY),
             batch_of: u64::MAX,
+            next: Box::new(Batch::EMPTY),
+            next_of: (u64::MAX, 0),
+            sequential: false,
         }
     }
 
@@ -200,53 +249,27 @@ impl Dsmc {
         0.5 * (n as f64 - 1.0) * PI * d * chi_carnahan_starling(d)
     }
 
-    /// Draw and decode the attempts of `batch` (AVX2 Philox where the processor has it, else
-    /// the portable lanes: the same bits), and prefetch their pairs' velocities.
+    /// Make `batch` the current batch (decoded one batch ahead where it was the next one), then
+    /// decode the one after it and prefetch its pairs' velocities.
     #[inline(always)]
     fn fill(&mut self, batch: u64, vel: &[Vec3]) {
-        let (key, stream) = (self.config.key, self.config.stream);
-        let mut words = [[0u32; PER_BATCH as usize]; 4];
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = crate::stages::kick::uses_avx2();
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: the processor has AVX2 (checked at run time just above).
-        let p8 = avx2.then(|| unsafe { philox::avx2::Philox8::new(key, stream, batch) });
-        for g in 0..(PER_BATCH / 8) as usize {
-            let ids: [u32; 8] = std::array::from_fn(|l| (8 * g + l) as u32);
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `p8` exists only where the processor has AVX2.
-            let w = match &p8 {
-                Some(p) => unsafe { p.draw_array(&ids) },
-                None => philox::draw_lanes(key, stream, batch, &ids),
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let w = philox::draw_lanes(key, stream, batch, &ids);
-            for q in 0..4 {
-                words[q][8 * g..8 * g + 8].copy_from_slice(&w[q]);
-            }
-        }
-        let b = &mut *self.batch;
-        // Element-wise loops, so that they vectorise.
-        for (x, &u) in b.wait.iter_mut().zip(&words[0]) {
-            *x = -f64::from(ln_unit(open_unit_f32(u)));
-        }
-        for (x, &u) in b.accept.iter_mut().zip(&words[3]) {
-            *x = unit(u);
-        }
         let n = vel.len();
-        for (pair, (&wi, &wj)) in b.pair.iter_mut().zip(words[1].iter().zip(&words[2])) {
-            let (i, ok_i) = pick(wi, n);
-            let (j, ok_j) = pick(wj, n - 1);
-            let j = j + usize::from(j >= i);
-            *pair = if ok_i & ok_j {
-                prefetch(vel, i);
-                prefetch(vel, j);
-                [i as u32, j as u32]
-            } else {
-                [u32::MAX; 2]
-            };
+        if self.next_of == (batch, n) {
+            std::mem::swap(&mut self.batch, &mut self.next);
+        } else {
+            decode(&self.config, batch, vel, &mut self.batch);
         }
         self.batch_of = batch;
+        decode(&self.config, batch + 1, vel, &mut self.next);
+        self.next_of = (batch + 1, n);
+        if self.touched.len() == n {
+            for (&i, &j) in self.next.pi.iter().zip(&self.next.pj) {
+                if i != u32::MAX {
+                    prefetch(&self.touched, i as usize);
+                    prefetch(&self.touched, j as usize);
+                }
+            }
+        }
     }
 
     /// Advance the velocities of `state` by a time `h` (`state.time` moves by `h`; positions
@@ -281,6 +304,10 @@ impl Dsmc {
         if !v2.is_finite() {
             return Err(DsmcError { speed: v2.sqrt() });
         }
+        if self.config.diffusion.is_none() && !self.sequential {
+            self.advance_batched(state, t_end, per_bound, v2);
+            return Ok(());
+        }
         // Continuum thermostat: every particle is up to date at t0 (synced at the last end).
         let margin = match self.config.diffusion {
             Some(d) => {
@@ -310,20 +337,16 @@ impl Dsmc {
             }
             // The bound this attempt was drawn under: its acceptance is g / b_gen.
             let b_gen = bound;
-            let [i, j] = self.batch.pair[k];
+            let (i, j) = (self.batch.pi[k], self.batch.pj[k]);
             if i == u32::MAX {
                 continue;
             }
             let (i, j) = (i as usize, j as usize);
             if let Some(d) = self.config.diffusion {
                 let mut raised = false;
-                for (k, p) in [i, j].into_iter().enumerate() {
+                for (q, p) in [i, j].into_iter().enumerate() {
                     let sd = (d * (t - self.touched[p])).sqrt();
-                    wiener(
-                        &mut vel[p],
-                        sd,
-                        philox::draw(self.config.key, Stream::DsmcNoise, a, k as u32),
-                    );
+                    wiener(&mut vel[p], sd, self.batch.noise[k][q]);
                     self.touched[p] = t;
                     let s = norm2(vel[p]).sqrt();
                     if s > v_bound {
@@ -347,48 +370,34 @@ impl Dsmc {
             if u * u >= g2 {
                 continue;
             }
-            // omega_hat uniform on the sphere: z uniform in [-1, 1), azimuth 2 pi C.
-            let ws = philox::draw(self.config.key, Stream::DsmcScatter, a, 0);
-            let z = 2.0 * philox::centered_uniform(ws[0]);
-            let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
-            let rho = (1.0 - z * z).max(0.0).sqrt();
-            let gm = g2.sqrt();
-            let omega = [rho * f64::from(c), rho * f64::from(s), z];
-            let dr = [
-                g[0] - gm * omega[0],
-                g[1] - gm * omega[1],
-                g[2] - gm * omega[2],
-            ];
-            if norm2(dr) > 0.0 {
-                let (lo, hi) = if i < j { (i, j) } else { (j, i) };
-                let (a_lo, a_hi) = vel.split_at_mut(hi);
-                let (vi, vj) = if i < j {
-                    (&mut a_lo[lo], &mut a_hi[0])
-                } else {
-                    (&mut a_hi[0], &mut a_lo[lo])
-                };
-                state.energy_dissipated += collision::collide(vi, vj, dr, e);
-                let s = norm2(*vi).max(norm2(*vj));
-                if s > v_bound * v_bound {
-                    v_bound = s.sqrt();
-                    bound = 2.0 * v_bound;
-                    inv_rate = 1.0 / (per_bound * bound);
-                    self.stats.bound_raises += 1;
-                }
+            let w = philox::draw(
+                self.config.key,
+                Stream::DsmcScatter,
+                a / PER_BATCH,
+                k as u32,
+            );
+            let lost = &mut state.energy_dissipated;
+            let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            if s > v_bound * v_bound {
+                v_bound = s.sqrt();
+                bound = 2.0 * v_bound;
+                inv_rate = 1.0 / (per_bound * bound);
+                self.stats.bound_raises += 1;
             }
             state.collisions += 1;
             self.stats.accepted += 1;
         }
         state.time = t_end;
         if let Some(d) = self.config.diffusion {
-            let s = self.counters.syncs;
-            for (p, v) in state.vel.iter_mut().enumerate() {
-                let sd = (d * (t_end - self.touched[p])).sqrt();
-                wiener(
-                    v,
-                    sd,
-                    philox::draw(self.config.key, Stream::DsmcSync, s, state.id[p]),
-                );
+            let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
+            for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
+                let mut id8 = [ids[0]; 8];
+                id8[..ids.len()].copy_from_slice(ids);
+                let w = lanes.draw(&id8);
+                for (l, v) in vs.iter_mut().enumerate() {
+                    let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
+                    wiener(v, sd, normals([w[0][l], w[1][l], w[2][l], w[3][l]]));
+                }
             }
             self.counters.syncs += 1;
             crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
@@ -399,21 +408,66 @@ impl Dsmc {
     }
 }
 
-/// Ask for the cache lines of `vel[i]` (24 bytes, at most two lines) if `i` is a slot.
+/// Ask for the cache lines of `vel[i]` (at most 24 bytes, at most two lines) if `i` is a slot.
 #[inline(always)]
-fn prefetch(vel: &[Vec3], i: usize) {
+fn prefetch<T>(vel: &[T], i: usize) {
     #[cfg(target_arch = "x86_64")]
     if let Some(v) = vel.get(i) {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let p = v.as_ptr().cast::<i8>();
-        // SAFETY: prefetches never fault; both addresses lie within (or one past) `v`.
+        let p = (v as *const T).cast::<i8>();
+        // SAFETY: prefetches never fault; the addresses lie within `v` (the second one is only
+        // asked for where `v` is wider than 16 bytes).
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.add(16));
+            if size_of::<T>() > 16 {
+                _mm_prefetch::<_MM_HINT_T0>(p.add(16));
+            }
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (vel, i);
+}
+
+/// Collide an accepted pair (i, j) (relative velocity `g`, `g2 = |g|^2`): the impact
+/// direction through its elastic image, `omega_hat` uniform on the sphere from the scattering
+/// words `ws` of its attempt (z uniform in [-1, 1), azimuth 2 pi C), then
+/// [`collision::collide`] with `dr = g - |g| omega_hat`, adding the energy lost to `lost`.
+/// Returns the larger of the two new speeds squared (0 if `dr` vanished and nothing changed).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scatter(
+    vel: &mut [Vec3],
+    i: usize,
+    j: usize,
+    g: Vec3,
+    g2: f64,
+    ws: [u32; 2],
+    e: f64,
+    lost: &mut f64,
+) -> f64 {
+    let z = 2.0 * philox::centered_uniform(ws[0]);
+    let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
+    let rho = (1.0 - z * z).max(0.0).sqrt();
+    let gm = g2.sqrt();
+    let omega = [rho * f64::from(c), rho * f64::from(s), z];
+    let dr = [
+        g[0] - gm * omega[0],
+        g[1] - gm * omega[1],
+        g[2] - gm * omega[2],
+    ];
+    let d2 = norm2(dr);
+    if d2.is_nan() || d2 <= 0.0 {
+        return 0.0;
+    }
+    let (lo, hi) = if i < j { (i, j) } else { (j, i) };
+    let (a_lo, a_hi) = vel.split_at_mut(hi);
+    let (vi, vj) = if i < j {
+        (&mut a_lo[lo], &mut a_hi[0])
+    } else {
+        (&mut a_hi[0], &mut a_lo[lo])
+    };
+    *lost += collision::collide(vi, vj, dr, e);
+    norm2(*vi).max(norm2(*vj))
 }
 
 /// `v_i - v_j`.
