@@ -11,6 +11,7 @@ pub mod accuracy;
 #[cfg(feature = "cli")]
 pub mod bench;
 pub mod collision;
+pub mod density;
 pub mod dsmc;
 pub mod engine;
 pub mod formats;

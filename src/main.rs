@@ -133,6 +133,76 @@ enum BenchCommand {
     Accuracy(AccuracyArgs),
     /// Cost of the DSMC per collision on one core (JSON lines).
     Dsmc(DsmcBenchArgs),
+    /// The finite-density correction: MD at a list of densities against the DSMC and the
+    /// hierarchy, extrapolated to n -> 0 (density.csv, density_fit.json, figure).
+    Density(DensityArgs),
+}
+
+/// `granular bench density`; the defaults and their reasons are
+/// `granular::density::DensityOptions`'s.
+#[derive(Args)]
+struct DensityArgs {
+    /// The base scene (r, the noise law, backend and threads come from it).
+    #[arg(default_value = "study-matched")]
+    scene: String,
+    /// Override a field of the base scene, e.g. --set thermostat.r=0.002.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Values of e (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.8, 0.95])]
+    e: Vec<f64>,
+    /// MD number densities (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = vec![0.005, 0.01, 0.02, 0.05, 0.1, 0.2])]
+    density: Vec<f64>,
+    /// Box side in Enskog mean free paths that N is chosen for.
+    #[arg(long, default_value_t = 10.0)]
+    mean_free_paths: f64,
+    /// Smallest MD N.
+    #[arg(long, default_value_t = 10_000)]
+    min_n: usize,
+    /// Largest MD N.
+    #[arg(long, default_value_t = 100_000)]
+    max_n: usize,
+    /// DENSITY=N: run N particles at that density instead of the chosen N (repeat for several
+    /// N at one density; the defaults are the N check at n = 0.1).
+    #[arg(long, value_name = "DENSITY=N", default_values_t = vec!["0.1=10000".to_string(), "0.1=40000".to_string()])]
+    n_at: Vec<String>,
+    /// Samples N x window x seeds per MD point.
+    #[arg(long, default_value_t = 1.5e7)]
+    samples: f64,
+    /// Seeds per point.
+    #[arg(long, default_value_t = 5)]
+    seeds: u64,
+    /// Kicks per mean free time of the MD.
+    #[arg(long, default_value_t = 40.0)]
+    kpft: f64,
+    /// Settle window in temperature relaxation times 2 / (1 - e^2).
+    #[arg(long, default_value_t = 2.0)]
+    settle: f64,
+    /// Smallest settle window (collisions per particle).
+    #[arg(long, default_value_t = 10.0)]
+    settle_min: f64,
+    /// Leave out the DSMC points.
+    #[arg(long)]
+    no_dsmc: bool,
+    /// Density of the DSMC point.
+    #[arg(long, default_value_t = 0.02)]
+    dsmc_density: f64,
+    /// N of the DSMC point.
+    #[arg(long, default_value_t = 100_000)]
+    dsmc_n: usize,
+    /// Samples N x window x seeds of the DSMC point.
+    #[arg(long, default_value_t = 3e7)]
+    dsmc_samples: f64,
+    /// Kicks per mean free time of the DSMC (0: the continuum thermostat).
+    #[arg(long, default_value_t = 0.0)]
+    dsmc_kpft: f64,
+    /// Worker threads (0: all cores); overrides execution.threads.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output directory.
+    #[arg(long, default_value = "runs/density")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -286,6 +356,7 @@ fn main() -> ExitCode {
         Some(Command::Bench(BenchCommand::Stages(args))) => bench_stages(&args),
         Some(Command::Bench(BenchCommand::Accuracy(args))) => bench_accuracy(args),
         Some(Command::Bench(BenchCommand::Dsmc(args))) => bench_dsmc(&args),
+        Some(Command::Bench(BenchCommand::Density(args))) => bench_density(args),
         Some(Command::Theory(args)) => theory(&args),
     };
     match result {
@@ -369,7 +440,13 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
 }
 
 fn plot(dir: &Path) -> anyhow::Result<()> {
-    let files = if dir.join("accuracy.csv").is_file() && !dir.join("timeseries.csv").is_file() {
+    let files = if dir.join("density.csv").is_file() && !dir.join("timeseries.csv").is_file() {
+        let rows = granular::density::read_csv(&dir.join("density.csv"))?;
+        for f in granular::density::write_fits(dir, &rows)? {
+            println!("{}", serde_json::to_string(&f)?);
+        }
+        granular::plot::plot_density(dir, &rows)?
+    } else if dir.join("accuracy.csv").is_file() && !dir.join("timeseries.csv").is_file() {
         let rows = granular::accuracy::read_csv(&dir.join("accuracy.csv"))?;
         for f in granular::accuracy::write_fits(dir, &rows)? {
             println!("{}", serde_json::to_string(&f)?);
@@ -473,6 +550,54 @@ fn bench_accuracy(args: AccuracyArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&f)?);
     }
     eprintln!("wrote {}", args.out.join("accuracy.csv").display());
+    Ok(())
+}
+
+fn bench_density(args: DensityArgs) -> anyhow::Result<()> {
+    let (base, _) = resolve_scene(&RunArgs {
+        scene: args.scene.clone(),
+        sets: args.sets.clone(),
+        threads: args.threads,
+        ..Default::default()
+    })?;
+    let n_at = args
+        .n_at
+        .iter()
+        .map(|s| {
+            let parsed = s
+                .split_once('=')
+                .and_then(|(d, n)| Some((d.trim().parse().ok()?, n.trim().parse().ok()?)));
+            parsed.with_context(|| {
+                format!("--n-at {s}: expected DENSITY=N, a number and a whole number, e.g. --n-at 0.1=40000")
+            })
+        })
+        .collect::<anyhow::Result<Vec<(f64, usize)>>>()?;
+    let opts = granular::density::DensityOptions {
+        restitution: args.e,
+        densities: args.density,
+        mean_free_paths: args.mean_free_paths,
+        min_n: args.min_n,
+        max_n: args.max_n,
+        n_at,
+        samples: args.samples,
+        seeds: args.seeds,
+        kicks_per_free_time: args.kpft,
+        settle_relaxation_times: args.settle,
+        settle_min: args.settle_min,
+        dsmc: !args.no_dsmc,
+        dsmc_density: args.dsmc_density,
+        dsmc_n: args.dsmc_n,
+        dsmc_samples: args.dsmc_samples,
+        dsmc_kicks_per_free_time: args.dsmc_kpft,
+    };
+    let rows = granular::density::run(&base, &opts, &args.out)?;
+    for r in &rows {
+        println!("{}", serde_json::to_string(r)?);
+    }
+    for f in granular::density::fit::fit_series(&rows) {
+        println!("{}", serde_json::to_string(&f)?);
+    }
+    eprintln!("wrote {}", args.out.join("density.csv").display());
     Ok(())
 }
 

@@ -20,6 +20,7 @@
 
 mod accuracy;
 mod data;
+mod density;
 mod figures;
 mod pareto;
 mod snapshot;
@@ -62,6 +63,7 @@ enum Figure<'a> {
     Accuracy(&'a [crate::accuracy::AccuracyRow]),
     AccuracyN(&'a [crate::accuracy::AccuracyRow]),
     Pareto(&'a [crate::accuracy::AccuracyRow]),
+    Density(&'a [crate::density::DensityRow]),
 }
 
 impl Figure<'_> {
@@ -79,6 +81,7 @@ impl Figure<'_> {
                 (cols as u32 * w, rows as u32 * h + 90)
             }
             Figure::SonineE(_) => (2 * w, 2 * h + 90),
+            Figure::Density(_) => (3 * w, h + 70),
         }
     }
 
@@ -92,6 +95,7 @@ impl Figure<'_> {
             Figure::Accuracy(rows) => accuracy::draw(root, rows),
             Figure::AccuracyN(rows) => accuracy::draw_n(root, rows),
             Figure::Pareto(rows) => pareto::draw(root, rows),
+            Figure::Density(rows) => density::draw(root, rows),
         }
     }
 }
@@ -125,6 +129,13 @@ pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Resul
         files.extend(write_figure(dir, "accuracy_n", &Figure::AccuracyN(rows))?);
     }
     Ok(files)
+}
+
+/// The figure of `granular bench density` into `dir`, as PNG and SVG: `density` (a2, a3 and
+/// T_ss / T_enskog - 1 against n with the n -> 0 fits, the DSMC and the hierarchy at n = 0).
+pub fn plot_density(dir: &Path, rows: &[crate::density::DensityRow]) -> Result<Vec<PathBuf>> {
+    register_font()?;
+    Ok(write_figure(dir, "density", &Figure::Density(rows))?.to_vec())
 }
 
 /// Draws a slice of the XYZ snapshot `file` (`.xyz` or `.xyz.gz`, as written by

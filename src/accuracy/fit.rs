@@ -5,6 +5,19 @@
 /// Returns the coefficients and their standard errors, or None if the system is singular or
 /// there are not more points than coefficients.
 pub fn polyfit(x: &[f64], y: &[f64], err: &[f64], powers: &[i32]) -> Option<(Vec<f64>, Vec<f64>)> {
+    let (c, cov) = polyfit_cov(x, y, err, powers)?;
+    let errs = (0..c.len()).map(|r| cov[r][r].max(0.0).sqrt()).collect();
+    Some((c, errs))
+}
+
+/// [`polyfit`] with the full covariance matrix of the coefficients, (X^T W X)^-1 (for the error
+/// of a combination of them, e.g. the fitted value at some x).
+pub fn polyfit_cov(
+    x: &[f64],
+    y: &[f64],
+    err: &[f64],
+    powers: &[i32],
+) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
     let m = powers.len();
     if x.len() <= m {
         return None;
@@ -48,8 +61,8 @@ pub fn polyfit(x: &[f64], y: &[f64], err: &[f64], powers: &[i32]) -> Option<(Vec
             }
         }
     }
-    let errs = (0..m).map(|r| a[r][m + r].max(0.0).sqrt()).collect();
-    Some((b, errs))
+    let cov = a.into_iter().map(|row| row[m..].to_vec()).collect();
+    Some((b, cov))
 }
 
 /// The standard error a run of `n` particles, `window` collisions per particle and `seeds`

@@ -247,7 +247,7 @@ fn run_point(
 
 /// "point 3 of 10 after 2.5 min, eta 5.8 min": the elapsed time over the points done, scaled
 /// to the points left (points differ in cost, so the estimate firms up as the sweep goes).
-fn progress_line(done: usize, total: usize, elapsed: std::time::Duration) -> String {
+pub(crate) fn progress_line(done: usize, total: usize, elapsed: std::time::Duration) -> String {
     let el = elapsed.as_secs_f64();
     let eta = el / done.max(1) as f64 * (total - done.min(total)) as f64;
     let fmt = |s: f64| {

@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
-use super::files::write_atomic;
+use super::files::{read_csv_rows, write_csv_rows};
 
 /// One measurement of `granular bench stages` (a JSON line).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -86,21 +86,11 @@ pub struct AccuracyRow {
 /// Write `rows` as `accuracy.csv` (a header of the field names, then one line per row),
 /// atomically.
 pub fn write_accuracy_csv(path: &Path, rows: &[AccuracyRow]) -> Result<()> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in rows {
-        w.serialize(r)?;
-    }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-    write_atomic(path, &bytes)
+    write_csv_rows(path, rows)
 }
 
 /// The rows of an `accuracy.csv` ([`write_accuracy_csv`], or a build's before the `noise`
 /// column); an error names the file and the line.
 pub fn read_accuracy_csv(path: &Path) -> Result<Vec<AccuracyRow>> {
-    let mut rdr =
-        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
-    rdr.deserialize()
-        .enumerate()
-        .map(|(k, r)| r.with_context(|| format!("{} line {}", path.display(), k + 2)))
-        .collect()
+    read_csv_rows(path)
 }

@@ -26,6 +26,28 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
+/// Write `rows` as a CSV file of serde records (a header of the field names, then one line
+/// per row), atomically.
+pub fn write_csv_rows<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomic(path, &bytes)
+}
+
+/// The serde records of a CSV file written by [`write_csv_rows`]; an error names the file and
+/// the line.
+pub fn read_csv_rows<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Vec<T>> {
+    let mut rdr =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    rdr.deserialize()
+        .enumerate()
+        .map(|(k, r)| r.with_context(|| format!("{} line {}", path.display(), k + 2)))
+        .collect()
+}
+
 /// CSV text from a header and rows of already formatted fields.
 pub fn csv_text(header: &[&str], rows: impl IntoIterator<Item = Vec<String>>) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::new());

@@ -7,6 +7,7 @@
 //! | `summary.json` | [`summary::Summary`] | the merge | `granular plot`, `bench accuracy` |
 //! | `granular bench stages` lines | [`bench::BenchRow`] | the stage benchmark | tests |
 //! | `accuracy.csv` | [`bench::AccuracyRow`] | `bench accuracy` | its fits, `granular plot` |
+//! | `density.csv`, `density_fit.json` | [`density::DensityRow`], [`density::DensityFit`] | `bench density` | its fits, `granular plot` |
 //! | `granular bench engine` lines | `engine_bench::EngineBenchRow`, `engine_bench::VersusRow` (feature `cli`) | the engine benchmarks | tests |
 //!
 //! Reading is strict where no older file needs leniency (`deny_unknown_fields`: a misspelt or
@@ -20,6 +21,7 @@
 //! are written and read through [`files`].
 
 pub mod bench;
+pub mod density;
 #[cfg(feature = "cli")]
 pub mod engine_bench;
 pub mod files;
