@@ -264,7 +264,7 @@ impl Thermostat {
 
     /// Kick step `step` and the COM sum: returns the mean velocity, for the engine to
     /// subtract as it first reads the velocities ([`Engine::advance_shifted`], the way runs
-    /// fold the COM reset; [`AnyEngine`] subtracts it first for the other engines).
+    /// fold the COM reset; `AnyEngine` subtracts it first for the other engines).
     pub fn kick(&mut self, state: &mut State, step: u64) -> Vec3 {
         let p = KickParams {
             seed: self.seed,
