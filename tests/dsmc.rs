@@ -273,8 +273,9 @@ fn dsmc_resume_is_bit_for_bit() {
     }
 }
 
-/// `--set method=dsmc` on the quick scene (shortened: 3e5 collisions a run in the window, a
-/// Poisson error of 0.2% on the frequency) runs end to end: every output and figure,
+/// `--set method=dsmc` on the quick scene (shortened; the window starts at tau = 60, after the
+/// uniform initial gas, T = 1/12, has cooled to T_ss: from tau = 30 the e = 0.9 frequency was
+/// still 1% low) runs end to end: every output and figure,
 /// the method named in run.json, summary.json and summary.md, and the collision frequency of
 /// Enskog's theory at the measured T_ss (omega_M (1 - a2/16)) within 1%.
 #[test]
@@ -283,9 +284,8 @@ fn quick_scene_runs_under_dsmc() {
         .unwrap()
         .with_overrides(&[
             "method=dsmc".into(),
-            "relaxation.tau=10".into(),
-            "run.tau=60".into(),
-            "sampling.steady_from_tau=30".into(),
+            "run.tau=120".into(),
+            "sampling.steady_from_tau=60".into(),
             "execution.backend=\"cpu\"".into(),
             "execution.threads=2".into(),
         ])
