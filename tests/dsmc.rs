@@ -321,8 +321,10 @@ fn quick_scene_runs_under_dsmc() {
 
 /// The full check of issue 18 (docs/dsmc.md records its output): at e = 0.8, 0.85, 0.9,
 /// 0.95, the continuum white-noise steady state with a2's standard error at most 1e-4, and
-/// a2..a5 within 3 standard errors of the K = 8 hierarchy. About 5 minutes on 2 cores:
-/// `cargo test --release --test dsmc -- --ignored --nocapture`.
+/// a2..a5 within 3 standard errors of the K = 8 hierarchy. The window, 1300 collisions per
+/// particle, is sized from the run to tau = 1200 (window 1000), whose largest a2 error, 1.06e-4
+/// at e = 0.95, scales as 1 / sqrt(window) to 0.93e-4. About 30 minutes on the shared 2-core
+/// machine: `cargo test --release --test dsmc four_e -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn sonine_coefficients_match_the_hierarchy_at_four_e() {
@@ -333,7 +335,7 @@ fn sonine_coefficients_match_the_hierarchy_at_four_e() {
         "thermostat.dt=0",
         "relaxation.tau=20",
         "run.restitution=[0.8,0.85,0.9,0.95]",
-        "run.tau=1200",
+        "run.tau=1500",
         "sampling.steady_from_tau=200",
         "seeds.count=2",
     ]);

@@ -60,10 +60,10 @@ pub struct DsmcBenchRow {
     pub attempts_per_collision: f64,
     /// Wall time per collision, DSMC alone, in ns.
     pub ns_per_collision: f64,
-    /// Processor time of the DSMC's thread per collision, in ns (Linux: `/proc/thread-self/schedstat`
-    /// over the timed part; the kicks run on the stages' own thread). Unlike the wall time it
-    /// does not count the time other processes hold the core, so it compares builds on a
-    /// loaded machine.
+    /// Processor time of the DSMC's thread per collision, in ns (Linux:
+    /// `/proc/thread-self/schedstat` over the timed part; not in the kicked mode, where the
+    /// thread also spins while the stages' pool kicks). Unlike the wall time it does not count
+    /// the time other processes hold the core, so it compares builds on a loaded machine.
     pub cpu_ns_per_collision: Option<f64>,
     /// Wall time per collision including the kicks and COM resets of the stages (kicked mode).
     pub ns_per_collision_with_kick: Option<f64>,
@@ -148,7 +148,9 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
         collisions,
         attempts_per_collision: (dsmc.stats.attempts - a0) as f64 / collisions as f64,
         ns_per_collision: per(engine_s),
-        cpu_ns_per_collision: cpu.map(|ns| ns as f64 / collisions as f64),
+        cpu_ns_per_collision: cpu
+            .filter(|_| !kicked)
+            .map(|ns| ns as f64 / collisions as f64),
         ns_per_collision_with_kick: kicked.then(|| per(engine_s + kick_s)),
         wall_s: engine_s + kick_s,
     })
