@@ -251,16 +251,23 @@ impl DensityOptions {
 /// One point of the series, as planned.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DensityPoint {
+    /// MD or DSMC.
     pub method: Method,
+    /// Coefficient of restitution.
     pub e: f64,
+    /// Number density n (sigma^-3).
     pub density: f64,
+    /// Particles N.
     pub n: usize,
+    /// Independent seeds.
     pub seeds: u64,
-    /// Collisions per particle discarded, then averaged over (per seed).
+    /// Collisions per particle discarded before the window (per seed).
     pub settle: f64,
+    /// Collisions per particle averaged over (per seed).
     pub window: f64,
-    /// Kicks per mean free time K and the kick interval dt (both 0: continuum thermostat).
+    /// Kicks per mean free time K (0: the continuum thermostat).
     pub kicks_per_free_time: f64,
+    /// Kick interval dt = 1 / (K omega(T_enskog)), time units (0: the continuum thermostat).
     pub dt: f64,
     /// The Enskog energy balance's T_ss at (n, N) with the hierarchy's a2, a3: the start.
     pub t_enskog: f64,

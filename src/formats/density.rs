@@ -37,27 +37,33 @@ pub struct DensityRow {
     pub settle: f64,
     /// Collisions per particle averaged over (per seed).
     pub window: f64,
-    /// Steady temperature and its standard error over seeds.
+    /// Steady temperature (m sigma^2 / time^2 units, k_B = 1).
     #[serde(rename = "T_ss")]
     pub t_ss: f64,
+    /// Its standard error over seeds.
     #[serde(rename = "T_ss_err")]
     pub t_ss_err: f64,
     /// The Enskog energy balance at this n and N with the hierarchy's (K = 8) a2, a3 and the
     /// Carnahan-Starling chi(n) (`theory::steady_temperature`).
     #[serde(rename = "T_enskog")]
     pub t_enskog: f64,
-    /// T_ss / T_enskog - 1 and its standard error.
+    /// T_ss / T_enskog - 1.
     #[serde(rename = "T_rel")]
     pub t_rel: f64,
+    /// Its standard error.
     #[serde(rename = "T_rel_err")]
     pub t_rel_err: f64,
-    /// Steady a2, a3 and their standard errors.
+    /// Steady a2 (dimensionless).
     pub a2: f64,
+    /// Its standard error.
     pub a2_err: f64,
+    /// Steady a3 (dimensionless).
     pub a3: f64,
+    /// Its standard error.
     pub a3_err: f64,
-    /// The K = 8 hierarchy's a2, a3 at this e (no density dependence).
+    /// The K = 8 hierarchy's a2 at this e (no density dependence).
     pub a2_theory: f64,
+    /// The K = 8 hierarchy's a3 at this e.
     pub a3_theory: f64,
     /// Wall time of the point (all seeds), seconds.
     pub wall_s: f64,
@@ -103,8 +109,9 @@ pub struct Extrapolation {
     pub c1: [f64; 2],
     /// The coefficient of n^2.
     pub c2: [f64; 2],
-    /// chi^2 per degree of freedom of the chosen model and of the linear one.
+    /// chi^2 per degree of freedom of the chosen model.
     pub chi2_dof: f64,
+    /// chi^2 per degree of freedom of the linear model.
     pub chi2_dof_linear: f64,
     /// chi^2(linear) - chi^2(quadratic); NaN (`null`) with fewer than 4 points.
     #[serde(deserialize_with = "super::nan::number")]
@@ -141,8 +148,11 @@ pub struct Observables {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ZScores {
+    /// Of a2.
     pub a2: f64,
+    /// Of a3.
     pub a3: f64,
+    /// Of T_ss / T_enskog.
     #[serde(rename = "T_ratio")]
     pub t_ratio: f64,
 }
@@ -152,13 +162,18 @@ pub struct ZScores {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NCheck {
+    /// The density n of the two points.
     pub density: f64,
     /// [smaller N, larger N].
     pub n: [usize; 2],
+    /// a2(larger N) - a2(smaller N): [value, combined standard error].
     pub a2_diff: [f64; 2],
+    /// Its z-score.
     pub a2_z: f64,
+    /// The same for T_ss / T_enskog.
     #[serde(rename = "T_ratio_diff")]
     pub t_ratio_diff: [f64; 2],
+    /// Its z-score.
     #[serde(rename = "T_ratio_z")]
     pub t_ratio_z: f64,
 }
@@ -167,20 +182,24 @@ pub struct NCheck {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DensityFit {
+    /// Coefficient of restitution.
     pub e: f64,
     /// Law of xi of the MD rows.
     pub noise: String,
-    /// MD a2(n), a3(n) and T_ss / T_enskog(n) extrapolated to n -> 0.
+    /// MD a2(n) extrapolated to n -> 0.
     pub a2: Extrapolation,
+    /// MD a3(n) extrapolated to n -> 0.
     pub a3: Extrapolation,
+    /// MD T_ss / T_enskog(n) extrapolated to n -> 0.
     #[serde(rename = "T_ratio")]
     pub t_ratio: Extrapolation,
     /// The DSMC (Boltzmann) values at this e, if a DSMC row exists.
     pub dsmc: Option<Observables>,
     /// The K = 8 hierarchy's a2, a3 and T_ratio = 1 (errors 0).
     pub hierarchy: Observables,
-    /// MD(n -> 0) against the DSMC (combined errors) and against the hierarchy (the fit's).
+    /// MD(n -> 0) against the DSMC (combined errors).
     pub z_dsmc: Option<ZScores>,
+    /// MD(n -> 0) against the hierarchy (the fit's error alone).
     pub z_hierarchy: ZScores,
     /// Whether MD's a2(n -> 0) and T_ratio(n -> 0) agree with the DSMC within 2 combined
     /// standard errors (issue 18's requirement); None without a DSMC row.
