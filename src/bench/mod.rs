@@ -135,13 +135,15 @@ impl AnyEngine {
     /// the synchronised engine's reads, a pass of its own for the others.
     fn advance_shifted(&mut self, s: &mut State, h: f64, shift: Vec3) -> Result<(), EngineError> {
         match self {
-            Self::Synced(e) => return e.advance_shifted(s, h, shift),
-            Self::Free(_) | Self::Swept(_) => crate::stages::com::subtract(&mut s.vel, shift),
-        }
-        match self {
-            Self::Synced(_) => unreachable!(),
-            Self::Free(e) => e.advance(s, h),
-            Self::Swept(e) => e.advance(s, h),
+            Self::Synced(e) => e.advance_shifted(s, h, shift),
+            Self::Free(e) => {
+                crate::stages::com::subtract(&mut s.vel, shift);
+                e.advance(s, h)
+            }
+            Self::Swept(e) => {
+                crate::stages::com::subtract(&mut s.vel, shift);
+                e.advance(s, h)
+            }
         }
     }
 
