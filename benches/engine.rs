@@ -6,7 +6,7 @@
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use granular::bench::{DENSITY, Thermostat};
-use granular::engine::{Engine, EngineConfig, SweptEngine};
+use granular::engine::{Engine, EngineConfig, Physics, SweptEngine};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::theory::{heating_rate, omega_maxwell, steady_temperature, white_noise_sonine};
 
@@ -45,7 +45,7 @@ fn engine(c: &mut Criterion) {
         for dt in [0.04, 1.0] {
             let mut s = gas(n, t);
             let mut eng = Engine::new(EngineConfig {
-                restitution: e,
+                physics: Physics::new(e),
                 ..Default::default()
             });
             let mut thermostat = Thermostat::new(1, (r * dt).sqrt());

@@ -7,7 +7,7 @@
 //! calls of `advance`; it predicts every collision anew from them (no missed collision for any
 //! step length).
 
-use granular::engine::{Engine, EngineConfig};
+use granular::engine::{Engine, EngineConfig, Physics};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use rand::{Rng, SeedableRng};
 
@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         seed: 7,
     })?;
     let mut engine = Engine::new(EngineConfig {
-        restitution: e,
+        physics: Physics::new(e),
         ..EngineConfig::default()
     });
     let mut rng = rand::rngs::StdRng::seed_from_u64(7);

@@ -2,7 +2,7 @@
 //! `cargo run --release --example heated_gas`. The stages kick (Philox, uniform xi) and reset
 //! the centre of mass, the engine advances the collisions; the moments are taken every 40 steps.
 
-use granular::engine::{Engine, EngineConfig};
+use granular::engine::{Engine, EngineConfig, Physics};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 
@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         seed: 1,
     })?;
     let mut engine = Engine::new(EngineConfig {
-        restitution: 0.8,
+        physics: Physics::new(0.8),
         ..EngineConfig::default()
     });
     let mut stages = CpuStages::new(Some(1))?;

@@ -169,3 +169,38 @@ mod tests {
         assert_relative_eq!(norm2(p2).sqrt(), 0.75, epsilon = 1e-14);
     }
 }
+
+/// The physical parameters that every engine shares (the event-driven engines and the DSMC),
+/// apart from each engine's own tuning.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Physics {
+    /// Normal coefficient of restitution e, in (0, 1]. Default 1 (elastic).
+    pub restitution: f64,
+    /// Inelastic-collapse guard, one meaning for every event-driven engine: more than this many
+    /// collisions per particle within one *substep*, where ~0.1 are expected, stops the run
+    /// with an inelastic-collapse error. A substep is at most a mean free time: the
+    /// synchronised and swept-box engines' own substeps (the synchronised near-list regime's
+    /// call, a fraction of a mean free time), and for the free-flight engine, which has none,
+    /// each mean free time of a call (its limit is `collapse_limit * N * max(1, omega_M h)`
+    /// per call). The DSMC (the Boltzmann limit, no collapse) ignores it. Default 1000.
+    pub collapse_limit: f64,
+}
+
+impl Physics {
+    /// Restitution `e` and the default collapse guard.
+    pub fn new(restitution: f64) -> Self {
+        Self {
+            restitution,
+            ..Self::default()
+        }
+    }
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Self {
+            restitution: 1.0,
+            collapse_limit: 1000.0,
+        }
+    }
+}

@@ -13,6 +13,7 @@ pub mod bench;
 pub mod collision;
 pub mod density;
 pub mod dsmc;
+pub mod dynamics;
 pub mod engine;
 pub mod formats;
 pub mod geometry;

@@ -8,16 +8,18 @@
 mod common;
 
 use common::engines::{by_id, gas};
-use granular::engine::{Engine, EngineConfig, Regime};
+use granular::engine::{Engine, EngineConfig, Physics, Regime, SyncTuning};
 use granular::init::VelocityLaw;
 use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 
 fn engine(regime: Regime) -> Engine {
-    Engine::new(EngineConfig {
-        restitution: 0.8,
-        regime,
-        ..Default::default()
-    })
+    Engine::with_tuning(
+        EngineConfig {
+            physics: Physics::new(0.8),
+            ..Default::default()
+        },
+        SyncTuning::with_regime(regime),
+    )
 }
 
 #[test]

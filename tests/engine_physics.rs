@@ -1,9 +1,9 @@
 //! The engine against exact invariants and kinetic theory (physics.md).
 
-use granular::engine::{Engine, EngineConfig};
+use granular::engine::{Engine, EngineConfig, Physics};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::state::State;
-use granular::theory::{collision_frequency, haff_rate_per_collision, hcs_sonine, omega_maxwell};
+use granular::theory::{haff_rate_per_collision, hcs_sonine, omega_maxwell};
 
 fn gas(n: usize, density: f64, velocities: VelocityLaw, seed: u64) -> State {
     initial_state(&InitConfig {
@@ -38,33 +38,13 @@ fn a2_with_error(state: &State) -> (f64, f64) {
     (a2, (var / n).sqrt())
 }
 
-/// 1e6 elastic collisions: momentum stays at round-off, energy drifts by less than 1e-11
-/// relative, and after every step no pair is closer than sigma (1 - 1e-9).
-#[test]
-fn elastic_invariants_over_a_million_collisions() {
-    let mut s = gas(2000, 0.02, VelocityLaw::Gaussian { temperature: 1.0 }, 11);
-    let e0 = s.kinetic_energy();
-    let mut eng = Engine::new(EngineConfig::default());
-    let mut worst_gap = f64::INFINITY;
-    while s.collisions < 1_000_000 {
-        eng.advance(&mut s, 2.0).unwrap();
-        worst_gap = worst_gap.min(s.min_pair_distance());
-    }
-    let p = s.momentum();
-    let pn = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() / s.len() as f64;
-    let drift = (s.kinetic_energy() - e0).abs() / e0;
-    assert!(pn < 1e-12, "|sum v| / N = {pn:e}");
-    assert!(drift < 1e-11, "energy drift {drift:e}");
-    assert!(worst_gap > 1.0 - 1e-9, "closest pair {worst_gap}");
-}
-
 /// Inelastic gas with periodic rescaling (and the COM reset before each, physics.md pitfall):
 /// momentum relative to the thermal scale stays at round-off; the energy books balance.
 #[test]
 fn inelastic_momentum_and_energy_books() {
     let mut s = gas(2000, 0.02, VelocityLaw::Gaussian { temperature: 1.0 }, 12);
     let mut eng = Engine::new(EngineConfig {
-        restitution: 0.8,
+        physics: Physics::new(0.8),
         ..Default::default()
     });
     let mut worst_gap = f64::INFINITY;
@@ -86,35 +66,6 @@ fn inelastic_momentum_and_energy_books() {
         }
     }
     assert!(worst_gap > 1.0 - 1e-9, "closest pair {worst_gap}");
-}
-
-/// Elastic gas at n = 0.02: collisions per particle per unit time against Enskog's
-/// 4 sqrt(pi) n chi sqrt(T). With C collisions counted the relative statistical error is about
-/// 1/sqrt(C) (collision counts are nearly Poissonian): C ~ 7e5 gives 0.12%, so a 1% tolerance
-/// is 8 standard errors of room for the (small) beyond-Enskog correlations at phi = 0.01.
-#[test]
-fn elastic_collision_rate_matches_enskog() {
-    let mut s = gas(20_000, 0.02, VelocityLaw::Gaussian { temperature: 1.0 }, 13);
-    let mut eng = Engine::new(EngineConfig::default());
-    // Let the uniform-in-space start lose its (tiny) positional memory first.
-    eng.advance(&mut s, 10.0).unwrap();
-    s.collisions = 0;
-    let t0 = s.time;
-    eng.advance(&mut s, 500.0).unwrap();
-    let rate = 2.0 * s.collisions as f64 / s.len() as f64 / (s.time - t0);
-    let theory = collision_frequency(0.02, s.temperature(), 0.0);
-    let rel = rate / theory - 1.0;
-    let se = 1.0 / (s.collisions as f64).sqrt();
-    assert!(
-        se < 0.002,
-        "too few collisions for the test: {}",
-        s.collisions
-    );
-    assert!(
-        rel.abs() < 0.01,
-        "rate {rate} vs Enskog {theory}: {:.3}%",
-        100.0 * rel
-    );
 }
 
 /// From uniform velocity components (a2 = -0.24) an elastic gas is Maxwellian by tau = 20:
@@ -164,7 +115,7 @@ fn free_cooling_follows_haff_in_collision_units() {
         assert!(s.bbox.length < 31.0);
         let t0 = s.temperature();
         let mut eng = Engine::new(EngineConfig {
-            restitution: e,
+            physics: Physics::new(e),
             ..Default::default()
         });
         let mut next = 0;

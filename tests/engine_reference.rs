@@ -3,7 +3,7 @@
 //! pair, for the first >= 2000 collisions, elastic and inelastic, with and without velocity
 //! changes at step boundaries, for steps much shorter and much longer than the mean free time.
 
-use granular::engine::{Engine, EngineConfig, Regime};
+use granular::engine::{Engine, EngineConfig, Physics, Regime, SyncTuning};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::philox::{Stream, centered_uniform, draw};
 use granular::reference::ReferenceEngine;
@@ -59,12 +59,14 @@ fn compare_from(
     let h = free_time / steps_per_free_time;
     let mut fast_state = start.clone();
     let mut ref_state = start;
-    let mut fast = Engine::new(EngineConfig {
-        restitution: e,
-        record_collisions: true,
-        regime: Regime::Sweep,
-        ..Default::default()
-    });
+    let mut fast = Engine::with_tuning(
+        EngineConfig {
+            physics: Physics::new(e),
+            record_collisions: true,
+            ..Default::default()
+        },
+        SyncTuning::with_regime(Regime::Sweep),
+    );
     let mut reference = ReferenceEngine::new(e);
     let mut step = 0;
     while reference.log.len() < MIN_COLLISIONS {
@@ -187,11 +189,13 @@ fn a_slow_slot_finds_a_midpoint_slot_its_near_list_lacks() {
     }
     let start = State::new(bbox, pos, vel);
     let (mut fast_state, mut ref_state) = (start.clone(), start);
-    let mut fast = Engine::new(EngineConfig {
-        record_collisions: true,
-        regime: Regime::Sweep,
-        ..Default::default()
-    });
+    let mut fast = Engine::with_tuning(
+        EngineConfig {
+            record_collisions: true,
+            ..Default::default()
+        },
+        SyncTuning::with_regime(Regime::Sweep),
+    );
     let mut reference = ReferenceEngine::new(1.0);
     fast.advance(&mut fast_state, 1.0).unwrap();
     reference.advance(&mut ref_state, 1.0);
@@ -223,13 +227,15 @@ fn multithreaded_sweep_gives_the_same_sequence() {
         let start = initial_state(&cfg).unwrap();
         let run = |threads| {
             let mut s = start.clone();
-            let mut eng = Engine::new(EngineConfig {
-                restitution: 0.9,
-                threads,
-                record_collisions: true,
-                regime: Regime::Sweep,
-                ..Default::default()
-            });
+            let mut eng = Engine::with_tuning(
+                EngineConfig {
+                    physics: Physics::new(0.9),
+                    threads,
+                    record_collisions: true,
+                    ..Default::default()
+                },
+                SyncTuning::with_regime(Regime::Sweep),
+            );
             for step in 0..steps {
                 perturb(&mut s, step);
                 eng.advance(&mut s, h).unwrap();

@@ -3,12 +3,9 @@
 
 mod common;
 
-use common::engines::{
-    assert_same_log, by_id, check_collapse_detected, check_elastic_invariants, check_enskog_rate,
-    gas, perturb, small_box_reference_run,
-};
+use common::engines::{assert_same_log, by_id, gas, perturb};
 
-use granular::engine::{Engine, EngineConfig, FreeFlightEngine};
+use granular::engine::{Engine, EngineConfig, FreeFlightEngine, Physics};
 use granular::geometry::{PeriodicBox, Vec3};
 use granular::init::VelocityLaw;
 use granular::reference::ReferenceEngine;
@@ -19,7 +16,7 @@ const MIN_COLLISIONS: usize = 2000;
 
 fn free_flight(e: f64) -> FreeFlightEngine {
     FreeFlightEngine::new(EngineConfig {
-        restitution: e,
+        physics: Physics::new(e),
         record_collisions: true,
         ..Default::default()
     })
@@ -74,7 +71,7 @@ fn same_sequence_as_synchronised_engine() {
     let (mut fs, mut es) = (start.clone(), start);
     let mut fast = free_flight(0.9);
     let mut synced = Engine::new(EngineConfig {
-        restitution: 0.9,
+        physics: Physics::new(0.9),
         record_collisions: true,
         ..Default::default()
     });
@@ -89,21 +86,6 @@ fn same_sequence_as_synchronised_engine() {
     assert_same_log("N=5000", &fast.log, &synced.log);
     assert_eq!(by_id(&fs), by_id(&es), "final states differ");
     assert!(fast.stats.stale_events > 0 && fast.stats.crossings > 10 * 20_000);
-}
-
-/// 1e6 elastic collisions: exact invariants (`common::engines`).
-#[test]
-fn elastic_invariants_over_a_million_collisions() {
-    let mut eng = FreeFlightEngine::new(EngineConfig::default());
-    check_elastic_invariants(|s, h| eng.advance(s, h));
-    assert_eq!(eng.stats.fallback_calls, 0);
-}
-
-/// Elastic gas at n = 0.02: the collision rate against Enskog (`common::engines`).
-#[test]
-fn elastic_collision_rate_matches_enskog() {
-    let mut eng = FreeFlightEngine::new(EngineConfig::default());
-    check_enskog_rate(|s, h| eng.advance(s, h));
 }
 
 fn state_of(length: f64, pos: Vec<Vec3>, vel: Vec<Vec3>) -> State {
@@ -168,27 +150,4 @@ fn faces_and_corners_crossed_repeatedly() {
         );
         assert!(s.min_pair_distance() > 1.0 - 1e-9);
     }
-}
-
-/// A box too small for 5 cells a side runs on the synchronised engine, with the same result.
-#[test]
-fn small_box_falls_back() {
-    let mut fast = free_flight(0.9);
-    let (length, reference) = small_box_reference_run(|s, h| fast.advance(s, h));
-    assert!(length < 5.0 * 1.2);
-    assert_eq!(fast.stats.fallback_calls, 20);
-    assert!(fast.log.len() > 50);
-    assert_same_log("fallback", &fast.log, &reference);
-}
-
-/// A dense gas (packing 0.31) at e = 0.1 collapses: the guard stops the call with its error,
-/// leaving a synchronised state without overlap (the same scene as tests/stress.rs).
-#[test]
-fn inelastic_collapse_is_detected() {
-    let mut eng = FreeFlightEngine::new(EngineConfig {
-        restitution: 0.1,
-        ..Default::default()
-    });
-    check_collapse_detected(|s, h| eng.advance(s, h));
-    assert_eq!(eng.stats.fallback_calls, 0, "the box must use cells");
 }

@@ -7,7 +7,7 @@
 mod common;
 
 use common::engines::{assert_same_log, by_id, gas};
-use granular::engine::{Engine, EngineConfig, Regime};
+use granular::engine::{Engine, EngineConfig, Physics, Regime, SyncTuning};
 use granular::init::VelocityLaw;
 use granular::reference::ReferenceEngine;
 use granular::stages::{KickParams, NoiseLaw, com, kick};
@@ -39,12 +39,14 @@ fn balancing_amplitude(e: f64, temperature: f64, h: f64) -> f64 {
 }
 
 fn engine(e: f64, regime: Regime) -> Engine {
-    Engine::new(EngineConfig {
-        restitution: e,
-        record_collisions: true,
-        regime,
-        ..Default::default()
-    })
+    Engine::with_tuning(
+        EngineConfig {
+            physics: Physics::new(e),
+            record_collisions: true,
+            ..Default::default()
+        },
+        SyncTuning::with_regime(regime),
+    )
 }
 
 /// N particles at T = 1, kicked every `free_times` mean free times, advanced by the near-list
@@ -153,7 +155,7 @@ fn the_engine_chooses_its_regime_from_the_step() {
     );
     let mut s = gas(10_000, VelocityLaw::Gaussian { temperature: t_ss }, 5);
     let mut eng = Engine::new(EngineConfig {
-        restitution: e,
+        physics: Physics::new(e),
         ..Default::default()
     });
     eng.advance(&mut s, 0.04).unwrap();

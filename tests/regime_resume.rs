@@ -10,7 +10,7 @@ mod common;
 use std::path::PathBuf;
 
 use common::engines::{by_id, gas};
-use granular::engine::{Engine, EngineConfig, Regime};
+use granular::engine::{Engine, EngineConfig, Physics, Regime, SyncTuning};
 use granular::init::VelocityLaw;
 use granular::observables::Moments;
 use granular::run::checkpoint;
@@ -24,11 +24,13 @@ const E: f64 = 0.8;
 const DT: f64 = 0.04;
 
 fn engine(regime: Regime) -> Engine {
-    Engine::new(EngineConfig {
-        restitution: E,
-        regime,
-        ..Default::default()
-    })
+    Engine::with_tuning(
+        EngineConfig {
+            physics: Physics::new(E),
+            ..Default::default()
+        },
+        SyncTuning::with_regime(regime),
+    )
 }
 
 /// Steps `from..to` of the study's loop: kick (uniform xi keyed by id) and COM reset, then the

@@ -4,7 +4,7 @@
 
 mod common;
 
-use granular::engine::{Engine, EngineConfig, EngineError};
+use granular::engine::{Engine, EngineConfig, EngineError, Physics};
 use granular::geometry::{PeriodicBox, Vec3};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::reference::ReferenceEngine;
@@ -29,7 +29,7 @@ fn gas(n: usize, density: f64, t: f64, placement: Placement, seed: u64) -> State
 
 fn engine(e: f64) -> Engine {
     Engine::new(EngineConfig {
-        restitution: e,
+        physics: Physics::new(e),
         record_collisions: true,
         ..Default::default()
     })
@@ -251,7 +251,7 @@ fn three_body_collapse_ends_in_contact() {
 fn inelastic_collapse_is_detected() {
     let mut s = gas(1000, 0.6, 1.0, Placement::Lattice, 9);
     let mut eng = Engine::new(EngineConfig {
-        restitution: 0.1,
+        physics: Physics::new(0.1),
         ..Default::default()
     });
     let err = common::drive_to_collapse(&mut s, 0.6, |s, h| eng.advance(s, h));
@@ -279,7 +279,7 @@ fn low_restitution_free_cooling_never_hangs() {
     for e in [0.1, 0.3, 0.5] {
         let mut s = gas(1000, 0.6, 1.0, Placement::Lattice, 9);
         let mut eng = Engine::new(EngineConfig {
-            restitution: e,
+            physics: Physics::new(e),
             ..Default::default()
         });
         let mut outcome = "finished";

@@ -3,12 +3,9 @@
 
 mod common;
 
-use common::engines::{
-    assert_same_log, by_id, check_collapse_detected, check_elastic_invariants, check_enskog_rate,
-    gas, perturb, small_box_reference_run,
-};
+use common::engines::{assert_same_log, by_id, gas, perturb};
 
-use granular::engine::{EngineConfig, FreeFlightEngine, SweptEngine};
+use granular::engine::{EngineConfig, FreeFlightEngine, Physics, SweptEngine};
 use granular::init::VelocityLaw;
 use granular::reference::ReferenceEngine;
 use granular::theory::omega_maxwell;
@@ -17,7 +14,7 @@ const MIN_COLLISIONS: usize = 2000;
 
 fn swept(e: f64) -> SweptEngine {
     SweptEngine::new(EngineConfig {
-        restitution: e,
+        physics: Physics::new(e),
         record_collisions: true,
         ..Default::default()
     })
@@ -101,7 +98,7 @@ fn same_sequence_as_free_flight_engine() {
     let (mut ws, mut fs) = (start.clone(), start);
     let mut boxes = swept(0.9);
     let mut free = FreeFlightEngine::new(EngineConfig {
-        restitution: 0.9,
+        physics: Physics::new(0.9),
         record_collisions: true,
         ..Default::default()
     });
@@ -127,7 +124,7 @@ fn two_threads_give_the_one_thread_sequence() {
     let h = 1.0 / omega_maxwell(0.02, 1.0 / 3.0);
     let run = |threads: usize| {
         let mut eng = SweptEngine::new(EngineConfig {
-            restitution: 0.9,
+            physics: Physics::new(0.9),
             record_collisions: true,
             threads,
             ..Default::default()
@@ -149,43 +146,4 @@ fn two_threads_give_the_one_thread_sequence() {
     // The whole state, slot order included (the records' sorts are stable on both).
     assert!(s1 == s2, "final states differ");
     assert_eq!(one.stats, two.stats);
-}
-
-/// 1e6 elastic collisions: exact invariants (`common::engines`).
-#[test]
-fn elastic_invariants_over_a_million_collisions() {
-    let mut eng = SweptEngine::new(EngineConfig::default());
-    check_elastic_invariants(|s, h| eng.advance(s, h));
-    assert_eq!(eng.stats.fallback_calls, 0);
-}
-
-/// Elastic gas at n = 0.02: the collision rate against Enskog (`common::engines`).
-#[test]
-fn elastic_collision_rate_matches_enskog() {
-    let mut eng = SweptEngine::new(EngineConfig::default());
-    check_enskog_rate(|s, h| eng.advance(s, h));
-}
-
-/// A box shorter than 6 diameters runs on the synchronised engine, with the reference's
-/// sequence.
-#[test]
-fn small_box_falls_back() {
-    let mut fast = swept(0.9);
-    let (length, reference) = small_box_reference_run(|s, h| fast.advance(s, h));
-    assert!(length < 6.0);
-    assert_eq!(fast.stats.fallback_calls, 20);
-    assert!(fast.log.len() > 50);
-    assert_same_log("fallback", &fast.log, &reference);
-}
-
-/// A dense gas (packing 0.31) at e = 0.1 collapses: the guard stops the call with its error,
-/// leaving a synchronised state without overlap (the scene of tests/stress.rs).
-#[test]
-fn inelastic_collapse_is_detected() {
-    let mut eng = SweptEngine::new(EngineConfig {
-        restitution: 0.1,
-        ..Default::default()
-    });
-    check_collapse_detected(|s, h| eng.advance(s, h));
-    assert_eq!(eng.stats.fallback_calls, 0, "the box must use columns");
 }

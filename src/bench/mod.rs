@@ -17,8 +17,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::dynamics::{Counters, Dynamics};
 use crate::engine::{
-    Engine, EngineConfig, EngineError, FreeFlightEngine, PhaseTimes, Regime, SweptEngine,
+    Engine, EngineConfig, FreeFlightEngine, PhaseTimes, Regime, SweptEngine, SyncTuning,
 };
 pub use crate::formats::engine_bench::{BenchMode, CostUnit, EngineBenchRow, VersusRow};
 use crate::geometry::Vec3;
@@ -57,129 +58,46 @@ fn elastic_chunk(kind: EngineKind) -> f64 {
     }
 }
 
-/// Either engine behind one `advance`, with the work counters the rows report.
-enum AnyEngine {
-    Synced(Box<Engine>),
-    Free(Box<FreeFlightEngine>),
-    Swept(Box<SweptEngine>),
-}
-
-/// The engines' work counters, each under its own name (None where an engine has no such
-/// counter): the rows report their differences over a measurement.
-#[derive(Clone, Copy, Default)]
-struct Work {
-    /// Phase times of the synchronised engine.
-    phases: Option<PhaseTimes>,
-    /// Substeps (synchronised and swept-box engines).
-    substeps: Option<u64>,
-    /// Calls of `advance` (free flight, swept boxes).
-    calls: Option<u64>,
-    /// Escapes (synchronised engine).
-    escapes: Option<u64>,
-    /// Cell crossings (free flight).
-    crossings: Option<u64>,
-    /// Truncated substeps (swept boxes).
-    truncations: Option<u64>,
-    pair_tests: u64,
-    /// Column entries of the swept-box engine's fills.
-    entries: u64,
-    /// Near-list rebuilds of the synchronised engine (at calls' starts and within calls).
-    rebuilds: u64,
-}
-
 /// `now - before` of a counter the engine has.
 fn since(now: Option<u64>, before: Option<u64>) -> Option<u64> {
     Some(now? - before?)
 }
 
-impl Work {
-    /// The per-engine event counts from `before` to `self` (the other fields left at 0).
-    fn counts_since(&self, before: &Work) -> Work {
-        Work {
-            substeps: since(self.substeps, before.substeps),
-            calls: since(self.calls, before.calls),
-            escapes: since(self.escapes, before.escapes),
-            crossings: since(self.crossings, before.crossings),
-            truncations: since(self.truncations, before.truncations),
-            ..Work::default()
-        }
+/// The per-engine event counts from `before` to `now` (the other fields left at their
+/// defaults).
+fn counts_since(now: &Counters, before: &Counters) -> Counters {
+    Counters {
+        substeps: since(now.substeps, before.substeps),
+        calls: since(now.calls, before.calls),
+        escapes: since(now.escapes, before.escapes),
+        crossings: since(now.crossings, before.crossings),
+        truncations: since(now.truncations, before.truncations),
+        ..Counters::default()
     }
 }
 
-impl AnyEngine {
-    fn new(opts: &EngineBenchOptions, config: EngineConfig) -> Self {
-        match opts.engine {
-            EngineKind::Synced => Self::Synced(Box::new(Engine::new(config))),
-            EngineKind::FreeFlight => Self::Free(Box::new(match opts.cell_width {
-                Some(w) => FreeFlightEngine::with_cell_width(config, w),
-                None => FreeFlightEngine::new(config),
-            })),
-            EngineKind::Swept => {
-                let mut e = SweptEngine::new(config);
-                if let Some(w) = opts.cell_width {
-                    e.column_width = w;
-                }
-                if let Some(r) = opts.reach {
-                    e.reach = r;
-                }
-                Self::Swept(Box::new(e))
+/// The engine of `opts`: the synchronised one with `tuning`, the others with their own tuning
+/// from the options.
+pub(crate) fn engine(
+    opts: &EngineBenchOptions,
+    config: EngineConfig,
+    tuning: SyncTuning,
+) -> Box<dyn Dynamics> {
+    match opts.engine {
+        EngineKind::Synced => Box::new(Engine::with_tuning(config, tuning)),
+        EngineKind::FreeFlight => Box::new(match opts.cell_width {
+            Some(w) => FreeFlightEngine::with_cell_width(config, w),
+            None => FreeFlightEngine::new(config),
+        }),
+        EngineKind::Swept => {
+            let mut e = SweptEngine::new(config);
+            if let Some(w) = opts.cell_width {
+                e.column_width = w;
             }
-        }
-    }
-
-    fn advance(&mut self, s: &mut State, h: f64) -> Result<(), EngineError> {
-        self.advance_shifted(s, h, [0.0; 3])
-    }
-
-    /// Subtract `shift` from every velocity (the kick's COM reset), then advance: folded into
-    /// the synchronised engine's reads, a pass of its own for the others.
-    fn advance_shifted(&mut self, s: &mut State, h: f64, shift: Vec3) -> Result<(), EngineError> {
-        match self {
-            Self::Synced(e) => e.advance_shifted(s, h, shift),
-            Self::Free(e) => {
-                crate::stages::com::subtract(&mut s.vel, shift);
-                e.advance(s, h)
+            if let Some(r) = opts.reach {
+                e.reach = r;
             }
-            Self::Swept(e) => {
-                crate::stages::com::subtract(&mut s.vel, shift);
-                e.advance(s, h)
-            }
-        }
-    }
-
-    fn work(&self) -> Work {
-        match self {
-            Self::Synced(e) => Work {
-                phases: Some(e.phases),
-                substeps: Some(e.stats.substeps),
-                escapes: Some(e.stats.escapes),
-                pair_tests: e.stats.pair_tests + e.near_list_stats().pair_tests,
-                rebuilds: e.near_list_stats().rebuilds + e.near_list_stats().inner_rebuilds,
-                ..Work::default()
-            },
-            Self::Free(e) => Work {
-                calls: Some(e.stats.calls),
-                crossings: Some(e.stats.crossings),
-                pair_tests: e.stats.pair_tests,
-                ..Work::default()
-            },
-            Self::Swept(e) => Work {
-                phases: Some(e.phases),
-                substeps: Some(e.stats.substeps),
-                calls: Some(e.stats.calls),
-                truncations: Some(e.stats.truncations),
-                pair_tests: e.stats.pair_tests,
-                entries: e.stats.entries,
-                ..Work::default()
-            },
-        }
-    }
-
-    /// The synchronised engine's regime of the last call.
-    fn regime(&self) -> Option<Regime> {
-        match self {
-            Self::Synced(e) => Some(e.last_regime()),
-            _ => None,
+            Box::new(e)
         }
     }
 }
@@ -229,7 +147,7 @@ impl EngineBenchOptions {
 }
 
 /// A gas of N particles at the benchmarks' density, Gaussian velocities at `temperature`,
-/// random placement (also the swept engine's unit tests' start).
+/// random placement.
 pub(crate) fn start(n: usize, temperature: f64, seed: u64) -> State {
     initial_state(&InitConfig {
         n,
@@ -290,24 +208,25 @@ pub fn run_engine(opts: &EngineBenchOptions) -> EngineBenchRow {
     }
 }
 
-/// The elastic mode's start: a Maxwellian gas at T = 1 and the engine configuration.
-fn elastic_setup(opts: &EngineBenchOptions) -> (State, EngineConfig) {
+/// The elastic mode's start: a Maxwellian gas at T = 1, the engine configuration and the
+/// synchronised engine's tuning (its own choice of regime).
+pub(crate) fn elastic_setup(opts: &EngineBenchOptions) -> (State, EngineConfig, SyncTuning) {
     let s = start(opts.n, 1.0, opts.seed);
     let config = EngineConfig {
         threads: opts.threads,
         ..Default::default()
     };
-    (s, config)
+    (s, config, SyncTuning::default())
 }
 
 /// The elastic mode's warm-up (two time units, from the initial Maxwellian).
 const ELASTIC_WARM_UP: f64 = 2.0;
 
 fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
-    let (mut s, config) = elastic_setup(opts);
-    let mut eng = AnyEngine::new(opts, config);
+    let (mut s, config, tuning) = elastic_setup(opts);
+    let mut eng = engine(opts, config, tuning);
     eng.advance(&mut s, ELASTIC_WARM_UP).expect("warm-up");
-    let before = eng.work();
+    let before = eng.counters();
     let c0 = s.collisions;
     let target = opts.work as u64;
     let chunk = elastic_chunk(opts.engine) / omega_maxwell(DENSITY, 1.0);
@@ -317,7 +236,7 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     }
     let wall = t.elapsed().as_secs_f64();
     let collisions = s.collisions - c0;
-    let counts = eng.work().counts_since(&before);
+    let counts = counts_since(&eng.counters(), &before);
     EngineBenchRow {
         n: opts.n,
         mode: BenchMode::Elastic,
@@ -341,11 +260,11 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         escapes: counts.escapes,
         crossings: counts.crossings,
         truncations: counts.truncations,
-        entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
-        pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
+        entries_per_particle_substep: entries_per_particle_substep(opts, &*eng, &before),
+        pair_tests_per_collision: (eng.counters().pair_tests - before.pair_tests) as f64
             / collisions as f64,
         phase_ns_per_particle_step: None,
-        phase_us_per_collision: phases_since(&eng, &before, 1e6 / collisions as f64),
+        phase_us_per_collision: phases_since(&*eng, &before, 1e6 / collisions as f64),
         temperature: s.temperature(),
         kick_dt: None,
         wall_s: wall,
@@ -353,21 +272,22 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
 }
 
 /// The synchronised engine's phase times since `before`, times `scale`.
-fn phases_since(eng: &AnyEngine, before: &Work, scale: f64) -> Option<PhaseTimes> {
-    let (now, then) = (eng.work().phases?, before.phases?);
+fn phases_since(eng: &dyn Dynamics, before: &Counters, scale: f64) -> Option<PhaseTimes> {
+    let (now, then) = (eng.counters().phases?, before.phases?);
     Some(now.since(&then, scale))
 }
 
 /// The swept-box engine's column entries per particle and substep since `before`.
 fn entries_per_particle_substep(
     opts: &EngineBenchOptions,
-    eng: &AnyEngine,
-    before: &Work,
+    eng: &dyn Dynamics,
+    before: &Counters,
 ) -> Option<f64> {
-    let now = eng.work();
+    let now = eng.counters();
     let substeps = since(now.substeps, before.substeps)?;
+    let entries = since(now.entries, before.entries)?;
     (opts.engine == EngineKind::Swept && substeps > 0)
-        .then(|| (now.entries - before.entries) as f64 / (substeps as f64 * opts.n as f64))
+        .then(|| entries as f64 / (substeps as f64 * opts.n as f64))
 }
 
 fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
@@ -385,8 +305,12 @@ fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
 
 /// The kicked mode's start: e and r of the options, the gas at the steady temperature of that
 /// thermostat (energy balance with the Sonine hierarchy's a2, a3 at e), its engine
-/// configuration and the kick amplitude sqrt(r dt).
-pub(crate) fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, EngineConfig, f64) {
+/// configuration, the synchronised engine's tuning (the options' regime) and the kick
+/// amplitude sqrt(r dt).
+pub(crate) fn kicked_setup(
+    opts: &EngineBenchOptions,
+    dt: f64,
+) -> (State, EngineConfig, SyncTuning, f64) {
     let e = opts.restitution;
     let a = white_noise_sonine(e);
     let heating = heating_rate(opts.r, opts.n, NoiseLaw::Uniform);
@@ -394,12 +318,10 @@ pub(crate) fn kicked_setup(opts: &EngineBenchOptions, dt: f64) -> (State, Engine
     let amplitude = (opts.r * dt).sqrt();
     let s = start(opts.n, temperature, opts.seed);
     let config = EngineConfig {
-        restitution: e,
         threads: opts.threads,
-        regime: opts.regime,
-        ..Default::default()
+        ..EngineConfig::new(e)
     };
-    (s, config, amplitude)
+    (s, config, SyncTuning::with_regime(opts.regime), amplitude)
 }
 
 /// Kicked steps before the measurement.
@@ -411,15 +333,15 @@ fn kicked_steps(opts: &EngineBenchOptions) -> u64 {
 }
 
 fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
-    let (mut s, config, amplitude) = kicked_setup(opts, dt);
-    let mut eng = AnyEngine::new(opts, config);
+    let (mut s, config, tuning, amplitude) = kicked_setup(opts, dt);
+    let mut eng = engine(opts, config, tuning);
     let mut thermostat = Thermostat::new(opts.seed, amplitude);
     for step in 0..KICKED_WARM_UP_STEPS {
         let shift = thermostat.kick(&mut s, step);
         eng.advance_shifted(&mut s, dt, shift).expect("warm-up");
     }
     let steps = kicked_steps(opts);
-    let before = eng.work();
+    let before = eng.counters();
     let c0 = s.collisions;
     let (mut t_engine, mut t_kick) = (0.0, 0.0);
     for step in KICKED_WARM_UP_STEPS..KICKED_WARM_UP_STEPS + steps {
@@ -431,7 +353,7 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         t_kick += (t_mid - t).as_secs_f64();
     }
     let collisions = s.collisions - c0;
-    let counts = eng.work().counts_since(&before);
+    let counts = counts_since(&eng.counters(), &before);
     let particle_steps = (steps * opts.n as u64) as f64;
     EngineBenchRow {
         n: opts.n,
@@ -449,18 +371,20 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         restitution: Some(opts.restitution),
         stages: Some(thermostat.describe()),
         kicks_per_free_time: Some(1.0 / (collision_frequency(DENSITY, s.temperature(), 0.0) * dt)),
-        regime: eng.regime(),
+        regime: eng.counters().last_regime,
         rebuilds_per_step: (opts.engine == EngineKind::Synced)
-            .then(|| (eng.work().rebuilds - before.rebuilds) as f64 / steps as f64),
+            .then(|| since(eng.counters().near_list_rebuilds, before.near_list_rebuilds))
+            .flatten()
+            .map(|r| r as f64 / steps as f64),
         substeps: counts.substeps,
         calls: counts.calls,
         escapes: counts.escapes,
         crossings: counts.crossings,
         truncations: counts.truncations,
-        entries_per_particle_substep: entries_per_particle_substep(opts, &eng, &before),
-        pair_tests_per_collision: (eng.work().pair_tests - before.pair_tests) as f64
+        entries_per_particle_substep: entries_per_particle_substep(opts, &*eng, &before),
+        pair_tests_per_collision: (eng.counters().pair_tests - before.pair_tests) as f64
             / collisions.max(1) as f64,
-        phase_ns_per_particle_step: phases_since(&eng, &before, 1e9 / particle_steps),
+        phase_ns_per_particle_step: phases_since(&*eng, &before, 1e9 / particle_steps),
         phase_us_per_collision: None,
         temperature: s.temperature(),
         kick_dt: Some(dt),

@@ -21,11 +21,12 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    AnyEngine, BenchMode, CostUnit, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind,
-    KICKED_WARM_UP_STEPS, Thermostat, VersusRow, elastic_chunk, elastic_setup, kicked_setup,
-    kicked_steps,
+    BenchMode, CostUnit, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind,
+    KICKED_WARM_UP_STEPS, Thermostat, VersusRow, elastic_chunk, elastic_setup, engine,
+    kicked_setup, kicked_steps,
 };
-use crate::engine::{EngineConfig, Regime};
+use crate::dynamics::Dynamics;
+use crate::engine::{Regime, SyncTuning};
 use crate::state::State;
 use crate::theory::omega_maxwell;
 
@@ -41,11 +42,11 @@ pub enum Versus {
     CellWidth(f64),
     /// The swept-box engine's substep reach (diameters travelled at the rms speed).
     Reach(f64),
-    /// The synchronised engine's smallest column side ([`EngineConfig::min_cell_width`]).
+    /// The synchronised engine's smallest column side ([`SyncTuning::min_cell_width`]).
     MinCellWidth(f64),
-    /// The synchronised engine's skin bound ([`EngineConfig::max_skin`], diameters).
+    /// The synchronised engine's skin bound ([`SyncTuning::max_skin`], diameters).
     MaxSkin(f64),
-    /// The synchronised engine's regime ([`EngineConfig::regime`]: `auto`, `sweep` or
+    /// The synchronised engine's regime ([`SyncTuning::regime`]: `auto`, `sweep` or
     /// `near-list`).
     Regime(Regime),
 }
@@ -124,14 +125,14 @@ impl Versus {
         }
     }
 
-    /// The second engine's options and configuration.
-    fn apply(&self, opts: &mut EngineBenchOptions, config: &mut EngineConfig) {
+    /// The second engine's options and synchronised tuning.
+    fn apply(&self, opts: &mut EngineBenchOptions, tuning: &mut SyncTuning) {
         match *self {
             Self::CellWidth(w) => opts.cell_width = Some(w),
             Self::Reach(r) => opts.reach = Some(r),
-            Self::MinCellWidth(w) => config.min_cell_width = w,
-            Self::MaxSkin(d) => config.max_skin = d,
-            Self::Regime(r) => config.regime = r,
+            Self::MinCellWidth(w) => tuning.min_cell_width = w,
+            Self::MaxSkin(d) => tuning.max_skin = d,
+            Self::Regime(r) => tuning.regime = r,
         }
     }
 }
@@ -153,20 +154,20 @@ fn quartiles(mut r: Vec<f64>) -> (f64, [f64; 2]) {
 /// Run the comparison of `opts`' engine with the one `versus` changes (checked by
 /// [`Versus::check`] first).
 pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
-    let (s, config, turns) = match opts.kick_dt {
+    let (s, config, tuning, turns) = match opts.kick_dt {
         None => {
-            let (s, config) = elastic_setup(opts);
-            (s, config, elastic_turns(opts))
+            let (s, config, tuning) = elastic_setup(opts);
+            (s, config, tuning, elastic_turns(opts))
         }
         Some(dt) => {
-            let (s, config, amplitude) = kicked_setup(opts, dt);
-            (s, config, kicked_turns(opts, dt, amplitude))
+            let (s, config, tuning, amplitude) = kicked_setup(opts, dt);
+            (s, config, tuning, kicked_turns(opts, dt, amplitude))
         }
     };
-    let (mut opts_b, mut config_b) = (opts.clone(), config.clone());
-    versus.apply(&mut opts_b, &mut config_b);
-    let mut a = (AnyEngine::new(opts, config), s.clone());
-    let mut b = (AnyEngine::new(&opts_b, config_b), s);
+    let (mut opts_b, mut tuning_b) = (opts.clone(), tuning.clone());
+    versus.apply(&mut opts_b, &mut tuning_b);
+    let mut a = (engine(opts, config.clone(), tuning), s.clone());
+    let mut b = (engine(&opts_b, config, tuning_b), s);
     let c0 = a.1.collisions;
     let (ta, tb, rounds, t_stages) = turns.run(&mut a, &mut b);
     let (ca, cb) = (a.1.collisions - c0, b.1.collisions - c0);
@@ -197,8 +198,8 @@ pub fn run_versus(opts: &EngineBenchOptions, versus: Versus) -> VersusRow {
         stages_ns_per_particle_step: opts
             .kick_dt
             .map(|_| t_stages * 1e9 / (rounds.len() * opts.n) as f64),
-        regime: a.0.regime(),
-        versus_regime: b.0.regime(),
+        regime: a.0.counters().last_regime,
+        versus_regime: b.0.counters().last_regime,
         rounds: rounds.len(),
         collisions: ca,
         versus_collisions: cb,
@@ -235,7 +236,7 @@ fn kicked_turns(opts: &EngineBenchOptions, dt: f64, amplitude: f64) -> Turns {
     }
 }
 
-type Run = (AnyEngine, State);
+type Run = (Box<dyn Dynamics>, State);
 
 impl Turns {
     /// Warm both up, then take turns; returns both engines' total times and each round's
@@ -356,18 +357,18 @@ mod tests {
     #[test]
     fn each_key_changes_its_own_parameter() {
         let base = opts(EngineKind::Swept, None, 1.0);
-        let EngineConfig {
+        let SyncTuning {
             min_cell_width: m0,
             max_skin: d0,
             ..
-        } = EngineConfig::default();
+        } = SyncTuning::default();
         for (v, w, r, m, d) in [
             (Versus::CellWidth(9.0), Some(9.0), None, m0, d0),
             (Versus::Reach(3.0), None, Some(3.0), m0, d0),
             (Versus::MinCellWidth(3.0), None, None, 3.0, d0),
             (Versus::MaxSkin(0.5), None, None, m0, 0.5),
         ] {
-            let (mut o, mut c) = (base.clone(), EngineConfig::default());
+            let (mut o, mut c) = (base.clone(), SyncTuning::default());
             v.apply(&mut o, &mut c);
             assert_eq!((o.cell_width, o.reach), (w, r), "{v:?}");
             assert_eq!((c.min_cell_width, c.max_skin), (m, d), "{v:?}");

@@ -86,7 +86,7 @@ impl Dsmc {
         per_bound: f64,
         v2: f64,
     ) {
-        let e = self.config.restitution;
+        let e = self.config.physics.restitution;
         let key = self.config.key;
         let mut v_bound = v2.sqrt();
         let mut bound = 2.0 * v_bound;

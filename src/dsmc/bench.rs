@@ -91,7 +91,7 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
     })?;
     let continuum = opts.kick_dt == Some(0.0);
     let mut dsmc = Dsmc::new(DsmcConfig {
-        restitution: e,
+        physics: crate::collision::Physics::new(e),
         density: DENSITY,
         key: 1,
         stream: Stream::Dsmc,

@@ -67,8 +67,8 @@ const PER_BATCH: u64 = 64;
 /// Parameters of a DSMC run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DsmcConfig {
-    /// Normal coefficient of restitution e.
-    pub restitution: f64,
+    /// Restitution e (the DSMC ignores the collapse guard: the Boltzmann limit has no collapse).
+    pub physics: crate::collision::Physics,
     /// Number density n (sigma^-3): with chi(n) it sets the time unit (module doc).
     pub density: f64,
     /// Philox key of the attempts and Wiener increments (the task's kick seed, or the seed for
@@ -296,7 +296,7 @@ impl Dsmc {
         let n = state.len();
         let t0 = state.time;
         let t_end = t0 + h;
-        let e = self.config.restitution;
+        let e = self.config.physics.restitution;
         // Attempts with a biased index are null events: raise the rate by the share kept.
         let kept = (1.0 - reject_share(n)) * (1.0 - reject_share(n - 1));
         let per_bound = self.attempt_rate_per_bound(n) / kept;

@@ -16,7 +16,7 @@ fn gas(n: usize, seed: u64) -> State {
 
 fn config(e: f64, diffusion: Option<f64>) -> DsmcConfig {
     DsmcConfig {
-        restitution: e,
+        physics: crate::collision::Physics::new(e),
         density: 0.02,
         key: 7,
         stream: Stream::Dsmc,

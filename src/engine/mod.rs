@@ -41,6 +41,8 @@ mod synchronised;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 pub use kernel::threads::PARALLEL_MIN_SLOTS;
-pub use kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, predict, record};
+pub use kernel::{
+    CollisionRecord, EngineConfig, EngineError, PhaseTimes, Physics, predict, record,
+};
 pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
-pub use synchronised::{Engine, EngineStats, NearListStats, Regime, columns};
+pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning, columns};

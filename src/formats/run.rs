@@ -128,6 +128,16 @@ pub enum EngineCounters {
         /// Pair-time evaluations.
         pair_tests: u64,
     },
+    /// The [`crate::engine::FreeFlightEngine`] (benchmarks and tests; no run uses it).
+    #[serde(rename = "free-flight")]
+    FreeFlight {
+        /// Calls of `advance`.
+        calls: u64,
+        /// Cell crossings.
+        crossings: u64,
+        /// Pair-time evaluations.
+        pair_tests: u64,
+    },
     /// The DSMC of the homogeneous gas ([`crate::dsmc::Dsmc`], `method = "dsmc"`).
     #[serde(rename = "dsmc")]
     Dsmc {

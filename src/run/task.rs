@@ -20,10 +20,12 @@ use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
 
 use super::{RunContext, checkpoint};
+use crate::collision::Physics;
 use crate::dsmc::{Dsmc, DsmcConfig, DsmcCounters};
+use crate::dynamics::Dynamics;
 use crate::engine::{Engine, EngineConfig, SweptEngine};
 use crate::formats::files::{csv_text, num, write_atomic};
-use crate::formats::run::{EngineCounters, Relaxation, RunJson};
+use crate::formats::run::{Relaxation, RunJson};
 use crate::init::initial_state;
 use crate::observables::{VelocityHistogram, maxwellian_vx};
 use crate::philox::Stream;
@@ -113,113 +115,37 @@ pub enum Outcome {
     Interrupted,
 }
 
-/// The engine of a task: the synchronised [`Engine`] when kicks change every velocity each dt,
-/// the [`SweptEngine`] for unheated runs (relaxation, free cooling), whose substeps follow
+/// The dynamics of a task: the synchronised [`Engine`] when kicks change every velocity each
+/// dt, the [`SweptEngine`] for unheated runs (relaxation, free cooling), whose substeps follow
 /// each particle's own reach (the fastest engine there, `granular bench engine --engine
 /// swept,free-flight`). Both give the same collision sequence. Under `method = "dsmc"` the
 /// [`Dsmc`] instead (velocities only; its continuum thermostat for `thermostat.dt = 0`).
-enum Dynamics {
-    Kicked(Box<Engine>),
-    Free(Box<SweptEngine>),
-    Dsmc(Box<Dsmc>),
-}
-
-impl Dynamics {
-    /// The dynamics of `scene` at restitution `e`, heated or not; `key` is the Philox key of
-    /// the DSMC (the task's kick seed, or the seed for the relaxation, with `relaxation` true).
-    fn new(scene: &Scene, heated: bool, e: f64, key: u64, relaxation: bool) -> Self {
-        if scene.method == Method::Dsmc {
-            let th = &scene.thermostat;
-            return Dynamics::Dsmc(Box::new(Dsmc::new(DsmcConfig {
-                restitution: e,
-                density: scene.system.density,
-                key,
-                stream: if relaxation {
-                    Stream::DsmcRelax
-                } else {
-                    Stream::Dsmc
-                },
-                diffusion: (heated && th.dt == 0.0).then(|| th.r * th.noise.variance()),
-            })));
-        }
-        let config = EngineConfig {
-            restitution: e,
-            ..Default::default()
-        };
-        if heated {
-            Dynamics::Kicked(Box::new(Engine::new(config)))
-        } else {
-            Dynamics::Free(Box::new(SweptEngine::new(config)))
-        }
-    }
-
-    fn advance(&mut self, state: &mut State, h: f64) -> Result<()> {
-        self.advance_shifted(state, h, [0.0; 3])
-    }
-
-    /// Subtract `shift` from every velocity (a folded COM reset), then advance by h: folded
-    /// into the synchronised engine's first reads, a pass of its own for the others.
-    fn advance_shifted(
-        &mut self,
-        state: &mut State,
-        h: f64,
-        shift: crate::geometry::Vec3,
-    ) -> Result<()> {
-        match self {
-            Dynamics::Kicked(e) => e.advance_shifted(state, h, shift)?,
-            Dynamics::Free(e) => {
-                crate::stages::com::subtract(&mut state.vel, shift);
-                e.advance(state, h)?
-            }
-            Dynamics::Dsmc(e) => {
-                crate::stages::com::subtract(&mut state.vel, shift);
-                e.advance(state, h)?
-            }
-        }
-        Ok(())
-    }
-
-    /// The generator state a checkpoint must hold (the DSMC's; MD needs none).
-    fn counters(&self) -> Option<DsmcCounters> {
-        match self {
-            Dynamics::Dsmc(e) => Some(e.counters),
-            _ => None,
-        }
-    }
-
-    /// Continue from a checkpoint's generator state.
-    fn restore(&mut self, counters: Option<DsmcCounters>) {
-        if let (Dynamics::Dsmc(e), Some(c)) = (self, counters) {
-            e.counters = c;
-        }
-    }
-
-    fn stats(&self) -> EngineCounters {
-        match self {
-            Dynamics::Kicked(e) => {
-                let near = e.near_list_stats();
-                EngineCounters::Synchronised {
-                    last_regime: Some(e.last_regime()),
-                    substeps: e.stats.substeps,
-                    escapes: e.stats.escapes,
-                    pair_tests: e.stats.pair_tests + near.pair_tests,
-                    near_list_rebuilds: Some(near.rebuilds + near.inner_rebuilds),
-                }
-            }
-            Dynamics::Free(e) => EngineCounters::SweptBox {
-                calls: e.stats.calls,
-                substeps: e.stats.substeps,
-                truncations: e.stats.truncations,
-                pair_tests: e.stats.pair_tests,
+/// `key` is the Philox key of the DSMC (the task's kick seed, or the seed for the relaxation,
+/// with `relaxation` true).
+fn dynamics(scene: &Scene, heated: bool, e: f64, key: u64, relaxation: bool) -> Box<dyn Dynamics> {
+    let physics = Physics::new(e);
+    if scene.method == Method::Dsmc {
+        let th = &scene.thermostat;
+        return Box::new(Dsmc::new(DsmcConfig {
+            physics,
+            density: scene.system.density,
+            key,
+            stream: if relaxation {
+                Stream::DsmcRelax
+            } else {
+                Stream::Dsmc
             },
-            Dynamics::Dsmc(e) => EngineCounters::Dsmc {
-                attempts: e.stats.attempts,
-                accepted: e.stats.accepted,
-                bound_raises: e.stats.bound_raises,
-                bound_exceeded: e.stats.bound_exceeded,
-                counters: e.counters,
-            },
-        }
+            diffusion: (heated && th.dt == 0.0).then(|| th.r * th.noise.variance()),
+        }));
+    }
+    let config = EngineConfig {
+        physics,
+        ..Default::default()
+    };
+    if heated {
+        Box::new(Engine::new(config))
+    } else {
+        Box::new(SweptEngine::new(config))
     }
 }
 
@@ -256,7 +182,7 @@ fn relaxed(ctx: &RunContext, seed: u64) -> Result<(State, bool)> {
     }
     let mut state =
         initial_state(&ctx.scene.init_config(seed)).with_context(|| format!("seed {seed}"))?;
-    let mut engine = Dynamics::new(ctx.scene, false, 1.0, seed, true);
+    let mut engine = dynamics(ctx.scene, false, 1.0, seed, true);
     let density = state.density();
     while state.tau() < ctx.scene.relaxation.tau {
         // A few collisions per particle per call: the engine's set-up is then small.
@@ -319,8 +245,10 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     };
     let (mut stages, _) = ctx.make_stages(state.len())?;
     let heated = scene.heated();
-    let mut engine = Dynamics::new(scene, heated, task.e, task.kick_seed(), false);
-    engine.restore(p.dsmc);
+    let mut engine = dynamics(scene, heated, task.e, task.kick_seed(), false);
+    if let Some(c) = p.dsmc {
+        engine.restore_generator(c);
+    }
     let th = &scene.thermostat;
     // Discrete kicks; heated with dt = 0 is the DSMC's continuum thermostat, sampled at step
     // boundaries like an unheated run (no kick sawtooth to average over).
@@ -410,7 +338,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         let due = last_checkpoint.elapsed().as_secs_f64() >= scene.execution.checkpoint_interval_s;
         if stop || due || epoch != epoch_seen {
             p.wall_s = wall_before + started.elapsed().as_secs_f64();
-            p.dsmc = engine.counters();
+            p.dsmc = engine.generator();
             checkpoint::save(&ckpt, &ctx.scene_text, &state, &p)?;
             last_checkpoint = Instant::now();
             epoch_seen = epoch;
@@ -426,7 +354,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
         crate::snapshot::write_xyz(&path, &state, &frame_info(&p, &state, t, task.e))?;
     }
     p.wall_s = wall_before + started.elapsed().as_secs_f64();
-    write_outputs(ctx, task, &dir, &state, &p, &engine, &stages.describe())?;
+    write_outputs(ctx, task, &dir, &state, &p, &*engine, &stages.describe())?;
     if ckpt.exists() {
         std::fs::remove_file(&ckpt).ok();
     }
@@ -565,7 +493,7 @@ fn write_outputs(
     dir: &Path,
     state: &State,
     p: &Progress,
-    engine: &Dynamics,
+    engine: &dyn Dynamics,
     backend: &str,
 ) -> Result<()> {
     let rows = p.samples.iter().map(|s| {
@@ -637,7 +565,7 @@ fn write_outputs(
             Relaxation::Read
         }),
         steady: steady(&p.samples, ctx.scene.sampling.steady_from_tau),
-        engine: engine.stats(),
+        engine: engine.report(),
         wall_s: p.wall_s,
     };
     crate::formats::write_json(&dir.join("run.json"), &run)

@@ -1,7 +1,10 @@
-//! Checks shared by the tests of the asynchronous engines (tests/free_flight.rs,
-//! tests/swept.rs): each takes the engine as an `advance` closure.
+//! Checks shared by the engines' tests, written against the [`Dynamics`] trait
+//! (tests/engines.rs runs them for every engine), and the helpers of the engine tests.
 
-use granular::engine::{CollisionRecord, EngineError};
+use granular::dynamics::{Dynamics, DynamicsError};
+use granular::engine::{
+    CollisionRecord, Engine, EngineConfig, EngineError, FreeFlightEngine, Physics, SweptEngine,
+};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::philox::{Stream, centered_uniform, draw};
 use granular::reference::ReferenceEngine;
@@ -51,15 +54,13 @@ pub fn by_id(s: &State) -> Vec<(u32, [f64; 3], [f64; 3])> {
 /// 1e6 elastic collisions of N = 2000 in steps of 5 mean free times: momentum stays at
 /// round-off, energy drifts by less than 1e-11 relative, and after every step no pair is
 /// closer than sigma (1 - 1e-9).
-pub fn check_elastic_invariants(
-    mut advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>,
-) {
+pub fn check_elastic_invariants(engine: &mut dyn Dynamics) {
     let mut s = gas(2000, VelocityLaw::Gaussian { temperature: 1.0 }, 11);
     let e0 = s.kinetic_energy();
     let mut worst_gap = f64::INFINITY;
     let h = 5.0 / omega_maxwell(0.02, 1.0);
     while s.collisions < 1_000_000 {
-        advance(&mut s, h).unwrap();
+        engine.advance(&mut s, h).unwrap();
         worst_gap = worst_gap.min(s.min_pair_distance());
     }
     let p = s.momentum();
@@ -70,16 +71,18 @@ pub fn check_elastic_invariants(
     assert!(worst_gap > 1.0 - 1e-9, "closest pair {worst_gap}");
 }
 
-/// Elastic gas at n = 0.02, N = 2e4: collisions per particle per unit time against Enskog
-/// (see tests/engine_physics.rs for the error budget: ~7e5 collisions, 1% is 8 standard
-/// errors).
-pub fn check_enskog_rate(mut advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>) {
+/// Elastic gas at n = 0.02, N = 2e4: collisions per particle per unit time against Enskog's
+/// 4 sqrt(pi) n chi sqrt(T). With C collisions counted the relative statistical error is about
+/// 1/sqrt(C) (collision counts are nearly Poissonian): C ~ 7e5 gives 0.12%, so a 1% tolerance
+/// is 8 standard errors of room for the (small) beyond-Enskog correlations at phi = 0.01.
+pub fn check_enskog_rate(engine: &mut dyn Dynamics) {
     let mut s = gas(20_000, VelocityLaw::Gaussian { temperature: 1.0 }, 13);
-    advance(&mut s, 10.0).unwrap();
+    // Let the uniform-in-space start lose its (tiny) positional memory first.
+    engine.advance(&mut s, 10.0).unwrap();
     s.collisions = 0;
     let t0 = s.time;
     for _ in 0..50 {
-        advance(&mut s, 10.0).unwrap();
+        engine.advance(&mut s, 10.0).unwrap();
     }
     let rate = 2.0 * s.collisions as f64 / s.len() as f64 / (s.time - t0);
     let theory = collision_frequency(0.02, s.temperature(), 0.0);
@@ -98,7 +101,7 @@ pub fn check_enskog_rate(mut advance: impl FnMut(&mut State, f64) -> Result<(), 
 /// A dense gas (packing 0.31, N = 1000) driven to collapse with `advance` (an engine at
 /// e = 0.1): the guard's error, with the state synchronised at the failure, wrapped, without
 /// overlap.
-pub fn check_collapse_detected(advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>) {
+pub fn check_collapse_detected(engine: &mut dyn Dynamics) {
     let mut s = initial_state(&InitConfig {
         n: 1000,
         density: 0.6,
@@ -107,7 +110,10 @@ pub fn check_collapse_detected(advance: impl FnMut(&mut State, f64) -> Result<()
         seed: 9,
     })
     .unwrap();
-    let err = super::drive_to_collapse(&mut s, 0.6, advance);
+    let err = super::drive_to_collapse(&mut s, 0.6, |s, h| engine.advance(s, h));
+    let DynamicsError::Engine(err) = err else {
+        panic!("{err:?}")
+    };
     assert!(
         matches!(err, EngineError::InelasticCollapse { n: 1000, .. }),
         "{err:?}"
@@ -129,9 +135,7 @@ pub fn check_collapse_detected(advance: impl FnMut(&mut State, f64) -> Result<()
 /// A gas of 20 at density 0.2 (a box of ~4.6 diameters, too small for an engine's own
 /// neighbour structure), 20 calls of length 1 from it by `advance` and by the brute-force
 /// reference (e = 0.9): the box's length and the reference's collision log.
-pub fn small_box_reference_run(
-    mut advance: impl FnMut(&mut State, f64) -> Result<(), EngineError>,
-) -> (f64, Vec<CollisionRecord>) {
+pub fn small_box_reference_run(engine: &mut dyn Dynamics) -> (f64, Vec<CollisionRecord>) {
     let start = initial_state(&InitConfig {
         n: 20,
         density: 0.2,
@@ -143,8 +147,22 @@ pub fn small_box_reference_run(
     let (mut a, mut b) = (start.clone(), start);
     let mut reference = ReferenceEngine::new(0.9);
     for _ in 0..20 {
-        advance(&mut a, 1.0).unwrap();
+        engine.advance(&mut a, 1.0).unwrap();
         reference.advance(&mut b, 1.0);
     }
     (a.bbox.length, reference.log)
+}
+
+/// The three event-driven engines at restitution `e`, recording their collisions, by name.
+pub fn every_engine(e: f64) -> Vec<(&'static str, Box<dyn Dynamics>)> {
+    let config = EngineConfig {
+        physics: Physics::new(e),
+        record_collisions: true,
+        ..EngineConfig::default()
+    };
+    vec![
+        ("synchronised", Box::new(Engine::new(config.clone()))),
+        ("swept-box", Box::new(SweptEngine::new(config.clone()))),
+        ("free-flight", Box::new(FreeFlightEngine::new(config))),
+    ]
 }

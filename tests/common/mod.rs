@@ -244,14 +244,11 @@ pub fn gpu_available() -> bool {
 /// Advance a gas of number density `density` in steps of 0.2 mean free times, rescaling it to T = 1 whenever it has
 /// cooled below 1e-6, until the engine fails; returns its error (panics if it has not failed
 /// by tau = 100).
-pub fn drive_to_collapse(
+pub fn drive_to_collapse<E>(
     s: &mut granular::state::State,
     density: f64,
-    mut advance: impl FnMut(
-        &mut granular::state::State,
-        f64,
-    ) -> Result<(), granular::engine::EngineError>,
-) -> granular::engine::EngineError {
+    mut advance: impl FnMut(&mut granular::state::State, f64) -> Result<(), E>,
+) -> E {
     loop {
         let h = 0.2 / granular::theory::omega_maxwell(density, s.temperature());
         if let Err(e) = advance(s, h) {

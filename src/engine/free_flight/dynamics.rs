@@ -250,7 +250,7 @@ impl FreeFlightEngine {
     /// Process the events in time order up to the call's end.
     pub(super) fn run(&mut self, state: &mut State, limit: u64) -> Result<(), EngineError> {
         let bbox = state.bbox;
-        let e = self.config.restitution;
+        let e = self.config.physics.restitution;
         let mut collisions = 0u64;
         while let Some(ev) = self.queue.pop() {
             // Software pipeline: load the slots of the events after next, and for the next
@@ -300,7 +300,7 @@ impl FreeFlightEngine {
                     collisions,
                     n: state.len(),
                     substep: self.t_final - state.time,
-                    limit: self.config.collapse_limit,
+                    limit: self.config.physics.collapse_limit,
                 });
             }
             for s in [i, j] {

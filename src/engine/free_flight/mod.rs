@@ -268,7 +268,7 @@ impl FreeFlightEngine {
         self.setup(state);
         let temperature = sum_v2 / (3.0 * n as f64);
         let expected = omega_maxwell(state.density(), temperature) * h;
-        let limit = (self.config.collapse_limit * n as f64 * expected.max(1.0)) as u64;
+        let limit = (self.config.physics.collapse_limit * n as f64 * expected.max(1.0)) as u64;
         let result = self.run(state, limit);
         let end = match result {
             Err(EngineError::InelasticCollapse { time, .. }) => time,

@@ -26,52 +26,42 @@ pub mod record;
 pub(in crate::engine) mod sort;
 pub(in crate::engine) mod threads;
 
-use crate::engine::synchronised::Regime;
+pub use crate::collision::Physics;
 use crate::geometry::{Vec3, norm2};
 use crate::state::State;
 
-/// Parameters of the engine.
+/// What every event-driven engine takes: the shared [`Physics`] (restitution, collapse guard)
+/// and how it runs (threads, the collision log). Each engine's own tuning is its own: the
+/// synchronised engine's [`SyncTuning`](crate::engine::SyncTuning), the swept-box engine's
+/// `reach` and `column_width`, the free-flight engine's `cell_width`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EngineConfig {
-    /// Normal coefficient of restitution e, in (0, 1]. Default 1 (elastic).
-    pub restitution: f64,
-    /// Skin D bound in diameters. Larger skins mean wider columns (more candidates per
-    /// prediction) but longer substeps; 1.0 (columns of ~3 diameters) is where the elastic
-    /// benchmark is fastest at n = 0.02.
-    pub max_skin: f64,
-    /// The speed, in units of the rms speed, that may cross the skin in one substep without an
-    /// escape event. 2 leaves ~0.7% of a Maxwellian gas faster: binned at their midpoints in a
-    /// call's first substep (up to twice that speed), escaping in the later ones.
-    pub skin_speeds: f64,
-    /// Smallest column side (diameters). Columns narrower than the skin needs cost more in
-    /// bookkeeping than they save in pair tests; see `granular bench engine`.
-    pub min_cell_width: f64,
-    /// Inelastic-collapse guard: more than this many collisions per particle in one substep
-    /// (where ~0.1 are expected) stops the run with [`EngineError::InelasticCollapse`].
-    pub collapse_limit: f64,
-    /// Threads for the prediction sweep of synchronised substeps (planes split among them;
-    /// bit for bit the one-thread result). 1 = sequential. Default 1: a run fills the cores
-    /// with tasks, which scales better.
+    /// Restitution and the collapse guard.
+    pub physics: Physics,
+    /// Threads of a call (the synchronised engine's prediction sweep, the swept-box engine's
+    /// whole call; bit for bit the one-thread result). 1 = sequential. Default 1: a run fills
+    /// the cores with tasks, which scales better.
     pub threads: usize,
     /// Record every collision (time, ids) for tests.
     pub record_collisions: bool,
-    /// Which regime of the synchronised engine advances a call: [`Regime::Auto`] (the
-    /// default) lets it choose from the step, the speeds and the density; the others force
-    /// one (tests, benchmarks). The other engines ignore it.
-    pub regime: Regime,
+}
+
+impl EngineConfig {
+    /// Restitution `e`, the default collapse guard, one thread, no log.
+    pub fn new(restitution: f64) -> Self {
+        Self {
+            physics: Physics::new(restitution),
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for EngineConfig {
     fn default() -> Self {
         Self {
-            restitution: 1.0,
-            max_skin: 1.0,
-            skin_speeds: 2.0,
-            min_cell_width: 2.0,
-            collapse_limit: 1000.0,
+            physics: Physics::default(),
             threads: 1,
             record_collisions: false,
-            regime: Regime::Auto,
         }
     }
 }

@@ -144,8 +144,8 @@ impl SweptEngine {
         ext_max: f64,
     ) -> Result<f64, EngineError> {
         let (n, bbox) = (state.len(), state.bbox);
-        let e = self.config.restitution;
-        let limit = (self.config.collapse_limit * n as f64) as u64;
+        let e = self.config.physics.restitution;
+        let limit = (self.config.physics.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
         while let Some(ev) = pop_earliest(&mut self.schedule, &mut self.heap) {
             // Software pipeline over the scheduled events, while this one runs: the records
@@ -211,7 +211,7 @@ impl SweptEngine {
                     collisions,
                     n,
                     substep: end - now,
-                    limit: self.config.collapse_limit,
+                    limit: self.config.physics.collapse_limit,
                 });
             }
             let long = [i, j].iter().any(|&s| {

@@ -497,11 +497,15 @@ mod speeds_tests {
     #[test]
     fn kept_speeds_bound_the_records_speeds() {
         for e in [1.0, 0.7] {
-            let mut state = crate::bench::start(3000, 1.0, 11);
-            let mut engine = SweptEngine::new(EngineConfig {
-                restitution: e,
-                ..Default::default()
-            });
+            let mut state = crate::init::initial_state(&crate::init::InitConfig {
+                n: 3000,
+                density: 0.02,
+                velocities: crate::init::VelocityLaw::Gaussian { temperature: 1.0 },
+                placement: crate::init::Placement::Random,
+                seed: 11,
+            })
+            .unwrap();
+            let mut engine = SweptEngine::new(EngineConfig::new(e));
             let before = CHECKED.load(Ordering::Relaxed);
             for call in 0..8 {
                 engine.advance(&mut state, 5.0).unwrap();

@@ -20,8 +20,8 @@ impl Engine {
         win: Window,
     ) -> Result<(), EngineError> {
         let (n, bbox) = (state.len(), state.bbox);
-        let e = self.config.restitution;
-        let limit = (self.config.collapse_limit * n as f64) as u64;
+        let e = self.config.physics.restitution;
+        let limit = (self.config.physics.collapse_limit * n as f64) as u64;
         let mut collisions = 0u64;
         while let Some(ev) = pop_earliest(&mut self.schedule, &mut self.heap) {
             self.prefetch_schedule();
@@ -71,7 +71,7 @@ impl Engine {
                     collisions,
                     n,
                     substep: win.end - now,
-                    limit: self.config.collapse_limit,
+                    limit: self.config.physics.collapse_limit,
                 });
             }
             self.prefetch_prediction(i);

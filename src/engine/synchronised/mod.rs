@@ -49,6 +49,7 @@ mod near_list;
 mod regime;
 mod substep;
 mod sweep;
+mod tuning;
 
 use std::collections::BinaryHeap;
 use std::sync::Arc;
@@ -65,6 +66,7 @@ use substep::REANCHORED;
 
 pub use near_list::NearListStats;
 pub use regime::Regime;
+pub use tuning::SyncTuning;
 
 /// Counters of the work done, cumulative over the engine's life.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -84,6 +86,8 @@ pub struct EngineStats {
 #[derive(Debug, Default)]
 pub struct Engine {
     pub config: EngineConfig,
+    /// Its own substeps' and regime's tuning.
+    pub tuning: SyncTuning,
     pub stats: EngineStats,
     pub phases: PhaseTimes,
     pub log: Vec<CollisionRecord>,
@@ -154,10 +158,17 @@ struct Window {
 }
 
 impl Engine {
+    /// An engine of `config` with the default [`SyncTuning`].
     pub fn new(config: EngineConfig) -> Self {
+        Self::with_tuning(config, SyncTuning::default())
+    }
+
+    /// An engine of `config` with its own `tuning`.
+    pub fn with_tuning(config: EngineConfig, tuning: SyncTuning) -> Self {
         Self {
             pool: thread_pool(config.threads),
             config,
+            tuning,
             ..Default::default()
         }
     }

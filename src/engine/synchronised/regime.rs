@@ -183,7 +183,7 @@ impl Engine {
             density: state.density(),
         };
         let (skin, cost) = best_skin(call, lo, hi);
-        match self.config.regime {
+        match self.tuning.regime {
             Regime::Sweep => None,
             Regime::NearList => Some(skin),
             Regime::Auto => (cost < SWEEP_NS).then_some(skin),
@@ -201,9 +201,9 @@ impl Engine {
         self.last_regime = Regime::NearList;
         let call = near_list::Call {
             skin,
-            restitution: self.config.restitution,
+            restitution: self.config.physics.restitution,
             v_max,
-            collapse_limit: self.config.collapse_limit,
+            collapse_limit: self.config.physics.collapse_limit,
             record: self.config.record_collisions,
         };
         let c0 = state.collisions;

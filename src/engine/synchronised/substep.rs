@@ -40,16 +40,16 @@ impl Engine {
             None => checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel), |_, _, _| {})?,
         };
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
-        let (dims_max, _) = ColumnGrid::layout(&bbox, self.config.max_skin);
+        let (dims_max, _) = ColumnGrid::layout(&bbox, self.tuning.max_skin);
         let skin_cap = if dims_max == 1 {
-            self.config
+            self.tuning
                 .max_skin
                 .min(ColumnGrid::single_cell_max_skin(&bbox))
         } else {
-            self.config.max_skin
+            self.tuning.max_skin
         };
         let remaining = t_final - now;
-        let speed = self.config.skin_speeds * v_rms;
+        let speed = self.tuning.skin_speeds * v_rms;
         let mut h_sub = if speed > 0.0 {
             skin_cap / speed
         } else {
@@ -65,7 +65,7 @@ impl Engine {
             now + h_sub
         };
         let wanted = (speed * (end - now))
-            .max(0.5 * (self.config.min_cell_width - 1.0))
+            .max(0.5 * (self.tuning.min_cell_width - 1.0))
             .min(skin_cap);
         let (dims, width) = ColumnGrid::layout(&bbox, wanted);
         // Use all the room the integer column count leaves, less a hair for round-off.
