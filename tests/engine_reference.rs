@@ -232,7 +232,6 @@ fn multithreaded_sweep_gives_the_same_sequence() {
                     physics: Physics::new(0.9),
                     threads,
                     record_collisions: true,
-                    ..Default::default()
                 },
                 SyncTuning::with_regime(Regime::Sweep),
             );

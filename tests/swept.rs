@@ -127,7 +127,6 @@ fn two_threads_give_the_one_thread_sequence() {
             physics: Physics::new(0.9),
             record_collisions: true,
             threads,
-            ..Default::default()
         });
         let mut s = start.clone();
         for step in 0..3 {

@@ -27,12 +27,14 @@
 //!   events sorted once, a heap after them); `prefilter.rs`: the vectorised prefilter of
 //!   candidate pairs that both their sweeps run. The free-flight engine keeps its own calendar
 //!   queue (`free_flight/calendar.rs`);
-//! - what every engine takes and gives back ([`EngineConfig`], [`EngineError`],
+//! - what every engine takes and gives back ([`Physics`], [`EngineConfig`], [`EngineError`],
 //!   [`CollisionRecord`], [`PhaseTimes`]), its thread pool ([`PARALLEL_MIN_SLOTS`]), and small
 //!   helpers: the insertion sort of nearly sorted input, disjoint writes of the parallel
 //!   counting sorts, prefetch hints, huge pages.
 //!
-//! A part that one engine alone uses lives in that engine's folder.
+//! A part that one engine alone uses lives in that engine's folder (the synchronised engine's
+//! tuning, [`SyncTuning`], in `synchronised/`). The one interface of all the engines, and of
+//! the DSMC, is the `Dynamics` trait of `src/dynamics.rs`, above them.
 
 mod free_flight;
 mod kernel;
