@@ -197,18 +197,39 @@ fn white_noise_steady_state_resolves_the_balance_to_0_1_percent() {
 /// seeds: a2 errors about 3e-4.
 #[test]
 fn homogeneous_cooling_state_matches_the_hierarchy() {
+    hcs_check(&[], 1e-3);
+}
+
+/// The resolution of the HCS: standard errors <= 1e-4 on a2 and a3 (N = 1e5, 8 seeds,
+/// window tau = 20..400; 416 s on the loaded 2-core machine, docs/dsmc.md):
+/// `cargo test --release --test dsmc homogeneous_cooling_state_to -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn homogeneous_cooling_state_to_1e_4() {
+    hcs_check(&["system.n=100000", "seeds.count=8", "run.tau=400"], 1e-4);
+}
+
+/// The `cooling` preset under DSMC with `overrides`: a2, a3 of each e within 3 standard errors
+/// (plus the estimator's bias for a2) of the hierarchy, each error below `max_err`.
+fn hcs_check(overrides: &[&str], max_err: f64) {
+    // Applied in order: the overrides replace the defaults before them.
+    let sets: Vec<String> = [
+        "method=dsmc",
+        "execution.backend=\"cpu\"",
+        "execution.threads=2",
+        "sampling.vdf_at_tau=[]",
+        "run.tau=100",
+    ]
+    .iter()
+    .chain(overrides)
+    .map(|s| s.to_string())
+    .collect();
     let s = Scene::preset("cooling")
         .unwrap()
-        .with_overrides(&[
-            "method=dsmc".into(),
-            "execution.backend=\"cpu\"".into(),
-            "execution.threads=2".into(),
-            "sampling.vdf_at_tau=[]".into(),
-            "run.tau=100".into(),
-        ])
+        .with_overrides(&sets)
         .unwrap();
     let n = s.system.n;
-    let dir = scratch("hcs");
+    let dir = scratch(&format!("hcs-{n}"));
     let runs = run(&s, &dir);
     assert_eq!(runs.len(), 3);
     for r in &runs {
@@ -217,11 +238,12 @@ fn homogeneous_cooling_state_matches_the_hierarchy() {
         for k in 0..2 {
             let (a, err) = (f(&r["a"][k]), f(&r["a_err"][k]));
             eprintln!(
-                "HCS e = {e}: a{} = {a:.6} +- {err:.6}, hierarchy {:.6}",
+                "HCS e = {e}: a{} = {a:.6} +- {err:.6}, hierarchy {:.6} ({:+.1} sigma)",
                 k + 2,
-                h[k]
+                h[k],
+                (a - h[k]) / err
             );
-            assert!(err > 0.0 && err < 1e-3, "e {e}: a{} error {err}", k + 2);
+            assert!(err > 0.0 && err < max_err, "e {e}: a{} error {err}", k + 2);
             let allow = 3.0 * err + if k == 0 { a2_bias(n) } else { 0.0 };
             assert!(
                 (a - h[k]).abs() < allow,

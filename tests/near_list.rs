@@ -6,8 +6,8 @@
 
 mod common;
 
-use common::engines::{assert_same_log, by_id, gas};
-use granular::engine::{Engine, EngineConfig, Physics, Regime, SyncTuning};
+use common::engines::{assert_same_log, by_id, gas, synchronised as engine};
+use granular::engine::{Engine, EngineConfig, Physics, Regime};
 use granular::init::VelocityLaw;
 use granular::reference::ReferenceEngine;
 use granular::stages::{KickParams, NoiseLaw, com, kick};
@@ -36,17 +36,6 @@ fn balancing_amplitude(e: f64, temperature: f64, h: f64) -> f64 {
     let e = e.min(0.8);
     let r = 12.0 * (1.0 - e * e) / 3.0 * omega_maxwell(0.02, temperature) * temperature;
     (r * h).sqrt()
-}
-
-fn engine(e: f64, regime: Regime) -> Engine {
-    Engine::with_tuning(
-        EngineConfig {
-            physics: Physics::new(e),
-            record_collisions: true,
-            ..Default::default()
-        },
-        SyncTuning::with_regime(regime),
-    )
 }
 
 /// N particles at T = 1, kicked every `free_times` mean free times, advanced by the near-list

@@ -3,7 +3,8 @@
 
 use granular::dynamics::{Dynamics, DynamicsError};
 use granular::engine::{
-    CollisionRecord, Engine, EngineConfig, EngineError, FreeFlightEngine, Physics, SweptEngine,
+    CollisionRecord, Engine, EngineConfig, EngineError, FreeFlightEngine, Physics, Regime,
+    SweptEngine, SyncTuning,
 };
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::philox::{Stream, centered_uniform, draw};
@@ -165,4 +166,16 @@ pub fn every_engine(e: f64) -> Vec<(&'static str, Box<dyn Dynamics>)> {
         ("swept-box", Box::new(SweptEngine::new(config.clone()))),
         ("free-flight", Box::new(FreeFlightEngine::new(config))),
     ]
+}
+
+/// The synchronised engine at restitution `e` in `regime`, recording its collisions.
+pub fn synchronised(e: f64, regime: Regime) -> Engine {
+    Engine::with_tuning(
+        EngineConfig {
+            physics: Physics::new(e),
+            record_collisions: true,
+            ..Default::default()
+        },
+        SyncTuning::with_regime(regime),
+    )
 }
