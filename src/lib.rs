@@ -18,6 +18,7 @@ pub mod engine;
 pub mod formats;
 pub mod geometry;
 pub mod init;
+pub mod noise;
 pub mod observables;
 pub mod philox;
 #[cfg(feature = "plot")]
@@ -28,4 +29,5 @@ pub mod scene;
 pub mod snapshot;
 pub mod stages;
 pub mod state;
+pub mod statistics;
 pub mod theory;

@@ -267,7 +267,7 @@ struct AccuracyArgs {
 #[derive(Args)]
 struct StagesBenchArgs {
     /// Particle counts (comma-separated).
-    #[arg(long, value_delimiter = ',', default_values_t = granular::stages::bench::DEFAULT_NS.to_vec())]
+    #[arg(long, value_delimiter = ',', default_values_t = granular::bench::stages::DEFAULT_NS.to_vec())]
     n: Vec<usize>,
     /// CPU thread counts (comma-separated).
     #[arg(long, value_delimiter = ',', default_values_t = vec![1, 2])]
@@ -627,7 +627,7 @@ fn bench_dsmc(args: &DsmcBenchArgs) -> anyhow::Result<()> {
 }
 
 fn bench_stages(args: &StagesBenchArgs) -> anyhow::Result<()> {
-    let report = granular::stages::bench::run(&args.n, &args.threads)?;
+    let report = granular::bench::stages::run(&args.n, &args.threads)?;
     for note in &report.notes {
         eprintln!("note: {note}");
     }

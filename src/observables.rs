@@ -3,7 +3,7 @@
 //! Everything here is a pure function of sums over particles (see `../shared/reference/physics.md`,
 //! section "Observables"). Units: m = 1, sigma = 1, d = 3.
 //!
-//! The stage implementations (`crate::stages`) produce a [`Moments`] (raw power sums of v^2); this
+//! The stage implementations (`src/stages/`) produce a [`Moments`] (raw power sums of v^2); this
 //! module turns it into T and a2..a5. The sums are f64 because the Sonine coefficients subtract
 //! numbers of order 1 to get numbers of order 1e-3.
 
@@ -51,7 +51,7 @@ pub struct Sonine {
 
 impl Moments {
     /// The moments of a velocity slice, summed sequentially in index order (the reference
-    /// definition; `crate::stages` computes the same sums in parallel with a fixed reduction order).
+    /// definition; the stages, `src/stages/`, compute the same sums in parallel with a fixed reduction order).
     pub fn of(vel: &[Vec3]) -> Self {
         let mut m = Moments {
             n: vel.len() as u64,

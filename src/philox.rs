@@ -108,7 +108,7 @@ pub enum Stream {
     Velocities = 2,
     /// Tests and benchmarks.
     Test = 3,
-    /// DSMC collision attempts of a task (`crate::dsmc`): counter (lane 0..8, attempt / 64),
+    /// DSMC collision attempts of a task (`src/dsmc/`): counter (lane 0..8, attempt / 64),
     /// the seed of the batch's xoshiro256++ lanes.
     Dsmc = 4,
     /// Formerly the DSMC's Wiener increments at touches, now drawn with the attempts' batch;

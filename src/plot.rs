@@ -67,10 +67,10 @@ enum Figure<'a> {
     SonineTau(&'a RunData, Option<&'a RunData>),
     SonineE(&'a data::Summary),
     Tss(&'a data::Summary),
-    Accuracy(&'a [crate::accuracy::AccuracyRow]),
-    AccuracyN(&'a [crate::accuracy::AccuracyRow]),
-    Pareto(&'a [crate::accuracy::AccuracyRow]),
-    Density(&'a [crate::density::DensityRow]),
+    Accuracy(&'a [crate::formats::bench::AccuracyRow]),
+    AccuracyN(&'a [crate::formats::bench::AccuracyRow]),
+    Pareto(&'a [crate::formats::bench::AccuracyRow]),
+    Density(&'a [crate::formats::density::DensityRow]),
 }
 
 impl Figure<'_> {
@@ -136,7 +136,10 @@ pub fn plot_run_dir_beside(dir: &Path, beside: Option<&Path>) -> Result<Vec<Path
 /// T_ss and a2 against dt, with the fit), `accuracy_pareto` (|bias| against the cost per particle
 /// and collision, the Pareto curve, labelled with K) and, when the rows hold an N sweep,
 /// `accuracy_n` (T_ss and a2 against N).
-pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Result<Vec<PathBuf>> {
+pub fn plot_accuracy(
+    dir: &Path,
+    rows: &[crate::formats::bench::AccuracyRow],
+) -> Result<Vec<PathBuf>> {
     register_font()?;
     let mut files = write_figure(dir, "accuracy", &Figure::Accuracy(rows))?.to_vec();
     files.extend(write_figure(dir, "accuracy_pareto", &Figure::Pareto(rows))?);
@@ -148,7 +151,10 @@ pub fn plot_accuracy(dir: &Path, rows: &[crate::accuracy::AccuracyRow]) -> Resul
 
 /// The figure of `granular bench density` into `dir`, as PNG and SVG: `density` (a2, a3 and
 /// T_ss / T_enskog - 1 against n with the n -> 0 fits, the DSMC and the hierarchy at n = 0).
-pub fn plot_density(dir: &Path, rows: &[crate::density::DensityRow]) -> Result<Vec<PathBuf>> {
+pub fn plot_density(
+    dir: &Path,
+    rows: &[crate::formats::density::DensityRow],
+) -> Result<Vec<PathBuf>> {
     register_font()?;
     Ok(write_figure(dir, "density", &Figure::Density(rows))?.to_vec())
 }

@@ -10,7 +10,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::init::{InitConfig, Placement, VelocityLaw};
-use crate::stages::{Backend, NoiseLaw};
+use crate::noise::NoiseLaw;
+use crate::stages::Backend;
 
 /// The scene format version this build reads and writes.
 pub const SCENE_VERSION: u32 = 1;

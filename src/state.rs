@@ -1,6 +1,6 @@
 //! Plain particle data: what a run *is* at a step boundary, nothing about how it is advanced.
 
-use crate::geometry::{PeriodicBox, Vec3};
+use crate::geometry::{PeriodicBox, Vec3, norm2, sub, truncate_to_index};
 
 /// The state of N identical hard spheres (m = 1, sigma = 1) in a periodic cube, synchronised:
 /// every position is the position at `time`.
@@ -108,8 +108,58 @@ impl State {
         }
     }
 
-    /// Smallest pair distance in units of sigma, by cells (tests and diagnostics; O(N)).
+    /// Smallest pair distance in units of sigma, by cells (tests and diagnostics; O(N)): exact
+    /// wherever it is below 2, since every pair closer than a cell's side (at least 2) lies in
+    /// neighbouring cells; a larger value says only that no two particles are closer than 2.
     pub fn min_pair_distance(&self) -> f64 {
-        crate::engine::columns::min_pair_distance(self)
+        let n = self.len();
+        let pair = |i: usize, j: usize| norm2(self.bbox.min_image(sub(self.pos[i], self.pos[j])));
+        let mut best = f64::INFINITY;
+        // Cells of side >= 2, at most ~8 N of them; below 3 a side, all pairs.
+        let cap = (2.0 * (n as f64).cbrt()).ceil() as usize;
+        let dims = ((self.bbox.length / 2.0).floor() as usize).min(cap.max(3));
+        if dims < 3 {
+            for i in 0..n {
+                for j in 0..i {
+                    best = best.min(pair(i, j));
+                }
+            }
+            return best.sqrt();
+        }
+        let scale = dims as f64 * self.bbox.inv_length;
+        let cell = |x: f64| truncate_to_index(self.bbox.wrap_coord(x) * scale, dims - 1);
+        let index = |c: [usize; 3]| (c[2] * dims + c[1]) * dims + c[0];
+        let of: Vec<[usize; 3]> = self.pos.iter().map(|r| r.map(cell)).collect();
+        // The particles sorted by cell: those of cell k are `sorted[start[k]..start[k + 1]]`.
+        let mut start = vec![0usize; dims.pow(3) + 1];
+        for c in &of {
+            start[index(*c) + 1] += 1;
+        }
+        for k in 1..start.len() {
+            start[k] += start[k - 1];
+        }
+        let mut fill = start.clone();
+        let mut sorted = vec![0usize; n];
+        for (i, c) in of.iter().enumerate() {
+            let k = index(*c);
+            sorted[fill[k]] = i;
+            fill[k] += 1;
+        }
+        let near = [dims - 1, 0, 1];
+        for (i, c) in of.iter().enumerate() {
+            for dz in near {
+                for dy in near {
+                    for dx in near {
+                        let k = index([(c[0] + dx) % dims, (c[1] + dy) % dims, (c[2] + dz) % dims]);
+                        for &j in &sorted[start[k]..start[k + 1]] {
+                            if j != i {
+                                best = best.min(pair(i, j));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        best.sqrt()
     }
 }

@@ -368,13 +368,13 @@ fn gpu_info_lists_adapters() {
 
 #[test]
 fn bench_rows_are_json_lines() {
-    let rep = stages::bench::run(&[3000], &[1]).unwrap();
+    let rep = granular::bench::stages::run(&[3000], &[1]).unwrap();
     let has_gpu = open(true).is_some();
     assert_eq!(rep.rows.iter().filter(|r| r.backend == "cpu").count(), 5);
     assert_eq!(rep.rows.iter().any(|r| r.backend == "gpu"), has_gpu);
     for r in &rep.rows {
         // Read back through the same definition: the same row.
-        let back: stages::bench::BenchRow = serde_json::from_str(&r.json()).unwrap();
+        let back: granular::formats::bench::BenchRow = serde_json::from_str(&r.json()).unwrap();
         assert_eq!(&back, r, "{}", r.json());
         assert!(r.ms > 0.0 && r.ms.is_finite());
     }

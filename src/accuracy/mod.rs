@@ -14,12 +14,11 @@
 //! largest dt whose bias stays below the statistical error of the `study` scene (the measured
 //! errors scaled to its N, window and seeds): `accuracy_fit.json`.
 
-pub mod fit;
-mod groups;
+pub use crate::statistics::fit;
 
 use crate::formats::bench::write_accuracy_csv;
 pub use crate::formats::bench::{AccuracyRow, read_accuracy_csv as read_csv};
-pub use groups::{BiasModel, GroupFit, LawFit, fit_groups};
+pub use crate::statistics::accuracy::{BiasModel, GroupFit, LawFit, fit_groups};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

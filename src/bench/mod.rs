@@ -15,38 +15,29 @@
 
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
 use crate::dynamics::{Counters, Dynamics};
 use crate::engine::{
     Engine, EngineConfig, FreeFlightEngine, PhaseTimes, Regime, SweptEngine, SyncTuning,
 };
-pub use crate::formats::engine_bench::{BenchMode, CostUnit, EngineBenchRow, VersusRow};
+pub use crate::formats::engine_bench::{
+    BenchMode, CostUnit, EngineBenchRow, EngineKind, Versus, VersusRow,
+};
 use crate::geometry::Vec3;
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use crate::stages::{CpuStages, KickParams, NoiseLaw, Stages};
+use crate::noise::{KickParams, NoiseLaw};
+use crate::stages::{CpuStages, Stages};
 use crate::state::State;
 use crate::theory::{
     collision_frequency, heating_rate, omega_maxwell, steady_temperature, white_noise_sonine,
 };
 
+#[cfg(feature = "gpu")]
+pub mod stages;
 mod versus;
-pub use versus::{Versus, run_versus};
+pub use versus::run_versus;
 
 /// Number density of both modes (the study's).
 pub const DENSITY: f64 = 0.02;
-
-/// Which engine a benchmark runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum EngineKind {
-    /// [`Engine`]: synchronised substeps, no cell crossings.
-    Synced,
-    /// [`FreeFlightEngine`]: asynchronous, fixed cells, crossing events.
-    FreeFlight,
-    /// [`SweptEngine`]: synchronised substeps, per-particle swept boxes.
-    Swept,
-}
 
 /// Steps of the elastic mode, in mean free times: the synchronised engine cuts them into its
 /// own substeps whatever their length (0.4 is its historical value); the free-flight engine

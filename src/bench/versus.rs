@@ -15,18 +15,15 @@
 //! 76-90 alone with `--kick-dt 1.0 --work 1e7`). The ratio is what the comparison measures;
 //! `granular bench engine` without `--versus` measures the cost.
 
-use std::str::FromStr;
 use std::time::Instant;
 
-use serde::{Deserialize, Serialize};
-
 use super::{
-    BenchMode, CostUnit, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, EngineKind,
-    KICKED_WARM_UP_STEPS, Thermostat, VersusRow, elastic_chunk, elastic_setup, engine,
-    kicked_setup, kicked_steps,
+    BenchMode, CostUnit, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, KICKED_WARM_UP_STEPS,
+    Thermostat, Versus, VersusRow, elastic_chunk, elastic_setup, engine, kicked_setup,
+    kicked_steps,
 };
 use crate::dynamics::Dynamics;
-use crate::engine::{Regime, SyncTuning};
+use crate::engine::SyncTuning;
 use crate::state::State;
 use crate::theory::omega_maxwell;
 
@@ -34,97 +31,7 @@ use crate::theory::omega_maxwell;
 /// both engines (a turn at N = 1e5 is ~0.1 s).
 const TURNS_PER_CHUNK: f64 = 8.0;
 
-/// The parameter the second engine of a comparison changes (the first keeps the options').
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "parameter", content = "value", rename_all = "kebab-case")]
-pub enum Versus {
-    /// The swept-box engine's column side or the free-flight engine's cell side (diameters).
-    CellWidth(f64),
-    /// The swept-box engine's substep reach (diameters travelled at the rms speed).
-    Reach(f64),
-    /// The synchronised engine's smallest column side ([`SyncTuning::min_cell_width`]).
-    MinCellWidth(f64),
-    /// The synchronised engine's skin bound ([`SyncTuning::max_skin`], diameters).
-    MaxSkin(f64),
-    /// The synchronised engine's regime ([`SyncTuning::regime`]: `auto`, `sweep` or
-    /// `near-list`).
-    Regime(Regime),
-}
-
-const KEYS: &str =
-    "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin, regime (synced)";
-
-impl FromStr for Versus {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (key, value) = s
-            .split_once('=')
-            .ok_or_else(|| format!("`{s}` is not KEY=VALUE (e.g. cell-width=6); keys: {KEYS}"))?;
-        if key == "regime" {
-            use clap::ValueEnum;
-            return Regime::from_str(value, false)
-                .map(Self::Regime)
-                .map_err(|_| {
-                    format!("`{s}`: the regime `{value}` is not one of auto, sweep, near-list")
-                });
-        }
-        let v: f64 = value
-            .parse()
-            .map_err(|_| format!("`{s}`: the value `{value}` is not a number"))?;
-        let (kind, least): (fn(f64) -> Self, f64) = match key {
-            "cell-width" => (Self::CellWidth, 1.0),
-            "reach" => (Self::Reach, 0.0),
-            "min-cell-width" => (Self::MinCellWidth, 1.0),
-            "max-skin" => (Self::MaxSkin, 0.0),
-            _ => return Err(format!("`{s}`: unknown key `{key}`; keys: {KEYS}")),
-        };
-        if !(v.is_finite() && v > least) {
-            return Err(format!(
-                "`{s}`: {key} must be a finite number above {least}"
-            ));
-        }
-        Ok(kind(v))
-    }
-}
-
-impl std::fmt::Display for Versus {
-    /// As given on the command line: `cell-width=6`.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (key, v, _) = self.parts();
-        write!(f, "{key}={v}")
-    }
-}
-
 impl Versus {
-    /// The command-line key, the value and the engines the parameter belongs to.
-    fn parts(&self) -> (&'static str, String, &'static [EngineKind]) {
-        use EngineKind::{FreeFlight, Swept, Synced};
-        match *self {
-            Self::CellWidth(v) => ("cell-width", v.to_string(), &[Swept, FreeFlight]),
-            Self::Reach(v) => ("reach", v.to_string(), &[Swept]),
-            Self::MinCellWidth(v) => ("min-cell-width", v.to_string(), &[Synced]),
-            Self::MaxSkin(v) => ("max-skin", v.to_string(), &[Synced]),
-            Self::Regime(r) => {
-                use clap::ValueEnum;
-                let name = r.to_possible_value().map(|p| p.get_name().to_string());
-                ("regime", name.unwrap_or_default(), &[Synced])
-            }
-        }
-    }
-
-    /// Whether the parameter is one of `engine`'s, or which engines it belongs to.
-    pub fn check(&self, engine: EngineKind) -> Result<(), String> {
-        let (name, _, engines) = self.parts();
-        if engines.contains(&engine) {
-            Ok(())
-        } else {
-            Err(format!(
-                "--versus {name} is not a parameter of the {engine:?} engine; keys: {KEYS}"
-            ))
-        }
-    }
-
     /// The second engine's options and synchronised tuning.
     fn apply(&self, opts: &mut EngineBenchOptions, tuning: &mut SyncTuning) {
         match *self {
@@ -306,6 +213,8 @@ fn turn(round: usize, a: &mut Run, b: &mut Run, go: impl Fn(&mut Run)) -> (f64, 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::Regime;
+    use crate::formats::engine_bench::{EngineKind, KEYS};
 
     fn opts(engine: EngineKind, kick_dt: Option<f64>, work: f64) -> EngineBenchOptions {
         EngineBenchOptions {

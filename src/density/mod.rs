@@ -12,7 +12,7 @@
 //! `density.csv` holds the points ([`DensityRow`]), `density_fit.json` the n -> 0 fits against
 //! DSMC and hierarchy ([`fit::fit_series`]), and the figure `density` draws them.
 
-pub mod fit;
+pub use crate::statistics::density as fit;
 mod options;
 
 pub use crate::formats::density::{DensityFit, DensityRow, read_density_csv as read_csv};
@@ -28,9 +28,9 @@ use crate::formats::density::write_density_csv;
 use crate::formats::files::write_atomic;
 use crate::formats::read_json;
 use crate::formats::summary::Summary;
+use crate::noise::NoiseLaw;
 use crate::run::{Control, RunOptions, run_scene};
 use crate::scene::{Method, Scene};
-use crate::stages::NoiseLaw;
 
 /// Run the series on `base` (r, the noise law, backend and threads are taken from it) into
 /// `out`: returns the rows and writes `out/density.csv`, `out/density_fit.json` and the

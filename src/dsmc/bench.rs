@@ -14,8 +14,9 @@ use serde::Serialize;
 
 use super::{Dsmc, DsmcConfig};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
+use crate::noise::{KickParams, NoiseLaw};
 use crate::philox::Stream;
-use crate::stages::{CpuStages, KickParams, NoiseLaw, Stages};
+use crate::stages::{CpuStages, Stages};
 use crate::theory::{heating_rate, omega_maxwell, steady_temperature, white_noise_sonine};
 
 /// Number density of the benchmark gas (the study's; it only sets the time unit).

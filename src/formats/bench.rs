@@ -53,7 +53,7 @@ pub struct AccuracyRow {
     pub window: f64,
     /// Law of xi (`thermostat.noise`: uniform, gaussian, matched). Empty in CSVs written
     /// before the column existed: read as the study's uniform xi (see
-    /// [`crate::accuracy::GroupFit::noise`]).
+    /// `statistics::accuracy::GroupFit::noise`).
     #[serde(default)]
     pub noise: String,
     #[serde(rename = "T_ss")]

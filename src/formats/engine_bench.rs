@@ -9,10 +9,11 @@
 //! in `escapes` and the free-flight calls in `substeps`; [`EngineBenchRow::from_json`] reads
 //! them with each count under its own name.
 
+use std::str::FromStr;
+
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
-use crate::bench::{EngineKind, Versus};
 use crate::engine::{PhaseTimes, Regime};
 
 /// The two modes of the engine benchmark.
@@ -32,6 +33,111 @@ impl std::fmt::Display for BenchMode {
             Self::Elastic => "elastic",
             Self::Kicked => "kicked",
         })
+    }
+}
+
+/// Which engine a benchmark runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum EngineKind {
+    /// [`Engine`](crate::engine::Engine): synchronised substeps, no cell crossings.
+    Synced,
+    /// [`FreeFlightEngine`](crate::engine::FreeFlightEngine): asynchronous, fixed cells, crossing events.
+    FreeFlight,
+    /// [`SweptEngine`](crate::engine::SweptEngine): synchronised substeps, per-particle swept boxes.
+    Swept,
+}
+
+/// The parameter the second engine of a comparison changes (the first keeps the options').
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "parameter", content = "value", rename_all = "kebab-case")]
+pub enum Versus {
+    /// The swept-box engine's column side or the free-flight engine's cell side (diameters).
+    CellWidth(f64),
+    /// The swept-box engine's substep reach (diameters travelled at the rms speed).
+    Reach(f64),
+    /// The synchronised engine's smallest column side ([`SyncTuning::min_cell_width`](crate::engine::SyncTuning::min_cell_width)).
+    MinCellWidth(f64),
+    /// The synchronised engine's skin bound ([`SyncTuning::max_skin`](crate::engine::SyncTuning::max_skin), diameters).
+    MaxSkin(f64),
+    /// The synchronised engine's regime ([`SyncTuning::regime`](crate::engine::SyncTuning::regime): `auto`, `sweep` or
+    /// `near-list`).
+    Regime(Regime),
+}
+
+/// The keys of `--versus`, for its messages.
+pub(crate) const KEYS: &str =
+    "cell-width (swept, free-flight), reach (swept), min-cell-width, max-skin, regime (synced)";
+
+impl FromStr for Versus {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (key, value) = s
+            .split_once('=')
+            .ok_or_else(|| format!("`{s}` is not KEY=VALUE (e.g. cell-width=6); keys: {KEYS}"))?;
+        if key == "regime" {
+            use clap::ValueEnum;
+            return Regime::from_str(value, false)
+                .map(Self::Regime)
+                .map_err(|_| {
+                    format!("`{s}`: the regime `{value}` is not one of auto, sweep, near-list")
+                });
+        }
+        let v: f64 = value
+            .parse()
+            .map_err(|_| format!("`{s}`: the value `{value}` is not a number"))?;
+        let (kind, least): (fn(f64) -> Self, f64) = match key {
+            "cell-width" => (Self::CellWidth, 1.0),
+            "reach" => (Self::Reach, 0.0),
+            "min-cell-width" => (Self::MinCellWidth, 1.0),
+            "max-skin" => (Self::MaxSkin, 0.0),
+            _ => return Err(format!("`{s}`: unknown key `{key}`; keys: {KEYS}")),
+        };
+        if !(v.is_finite() && v > least) {
+            return Err(format!(
+                "`{s}`: {key} must be a finite number above {least}"
+            ));
+        }
+        Ok(kind(v))
+    }
+}
+
+impl std::fmt::Display for Versus {
+    /// As given on the command line: `cell-width=6`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (key, v, _) = self.parts();
+        write!(f, "{key}={v}")
+    }
+}
+
+impl Versus {
+    /// The command-line key, the value and the engines the parameter belongs to.
+    fn parts(&self) -> (&'static str, String, &'static [EngineKind]) {
+        use EngineKind::{FreeFlight, Swept, Synced};
+        match *self {
+            Self::CellWidth(v) => ("cell-width", v.to_string(), &[Swept, FreeFlight]),
+            Self::Reach(v) => ("reach", v.to_string(), &[Swept]),
+            Self::MinCellWidth(v) => ("min-cell-width", v.to_string(), &[Synced]),
+            Self::MaxSkin(v) => ("max-skin", v.to_string(), &[Synced]),
+            Self::Regime(r) => {
+                use clap::ValueEnum;
+                let name = r.to_possible_value().map(|p| p.get_name().to_string());
+                ("regime", name.unwrap_or_default(), &[Synced])
+            }
+        }
+    }
+
+    /// Whether the parameter is one of `engine`'s, or which engines it belongs to.
+    pub fn check(&self, engine: EngineKind) -> Result<(), String> {
+        let (name, _, engines) = self.parts();
+        if engines.contains(&engine) {
+            Ok(())
+        } else {
+            Err(format!(
+                "--versus {name} is not a parameter of the {engine:?} engine; keys: {KEYS}"
+            ))
+        }
     }
 }
 

@@ -26,7 +26,7 @@ pub struct RunJson {
     pub e: f64,
     /// The index of e in `run.restitution`.
     pub e_index: usize,
-    /// The Philox key of its kicks ([`crate::run::task::TaskId::kick_seed`]).
+    /// The Philox key of its kicks (the task id's `kick_seed`, `src/run/task.rs`).
     pub kick_seed: u64,
     /// The stages that ran, as they describe themselves (`cpu (f64, 1 threads)`, an adapter).
     pub backend: String,

@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::nan;
+use crate::noise::NoiseLaw;
 use crate::scene::Scene;
-use crate::stages::NoiseLaw;
 
 /// Two values of e closer than this are the same e.
 pub const E_TOL: f64 = 1e-9;
@@ -34,7 +34,7 @@ pub struct RunSummary {
     /// Steady-state temperature; None (`null`) for free cooling.
     #[serde(rename = "T_ss")]
     pub t_ss: Option<f64>,
-    /// Its standard error ([`crate::run::merge::FEW_SEEDS`]: below 5 seeds the tasks'
+    /// Its standard error (the merge's `FEW_SEEDS`: below 5 seeds the tasks'
     /// batch-means errors combined, from 5 on the spread over seeds).
     #[serde(rename = "T_ss_err")]
     pub t_ss_err: Option<f64>,

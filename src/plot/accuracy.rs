@@ -9,11 +9,12 @@ use plotters::prelude::*;
 
 use super::Backend;
 use super::style::{self, FONT, LEGEND};
-use crate::accuracy::{AccuracyRow, GroupFit};
+use crate::formats::bench::AccuracyRow;
+use crate::statistics::accuracy::{GroupFit, fit_groups};
 
 /// Two panels, T_ss / T_ss(dt -> 0) - 1 (%) and a2 - a2(dt -> 0), against dt (log), one series
 /// per (backend, N, e) with at least 3 values of K: the measured points with their standard
-/// errors, the fitted bias (c1 dt or c2 dt^2, [`crate::accuracy::fit_groups`]), and the study's standard
+/// errors, the fitted bias (c1 dt or c2 dt^2, [`fit_groups`]), and the study's standard
 /// error as a dashed band, so that the largest admissible dt is where the line leaves the band.
 /// Each point is labelled with its cost in us per particle and collision.
 pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) -> Result<()> {
@@ -97,10 +98,10 @@ pub fn draw<DB: Backend>(root: &DrawingArea<DB, Shift>, rows: &[AccuracyRow]) ->
     Ok(())
 }
 
-/// The dt -> 0 fits of `rows` ([`crate::accuracy::fit_groups`]) and the legend label of each:
+/// The dt -> 0 fits of `rows` ([`fit_groups`]) and the legend label of each:
 /// its e, and its N and backend where the fits differ in them.
 pub fn fitted_groups(rows: &[AccuracyRow]) -> (Vec<GroupFit>, impl Fn(&GroupFit) -> String) {
-    let fits = crate::accuracy::fit_groups(rows);
+    let fits = fit_groups(rows);
     let many_ns = fits.iter().any(|f| f.n != fits[0].n);
     let many_backends = fits.iter().any(|f| f.backend != fits[0].backend);
     let many_laws = fits.iter().any(|f| f.noise != fits[0].noise);

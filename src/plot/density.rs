@@ -8,8 +8,8 @@ use plotters::prelude::*;
 
 use super::Backend;
 use super::style::{self, Bounds, FONT, Key};
-use crate::density::fit::{fit_series, observables};
 use crate::formats::density::{DensityFit, DensityRow, Extrapolation, Observables};
+use crate::statistics::density::{fit_series, observables};
 
 /// Which observable a panel shows: its title, the value of a row or fit (T as a percentage).
 struct Panel {

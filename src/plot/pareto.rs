@@ -8,12 +8,12 @@ use plotters::prelude::*;
 use super::Backend;
 use super::accuracy::{bias, fitted_groups, in_group};
 use super::style::{self, FONT, LEGEND};
-use crate::accuracy::AccuracyRow;
+use crate::formats::bench::AccuracyRow;
 
 /// Two panels, |T_ss / T_ss(dt → 0) - 1| and |a2 - a2(dt → 0)| (log), against the cost of a
 /// sample, the engine-plus-stage microseconds per particle and collision of the CSV's
 /// `us_per_particle_tau` (log): one series per (backend, N, e, law of xi) with a dt -> 0 fit
-/// ([`crate::accuracy::fit_groups`]), joined in order of K by a thin line (one pixel: thicker
+/// ([`crate::statistics::accuracy::fit_groups`]), joined in order of K by a thin line (one pixel: thicker
 /// polylines get miter spikes where a noisy cost turns back), each point with its standard error
 /// and labelled with K. The study's statistical error of each series is a dashed horizontal
 /// line: points below it are as accurate as the study needs, and the cheapest of them is the

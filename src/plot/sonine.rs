@@ -9,7 +9,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::Backend;
 use super::data::{RunData, RunSummary, Summary};
 use super::style::{self, A_COLORS, Bounds, FONT, HCS, Key, SIM, WHITE_NOISE};
-use crate::stages::NoiseLaw;
+use crate::noise::NoiseLaw;
 use crate::theory::{
     a2_white_noise_first_sonine, hcs_brilliantov_poschel, hcs_sonine, heating_rate,
     steady_temperature, white_noise_sonine,

@@ -27,10 +27,10 @@ use crate::engine::{Engine, EngineConfig, SweptEngine};
 use crate::formats::files::{csv_text, num, write_atomic};
 use crate::formats::run::{Relaxation, RunJson};
 use crate::init::initial_state;
+use crate::noise::KickParams;
 use crate::observables::{VelocityHistogram, maxwellian_vx};
 use crate::philox::Stream;
 use crate::scene::{Method, Scene};
-use crate::stages::KickParams;
 use crate::state::State;
 use crate::theory::omega_maxwell;
 

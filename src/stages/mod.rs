@@ -18,8 +18,8 @@
 //! (log `why`), then at every kick boundary
 //! `st.step(&mut vel, &ids, Some(&KickParams { seed, step, amplitude, noise }), sample_now)?`,
 //! which returns the moments of the velocities *before* the kick when `sample_now`.
-//! `stages::gpu_info()` is the text of `granular gpu-info`; `stages::bench::run` feeds
-//! `granular bench stages`.
+//! `stages::gpu_info()` is the text of `granular gpu-info`; `bench::stages::run` (feature
+//! `cli`) feeds `granular bench stages`.
 //!
 //! An engine that wants the kick inside its own pass over the particles (its drift, say) calls
 //! [`kick::kick_block_sum`] on each of its blocks (any split), [`com::ComSum::merge`]s the sums
@@ -49,6 +49,7 @@ mod pipelines;
 mod reduce_avx2;
 
 use crate::geometry::Vec3;
+pub use crate::noise::{KickParams, NoiseLaw, UNIFORM_SD};
 use crate::observables::Moments;
 use anyhow::Result;
 
@@ -56,84 +57,6 @@ use anyhow::Result;
 /// (N / 256 blocks) small next to the velocities. The sums are integers, so neither this nor
 /// the CPU's blocks ([`com::BLOCK`]) change their bits.
 pub const CHUNK: usize = 256;
-
-/// Law of the kick variable xi (per particle, per component, per step).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
-pub enum NoiseLaw {
-    /// xi uniform in [-1/2, 1/2): `centered_uniform(w[k])` of Philox words 0, 1, 2 for x, y, z.
-    /// Variance 1/12. The study's thermostat, hence the default.
-    #[default]
-    Uniform,
-    /// xi standard normal (variance 1), by Box-Muller on the four Philox words computed in f32
-    /// on both backends (see [`kick::gaussian_xi`]): heats 12x faster than `Uniform` at equal
-    /// amplitude. An option for testing the discreteness bias, never the default.
-    Gaussian,
-    /// xi normal with the uniform law's variance 1/12: the same heating rate r / 12 and the
-    /// same continuum limit as the study's `Uniform`, with no fourth cumulant, so no
-    /// first-order dt bias of a2 (README "Accuracy against cost"). Run as the `Gaussian`
-    /// kernel at amplitude A / sqrt(12), rounded once in f64 on the host
-    /// ([`KickParams::kernel_form`]), so both backends draw the same increments.
-    Matched,
-}
-
-impl NoiseLaw {
-    /// Variance of one component of xi: the heating per kick is r dt times this.
-    pub fn variance(self) -> f64 {
-        match self {
-            NoiseLaw::Uniform | NoiseLaw::Matched => 1.0 / 12.0,
-            NoiseLaw::Gaussian => 1.0,
-        }
-    }
-
-    /// The scene's spelling (`thermostat.noise`).
-    pub fn name(self) -> &'static str {
-        match self {
-            NoiseLaw::Uniform => "uniform",
-            NoiseLaw::Gaussian => "gaussian",
-            NoiseLaw::Matched => "matched",
-        }
-    }
-}
-
-/// 1 / sqrt(12), the standard deviation of the uniform law on [-1/2, 1/2), rounded to f64.
-pub const UNIFORM_SD: f64 = 0.288_675_134_594_812_9;
-
-/// Parameters of one kick.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KickParams {
-    /// Run seed (the Philox key).
-    pub seed: u64,
-    /// Kick counter s (0, 1, 2, ...): the Philox counter's step word.
-    pub step: u64,
-    /// Amplitude A = sqrt(r dt) (velocity units) with r the heating strength (study: 0.001) and
-    /// dt the kick interval: v += A xi per component.
-    pub amplitude: f64,
-    /// Law of xi.
-    pub noise: NoiseLaw,
-}
-
-impl KickParams {
-    /// The parameters the kernels run: `Matched` becomes `Gaussian` at amplitude
-    /// A [`UNIFORM_SD`]; the other laws are unchanged. Every kick kernel (CPU and GPU) starts
-    /// from this, so the laws' increments are the same bits on both.
-    pub fn kernel_form(&self) -> KickParams {
-        match self.noise {
-            NoiseLaw::Matched => KickParams {
-                noise: NoiseLaw::Gaussian,
-                amplitude: self.amplitude * UNIFORM_SD,
-                ..*self
-            },
-            _ => *self,
-        }
-    }
-
-    /// Amplitude A = sqrt(r dt) for heating strength `r` (velocity^2 per time) and interval `dt`.
-    pub fn amplitude_for(r: f64, dt: f64) -> f64 {
-        (r * dt).sqrt()
-    }
-}
 
 /// Bytes moved between host and device (zero for the CPU backend).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -182,7 +105,7 @@ pub trait Stages: Send {
     /// the mean velocity still to subtract from every particle (the same bits as `step`
     /// subtracts; zero where the implementation subtracted it itself, as the GPU does within
     /// its one pass). The synchronised engine subtracts it as it first reads each velocity
-    /// ([`crate::engine::Engine::advance_shifted`]), which saves the CPU a pass over the
+    /// (its `advance_shifted`), which saves the CPU a pass over the
     /// velocities.
     fn step_folded(
         &mut self,

@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use crate::stages::NoiseLaw;
+use crate::noise::NoiseLaw;
 
 pub mod hierarchy;
 pub mod instability;

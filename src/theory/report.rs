@@ -7,7 +7,7 @@ use super::{
     K_MAX, State, collision_frequency, heating_rate, shear_critical_length, sonine_hierarchy,
     steady_temperature,
 };
-use crate::stages::NoiseLaw;
+use crate::noise::NoiseLaw;
 
 /// The gas and thermostat the energy balance needs.
 #[derive(Clone, Copy, Debug)]

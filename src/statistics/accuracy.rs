@@ -20,8 +20,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::AccuracyRow;
 use super::fit;
+use crate::formats::bench::AccuracyRow;
 
 /// Which model of X(dt) sets a group's bound (see the module's text).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

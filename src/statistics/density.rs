@@ -2,7 +2,7 @@
 //! MD a2(n), a3(n) and T_ss / T_enskog(n), linear in n or quadratic where chi^2 says so
 //! ([`DensityModel`]), compared with the DSMC (the Boltzmann limit) and the hierarchy.
 
-use crate::accuracy::fit::polyfit_cov;
+use super::fit::polyfit_cov;
 use crate::formats::density::{
     DensityFit, DensityModel, DensityRow, Extrapolation, NCheck, Observables, ZScores,
 };
