@@ -6,7 +6,7 @@
 //! CPU and GPU kick stages draw the same numbers. Known-answer vectors: `../shared/reference/philox.md`.
 
 #[cfg(target_arch = "x86_64")]
-pub mod avx2;
+pub(crate) mod avx2;
 
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;

@@ -213,7 +213,6 @@ fn turn(round: usize, a: &mut Run, b: &mut Run, go: impl Fn(&mut Run)) -> (f64, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::Regime;
     use crate::formats::engine_bench::{EngineKind, KEYS};
 
     fn opts(engine: EngineKind, kick_dt: Option<f64>, work: f64) -> EngineBenchOptions {

@@ -21,7 +21,7 @@
 //! `kernel/`, the parts that more than one engine shares:
 //! - [`predict`]: the pair time and free streaming, pure functions of two trajectories (why
 //!   every engine and the reference give the same collision sequence);
-//! - [`record`]: the one-cache-line particle record of the synchronised and swept-box engines,
+//! - `record.rs`: the one-cache-line particle record of the synchronised and swept-box engines,
 //!   a collision of two records, the write-back into the state;
 //! - `queue.rs`: the event queue of those two (one pending event per slot, a substep's sweep's
 //!   events sorted once, a heap after them); `prefilter.rs`: the vectorised prefilter of
@@ -43,8 +43,6 @@ mod synchronised;
 
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 pub use kernel::threads::PARALLEL_MIN_SLOTS;
-pub use kernel::{
-    CollisionRecord, EngineConfig, EngineError, PhaseTimes, Physics, predict, record,
-};
+pub use kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, Physics, predict};
 pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
 pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning, columns};

@@ -14,7 +14,7 @@
 //! foreign field is an error naming it); a field added after files were first written carries
 //! `#[serde(default)]`, so those files still read. JSON has no NaN: serde writes a NaN as
 //! `null`, and the readers here read `null` back as NaN wherever a plain number is expected
-//! ([`nan`]). The JSON files are written with their keys sorted at every level (the order
+//! (`nan`). The JSON files are written with their keys sorted at every level (the order
 //! they have always had), [`write_json`].
 //!
 //! The per-task and merged CSV files of a run (`timeseries.csv`, `vdf.csv`, `vdf_tau.csv`)
@@ -61,7 +61,7 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
 }
 
 /// Deserializers that read JSON's `null` (serde's spelling of NaN) back as NaN.
-pub mod nan {
+pub(crate) mod nan {
     use serde::{Deserialize, Deserializer};
 
     /// A number, `null` as NaN.

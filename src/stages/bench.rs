@@ -38,7 +38,7 @@ pub fn bench_kick(step: u64) -> KickParams {
 }
 
 /// Median seconds per call of `f`, after one warm-up call; repetitions fill ~0.3 s (3 to 50).
-pub fn median_seconds(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+pub(crate) fn median_seconds(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     let t0 = Instant::now();
     f()?;
     let first = t0.elapsed().as_secs_f64();
@@ -55,7 +55,7 @@ pub fn median_seconds(mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 
 /// Median seconds of one fused step (moments + kick + COM) of `stages` at `n` particles, over
 /// `reps` calls after a warm-up (used by `Backend::Auto`).
-pub fn time_fused_step(stages: &mut dyn Stages, n: usize, reps: usize) -> Result<f64> {
+pub(crate) fn time_fused_step(stages: &mut dyn Stages, n: usize, reps: usize) -> Result<f64> {
     let (mut vel, ids) = test_state(n);
     let mut step = 0;
     stages.step(&mut vel, &ids, Some(&bench_kick(step)), true)?;
@@ -71,12 +71,12 @@ pub fn time_fused_step(stages: &mut dyn Stages, n: usize, reps: usize) -> Result
 }
 
 /// Bytes uploaded by one fused step with a kick: velocities, ids, parameter block.
-pub fn step_upload_bytes(g: &GpuStages, n: usize) -> u64 {
+pub(crate) fn step_upload_bytes(g: &GpuStages, n: usize) -> u64 {
     (3 * n * g.precision().bytes() + 4 * n + 48) as u64
 }
 
 /// Bytes downloaded by one fused step with a kick and moments: velocities and moment partials.
-pub fn step_download_bytes(g: &GpuStages, n: usize) -> u64 {
+pub(crate) fn step_download_bytes(g: &GpuStages, n: usize) -> u64 {
     let rs = g.precision().bytes();
     let v = (3 * n * rs) as u64;
     v.div_ceil(8) * 8 + (n.div_ceil(super::CHUNK) * 5 * rs) as u64

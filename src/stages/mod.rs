@@ -29,7 +29,7 @@
 #![warn(missing_docs)]
 
 #[cfg(feature = "gpu")]
-pub mod adapter;
+pub(crate) mod adapter;
 #[cfg(feature = "gpu")]
 pub mod bench;
 pub mod com;
