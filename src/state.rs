@@ -163,3 +163,35 @@ impl State {
         best.sqrt()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::philox::{PhiloxRng, Stream};
+    use rand::Rng;
+
+    /// The cells' smallest distance is the all-pairs one wherever that is below 2, in boxes
+    /// with and without cells.
+    #[test]
+    fn min_pair_distance_is_the_all_pairs_minimum() {
+        for (n, length) in [(2000, 20.0), (300, 7.0), (50, 5.0), (2, 9.0)] {
+            let mut rng = PhiloxRng::new(11, Stream::Test);
+            let pos: Vec<Vec3> = (0..n)
+                .map(|_| [0; 3].map(|_| rng.random::<f64>() * length))
+                .collect();
+            let s = State::new(PeriodicBox::new(length), pos, vec![[0.0; 3]; n]);
+            let mut best = f64::INFINITY;
+            for i in 0..n {
+                for j in 0..i {
+                    best = best.min(norm2(s.bbox.min_image(sub(s.pos[i], s.pos[j]))));
+                }
+            }
+            let (cells, all) = (s.min_pair_distance(), best.sqrt());
+            if all < 2.0 {
+                assert_eq!(cells, all, "N = {n}, L = {length}");
+            } else {
+                assert!(cells >= 2.0, "N = {n}, L = {length}: {cells} against {all}");
+            }
+        }
+    }
+}
