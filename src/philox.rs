@@ -6,7 +6,7 @@
 //! CPU and GPU kick stages draw the same numbers. Known-answer vectors: `../shared/reference/philox.md`.
 
 #[cfg(target_arch = "x86_64")]
-pub mod avx2;
+pub(crate) mod avx2;
 
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
@@ -108,7 +108,7 @@ pub enum Stream {
     Velocities = 2,
     /// Tests and benchmarks.
     Test = 3,
-    /// DSMC collision attempts of a task (`crate::dsmc`): counter (lane 0..8, attempt / 64),
+    /// DSMC collision attempts of a task (`src/dsmc/`): counter (lane 0..8, attempt / 64),
     /// the seed of the batch's xoshiro256++ lanes.
     Dsmc = 4,
     /// Formerly the DSMC's Wiener increments at touches, now drawn with the attempts' batch;
