@@ -13,52 +13,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
-use super::task::{Sample, Steady, TaskId};
-use crate::formats::files::{csv_text, num, read_numbers, write_atomic};
-use crate::formats::run::RunJson;
+use super::result::{
+    EnsembleResult, EnsembleSample, EnsembleVdfPoint, EnsembleVdfTauPoint, TaskResult,
+};
+use super::task::{Sample, Steady};
 use crate::formats::summary::{RunSummary, Summary, Theory};
-use crate::formats::{read_json, write_json};
 use crate::scene::Scene;
 use crate::theory;
-
-struct TaskData {
-    seed: u64,
-    samples: Vec<Sample>,
-    vdf: Vec<[f64; 4]>,
-    /// Rows (tau, x, f, f_err) of the snapshots at `sampling.vdf_at_tau`.
-    vdf_tau: Vec<[f64; 4]>,
-    steady: Steady,
-}
-
-fn read_task(dir: &Path, seed: u64) -> Result<TaskData> {
-    let samples = read_numbers::<9>(&dir.join("timeseries.csv"))?
-        .into_iter()
-        .map(|r| Sample {
-            step: r[0] as u64,
-            t: r[1],
-            tau: r[2],
-            temperature: r[3],
-            a: [r[4], r[5], r[6], r[7]],
-            collisions: r[8] as u64,
-        })
-        .collect();
-    let vdf = read_numbers::<4>(&dir.join("vdf.csv"))?;
-    // Optional: runs of scenes without snapshots may predate the file.
-    let snap = dir.join("vdf_tau.csv");
-    let vdf_tau = if snap.exists() {
-        read_numbers::<4>(&snap)?
-    } else {
-        Vec::new()
-    };
-    let run: RunJson = read_json(&dir.join("run.json"))?;
-    Ok(TaskData {
-        seed,
-        samples,
-        vdf,
-        vdf_tau,
-        steady: run.steady,
-    })
-}
 
 /// Mean and standard error over seeds (the error of one seed is its own batch-means error).
 fn over_seeds(values: &[f64], single_err: f64) -> (f64, f64) {
@@ -80,7 +41,9 @@ fn slope(x: &[f64], y: &[f64]) -> f64 {
     sxy / sxx
 }
 
-/// Merge the finished tasks of run directory `out`; returns the path of `summary.json`.
+/// Merge the finished tasks of run directory `out` (read back as [`TaskResult`]s, then
+/// [`merge`]), write the ensemble's files and draw the figures; returns the path of
+/// `summary.json`. The merge's warnings also go to stderr.
 pub fn merge_dir(out: &Path) -> Result<PathBuf> {
     let scene_path = out.join("scene.toml");
     let text = std::fs::read_to_string(&scene_path)
@@ -108,21 +71,47 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
             out.display()
         );
     }
-    let mut ts_rows = Vec::new();
-    let mut vdf_rows = Vec::new();
-    let mut snap_rows = Vec::new();
+    let results: Vec<TaskResult> = tasks
+        .iter()
+        .map(|t| TaskResult::read(&out.join("tasks").join(t.dir_name()), *t))
+        .collect::<Result<_>>()?;
+    let ensemble =
+        merge(&scene, &results).with_context(|| format!("cannot merge {}", out.display()))?;
+    for w in ensemble.summary.runs.iter().flat_map(|r| &r.warnings) {
+        eprintln!("warning: {}: {w}", out.display());
+    }
+    ensemble.write(out)?;
+    #[cfg(feature = "plot")]
+    crate::plot::plot_run_dir(out)
+        .with_context(|| format!("drawing the figures of {}", out.display()))?;
+    Ok(out.join("summary.json"))
+}
+
+/// The ensemble of a scene's finished tasks: per e (in `run.restitution`'s order), the seeds'
+/// time series and f(x) averaged row by row, and the steady state against theory. A pure
+/// function of its arguments: `results` in memory ([`super::memory`]) or read back from a run
+/// directory ([`merge_dir`]) give the same bits. Every task of the scene must be there
+/// (in any order; the seeds of an e are taken in the order given); seeds of unequal lengths
+/// are reported (module text).
+pub fn merge(scene: &Scene, results: &[TaskResult]) -> Result<EnsembleResult> {
+    let mut timeseries = Vec::new();
+    let mut vdf = Vec::new();
+    let mut vdf_tau = Vec::new();
     let mut runs = Vec::new();
+    for t in super::task_list(scene) {
+        if !results.iter().any(|r| r.task == t) {
+            bail!("task {} (seed {} e {}) has no result", t.dir_name(), t.seed, t.e);
+        }
+    }
     for (e_index, &e) in scene.run.restitution.iter().enumerate() {
-        let group: Vec<&TaskId> = tasks.iter().filter(|t| t.e_index == e_index).collect();
-        let data: Vec<TaskData> = group
+        let data: Vec<&TaskResult> = results
             .iter()
-            .map(|t| read_task(&out.join("tasks").join(t.dir_name()), t.seed))
-            .collect::<Result<_>>()?;
+            .filter(|r| r.task.e_index == e_index)
+            .collect();
         // Histograms of unequal bins have no common x: refused.
         let bins = equal_length(&data, |d| d.vdf.len()).map_err(|each| {
             anyhow::anyhow!(
-                "cannot merge {}: e = {e}: the seeds' vdf.csv have unequal numbers of bins ({each}); {RERUN}",
-                out.display()
+                "e = {e}: the seeds' vdf.csv have unequal numbers of bins ({each}); {RERUN}"
             )
         })?;
         let mut warnings = Vec::new();
@@ -134,9 +123,6 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
             &mut warnings,
         );
         let snaps = common_rows("vdf_tau.csv", e, &data, |d| d.vdf_tau.len(), &mut warnings);
-        for w in &warnings {
-            eprintln!("warning: {}: {w}", out.display());
-        }
         let seeds = data.len();
         for k in 0..rows {
             let col = |f: &dyn Fn(&Sample) -> f64| {
@@ -146,77 +132,75 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
                 )
             };
             let (tau, _) = col(&|s| s.tau);
-            let (t, t_err) = col(&|s| s.temperature);
-            let mut row = vec![num(e), num(tau), num(t), num(t_err)];
+            let (temperature, temperature_err) = col(&|s| s.temperature);
+            let mut a = [0.0; 4];
+            let mut a_err = [0.0; 4];
             for j in 0..4 {
-                let (m, err) = col(&|s| s.a[j]);
-                row.push(num(m));
-                row.push(num(err));
+                (a[j], a_err[j]) = col(&|s| s.a[j]);
             }
-            row.push(seeds.to_string());
-            ts_rows.push(row);
+            timeseries.push(EnsembleSample {
+                e,
+                tau,
+                temperature,
+                temperature_err,
+                a,
+                a_err,
+                seeds,
+            });
         }
         for b in 0..bins {
             let (f, f_err) = over_seeds(
-                &data.iter().map(|d| d.vdf[b][1]).collect::<Vec<_>>(),
-                data[0].vdf[b][2],
+                &data.iter().map(|d| d.vdf[b].f).collect::<Vec<_>>(),
+                data[0].vdf[b].f_err,
             );
-            vdf_rows.push(vec![
-                num(e),
-                num(data[0].vdf[b][0]),
-                num(f),
-                num(f_err),
-                num(data[0].vdf[b][3]),
-            ]);
+            vdf.push(EnsembleVdfPoint {
+                e,
+                x: data[0].vdf[b].x,
+                f,
+                f_err,
+                maxwell: data[0].vdf[b].maxwell,
+            });
         }
         for b in 0..snaps {
             let (f, f_err) = over_seeds(
-                &data.iter().map(|d| d.vdf_tau[b][2]).collect::<Vec<_>>(),
-                data[0].vdf_tau[b][3],
+                &data.iter().map(|d| d.vdf_tau[b].f).collect::<Vec<_>>(),
+                data[0].vdf_tau[b].f_err,
             );
             let r = data[0].vdf_tau[b];
-            snap_rows.push(vec![num(e), num(r[0]), num(r[1]), num(f), num(f_err)]);
+            vdf_tau.push(EnsembleVdfTauPoint {
+                e,
+                tau: r.tau,
+                x: r.x,
+                f,
+                f_err,
+            });
         }
         runs.push(RunSummary {
             warnings,
-            ..summarise(&scene, e, &data)
+            ..summarise(scene, e, &data)
         });
     }
-    let header = [
-        "e", "tau", "T_mean", "T_err", "a2_mean", "a2_err", "a3_mean", "a3_err", "a4_mean",
-        "a4_err", "a5_mean", "a5_err", "seeds",
-    ];
-    write_atomic(&out.join("timeseries.csv"), &csv_text(&header, ts_rows)?)?;
-    write_atomic(
-        &out.join("vdf.csv"),
-        &csv_text(&["e", "x", "f_mean", "f_err", "maxwell"], vdf_rows)?,
-    )?;
-    write_atomic(
-        &out.join("vdf_tau.csv"),
-        &csv_text(&["e", "tau", "x", "f_mean", "f_err"], snap_rows)?,
-    )?;
-    let path = out.join("summary.json");
-    write_atomic(
-        &out.join("summary.md"),
-        summary_markdown(&scene, &runs).as_bytes(),
-    )?;
-    write_json(&path, &Summary { scene, runs })?;
-    #[cfg(feature = "plot")]
-    crate::plot::plot_run_dir(out)
-        .with_context(|| format!("drawing the figures of {}", out.display()))?;
-    Ok(path)
+    Ok(EnsembleResult {
+        timeseries,
+        vdf,
+        vdf_tau,
+        summary: Summary {
+            scene: scene.clone(),
+            runs,
+        },
+    })
 }
 
 /// The number of rows every seed of `data` (the tasks of one e) has, by `len`; where the
 /// seeds differ, each seed's length (`seed 1: 41, seed 2: 38`).
-fn equal_length(data: &[TaskData], len: impl Fn(&TaskData) -> usize) -> Result<usize, String> {
-    let common = data.iter().map(&len).min().unwrap_or(0);
+fn equal_length(data: &[&TaskResult], len: impl Fn(&TaskResult) -> usize) -> Result<usize, String> {
+    let common = data.iter().map(|d| len(d)).min().unwrap_or(0);
     if data.iter().all(|d| len(d) == common) {
         return Ok(common);
     }
     let each: Vec<String> = data
         .iter()
-        .map(|d| format!("seed {}: {}", d.seed, len(d)))
+        .map(|d| format!("seed {}: {}", d.task.seed, len(d)))
         .collect();
     Err(each.join(", "))
 }
@@ -231,12 +215,12 @@ const RERUN: &str = "a task's file is short when it was cut, edited or written b
 fn common_rows(
     file: &str,
     e: f64,
-    data: &[TaskData],
-    len: fn(&TaskData) -> usize,
+    data: &[&TaskResult],
+    len: fn(&TaskResult) -> usize,
     warnings: &mut Vec<String>,
 ) -> usize {
     equal_length(data, len).unwrap_or_else(|each| {
-        let common = data.iter().map(len).min().unwrap_or(0);
+        let common = data.iter().map(|d| len(d)).min().unwrap_or(0);
         warnings.push(format!(
             "e = {e}: the seeds' {file} have unequal numbers of rows ({each}); the ensemble is taken over the first {common} rows, which every seed has, the longer seeds' later rows left out; {RERUN}"
         ));
@@ -261,12 +245,12 @@ fn steady_over_seeds(values: &[f64], errs: &[f64]) -> (f64, f64) {
     (mean, errs.iter().map(|e| e * e).sum::<f64>().sqrt() / n)
 }
 
-fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
+fn summarise(scene: &Scene, e: f64, data: &[&TaskResult]) -> RunSummary {
     let heated = scene.heated();
     let pick = |f: &dyn Fn(&Steady) -> f64, ef: &dyn Fn(&Steady) -> f64| {
         steady_over_seeds(
-            &data.iter().map(|d| f(&d.steady)).collect::<Vec<_>>(),
-            &data.iter().map(|d| ef(&d.steady)).collect::<Vec<_>>(),
+            &data.iter().map(|d| f(&d.run.steady)).collect::<Vec<_>>(),
+            &data.iter().map(|d| ef(&d.run.steady)).collect::<Vec<_>>(),
         )
     };
     let (t_ss, t_ss_err) = pick(&|s| s.temperature, &|s| s.temperature_err);
@@ -336,7 +320,7 @@ fn summarise(scene: &Scene, e: f64, data: &[TaskData]) -> RunSummary {
     }
 }
 
-fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
+pub(super) fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
     let mut s = format!(
         "# {}: N = {}, n = {}, {} seeds\n\n",
         scene.name, scene.system.n, scene.system.density, scene.seeds.count

@@ -8,8 +8,18 @@
 //! `summary.json`, `summary.md` and `figures/`.
 
 pub mod checkpoint;
+pub mod memory;
 pub mod merge;
+pub mod observe;
+pub mod protocol;
+pub mod result;
 pub mod task;
+
+pub use memory::{MemoryRun, run_in_memory, run_in_memory_with};
+pub use merge::merge;
+pub use observe::{Flow, Observer, SnapshotDue};
+pub use protocol::{Start, Stepped, TaskDriver};
+pub use result::{EnsembleResult, TaskResult};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -74,6 +84,48 @@ enum StageKind {
     Gpu,
 }
 
+/// The stage implementation of a run's tasks, resolved once from `execution.backend`
+/// (measuring once for `auto`), then made afresh for each task.
+#[derive(Clone, Debug)]
+pub struct StageChoice {
+    kind: StageKind,
+    backend: Backend,
+    /// What was chosen and why (recorded in run.json and printed).
+    pub note: String,
+}
+
+impl StageChoice {
+    /// Resolve the scene's backend for its N.
+    pub fn resolve(scene: &Scene) -> Result<Self> {
+        let (probe, note) = stages::create(scene.execution.backend, scene.system.n, Some(1))?;
+        let kind = if probe.is_gpu() {
+            StageKind::Gpu
+        } else {
+            StageKind::Cpu
+        };
+        Ok(Self {
+            kind,
+            backend: scene.execution.backend,
+            note,
+        })
+    }
+
+    /// A fresh stage implementation of the resolved kind for one task of `n` particles (one
+    /// CPU thread: the tasks themselves fill the cores), and its name.
+    pub fn make(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
+        match self.kind {
+            StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
+            StageKind::Gpu => {
+                let b = match self.backend {
+                    Backend::GpuF32 => Backend::GpuF32,
+                    _ => Backend::Gpu,
+                };
+                stages::create(b, n, Some(1))
+            }
+        }
+    }
+}
+
 /// What every task of a run shares.
 pub struct RunContext<'a> {
     pub scene: &'a Scene,
@@ -81,7 +133,7 @@ pub struct RunContext<'a> {
     pub scene_text: String,
     pub out: PathBuf,
     pub control: Arc<Control>,
-    stage_kind: StageKind,
+    stages: StageChoice,
     /// What was chosen and why (recorded in run.json and printed).
     pub backend_note: String,
     progress: Mutex<Progress>,
@@ -147,13 +199,7 @@ impl<'a> RunContext<'a> {
         tasks: usize,
         quiet: bool,
     ) -> Result<Self> {
-        let (probe, note) = stages::create(scene.execution.backend, scene.system.n, Some(1))?;
-        let stage_kind = if probe.is_gpu() {
-            StageKind::Gpu
-        } else {
-            StageKind::Cpu
-        };
-        drop(probe);
+        let stages = StageChoice::resolve(scene)?;
         let seeds = scene.seeds.count as f64;
         let total = tasks as f64 * scene.run.tau + seeds.min(tasks as f64) * scene.relaxation.tau;
         let bar = (!quiet && console_is_terminal())
@@ -164,8 +210,8 @@ impl<'a> RunContext<'a> {
             scene_text: scene.to_toml(),
             out: out.to_path_buf(),
             control,
-            stage_kind,
-            backend_note: note,
+            backend_note: stages.note.clone(),
+            stages,
             progress: Mutex::new(Progress {
                 quiet,
                 done: 0.0,
@@ -177,19 +223,9 @@ impl<'a> RunContext<'a> {
         })
     }
 
-    /// A fresh stage implementation of the resolved kind for one task (one CPU thread: the
-    /// tasks themselves fill the cores).
+    /// A fresh stage implementation of the resolved kind for one task ([`StageChoice::make`]).
     pub fn make_stages(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
-        match self.stage_kind {
-            StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
-            StageKind::Gpu => {
-                let b = match self.scene.execution.backend {
-                    Backend::GpuF32 => Backend::GpuF32,
-                    _ => Backend::Gpu,
-                };
-                stages::create(b, n, Some(1))
-            }
-        }
+        self.stages.make(n)
     }
 
     /// Report `dtau` collisions per particle of progress.
