@@ -13,6 +13,10 @@
 //! N, e) with enough values of K, [`fit`] extrapolates T_ss and a2 to dt -> 0 and finds the
 //! largest dt whose bias stays below the statistical error of the `study` scene (the measured
 //! errors scaled to its N, window and seeds): `accuracy_fit.json`.
+//!
+//! Each point is a [`Scene`] made from the base scene's typed fields and run in memory
+//! ([`crate::run::run_in_memory`]), its typed summary read directly: only the rows, the fits
+//! and the figure are written.
 
 pub mod fit;
 mod groups;
@@ -21,16 +25,12 @@ use crate::formats::bench::write_accuracy_csv;
 pub use crate::formats::bench::{AccuracyRow, read_accuracy_csv as read_csv};
 pub use groups::{BiasModel, GroupFit, LawFit, fit_groups};
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::path::Path;
 use std::time::Instant;
 
 use crate::formats::files::write_atomic;
-use crate::formats::read_json;
-use crate::formats::run::RunJson;
-use crate::formats::summary::Summary;
-use crate::run::{Control, RunOptions, run_scene};
-use crate::scene::Scene;
+use crate::run::run_in_memory;
+use crate::scene::{Scene, ThermostatKind, VelocityKind};
 use crate::stages::Backend;
 use crate::theory;
 use anyhow::{Context, Result};
@@ -100,7 +100,7 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
                 let mut fine: Option<(f64, f64)> = None;
                 for &k in &ks {
                     let point = Point { backend, n, e, k };
-                    let row = run_point(base, opts, &point, out, study_shape, &mut fine)?;
+                    let row = run_point(base, opts, &point, study_shape, &mut fine)?;
                     rows.push(row);
                     write_accuracy_csv(&out.join("accuracy.csv"), &rows)?;
                     eprintln!("{}", progress_line(rows.len(), total, started.elapsed()));
@@ -146,7 +146,6 @@ fn run_point(
     base: &Scene,
     opts: &AccuracyOptions,
     pt: &Point,
-    out: &Path,
     study_shape: (usize, f64, u64),
     fine: &mut Option<(f64, f64)>,
 ) -> Result<AccuracyRow> {
@@ -165,34 +164,28 @@ fn run_point(
     let dt = 1.0 / (k * omega);
     let (seeds, window) = opts.seeds_and_window(n, base.seeds.count);
     let total = opts.settle_tau + window;
-    let scene = base.with_overrides(&[
-        format!("name=accuracy-e{e}-k{k}"),
-        format!("system.n={n}"),
-        format!("seeds.count={seeds}"),
-        format!("execution.backend=\"{}\"", backend_name(backend)),
-        "initial.velocities=\"gaussian\"".into(),
-        format!("initial.scale={t_th}"),
-        "relaxation.tau=0".into(),
-        format!("run.restitution=[{e}]"),
-        format!("run.tau={total}"),
-        "thermostat.kind=\"white-noise\"".into(),
-        format!("thermostat.dt={dt}"),
-        format!("sampling.steady_from_tau={}", opts.settle_tau),
-        "sampling.interval_tau=1.0".into(),
-        "sampling.vdf_at_tau=[]".into(),
-    ])?;
-    let dir: PathBuf = out.join(format!("{}_n{n}_e{e:.3}_k{k}", backend_name(backend)));
+    let mut scene = base.clone();
+    scene.name = format!("accuracy-e{e}-k{k}");
+    scene.system.n = n;
+    scene.seeds.count = seeds;
+    scene.execution.backend = backend;
+    scene.initial.velocities = VelocityKind::Gaussian;
+    scene.initial.scale = t_th;
+    scene.relaxation.tau = 0.0;
+    scene.run.restitution = vec![e];
+    scene.run.tau = total;
+    scene.thermostat.kind = ThermostatKind::WhiteNoise;
+    scene.thermostat.dt = dt;
+    scene.sampling.steady_from_tau = opts.settle_tau;
+    scene.sampling.interval_tau = 1.0;
+    scene.sampling.vdf_at_tau = Vec::new();
+    scene.validate()?;
     let started = Instant::now();
-    let opts_run = RunOptions {
-        force: true,
-        task: None,
-        quiet: true,
-    };
-    let summary = run_scene(&scene, &dir, &opts_run, Arc::new(Control::default()))?
-        .context("accuracy run interrupted")?;
+    let run = run_in_memory(&scene)?;
     let wall = started.elapsed().as_secs_f64();
-    let summary: Summary = read_json(&summary)?;
-    let r = summary
+    let r = run
+        .ensemble
+        .summary
         .runs
         .first()
         .context("accuracy run: the summary has no entry")?;
@@ -201,11 +194,10 @@ fn run_point(
     let scale = |err: f64| fit::scale_error(err, n, window, seeds, study_shape);
     let (t_err, a2_err, a3_err) = (r.t_ss_err.unwrap_or(f64::NAN), r.a_err[0], r.a_err[1]);
     let label = match backend {
-        // What auto chose, from a task's run.json ("cpu (f64 ...)" or the adapter's name).
+        // What auto chose, from a task's record ("cpu (f64 ...)" or the adapter's name).
         Backend::Auto => {
-            let task = crate::run::task_list(&scene)[0].dir_name();
-            let run: RunJson = read_json(&dir.join("tasks").join(task).join("run.json"))?;
-            let first = run.backend.split_whitespace().next().unwrap_or("?");
+            let task = run.tasks.first().context("accuracy run: no task")?;
+            let first = task.run.backend.split_whitespace().next().unwrap_or("?");
             format!("auto={first}")
         }
         b => backend_name(b).into(),

@@ -10,7 +10,9 @@
 //! every gas starts as a Maxwellian at the Enskog T_ss (no transient to wait out), is kicked K
 //! times per mean free time, settles, and is averaged over a window and over seeds.
 //! `density.csv` holds the points ([`DensityRow`]), `density_fit.json` the n -> 0 fits against
-//! DSMC and hierarchy ([`fit::fit_series`]), and the figure `density` draws them.
+//! DSMC and hierarchy ([`fit::fit_series`]), and the figure `density` draws them. Each point
+//! is a [`Scene`] made from the base scene's typed fields ([`DensityPoint::scene`]) and run in
+//! memory ([`crate::run::run_in_memory`]); nothing else is written.
 
 pub mod fit;
 mod options;
@@ -19,16 +21,13 @@ pub use crate::formats::density::{DensityFit, DensityRow, read_density_csv as re
 pub use options::{DensityOptions, DensityPoint, mean_free_path, n_for_mean_free_paths};
 
 use std::path::Path;
-use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 
 use crate::formats::density::write_density_csv;
 use crate::formats::files::write_atomic;
-use crate::formats::read_json;
-use crate::formats::summary::Summary;
-use crate::run::{Control, RunOptions, run_scene};
+use crate::run::run_in_memory;
 use crate::scene::{Method, Scene};
 use crate::stages::NoiseLaw;
 
@@ -74,7 +73,7 @@ pub fn run(base: &Scene, opts: &DensityOptions, out: &Path) -> Result<Vec<Densit
                 eprintln!("{}: taken from {}", p.label(), csv.display());
                 r.clone()
             }
-            None => run_point(base, p, out)?,
+            None => run_point(base, p)?,
         };
         rows.push(row);
         write_density_csv(&csv, &rows)?;
@@ -99,21 +98,15 @@ pub fn write_fits(out: &Path, rows: &[DensityRow]) -> Result<Vec<DensityFit>> {
     Ok(fits)
 }
 
-/// Run one point into `out/<its directory>` and read its summary into a row.
-fn run_point(base: &Scene, p: &DensityPoint, out: &Path) -> Result<DensityRow> {
+/// Run one point in memory and take its typed summary into a row.
+fn run_point(base: &Scene, p: &DensityPoint) -> Result<DensityRow> {
     let scene = p.scene(base)?;
-    let dir = out.join(p.dir_name());
     let started = Instant::now();
-    let opts = RunOptions {
-        force: true,
-        task: None,
-        quiet: true,
-    };
-    let summary = run_scene(&scene, &dir, &opts, Arc::new(Control::default()))?
-        .context("density run interrupted")?;
+    let run = run_in_memory(&scene)?;
     let wall = started.elapsed().as_secs_f64();
-    let summary: Summary = read_json(&summary)?;
-    let r = summary
+    let r = run
+        .ensemble
+        .summary
         .runs
         .first()
         .context("density run: the summary has no entry")?;

@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 use anyhow::{Result, bail};
 
 use crate::formats::density::DensityRow;
-use crate::scene::{Method, Scene};
+use crate::scene::{Method, Scene, ThermostatKind, VelocityKind};
 use crate::theory;
 
 /// The series. Every field has the CLI flag of the same name (`--mean-free-paths` for
@@ -314,28 +314,29 @@ impl DensityPoint {
     /// The scene of the point: `base` with the gas started as a Maxwellian at T_enskog, no
     /// relaxation, the window after the settle, one sample per collision per particle.
     pub fn scene(&self, base: &Scene) -> Result<Scene> {
-        Ok(base.with_overrides(&[
-            format!("name=density-{}", self.dir_name()),
-            format!("method=\"{}\"", self.method.name()),
-            format!("system.n={}", self.n),
-            format!("system.density={}", self.density),
-            format!("seeds.count={}", self.seeds),
-            "initial.velocities=\"gaussian\"".into(),
-            format!("initial.scale={}", self.t_enskog),
-            "relaxation.tau=0".into(),
-            format!("run.restitution=[{}]", self.e),
-            format!("run.tau={}", self.settle + self.window),
-            "thermostat.kind=\"white-noise\"".into(),
-            format!("thermostat.dt={}", self.dt),
-            format!("sampling.steady_from_tau={}", self.settle),
-            "sampling.interval_tau=1.0".into(),
-            "sampling.vdf_at_tau=[]".into(),
-            "sampling.snapshot_at_tau=[]".into(),
-            "sampling.snapshot_at_end=false".into(),
-        ])?)
+        let mut scene = base.clone();
+        scene.name = format!("density-{}", self.dir_name());
+        scene.method = self.method;
+        scene.system.n = self.n;
+        scene.system.density = self.density;
+        scene.seeds.count = self.seeds;
+        scene.initial.velocities = VelocityKind::Gaussian;
+        scene.initial.scale = self.t_enskog;
+        scene.relaxation.tau = 0.0;
+        scene.run.restitution = vec![self.e];
+        scene.run.tau = self.settle + self.window;
+        scene.thermostat.kind = ThermostatKind::WhiteNoise;
+        scene.thermostat.dt = self.dt;
+        scene.sampling.steady_from_tau = self.settle;
+        scene.sampling.interval_tau = 1.0;
+        scene.sampling.vdf_at_tau = Vec::new();
+        scene.sampling.snapshot_at_tau = Vec::new();
+        scene.sampling.snapshot_at_end = false;
+        scene.validate()?;
+        Ok(scene)
     }
 
-    /// The point's run directory under the series' output: `md_e0.800_n0.0200_N10000`.
+    /// The point's name, `md_e0.800_n0.0200_N10000` (its scene is `density-<name>`).
     pub fn dir_name(&self) -> String {
         format!(
             "{}_e{:.3}_n{:.4}_N{}",

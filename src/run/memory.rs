@@ -25,7 +25,7 @@ use super::observe::Observer;
 use super::protocol::{Start, TaskDriver, relax};
 use super::result::{EnsembleResult, TaskResult};
 use super::task::TaskId;
-use super::{StageChoice, task_list};
+use super::{StageChoice, task_list, task_pool};
 use crate::scene::Scene;
 use crate::state::State;
 
@@ -56,13 +56,7 @@ where
     scene.validate()?;
     let stages = StageChoice::resolve(scene)?;
     let tasks = task_list(scene);
-    let threads = match scene.execution.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        t => t,
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
+    let pool = task_pool(scene)?;
     let mut seeds: Vec<u64> = tasks.iter().map(|t| t.seed).collect();
     seeds.dedup();
     let done: Vec<(TaskResult, O)> = pool.install(|| {
@@ -75,7 +69,10 @@ where
             .par_iter()
             .with_max_len(1)
             .map(|t| {
-                let k = seeds.iter().position(|&s| s == t.seed).expect("a task's seed");
+                let k = seeds
+                    .iter()
+                    .position(|&s| s == t.seed)
+                    .expect("a task's seed");
                 let state = relaxed[k].clone();
                 let (task_stages, _) = stages.make(state.len())?;
                 let start = Start::Relaxed {

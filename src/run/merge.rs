@@ -1,6 +1,8 @@
-//! `granular merge DIR`: ensemble averages over seeds of finished task directories, the
-//! summary against kinetic theory, and the figures. The same code serves the all-in-one run, so
-//! a job array merged afterwards gives the very same files.
+//! Ensemble averages over seeds, the summary against kinetic theory: [`merge`], a pure function
+//! from the tasks' [`TaskResult`]s to an [`EnsembleResult`], and `granular merge DIR`
+//! ([`merge_dir`]), which reads a run directory's finished tasks back, merges them, writes the
+//! ensemble's files and draws the figures. The all-in-one run merges through [`merge_dir`] too,
+//! so a job array merged afterwards gives the very same files.
 //!
 //! The seeds of one e are averaged row by row. Where their `timeseries.csv` or `vdf_tau.csv`
 //! have unequal numbers of rows (a task's file cut, edited or written by another build), the
@@ -100,7 +102,12 @@ pub fn merge(scene: &Scene, results: &[TaskResult]) -> Result<EnsembleResult> {
     let mut runs = Vec::new();
     for t in super::task_list(scene) {
         if !results.iter().any(|r| r.task == t) {
-            bail!("task {} (seed {} e {}) has no result", t.dir_name(), t.seed, t.e);
+            bail!(
+                "task {} (seed {} e {}) has no result",
+                t.dir_name(),
+                t.seed,
+                t.e
+            );
         }
     }
     for (e_index, &e) in scene.run.restitution.iter().enumerate() {

@@ -1,6 +1,15 @@
 //! Running a scene: every (seed, e) task on all cores, or one task of a job array, then the
 //! merge into ensemble averages, the summary and the figures.
 //!
+//! The API in memory, from the bottom up: a [`TaskDriver`] ([`protocol`]) owns one task's
+//! state, dynamics and stages and advances it a step at a time, handing each typed sample to an
+//! [`Observer`] ([`observe`]); at its end it gives a [`TaskResult`] ([`result`]); [`merge()`]
+//! turns the tasks' results into an [`EnsembleResult`]; [`run_in_memory`] ([`memory`]) does all
+//! of it for a scene without touching a file (`bench accuracy`, `bench density` and
+//! `examples/scene_from_code.rs` use it). [`run_scene`] is the same with a run directory: the
+//! checkpoints, the XYZ snapshots and the progress bar plugged in as observers ([`task`]), the
+//! results written as files and merged from them ([`merge::merge_dir`]).
+//!
 //! A run directory holds `scene.toml` (the resolved scene), `relaxed/` (the shared relaxed
 //! state of each seed), `tasks/<seed>_<e>/` (per task `timeseries.csv`, `vdf.csv`, `run.json`, or
 //! a `checkpoint.ckpt` while unfinished, and the particle snapshots `snapshot_*.xyz[.gz]` that
@@ -405,13 +414,7 @@ pub fn run_scene(
             ctx.backend_note
         );
     }
-    let threads = match scene.execution.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        t => t,
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
+    let pool = task_pool(scene)?;
     let results: Vec<Result<Outcome>> = pool.install(|| {
         use rayon::prelude::*;
         // Seed-major order: the first task of a seed relaxes it, its other tasks wait on the
@@ -436,6 +439,17 @@ pub fn run_scene(
     }
     let summary = merge::merge_dir(out)?;
     Ok(Some(summary))
+}
+
+/// The thread pool a scene's tasks run on: `execution.threads` threads (0: all cores).
+fn task_pool(scene: &Scene) -> Result<rayon::ThreadPool> {
+    let threads = match scene.execution.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?)
 }
 
 fn report_outcome(outcome: &Outcome, out: &Path) {

@@ -63,19 +63,8 @@ pub trait Observer {
 /// No observer.
 impl Observer for () {}
 
+/// A borrowed observer (also `&mut *boxed` for a `Box<dyn Observer>`).
 impl<O: Observer + ?Sized> Observer for &mut O {
-    fn on_sample(&mut self, sample: &Sample, task: &TaskDriver) -> Result<()> {
-        (**self).on_sample(sample, task)
-    }
-    fn on_snapshot_due(&mut self, due: &SnapshotDue, task: &TaskDriver) -> Result<()> {
-        (**self).on_snapshot_due(due, task)
-    }
-    fn on_step(&mut self, task: &TaskDriver) -> Result<Flow> {
-        (**self).on_step(task)
-    }
-}
-
-impl<O: Observer + ?Sized> Observer for Box<O> {
     fn on_sample(&mut self, sample: &Sample, task: &TaskDriver) -> Result<()> {
         (**self).on_sample(sample, task)
     }

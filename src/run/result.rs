@@ -151,25 +151,24 @@ impl TaskResult {
             row.push(s.collisions.to_string());
             row
         });
-        write_atomic(
-            &dir.join("timeseries.csv"),
-            &csv_text(&TIMESERIES_HEADER, rows)?,
-        )?;
+        write_csv(&dir.join("timeseries.csv"), &TIMESERIES_HEADER, rows)?;
         let vdf_rows = self
             .vdf
             .iter()
             .map(|v| vec![num(v.x), num(v.f), num(v.f_err), num(v.maxwell)]);
-        write_atomic(
+        write_csv(
             &dir.join("vdf.csv"),
-            &csv_text(&["x", "f", "f_err", "maxwell"], vdf_rows)?,
+            &["x", "f", "f_err", "maxwell"],
+            vdf_rows,
         )?;
         let snap_rows = self
             .vdf_tau
             .iter()
             .map(|v| vec![num(v.tau), num(v.x), num(v.f), num(v.f_err)]);
-        write_atomic(
+        write_csv(
             &dir.join("vdf_tau.csv"),
-            &csv_text(&["tau", "x", "f", "f_err"], snap_rows)?,
+            &["tau", "x", "f", "f_err"],
+            snap_rows,
         )?;
         write_json(&dir.join("run.json"), &self.run)
     }
@@ -214,6 +213,11 @@ impl TaskResult {
             run: read_json(&dir.join("run.json"))?,
         })
     }
+}
+
+/// Write a CSV file atomically.
+fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> Result<()> {
+    write_atomic(path, &csv_text(header, rows)?)
 }
 
 /// One row of the ensemble time series: mean and standard error over seeds of a sample.
@@ -270,7 +274,12 @@ impl EnsembleResult {
             "a4_err", "a5_mean", "a5_err", "seeds",
         ];
         let rows = self.timeseries.iter().map(|s| {
-            let mut row = vec![num(s.e), num(s.tau), num(s.temperature), num(s.temperature_err)];
+            let mut row = vec![
+                num(s.e),
+                num(s.tau),
+                num(s.temperature),
+                num(s.temperature_err),
+            ];
             for j in 0..4 {
                 row.push(num(s.a[j]));
                 row.push(num(s.a_err[j]));
@@ -278,22 +287,24 @@ impl EnsembleResult {
             row.push(s.seeds.to_string());
             row
         });
-        write_atomic(&out.join("timeseries.csv"), &csv_text(&header, rows)?)?;
+        write_csv(&out.join("timeseries.csv"), &header, rows)?;
         let vdf_rows = self
             .vdf
             .iter()
             .map(|v| vec![num(v.e), num(v.x), num(v.f), num(v.f_err), num(v.maxwell)]);
-        write_atomic(
+        write_csv(
             &out.join("vdf.csv"),
-            &csv_text(&["e", "x", "f_mean", "f_err", "maxwell"], vdf_rows)?,
+            &["e", "x", "f_mean", "f_err", "maxwell"],
+            vdf_rows,
         )?;
         let snap_rows = self
             .vdf_tau
             .iter()
             .map(|v| vec![num(v.e), num(v.tau), num(v.x), num(v.f), num(v.f_err)]);
-        write_atomic(
+        write_csv(
             &out.join("vdf_tau.csv"),
-            &csv_text(&["e", "tau", "x", "f_mean", "f_err"], snap_rows)?,
+            &["e", "tau", "x", "f_mean", "f_err"],
+            snap_rows,
         )?;
         write_atomic(
             &out.join("summary.md"),

@@ -268,7 +268,12 @@ impl Observer for Checkpoints {
             || task.steps() >= c.stop_at_step.load(Ordering::Relaxed);
         let due = self.last.elapsed().as_secs_f64() >= self.interval_s;
         if stop || due || epoch != self.epoch_seen {
-            checkpoint::save(&self.path, &self.scene_text, task.state(), &task.checkpoint())?;
+            checkpoint::save(
+                &self.path,
+                &self.scene_text,
+                task.state(),
+                &task.checkpoint(),
+            )?;
             self.last = Instant::now();
             self.epoch_seen = epoch;
             if stop {
