@@ -4,7 +4,7 @@
 //! No file is written: `cargo run --release --example scene_from_code`.
 
 use anyhow::Result;
-use granular::run::{Observer, TaskDriver, run_in_memory_with, task::Sample};
+use granular::run::{Observer, Sample, TaskDriver, run_in_memory_with};
 use granular::scene::{Scene, VelocityKind};
 
 /// The fraction of particles with |v| > 3 sqrt(T), averaged over the steady window's samples.

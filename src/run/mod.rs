@@ -29,6 +29,7 @@ pub use merge::merge;
 pub use observe::{Flow, Observer, SnapshotDue};
 pub use protocol::{Start, Stepped, TaskDriver};
 pub use result::{EnsembleResult, TaskResult};
+pub use task::{Sample, TaskId};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -40,7 +41,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::scene::Scene;
 use crate::stages::{self, Backend, CpuStages, Stages};
-use task::{Outcome, TaskId};
+use task::Outcome;
 
 /// Flags set by signal handlers (or tests) and read by tasks at step boundaries.
 #[derive(Debug)]
