@@ -1,6 +1,15 @@
 //! Running a scene: every (seed, e) task on all cores, or one task of a job array, then the
 //! merge into ensemble averages, the summary and the figures.
 //!
+//! The API in memory, from the bottom up: a [`TaskDriver`] ([`protocol`]) owns one task's
+//! state, dynamics and stages and advances it a step at a time, handing each typed sample to an
+//! [`Observer`] ([`observe`]); at its end it gives a [`TaskResult`] ([`result`]); [`merge()`]
+//! turns the tasks' results into an [`EnsembleResult`]; [`run_in_memory`] ([`memory`]) does all
+//! of it for a scene without touching a file (`bench accuracy`, `bench density` and
+//! `examples/scene_from_code.rs` use it). [`run_scene`] is the same with a run directory: the
+//! checkpoints, the XYZ snapshots and the progress bar plugged in as observers ([`task`]), the
+//! results written as files and merged from them ([`merge::merge_dir`]).
+//!
 //! A run directory holds `scene.toml` (the resolved scene), `relaxed/` (the shared relaxed
 //! state of each seed), `tasks/<seed>_<e>/` (per task `timeseries.csv`, `vdf.csv`, `run.json`, or
 //! a `checkpoint.ckpt` while unfinished, and the particle snapshots `snapshot_*.xyz[.gz]` that
@@ -8,8 +17,19 @@
 //! `summary.json`, `summary.md` and `figures/`.
 
 pub mod checkpoint;
+pub mod memory;
 pub mod merge;
+pub mod observe;
+pub mod protocol;
+pub mod result;
 pub mod task;
+
+pub use memory::{MemoryRun, run_in_memory, run_in_memory_with};
+pub use merge::merge;
+pub use observe::{Flow, Observer, SnapshotDue};
+pub use protocol::{Start, Stepped, TaskDriver};
+pub use result::{EnsembleResult, TaskResult};
+pub use task::{Sample, TaskId};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -21,7 +41,7 @@ use anyhow::{Context, Result, bail};
 
 use crate::scene::Scene;
 use crate::stages::{self, Backend, CpuStages, Stages};
-use task::{Outcome, TaskId};
+use task::Outcome;
 
 /// Flags set by signal handlers (or tests) and read by tasks at step boundaries.
 #[derive(Debug)]
@@ -74,6 +94,48 @@ enum StageKind {
     Gpu,
 }
 
+/// The stage implementation of a run's tasks, resolved once from `execution.backend`
+/// (measuring once for `auto`), then made afresh for each task.
+#[derive(Clone, Debug)]
+pub struct StageChoice {
+    kind: StageKind,
+    backend: Backend,
+    /// What was chosen and why (recorded in run.json and printed).
+    pub note: String,
+}
+
+impl StageChoice {
+    /// Resolve the scene's backend for its N.
+    pub fn resolve(scene: &Scene) -> Result<Self> {
+        let (probe, note) = stages::create(scene.execution.backend, scene.system.n, Some(1))?;
+        let kind = if probe.is_gpu() {
+            StageKind::Gpu
+        } else {
+            StageKind::Cpu
+        };
+        Ok(Self {
+            kind,
+            backend: scene.execution.backend,
+            note,
+        })
+    }
+
+    /// A fresh stage implementation of the resolved kind for one task of `n` particles (one
+    /// CPU thread: the tasks themselves fill the cores), and its name.
+    pub fn make(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
+        match self.kind {
+            StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
+            StageKind::Gpu => {
+                let b = match self.backend {
+                    Backend::GpuF32 => Backend::GpuF32,
+                    _ => Backend::Gpu,
+                };
+                stages::create(b, n, Some(1))
+            }
+        }
+    }
+}
+
 /// What every task of a run shares.
 pub struct RunContext<'a> {
     pub scene: &'a Scene,
@@ -81,7 +143,7 @@ pub struct RunContext<'a> {
     pub scene_text: String,
     pub out: PathBuf,
     pub control: Arc<Control>,
-    stage_kind: StageKind,
+    stages: StageChoice,
     /// What was chosen and why (recorded in run.json and printed).
     pub backend_note: String,
     progress: Mutex<Progress>,
@@ -147,13 +209,7 @@ impl<'a> RunContext<'a> {
         tasks: usize,
         quiet: bool,
     ) -> Result<Self> {
-        let (probe, note) = stages::create(scene.execution.backend, scene.system.n, Some(1))?;
-        let stage_kind = if probe.is_gpu() {
-            StageKind::Gpu
-        } else {
-            StageKind::Cpu
-        };
-        drop(probe);
+        let stages = StageChoice::resolve(scene)?;
         let seeds = scene.seeds.count as f64;
         let total = tasks as f64 * scene.run.tau + seeds.min(tasks as f64) * scene.relaxation.tau;
         let bar = (!quiet && console_is_terminal())
@@ -164,8 +220,8 @@ impl<'a> RunContext<'a> {
             scene_text: scene.to_toml(),
             out: out.to_path_buf(),
             control,
-            stage_kind,
-            backend_note: note,
+            backend_note: stages.note.clone(),
+            stages,
             progress: Mutex::new(Progress {
                 quiet,
                 done: 0.0,
@@ -177,19 +233,9 @@ impl<'a> RunContext<'a> {
         })
     }
 
-    /// A fresh stage implementation of the resolved kind for one task (one CPU thread: the
-    /// tasks themselves fill the cores).
+    /// A fresh stage implementation of the resolved kind for one task ([`StageChoice::make`]).
     pub fn make_stages(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
-        match self.stage_kind {
-            StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
-            StageKind::Gpu => {
-                let b = match self.scene.execution.backend {
-                    Backend::GpuF32 => Backend::GpuF32,
-                    _ => Backend::Gpu,
-                };
-                stages::create(b, n, Some(1))
-            }
-        }
+        self.stages.make(n)
     }
 
     /// Report `dtau` collisions per particle of progress.
@@ -369,13 +415,7 @@ pub fn run_scene(
             ctx.backend_note
         );
     }
-    let threads = match scene.execution.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        t => t,
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
+    let pool = task_pool(scene)?;
     let results: Vec<Result<Outcome>> = pool.install(|| {
         use rayon::prelude::*;
         // Seed-major order: the first task of a seed relaxes it, its other tasks wait on the
@@ -400,6 +440,17 @@ pub fn run_scene(
     }
     let summary = merge::merge_dir(out)?;
     Ok(Some(summary))
+}
+
+/// The thread pool a scene's tasks run on: `execution.threads` threads (0: all cores).
+fn task_pool(scene: &Scene) -> Result<rayon::ThreadPool> {
+    let threads = match scene.execution.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?)
 }
 
 fn report_outcome(outcome: &Outcome, out: &Path) {
