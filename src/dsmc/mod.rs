@@ -188,10 +188,17 @@ fn unit(u: u32) -> f64 {
     u as f64 * (1.0 / 4_294_967_296.0)
 }
 
-/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite): a
-/// branch-free pass that vectorises, the ordered fold only where a speed is not finite.
+/// The largest speed squared (NaN if a component is NaN, infinite if one is infinite), on one
+/// core: the moments' AVX2 pass where the processor has it (it runs after every kick, and was a
+/// third of the DSMC's time at dt = 1 as a scalar loop), else a branch-free pass, the ordered
+/// fold only where a speed is not finite.
 #[inline(always)]
 fn max_speed2(vel: &[Vec3]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::stages::kick::uses_avx2() {
+        // SAFETY: the processor has AVX2 and FMA (checked just above).
+        return unsafe { crate::stages::reduce_avx2::max_speed2(vel) };
+    }
     let (mut m, mut finite) = (0.0f64, true);
     for v in vel {
         let s = norm2(*v);
@@ -224,6 +231,23 @@ fn normals(w: [u32; 4]) -> [f32; 3] {
         open_unit_f32(w[2]),
         centered_uniform_f32(w[3]),
     )
+}
+
+/// [`normals`] of eight lanes of words (`w[c][l]`: word c of lane l), as `xi[l]`: on AVX2 the
+/// kicks' eight-lane Box-Muller (the same bits), else lane by lane.
+#[inline(always)]
+fn normals_lanes(w: &[[u32; 8]; 4]) -> [[f32; 3]; 8] {
+    #[cfg(target_arch = "x86_64")]
+    if crate::stages::kick::uses_avx2() {
+        use std::arch::x86_64::{__m256i, _mm256_loadu_si256};
+        // SAFETY: the processor has AVX2 and FMA (checked just above); each row is 32 bytes.
+        let xs = unsafe {
+            let v = w.map(|r| _mm256_loadu_si256(r.as_ptr().cast::<__m256i>()));
+            crate::stages::kick_avx2::normals8(&v)
+        };
+        return std::array::from_fn(|l| [xs[0][l], xs[1][l], xs[2][l]]);
+    }
+    std::array::from_fn(|l| normals([w[0][l], w[1][l], w[2][l], w[3][l]]))
 }
 
 impl Dsmc {
@@ -394,9 +418,10 @@ impl Dsmc {
                 let mut id8 = [ids[0]; 8];
                 id8[..ids.len()].copy_from_slice(ids);
                 let w = lanes.draw(&id8);
+                let xi = normals_lanes(&w);
                 for (l, v) in vs.iter_mut().enumerate() {
                     let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
-                    wiener(v, sd, normals([w[0][l], w[1][l], w[2][l], w[3][l]]));
+                    wiener(v, sd, xi[l]);
                 }
             }
             self.counters.syncs += 1;

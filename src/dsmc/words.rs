@@ -14,7 +14,7 @@
 //! scattering direction of an accepted attempt k uses words 0 and 1 of
 //! `draw(key, DsmcScatter, b, k)`, drawn eight accepted attempts at a time.
 
-use super::{Batch, DsmcConfig, PER_BATCH, normals, open_unit_f32, pick, prefetch, unit};
+use super::{Batch, DsmcConfig, PER_BATCH, normals_lanes, open_unit_f32, pick, prefetch, unit};
 use crate::geometry::Vec3;
 use crate::philox::{self, Stream};
 use crate::stages::normal::ln_unit;
@@ -108,11 +108,18 @@ pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batc
         chunk.copy_from_slice(&xoshiro_step(&mut s));
     }
     if config.diffusion.is_some() {
-        for k in 0..B {
-            for q in 0..2 {
-                let (u, v) = (x[(2 + 2 * q) * B + k], x[(3 + 2 * q) * B + k]);
-                let w = [u as u32, (u >> 32) as u32, v as u32, (v >> 32) as u32];
-                b.noise[k][q] = normals(w);
+        // Eight attempts at a time, so that their Box-Muller runs on eight lanes.
+        for q in 0..2 {
+            for k0 in (0..B).step_by(8) {
+                let mut w = [[0u32; 8]; 4];
+                for l in 0..8 {
+                    let (u, v) = (x[(2 + 2 * q) * B + k0 + l], x[(3 + 2 * q) * B + k0 + l]);
+                    (w[0][l], w[1][l]) = (u as u32, (u >> 32) as u32);
+                    (w[2][l], w[3][l]) = (v as u32, (v >> 32) as u32);
+                }
+                for (l, xi) in normals_lanes(&w).into_iter().enumerate() {
+                    b.noise[k0 + l][q] = xi;
+                }
             }
         }
     }

@@ -155,12 +155,11 @@ fn centered8(w: __m256i) -> __m256 {
     )
 }
 
-/// The deltas A xi of the Gaussian law: [`normal::box_muller`] on eight lanes at once (the
-/// same bits as the scalar [`super::kick::gaussian_xi`]), then A (xi as f64) in the
-/// velocities' order.
+/// The three unit normals of each of eight lanes of words `w` (`xs[c][l]`): [`normal::box_muller`]
+/// on eight lanes at once, the same bits (also the DSMC's Wiener increments).
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn gaussian_deltas(w: &[__m256i; 4], amplitude: f64) -> [__m256d; 6] {
+pub(crate) fn normals8(w: &[__m256i; 4]) -> [[f32; 8]; 3] {
     let m2 = _mm256_set1_ps(-2.0);
     let rho = _mm256_sqrt_ps(_mm256_mul_ps(m2, ln_unit8(open_unit8(w[0]))));
     let (s, c) = sincos_turns8(centered8(w[1]));
@@ -175,6 +174,16 @@ fn gaussian_deltas(w: &[__m256i; 4], amplitude: f64) -> [__m256d; 6] {
         // SAFETY: `o` is 32 writable bytes; storeu has no alignment requirement.
         unsafe { _mm256_storeu_ps(o.as_mut_ptr(), v) };
     }
+    xs
+}
+
+/// The deltas A xi of the Gaussian law: [`normal::box_muller`] on eight lanes at once (the
+/// same bits as the scalar [`super::kick::gaussian_xi`]), then A (xi as f64) in the
+/// velocities' order.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn gaussian_deltas(w: &[__m256i; 4], amplitude: f64) -> [__m256d; 6] {
+    let xs = normals8(w);
     let mut d = [0.0f64; 24];
     for l in 0..8 {
         for c in 0..3 {

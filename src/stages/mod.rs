@@ -40,13 +40,13 @@ pub mod gpu;
 mod gpu_buffers;
 pub mod kick;
 #[cfg(target_arch = "x86_64")]
-mod kick_avx2;
+pub(crate) mod kick_avx2;
 pub mod moments;
 pub mod normal;
 #[cfg(feature = "gpu")]
 mod pipelines;
 #[cfg(target_arch = "x86_64")]
-mod reduce_avx2;
+pub(crate) mod reduce_avx2;
 
 use crate::geometry::Vec3;
 use crate::observables::Moments;
