@@ -22,7 +22,6 @@
 //! lists are by their windows.
 
 use crate::geometry::{PeriodicBox, Vec3, truncate_to_index};
-use crate::state::State;
 
 #[path = "columns_parallel.rs"]
 mod parallel;
@@ -436,25 +435,4 @@ impl ColumnFinish<'_> {
 #[inline(always)]
 fn bin_index(x: f64, inv_bin: f64, last: usize) -> u16 {
     truncate_to_index(x * inv_bin, last) as u16
-}
-
-/// Smallest pair distance of a synchronised state, by a fresh column grid of side >= 2.
-pub fn min_pair_distance(state: &State) -> f64 {
-    let bbox = state.bbox;
-    let mut grid = ColumnGrid::default();
-    let (dims, _) = ColumnGrid::layout(&bbox, 0.5);
-    let mut order = Vec::new();
-    grid.rebuild(&bbox, dims, Anchors::at(&state.pos), &mut order, None);
-    let mut best = f64::INFINITY;
-    for s in 0..state.len() {
-        let i = order[s] as usize;
-        grid.for_each_candidate(grid.col_of[s], grid.key[s], |t| {
-            let j = order[t as usize] as usize;
-            if j != i {
-                let d = bbox.min_image(crate::geometry::sub(state.pos[i], state.pos[j]));
-                best = best.min(crate::geometry::norm2(d));
-            }
-        });
-    }
-    best.sqrt()
 }
