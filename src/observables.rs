@@ -203,6 +203,24 @@ pub fn maxwellian_vx(vx: f64, temperature: f64) -> f64 {
     (-vx * vx / (2.0 * temperature)).exp() / (2.0 * std::f64::consts::PI * temperature).sqrt()
 }
 
+/// One sample of the observables: heated runs take it in the middle of a step, after its kick
+/// (the time average of the kick sawtooth); unheated runs at a step boundary.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// The task's step counter at the sample.
+    pub step: u64,
+    /// Time since the switch (physical units, also across free-cooling rescales).
+    pub t: f64,
+    /// Collisions per particle since the switch.
+    pub tau: f64,
+    /// Granular temperature (physical units).
+    pub temperature: f64,
+    /// a2, a3, a4, a5.
+    pub a: [f64; 4],
+    /// Collisions since the switch (the state's counter: tau = 2 collisions / N).
+    pub collisions: u64,
+}
+
 #[cfg(test)]
 #[path = "observables_tests.rs"]
 mod tests;

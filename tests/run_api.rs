@@ -6,8 +6,8 @@
 use std::sync::Arc;
 
 use anyhow::Result;
+use granular::run::Sample;
 use granular::run::protocol::relax;
-use granular::run::task::Sample;
 use granular::run::{
     Control, Observer, RunOptions, Start, Stepped, TaskDriver, TaskResult, merge, run_in_memory,
     run_in_memory_with, run_scene, task_list,

@@ -45,4 +45,4 @@ pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN
 pub use kernel::threads::PARALLEL_MIN_SLOTS;
 pub use kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, Physics, predict};
 pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
-pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning, columns};
+pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning};

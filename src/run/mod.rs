@@ -20,27 +20,27 @@ pub mod checkpoint;
 pub mod memory;
 pub mod merge;
 pub mod observe;
+mod progress;
 pub mod protocol;
 pub mod result;
-pub mod task;
+mod task;
 
 pub use memory::{MemoryRun, run_in_memory, run_in_memory_with};
 pub use merge::merge;
 pub use observe::{Flow, Observer, SnapshotDue};
 pub use protocol::{Start, Stepped, TaskDriver};
 pub use result::{EnsembleResult, TaskResult};
-pub use task::{Sample, TaskId};
+pub use task::{Progress, Sample, TaskId};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 
 use crate::scene::Scene;
 use crate::stages::{self, Backend, CpuStages, Stages};
+use progress::RunProgress;
 use task::Outcome;
 
 /// Flags set by signal handlers (or tests) and read by tasks at step boundaries.
@@ -97,16 +97,16 @@ enum StageKind {
 /// The stage implementation of a run's tasks, resolved once from `execution.backend`
 /// (measuring once for `auto`), then made afresh for each task.
 #[derive(Clone, Debug)]
-pub struct StageChoice {
+pub(crate) struct StageChoice {
     kind: StageKind,
     backend: Backend,
     /// What was chosen and why (recorded in run.json and printed).
-    pub note: String,
+    pub(crate) note: String,
 }
 
 impl StageChoice {
     /// Resolve the scene's backend for its N.
-    pub fn resolve(scene: &Scene) -> Result<Self> {
+    pub(crate) fn resolve(scene: &Scene) -> Result<Self> {
         let (probe, note) = stages::create(scene.execution.backend, scene.system.n, Some(1))?;
         let kind = if probe.is_gpu() {
             StageKind::Gpu
@@ -122,7 +122,7 @@ impl StageChoice {
 
     /// A fresh stage implementation of the resolved kind for one task of `n` particles (one
     /// CPU thread: the tasks themselves fill the cores), and its name.
-    pub fn make(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
+    pub(crate) fn make(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
         match self.kind {
             StageKind::Cpu => Ok((Box::new(CpuStages::new(Some(1))?), "cpu".into())),
             StageKind::Gpu => {
@@ -136,85 +136,22 @@ impl StageChoice {
     }
 }
 
-/// What every task of a run shares.
-pub struct RunContext<'a> {
-    pub scene: &'a Scene,
+/// What every task of a run directory shares (the progress report apart: [`progress`]).
+pub(crate) struct RunContext<'a> {
+    pub(crate) scene: &'a Scene,
     /// The resolved scene as TOML (checkpoints carry it to refuse a resume under another).
-    pub scene_text: String,
-    pub out: PathBuf,
-    pub control: Arc<Control>,
+    pub(crate) scene_text: String,
+    pub(crate) out: PathBuf,
+    pub(crate) control: Arc<Control>,
     stages: StageChoice,
     /// What was chosen and why (recorded in run.json and printed).
-    pub backend_note: String,
-    progress: Mutex<Progress>,
-}
-
-/// The terminal's progress bar (indicatif, with the `cli` feature).
-#[cfg(feature = "cli")]
-type Bar = indicatif::ProgressBar;
-
-/// Without the `cli` feature there is no progress bar, only the status lines.
-#[cfg(not(feature = "cli"))]
-enum Bar {}
-
-#[cfg(not(feature = "cli"))]
-impl Bar {
-    fn set_position(&self, _: u64) {
-        match *self {}
-    }
-    fn set_message(&self, _: String) {
-        match *self {}
-    }
-    fn finish_and_clear(&self) {
-        match *self {}
-    }
-}
-
-/// A bar for `total` tau of progress (None without the `cli` feature).
-fn new_bar(total: f64) -> Option<Bar> {
-    #[cfg(feature = "cli")]
-    {
-        let bar = indicatif::ProgressBar::new((total * 100.0) as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {percent}% tau, {msg} eta {eta}",
-            )
-            .expect("template")
-            .progress_chars("=> "),
-        );
-        Some(bar)
-    }
-    #[cfg(not(feature = "cli"))]
-    {
-        let _ = total;
-        None
-    }
-}
-
-struct Progress {
-    quiet: bool,
-    done: f64,
-    total: f64,
-    bar: Option<Bar>,
-    started: Instant,
-    last_line: Instant,
+    pub(crate) backend_note: String,
 }
 
 impl<'a> RunContext<'a> {
-    /// Resolve the backend (measuring once for `auto`) and set up progress reporting.
-    pub fn new(
-        scene: &'a Scene,
-        out: &Path,
-        control: Arc<Control>,
-        tasks: usize,
-        quiet: bool,
-    ) -> Result<Self> {
+    /// Resolve the backend (measuring once for `auto`).
+    pub(crate) fn new(scene: &'a Scene, out: &Path, control: Arc<Control>) -> Result<Self> {
         let stages = StageChoice::resolve(scene)?;
-        let seeds = scene.seeds.count as f64;
-        let total = tasks as f64 * scene.run.tau + seeds.min(tasks as f64) * scene.relaxation.tau;
-        let bar = (!quiet && console_is_terminal())
-            .then(|| new_bar(total))
-            .flatten();
         Ok(Self {
             scene,
             scene_text: scene.to_toml(),
@@ -222,58 +159,13 @@ impl<'a> RunContext<'a> {
             control,
             backend_note: stages.note.clone(),
             stages,
-            progress: Mutex::new(Progress {
-                quiet,
-                done: 0.0,
-                total,
-                bar,
-                started: Instant::now(),
-                last_line: Instant::now(),
-            }),
         })
     }
 
     /// A fresh stage implementation of the resolved kind for one task ([`StageChoice::make`]).
-    pub fn make_stages(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
+    pub(crate) fn make_stages(&self, n: usize) -> Result<(Box<dyn Stages>, String)> {
         self.stages.make(n)
     }
-
-    /// Report `dtau` collisions per particle of progress.
-    pub fn add_progress(&self, dtau: f64) {
-        let mut p = self.progress.lock().expect("progress lock");
-        p.done += dtau;
-        let frac = (p.done / p.total).min(1.0);
-        if let Some(bar) = &p.bar {
-            bar.set_position((p.done * 100.0) as u64);
-            bar.set_message(format!(
-                "{:.0} tau/s",
-                p.done / p.started.elapsed().as_secs_f64().max(1e-9)
-            ));
-        } else if !p.quiet && p.last_line.elapsed().as_secs_f64() >= 30.0 {
-            let el = p.started.elapsed().as_secs_f64();
-            let eta = if frac > 0.0 {
-                el * (1.0 - frac) / frac
-            } else {
-                f64::NAN
-            };
-            eprintln!(
-                "progress: {:.1}% of tau after {el:.0} s, eta {eta:.0} s",
-                100.0 * frac
-            );
-            p.last_line = Instant::now();
-        }
-    }
-
-    fn finish_progress(&self) {
-        if let Some(bar) = &self.progress.lock().expect("progress lock").bar {
-            bar.finish_and_clear();
-        }
-    }
-}
-
-fn console_is_terminal() -> bool {
-    use std::io::IsTerminal;
-    std::io::stderr().is_terminal()
 }
 
 /// Options of `granular run`.
@@ -302,7 +194,7 @@ pub fn task_list(scene: &Scene) -> Vec<TaskId> {
 
 /// Prepare the run directory: a new one gets `scene.toml`; an existing one must hold the same
 /// scene (then it is resumed), unless `force`, which clears it first.
-pub fn prepare_dir(scene: &Scene, out: &Path, force: bool) -> Result<()> {
+pub(crate) fn prepare_dir(scene: &Scene, out: &Path, force: bool) -> Result<()> {
     let scene_path = out.join("scene.toml");
     if out.join("summary.json").exists() && !force {
         bail!(
@@ -394,17 +286,19 @@ pub fn run_scene(
                 scene.run.restitution.len()
             );
         }
-        let ctx = RunContext::new(scene, out, control, 1, opts.quiet)?;
+        let ctx = RunContext::new(scene, out, control)?;
+        let progress = RunProgress::new(scene, 1, opts.quiet);
         eprintln!(
             "task {k}: seed {} e {}; stages: {}",
             tasks[k].seed, tasks[k].e, ctx.backend_note
         );
-        let outcome = task::run_task(&ctx, &tasks[k])?;
-        ctx.finish_progress();
+        let outcome = task::run_task(&ctx, &progress, &tasks[k])?;
+        progress.finish();
         report_outcome(&outcome, out);
         return Ok(None);
     }
-    let ctx = RunContext::new(scene, out, control, tasks.len(), opts.quiet)?;
+    let ctx = RunContext::new(scene, out, control)?;
+    let progress = RunProgress::new(scene, tasks.len(), opts.quiet);
     if !opts.quiet {
         eprintln!(
             "{} tasks ({} seeds x {} values of e), N = {}; stages: {}",
@@ -419,14 +313,14 @@ pub fn run_scene(
     let results: Vec<Result<Outcome>> = pool.install(|| {
         use rayon::prelude::*;
         // Seed-major order: the first task of a seed relaxes it, its other tasks wait on the
-        // seed's lock file and then load the shared relaxed state (task::relaxed_state).
+        // seed's lock file and then load the shared relaxed state (`task::relaxed`).
         tasks
             .par_iter()
             .with_max_len(1)
-            .map(|t| task::run_task(&ctx, t))
+            .map(|t| task::run_task(&ctx, &progress, t))
             .collect()
     });
-    ctx.finish_progress();
+    progress.finish();
     let mut interrupted = false;
     for r in results {
         match r? {

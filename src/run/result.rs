@@ -9,7 +9,7 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use super::task::{Progress, Sample, TaskId, steady};
+use super::task::{Progress, Sample, TaskId};
 use crate::dynamics::Dynamics;
 use crate::formats::files::{csv_text, num, read_numbers, write_atomic};
 use crate::formats::run::{Relaxation, RunJson};
@@ -18,6 +18,7 @@ use crate::formats::{read_json, write_json};
 use crate::observables::maxwellian_vx;
 use crate::scene::Scene;
 use crate::state::State;
+use crate::statistics::steady;
 
 /// One bin of a task's pooled f(x), x = v_x / sqrt(T) (`vdf.csv`).
 #[derive(Clone, Copy, Debug, PartialEq)]

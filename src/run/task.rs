@@ -4,14 +4,15 @@
 //!
 //! 1. The relaxed state of the seed ([`super::protocol::relax`]), computed once and shared (in
 //!    `relaxed/`) by every e of the seed, or the task's checkpoint.
-//! 2. The protocol, step by step, with three observers: the progress bar ([`ProgressObserver`]),
+//! 2. The protocol, step by step, with three observers: the progress report
+//!    ([`super::progress::ProgressObserver`]),
 //!    the XYZ snapshots ([`XyzFiles`]) and the checkpoints at intervals and on signals
 //!    ([`Checkpoints`]), from which a resumed task continues bit for bit.
 //! 3. The task's files, each written atomically, from its
 //!    [`TaskResult`](super::result::TaskResult).
 //!
-//! The types the protocol records (the task's identity, its samples, the checkpointed progress)
-//! and the per-task steady-state statistics are defined here too.
+//! The types the protocol records (the task's identity, the checkpointed progress) are defined
+//! here too, and re-exported by [`crate::run`].
 
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
@@ -21,6 +22,7 @@ use anyhow::{Context as _, Result};
 use serde::{Deserialize, Serialize};
 
 use super::observe::{Flow, Observer, SnapshotDue};
+use super::progress::{ProgressObserver, RunProgress};
 use super::protocol::{Start, TaskDriver, relax};
 use super::{RunContext, checkpoint};
 use crate::dsmc::DsmcCounters;
@@ -47,22 +49,6 @@ impl TaskId {
         self.seed
             .wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(1 + self.e_index as u64))
     }
-}
-
-/// One sample of the observables: heated runs take it in the middle of a step, after its kick
-/// (the time average of the kick sawtooth); unheated runs at a step boundary.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Sample {
-    pub step: u64,
-    /// Time since the switch (physical units, also across free-cooling rescales).
-    pub t: f64,
-    /// Collisions per particle since the switch.
-    pub tau: f64,
-    /// Granular temperature (physical units).
-    pub temperature: f64,
-    /// a2, a3, a4, a5.
-    pub a: [f64; 4],
-    pub collisions: u64,
 }
 
 /// What a checkpoint holds besides the particles.
@@ -99,19 +85,14 @@ pub struct Progress {
 }
 
 pub use crate::formats::run::Steady;
+pub use crate::observables::Sample;
 
 /// What happened to a task.
 #[derive(Debug, PartialEq)]
-pub enum Outcome {
+pub(crate) enum Outcome {
     Finished,
     AlreadyDone,
     Interrupted,
-}
-
-/// The relaxed state of `seed`, from `relaxed/` if an earlier task left it, else computed
-/// (elastic, unheated, to `relaxation.tau`) and stored there.
-pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
-    Ok(relaxed(ctx, seed)?.0)
 }
 
 /// The relaxed state of `seed` and whether this call computed it (false: read from
@@ -122,7 +103,7 @@ pub fn relaxed_state(ctx: &RunContext, seed: u64) -> Result<State> {
 /// leaves no stale lock; the state itself is written atomically, so a reader never sees half.
 /// (On a network file system the lock is only as good as its lock service; NFSv4 and Lustre
 /// with flock enabled honour it.)
-fn relaxed(ctx: &RunContext, seed: u64) -> Result<(State, bool)> {
+fn relaxed(ctx: &RunContext, progress: &mut dyn FnMut(f64), seed: u64) -> Result<(State, bool)> {
     let dir = ctx.out.join("relaxed");
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let lock_path = dir.join(format!("seed{seed:04}.lock"));
@@ -139,7 +120,7 @@ fn relaxed(ctx: &RunContext, seed: u64) -> Result<(State, bool)> {
         let (state, ()) = checkpoint::load::<()>(&path, &ctx.scene_text)?;
         return Ok((state, false));
     }
-    let state = relax(ctx.scene, seed, &mut |dtau| ctx.add_progress(dtau))?;
+    let state = relax(ctx.scene, seed, progress)?;
     checkpoint::save(&path, &ctx.scene_text, &state, &())?;
     Ok((state, true))
 }
@@ -149,24 +130,28 @@ fn task_dir(ctx: &RunContext, task: &TaskId) -> PathBuf {
 }
 
 /// Run (or resume, or skip if finished) one task.
-pub fn run_task(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
+pub(crate) fn run_task(ctx: &RunContext, progress: &RunProgress, task: &TaskId) -> Result<Outcome> {
     // The task's name, once, on any error of it.
-    run_task_named(ctx, task).with_context(|| format!("task seed {} e {}", task.seed, task.e))
+    run_task_named(ctx, progress, task)
+        .with_context(|| format!("task seed {} e {}", task.seed, task.e))
 }
 
-fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
+fn run_task_named(ctx: &RunContext, progress: &RunProgress, task: &TaskId) -> Result<Outcome> {
     let dir = task_dir(ctx, task);
     if dir.join("run.json").exists() {
-        ctx.add_progress(ctx.scene.run.tau);
+        progress.add(ctx.scene.run.tau);
         return Ok(Outcome::AlreadyDone);
     }
     let ckpt = dir.join("checkpoint.ckpt");
     let start = if ckpt.exists() {
-        let (state, progress): (State, Progress) = checkpoint::load(&ckpt, &ctx.scene_text)?;
-        ctx.add_progress(state.tau());
-        Start::Resume { state, progress }
+        let (state, saved): (State, Progress) = checkpoint::load(&ckpt, &ctx.scene_text)?;
+        progress.add(state.tau());
+        Start::Resume {
+            state,
+            progress: saved,
+        }
     } else {
-        let (state, relaxation_computed) = relaxed(ctx, task.seed)?;
+        let (state, relaxation_computed) = relaxed(ctx, &mut |dtau| progress.add(dtau), task.seed)?;
         Start::Relaxed {
             state,
             relaxation_computed,
@@ -178,7 +163,7 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     let (stages, _) = ctx.make_stages(n)?;
     let driver = TaskDriver::new(ctx.scene, *task, start, stages, ctx.backend_note.clone());
     let mut observers = (
-        ProgressObserver::new(ctx, driver.state().tau()),
+        ProgressObserver::new(progress, driver.state().tau()),
         (
             XyzFiles { dir: dir.clone() },
             Checkpoints::new(ckpt.clone(), ctx),
@@ -194,31 +179,9 @@ fn run_task_named(ctx: &RunContext, task: &TaskId) -> Result<Outcome> {
     Ok(Outcome::Finished)
 }
 
-/// The run's progress bar or status line: each step's collisions per particle.
-pub struct ProgressObserver<'c, 'a> {
-    ctx: &'c RunContext<'a>,
-    last_tau: f64,
-}
-
-impl<'c, 'a> ProgressObserver<'c, 'a> {
-    /// For a task now at `tau`.
-    pub fn new(ctx: &'c RunContext<'a>, tau: f64) -> Self {
-        Self { ctx, last_tau: tau }
-    }
-}
-
-impl Observer for ProgressObserver<'_, '_> {
-    fn on_step(&mut self, task: &TaskDriver) -> Result<Flow> {
-        let tau = task.state().tau();
-        self.ctx.add_progress(tau - self.last_tau);
-        self.last_tau = tau;
-        Ok(Flow::Continue)
-    }
-}
-
 /// The XYZ configurations the scene asks for, written into the task directory `dir` as
 /// `snapshot_tau<value>.xyz[.gz]` and `snapshot_end.xyz[.gz]` ([`crate::snapshot`]).
-pub struct XyzFiles {
+pub(crate) struct XyzFiles {
     pub dir: PathBuf,
 }
 
@@ -237,7 +200,7 @@ impl Observer for XyzFiles {
 /// Checkpoints of a task into `path`: every `execution.checkpoint_interval_s`, once per
 /// SIGUSR1, and on SIGTERM / SIGINT or at [`super::Control::stop_at_step`], which then stop
 /// the task.
-pub struct Checkpoints {
+pub(crate) struct Checkpoints {
     path: PathBuf,
     scene_text: String,
     interval_s: f64,
@@ -248,7 +211,7 @@ pub struct Checkpoints {
 
 impl Checkpoints {
     /// Checkpoints into `path` under the run `ctx`, the interval counted from now.
-    pub fn new(path: PathBuf, ctx: &RunContext) -> Self {
+    pub(crate) fn new(path: PathBuf, ctx: &RunContext) -> Self {
         Self {
             path,
             scene_text: ctx.scene_text.clone(),
@@ -332,48 +295,4 @@ fn snapshot_name(stem: &str, scene: &crate::scene::Scene) -> String {
         "xyz"
     };
     format!("{stem}.{ext}")
-}
-
-/// Mean and batch-means standard error (10 batches) of a time series; 0 error if too short.
-pub fn mean_and_error(x: &[f64]) -> (f64, f64) {
-    let n = x.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let batches = 10;
-    if n < 2 * batches {
-        return (mean, 0.0);
-    }
-    let size = n / batches;
-    let means: Vec<f64> = (0..batches)
-        .map(|b| x[b * size..(b + 1) * size].iter().sum::<f64>() / size as f64)
-        .collect();
-    let bm = means.iter().sum::<f64>() / batches as f64;
-    let var = means.iter().map(|m| (m - bm) * (m - bm)).sum::<f64>() / (batches - 1) as f64;
-    (mean, (var / batches as f64).sqrt())
-}
-
-/// Steady-state averages over the samples with tau >= `from`.
-pub fn steady(samples: &[Sample], from: f64) -> Steady {
-    let w: Vec<&Sample> = samples.iter().filter(|s| s.tau >= from).collect();
-    let (temperature, temperature_err) =
-        mean_and_error(&w.iter().map(|s| s.temperature).collect::<Vec<_>>());
-    let mut a = [0.0; 4];
-    let mut a_err = [0.0; 4];
-    for k in 0..4 {
-        (a[k], a_err[k]) = mean_and_error(&w.iter().map(|s| s.a[k]).collect::<Vec<_>>());
-    }
-    let rate = match (w.first(), w.last()) {
-        (Some(f), Some(l)) if l.t > f.t => (l.tau - f.tau) / (l.t - f.t),
-        _ => f64::NAN,
-    };
-    Steady {
-        samples: w.len(),
-        temperature,
-        temperature_err,
-        a,
-        a_err,
-        collisions_per_particle_per_time: rate,
-    }
 }

@@ -33,7 +33,7 @@ pub(crate) mod adapter;
 #[cfg(feature = "gpu")]
 pub mod bench;
 pub mod com;
-pub mod fixed;
+pub(crate) mod fixed;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 #[cfg(feature = "gpu")]
@@ -41,8 +41,8 @@ mod gpu_buffers;
 pub mod kick;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod kick_avx2;
-pub mod moments;
-pub mod normal;
+pub(crate) mod moments;
+pub(crate) mod normal;
 #[cfg(feature = "gpu")]
 mod pipelines;
 #[cfg(target_arch = "x86_64")]

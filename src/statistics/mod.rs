@@ -1,8 +1,12 @@
-//! The fits of the benchmark series, plain functions of their rows: weighted least squares
+//! The statistics of the program, plain functions of its samples and rows: a task's
+//! steady-state averages and their batch-means errors ([`steady`]), weighted least squares
 //! ([`fit`]), the dt -> 0 extrapolation of `granular bench accuracy` ([`accuracy`]) and the
-//! n -> 0 extrapolation of `granular bench density` ([`density`]). The drivers that run the
-//! series (`src/accuracy/`, `src/density/`) and the figures both call them.
+//! n -> 0 extrapolation of `granular bench density` ([`density`]). The run, the drivers that
+//! run the series (`src/accuracy/`, `src/density/`) and the figures call them.
 
 pub mod accuracy;
 pub mod density;
 pub mod fit;
+pub mod steady;
+
+pub use steady::{mean_and_error, steady};

@@ -42,7 +42,7 @@
 //!
 //! Between two calls of [`Engine::advance`] the caller may change every velocity (the kicks).
 
-pub mod columns;
+pub(crate) mod columns;
 mod events;
 mod midpoint;
 mod near_list;
