@@ -266,7 +266,7 @@ fn a_damaged_checkpoint_is_refused_and_nothing_is_lost() {
 
 #[test]
 fn accuracy_sweep_writes_its_table_and_figure() {
-    let base = tiny().with_overrides(&["seeds.count=1".into()]).unwrap();
+    let base = tiny().with_overrides(&["seeds.count=2".into()]).unwrap();
     let dir = scratch("accuracy");
     let opts = granular::accuracy::AccuracyOptions {
         restitution: vec![0.8],
@@ -282,6 +282,26 @@ fn accuracy_sweep_writes_its_table_and_figure() {
     let back = granular::accuracy::read_csv(&dir.join("accuracy.csv")).unwrap();
     assert_eq!(back.len(), 2);
     assert_eq!(back[1].t_ss, rows[1].t_ss, "CSV round-trips the numbers");
+    // One row per point and seed, the point's T_ss their mean.
+    let seeds =
+        granular::accuracy::read_accuracy_seeds_csv(&dir.join("accuracy_seeds.csv")).unwrap();
+    assert_eq!(seeds.len(), 4);
+    for (k, row) in rows.iter().enumerate() {
+        let of_point = &seeds[2 * k..2 * k + 2];
+        let first = base.seeds.first;
+        assert_eq!([of_point[0].seed, of_point[1].seed], [first, first + 1]);
+        assert!(
+            of_point
+                .iter()
+                .all(|s| s.kicks_per_free_time == row.kicks_per_free_time)
+        );
+        let mean = (of_point[0].t_ss + of_point[1].t_ss) / 2.0;
+        assert!(
+            (mean / row.t_ss - 1.0).abs() < 1e-12,
+            "{mean} vs {}",
+            row.t_ss
+        );
+    }
     assert!(std::fs::metadata(dir.join("accuracy.png")).unwrap().len() > 1000);
     assert!(dir.join("accuracy_fit.json").exists());
     std::fs::remove_dir_all(dir).ok();

@@ -16,12 +16,16 @@
 //!
 //! Each point is a [`Scene`] made from the base scene's typed fields and run in memory
 //! ([`crate::run::run_in_memory`]), its typed summary read directly: only the rows, the fits
-//! and the figure are written.
+//! and the figure are written. Beside each point's row of `accuracy.csv`, its seeds' own
+//! steady-state averages go to `accuracy_seeds.csv` ([`AccuracySeedRow`]), for analyses
+//! across seeds or seed sets without a rerun.
 
 pub use crate::statistics::fit;
 
-use crate::formats::bench::write_accuracy_csv;
-pub use crate::formats::bench::{AccuracyRow, read_accuracy_csv as read_csv};
+pub use crate::formats::bench::{
+    AccuracyRow, AccuracySeedRow, read_accuracy_csv as read_csv, read_accuracy_seeds_csv,
+};
+use crate::formats::bench::{write_accuracy_csv, write_accuracy_seeds_csv};
 pub use crate::statistics::accuracy::{BiasModel, GroupFit, LawFit, fit_groups};
 
 use std::path::Path;
@@ -69,7 +73,8 @@ impl AccuracyOptions {
 }
 
 /// Run the sweep on `base` (N, density, r, noise, seeds and backend are taken from it) into
-/// `out`; returns the rows and writes `out/accuracy.csv`.
+/// `out`; returns the rows and writes `out/accuracy.csv`, one row per point, and
+/// `out/accuracy_seeds.csv`, one row per point and seed (rewritten after every point).
 pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<AccuracyRow>> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let study = Scene::preset("study")?;
@@ -91,6 +96,7 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
     let mut ks = opts.kicks_per_free_time.clone();
     ks.sort_by(|a, b| b.total_cmp(a));
     let mut rows = Vec::new();
+    let mut seed_rows = Vec::new();
     let total = backends.len() * ns.len() * opts.restitution.len() * ks.len();
     let started = Instant::now();
     for &backend in &backends {
@@ -99,9 +105,11 @@ pub fn run(base: &Scene, opts: &AccuracyOptions, out: &Path) -> Result<Vec<Accur
                 let mut fine: Option<(f64, f64)> = None;
                 for &k in &ks {
                     let point = Point { backend, n, e, k };
-                    let row = run_point(base, opts, &point, study_shape, &mut fine)?;
+                    let (row, seeds) = run_point(base, opts, &point, study_shape, &mut fine)?;
                     rows.push(row);
+                    seed_rows.extend(seeds);
                     write_accuracy_csv(&out.join("accuracy.csv"), &rows)?;
+                    write_accuracy_seeds_csv(&out.join("accuracy_seeds.csv"), &seed_rows)?;
                     eprintln!("{}", progress_line(rows.len(), total, started.elapsed()));
                 }
             }
@@ -147,7 +155,7 @@ fn run_point(
     pt: &Point,
     study_shape: (usize, f64, u64),
     fine: &mut Option<(f64, f64)>,
-) -> Result<AccuracyRow> {
+) -> Result<(AccuracyRow, Vec<AccuracySeedRow>)> {
     let Point { backend, n, e, k } = *pt;
     let density = base.system.density;
     let th = &base.thermostat;
@@ -233,7 +241,36 @@ fn run_point(
         100.0 * (t / t_th - 1.0),
         row.a3,
     );
-    Ok(row)
+    let seed_rows = run
+        .tasks
+        .iter()
+        .map(|t| {
+            let s = &t.run.steady;
+            AccuracySeedRow {
+                backend: row.backend.clone(),
+                e,
+                kicks_per_free_time: k,
+                dt,
+                n,
+                window,
+                noise: row.noise.clone(),
+                seed: t.task.seed,
+                t_ss: s.temperature,
+                t_ss_err: s.temperature_err,
+                a2: s.a[0],
+                a2_err: s.a_err[0],
+                a3: s.a[1],
+                a3_err: s.a_err[1],
+                a4: s.a[2],
+                a4_err: s.a_err[2],
+                a5: s.a[3],
+                a5_err: s.a_err[3],
+                samples: s.samples,
+                collision_rate: s.collisions_per_particle_per_time,
+            }
+        })
+        .collect();
+    Ok((row, seed_rows))
 }
 
 /// "point 3 of 10 after 2.5 min, eta 5.8 min": the elapsed time over the points done, scaled

@@ -1,5 +1,5 @@
 //! The rows of `granular bench stages` (JSON lines) and `granular bench accuracy` (JSON lines
-//! and `accuracy.csv`).
+//! and `accuracy.csv`, and the per-seed values behind each of its points, `accuracy_seeds.csv`).
 
 use std::path::Path;
 
@@ -92,5 +92,54 @@ pub fn write_accuracy_csv(path: &Path, rows: &[AccuracyRow]) -> Result<()> {
 /// The rows of an `accuracy.csv` ([`write_accuracy_csv`], or a build's before the `noise`
 /// column); an error names the file and the line.
 pub fn read_accuracy_csv(path: &Path) -> Result<Vec<AccuracyRow>> {
+    read_csv_rows(path)
+}
+
+/// One seed of one point of `granular bench accuracy` (a row of `accuracy_seeds.csv`): the
+/// point's coordinates and the seed's own steady-state averages over the window, so that an
+/// analysis across seeds or seed sets (the spread of T_ss over seed sets, an ANOVA) needs no
+/// rerun. The point's row in `accuracy.csv` is the merge of its seeds' rows.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccuracySeedRow {
+    /// The point: as in [`AccuracyRow`].
+    pub backend: String,
+    pub e: f64,
+    pub kicks_per_free_time: f64,
+    pub dt: f64,
+    pub n: usize,
+    /// Collisions per particle averaged over.
+    pub window: f64,
+    pub noise: String,
+    /// The seed (`seeds.first` + k).
+    pub seed: u64,
+    /// The seed's time average of T over the window and its batch-means standard error (10
+    /// batches; 0 with fewer than 20 samples).
+    #[serde(rename = "T_ss")]
+    pub t_ss: f64,
+    #[serde(rename = "T_ss_err")]
+    pub t_ss_err: f64,
+    /// Time averages of a2..a5 and their batch-means errors.
+    pub a2: f64,
+    pub a2_err: f64,
+    pub a3: f64,
+    pub a3_err: f64,
+    pub a4: f64,
+    pub a4_err: f64,
+    pub a5: f64,
+    pub a5_err: f64,
+    /// Samples in the window.
+    pub samples: usize,
+    /// Collisions per particle per unit time over the window.
+    pub collision_rate: f64,
+}
+
+/// Write `rows` as `accuracy_seeds.csv`, atomically.
+pub fn write_accuracy_seeds_csv(path: &Path, rows: &[AccuracySeedRow]) -> Result<()> {
+    write_csv_rows(path, rows)
+}
+
+/// The rows of an `accuracy_seeds.csv`; an error names the file and the line.
+pub fn read_accuracy_seeds_csv(path: &Path) -> Result<Vec<AccuracySeedRow>> {
     read_csv_rows(path)
 }

@@ -9,16 +9,17 @@
 //! | `accuracy.csv` | [`bench::AccuracyRow`] | `bench accuracy` | its fits, `granular plot` |
 //! | `density.csv`, `density_fit.json` | [`density::DensityRow`], [`density::DensityFit`] | `bench density` | its fits, `granular plot` |
 //! | `granular bench engine` lines | `engine_bench::EngineBenchRow`, `engine_bench::VersusRow` (feature `cli`) | the engine benchmarks | tests |
+//! | a task's `timeseries.csv`, `vdf.csv`, `vdf_tau.csv` | [`series::TimeseriesRow`], [`series::VdfPoint`], [`series::VdfTauPoint`] | a finished task | the merge |
+//! | the run's `timeseries.csv`, `vdf.csv`, `vdf_tau.csv` | [`series::EnsembleTimeseriesRow`], [`series::EnsembleVdfPoint`], [`series::EnsembleVdfTauPoint`] | the merge | tests (the figures read them leniently: `plot::data`) |
+//! | `accuracy_seeds.csv` | [`bench::AccuracySeedRow`] | `bench accuracy` | tests, a seed-set analysis |
 //!
 //! Reading is strict where no older file needs leniency (`deny_unknown_fields`: a misspelt or
 //! foreign field is an error naming it); a field added after files were first written carries
 //! `#[serde(default)]`, so those files still read. JSON has no NaN: serde writes a NaN as
 //! `null`, and the readers here read `null` back as NaN wherever a plain number is expected
 //! (`nan`). The JSON files are written with their keys sorted at every level (the order
-//! they have always had), [`write_json`].
-//!
-//! The per-task and merged CSV files of a run (`timeseries.csv`, `vdf.csv`, `vdf_tau.csv`)
-//! are written and read through [`files`].
+//! they have always had), [`write_json`]. The run's CSV files write their numbers as Rust's
+//! `{}` prints them ([`series`]), the benchmarks' as the csv crate does.
 
 pub mod bench;
 pub mod density;
@@ -26,6 +27,7 @@ pub mod density;
 pub mod engine_bench;
 pub mod files;
 pub mod run;
+pub mod series;
 pub mod summary;
 
 use std::path::Path;
