@@ -1,7 +1,7 @@
 //! Observables of the velocity distribution: temperature, Sonine coefficients, f(v_x).
 //!
-//! Everything here is a pure function of sums over particles (see `../shared/reference/physics.md`,
-//! section "Observables"). Units: m = 1, sigma = 1, d = 3.
+//! Everything here is a pure function of sums over particles (docs/physics.md, "Observables and
+//! estimators"). Units: m = 1, sigma = 1, d = 3.
 //!
 //! The stage implementations (`src/stages/`) produce a [`Moments`] (raw power sums of v^2); this
 //! module turns it into T and a2..a5. The sums are f64 because the Sonine coefficients subtract

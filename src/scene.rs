@@ -27,7 +27,14 @@ pub const PRESETS: [(&str, &str); 4] = [
     ("cooling", include_str!("../scenes/cooling.toml")),
 ];
 
-/// A run configuration.
+/// A run configuration: the gas (N, density, initial velocities), the relaxation, the values
+/// of e and the run length, the thermostat, the sampling, the seeds and how to execute.
+///
+/// Made from a preset ([`Scene::preset`]) or a TOML file ([`Scene::from_toml`]), changed
+/// through its typed fields or `--set`-style overrides ([`Scene::with_overrides`]) and
+/// checked with [`Scene::validate`] (the runs check it too); [`Scene::to_toml`] gives the
+/// text a run directory keeps. Its tasks are every (seed, e) pair ([`Scene::tasks`],
+/// [`crate::run::task_list`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {

@@ -7,7 +7,7 @@
 //! turns the tasks' results into an [`EnsembleResult`]; [`run_in_memory`] ([`memory`]) does all
 //! of it for a scene without touching a file (`bench accuracy`, `bench density` and
 //! `examples/scene_from_code.rs` use it). [`run_scene`] is the same with a run directory: the
-//! checkpoints, the XYZ snapshots and the progress bar plugged in as observers ([`task`]), the
+//! checkpoints, the XYZ snapshots and the progress bar plugged in as observers (`src/run/task.rs`, `src/run/progress.rs`), the
 //! results written as files and merged from them ([`merge::merge_dir`]).
 //!
 //! A run directory holds `scene.toml` (the resolved scene), `relaxed/` (the shared relaxed
@@ -234,8 +234,6 @@ pub(crate) fn prepare_dir(scene: &Scene, out: &Path, force: bool) -> Result<()> 
     Ok(())
 }
 
-/// Run a scene into `out`: all tasks on all cores (or one with `opts.task`), then merge.
-/// Returns the merged summary's path, or None for a single task or an interrupted run.
 /// For free cooling: each e whose homogeneous cooling state is unstable in the scene's box
 /// (L above the shear-instability length L_c, [`crate::theory::instability`]), said with the
 /// numbers and the fix. Heated runs have no such limit here.
@@ -263,6 +261,10 @@ pub fn homogeneity_warnings(scene: &Scene) -> Vec<String> {
         .collect()
 }
 
+/// Run a scene into the run directory `out` (a new one, or one to resume): all tasks on
+/// `execution.threads` threads (or one with `opts.task`), then merge. Returns the merged
+/// summary's path, or None for a single task or an interrupted run. `control` carries the
+/// signals ([`Control::with_signal_handlers`]; `Arc::new(Control::default())` for none).
 pub fn run_scene(
     scene: &Scene,
     out: &Path,

@@ -124,7 +124,34 @@ pub enum Stepped {
     Ended,
 }
 
-/// One task (seed, e) of a scene, advanced step by step; see the module's text.
+/// One task (seed, e) of a scene, advanced step by step (the protocol: the module's text).
+///
+/// Made from a [`Start`] (its seed's relaxed state, or a checkpoint) and a stage
+/// implementation; [`step`](Self::step) takes one step and hands what it sampled to an
+/// [`Observer`], [`run`](Self::run) steps to the end, [`checkpoint`](Self::checkpoint) is
+/// what a resume needs beside the state. Between steps the state, the samples so far and the
+/// dynamics' counters can be read.
+///
+/// ```no_run
+/// # fn main() -> anyhow::Result<()> {
+/// use granular::run::{Start, Stepped, TaskDriver, protocol::relax, task_list};
+/// use granular::scene::Scene;
+/// use granular::stages::CpuStages;
+///
+/// let scene = Scene::preset("quick")?;
+/// let task = task_list(&scene)[0];
+/// let state = relax(&scene, task.seed, &mut |_| {})?;
+/// let start = Start::Relaxed { state, relaxation_computed: true };
+/// let stages = Box::new(CpuStages::new(Some(1))?);
+/// let mut driver = TaskDriver::new(&scene, task, start, stages, "cpu".into());
+/// while driver.step(&mut ())? == Stepped::Advanced {
+///     // driver.state(), driver.samples(), driver.dynamics().counters(), ...
+/// }
+/// let result = driver.finish(&mut ())?;
+/// println!("T_ss = {}", result.run.steady.temperature);
+/// # Ok(())
+/// # }
+/// ```
 pub struct TaskDriver {
     scene: Scene,
     task: TaskId,

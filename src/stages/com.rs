@@ -7,7 +7,7 @@
 //! once; (3) the mean subtracted from every particle.
 //!
 //! **Fixed point.** Each component v_c becomes q(v_c) = a 2^48 + b, the pieces of
-//! [`fixed::split`] at scales 2^32 and 2^48: v_c in units of 2^-80, rounded to nearest, exact for
+//! `split` (`src/stages/fixed.rs`) at scales 2^32 and 2^48: v_c in units of 2^-80, rounded to nearest, exact for
 //! |v_c| >= 2^-28 (53-bit significands) and within 2^-81 below. For |v_c| < [`V_FAST`] = 2^16,
 //! |a| <= 2^48 and |b| <= 2^47, so the 2^14 terms of a lane within a block fit an i64; blocks fold
 //! into i128 totals T_c, |T_c| < N 2^96 < 2^127 for N < 2^31. The mean is

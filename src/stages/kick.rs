@@ -46,7 +46,7 @@ pub fn uniform_xi(w: [u32; 4]) -> [f64; 3] {
     ]
 }
 
-/// Three standard normals by Box-Muller in f32 ([`super::normal::box_muller`], our own `ln`
+/// Three standard normals by Box-Muller in f32 (`box_muller` of `src/stages/normal.rs`, our own `ln`
 /// and `sincos`, so the same bits on every processor and in the AVX2 kernel):
 /// `rho = sqrt(-2 ln U(w0))`, `theta = 2 pi C(w1)`: xi_x = rho cos(theta), xi_y = rho sin(theta);
 /// `rho' = sqrt(-2 ln U(w2))`, `theta' = 2 pi C(w3)`: xi_z = rho' cos(theta') (its sine is

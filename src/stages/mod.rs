@@ -5,9 +5,10 @@
 //! shaders, `shaders/<stage>.wgsl`, one per CPU module of the same name and loop shape).
 //!
 //! The reductions (the centre-of-mass velocity, the moments) are integer fixed-point sums
-//! ([`fixed`], [`com`], [`moments`]): the same bits whatever the order of the slots, the engine
-//! that ordered them or the number of threads, so a run is reproducible across engine changes
-//! and a checkpoint of one engine resumes in another. The GPU computes the same integers.
+//! (`src/stages/fixed.rs`, [`com`], `src/stages/moments.rs`): the same bits whatever the
+//! order of the slots, the engine that ordered them or the number of threads, so a run is
+//! reproducible across engine changes and a checkpoint of one engine resumes in another. The
+//! GPU computes the same integers.
 //!
 //! Velocities are `&mut [Vec3]` (f64, m = 1) with a parallel `ids: &[u32]`, each particle's
 //! permanent label. The engine reorders the arrays between steps, so the noise is keyed by id:
@@ -85,7 +86,7 @@ pub trait Stages: Send {
     fn remove_com(&mut self, vel: &mut [Vec3]) -> Result<()>;
 
     /// Power sums of v^2 (see [`Moments`]), independent of the order of the slots
-    /// ([`moments`]); errors for a non-finite velocity.
+    /// (`src/stages/moments.rs`); errors for a non-finite velocity.
     fn moments(&mut self, vel: &[Vec3]) -> Result<Moments>;
 
     /// One fused thermostat step: moments of the incoming velocities (if `want_moments`), then,

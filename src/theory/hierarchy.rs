@@ -11,8 +11,9 @@ use std::sync::OnceLock;
 
 use serde::Deserialize;
 
-/// The exact coefficients M_pk(e) (p = 1..8, k = 0, 2..8) and W_k: a copy of
-/// `shared/reference/sonine_moments.json` (beside physics.md). Each entry `[den, [c0, c1, ...]]`
+/// The exact coefficients M_pk(e) (p = 1..8, k = 0, 2..8) and W_k (`sonine_moments.json`
+/// beside this file, the reference's table; docs/physics.md, "The theory the program
+/// prints"). Each entry `[den, [c0, c1, ...]]`
 /// is the polynomial (c0 + c1 e + c2 e^2 + ...) / den.
 const SONINE_MOMENTS: &str = include_str!("sonine_moments.json");
 

@@ -82,7 +82,13 @@ pub struct EngineStats {
     pub pair_tests: u64,
 }
 
-/// The engine: configuration and scratch space, no physical state of its own.
+/// The synchronised engine: configuration and scratch space, no physical state of its own.
+///
+/// `Engine::new(EngineConfig::new(e))`, then [`advance`](Self::advance) a [`State`] by any h
+/// as often as needed, changing velocities in between (kicks); the
+/// [`crate::dynamics::Dynamics`] trait is the same through one interface for every engine.
+/// `stats`, `phases` and `log` (the collisions, under `EngineConfig::record_collisions`)
+/// accumulate over calls.
 #[derive(Debug, Default)]
 pub struct Engine {
     pub config: EngineConfig,
