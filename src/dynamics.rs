@@ -13,7 +13,7 @@
 //! tuning ([`EngineConfig`](crate::engine::EngineConfig)'s threads and collision log,
 //! [`SyncTuning`](crate::engine::SyncTuning), the swept-box engine's
 //! `reach`, the free-flight engine's `cell_width`, [`DsmcConfig`](crate::dsmc::DsmcConfig)'s density and key), then used
-//! through `Box<dyn Dynamics>` (a run's choice: [`crate::run::protocol::dynamics`]). A call does O(N) work at least, so the virtual
+//! through `Box<dyn Dynamics>` (a run's choice: `run::protocol::dynamics`). A call does O(N) work at least, so the virtual
 //! call costs nothing measurable.
 
 use crate::collision::Physics;

@@ -34,7 +34,7 @@ pub const PRESETS: [(&str, &str); 4] = [
 /// through its typed fields or `--set`-style overrides ([`Scene::with_overrides`]) and
 /// checked with [`Scene::validate`] (the runs check it too); [`Scene::to_toml`] gives the
 /// text a run directory keeps. Its tasks are every (seed, e) pair ([`Scene::tasks`],
-/// [`crate::run::task_list`]).
+/// `run::task_list`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {

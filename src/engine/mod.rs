@@ -1,7 +1,7 @@
 //! The event-driven engines: each advances a [`State`](crate::state::State) exactly from t to
 //! t + h, every collision in time order, and leaves every particle synchronised at t + h.
 //!
-//! Which engine runs when ([`crate::run::protocol::dynamics`] picks):
+//! Which engine runs when (`run::protocol::dynamics` picks):
 //! - `synchronised/`: [`Engine`], the synchronised engine, in two regimes it chooses per call
 //!   ([`Regime`]): substeps with one skin for all particles on a column grid, each substep's
 //!   first events found by a half-shell sweep (kicks of ~1/40 of a mean free time and

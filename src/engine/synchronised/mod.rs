@@ -86,7 +86,7 @@ pub struct EngineStats {
 ///
 /// `Engine::new(EngineConfig::new(e))`, then [`advance`](Self::advance) a [`State`] by any h
 /// as often as needed, changing velocities in between (kicks); the
-/// [`crate::dynamics::Dynamics`] trait is the same through one interface for every engine.
+/// `dynamics::Dynamics` trait is the same through one interface for every engine.
 /// `stats`, `phases` and `log` (the collisions, under `EngineConfig::record_collisions`)
 /// accumulate over calls.
 #[derive(Debug, Default)]
