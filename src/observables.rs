@@ -1,7 +1,7 @@
 //! Observables of the velocity distribution: temperature, Sonine coefficients, f(v_x).
 //!
-//! Everything here is a pure function of sums over particles (see `../shared/reference/physics.md`,
-//! section "Observables"). Units: m = 1, sigma = 1, d = 3.
+//! Everything here is a pure function of sums over particles (docs/physics.md, "Observables and
+//! estimators"). Units: m = 1, sigma = 1, d = 3.
 //!
 //! The stage implementations (`src/stages/`) produce a [`Moments`] (raw power sums of v^2); this
 //! module turns it into T and a2..a5. The sums are f64 because the Sonine coefficients subtract
@@ -201,6 +201,24 @@ impl VelocityHistogram {
 /// The Maxwellian f(v_x) = exp(-v_x^2 / (2 T)) / sqrt(2 pi T) with the same temperature T (m = 1).
 pub fn maxwellian_vx(vx: f64, temperature: f64) -> f64 {
     (-vx * vx / (2.0 * temperature)).exp() / (2.0 * std::f64::consts::PI * temperature).sqrt()
+}
+
+/// One sample of the observables: heated runs take it in the middle of a step, after its kick
+/// (the time average of the kick sawtooth); unheated runs at a step boundary.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// The task's step counter at the sample.
+    pub step: u64,
+    /// Time since the switch (physical units, also across free-cooling rescales).
+    pub t: f64,
+    /// Collisions per particle since the switch.
+    pub tau: f64,
+    /// Granular temperature (physical units).
+    pub temperature: f64,
+    /// a2, a3, a4, a5.
+    pub a: [f64; 4],
+    /// Collisions since the switch (the state's counter: tau = 2 collisions / N).
+    pub collisions: u64,
 }
 
 #[cfg(test)]

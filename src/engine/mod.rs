@@ -1,7 +1,7 @@
 //! The event-driven engines: each advances a [`State`](crate::state::State) exactly from t to
 //! t + h, every collision in time order, and leaves every particle synchronised at t + h.
 //!
-//! Which engine runs when (`src/run/task.rs` picks):
+//! Which engine runs when (`run::protocol::dynamics` picks):
 //! - `synchronised/`: [`Engine`], the synchronised engine, in two regimes it chooses per call
 //!   ([`Regime`]): substeps with one skin for all particles on a column grid, each substep's
 //!   first events found by a half-shell sweep (kicks of ~1/40 of a mean free time and
@@ -45,4 +45,4 @@ pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN
 pub use kernel::threads::PARALLEL_MIN_SLOTS;
 pub use kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, Physics, predict};
 pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
-pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning, columns};
+pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning};
