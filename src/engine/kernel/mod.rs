@@ -21,6 +21,8 @@ pub(in crate::engine) mod huge;
 pub mod predict;
 pub(in crate::engine) mod prefetch;
 pub(in crate::engine) mod prefilter;
+#[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
+mod prefilter_avx2;
 pub(in crate::engine) mod queue;
 pub mod record;
 pub(in crate::engine) mod sort;

@@ -61,8 +61,9 @@ impl Filter {
     /// `contact_time_before` (after the same minimum image) with a horizon larger than any the
     /// exact test uses, so it never drops a pair the exact test would keep. Rounding aside,
     /// the test `q <= 0 or q^2 < h^2 disc` only gets weaker as h grows (b < 0). Also marks in
-    /// `near` the pairs whose separation is at most `reach`. Two pairs at a time straight from
-    /// the records on x86-64 ([`mark_pairs_sse41`]: no copy of the batch into lanes), else
+    /// `near` the pairs whose separation is at most `reach`. Four pairs at a time straight from
+    /// the records on x86-64 with AVX2 (`prefilter_avx2.rs`), two at a time without it
+    /// ([`mark_pairs_sse41`]: no copy of the batch into lanes), else
     /// plain loops over arrays that the compiler vectorises; both give the same marks.
     pub fn mark(
         &mut self,
@@ -78,15 +79,30 @@ impl Filter {
         {
             self.keep.resize(n, false);
             self.near.resize(n, false);
+            // Four pairs at a time where the processor has AVX2, then two at a time.
+            let quads = if super::prefilter_avx2::available() {
+                n / 4 * 4
+            } else {
+                0
+            };
             let pairs = n / 2 * 2;
-            // SAFETY: SSE4.1 is enabled at compile time (the cfg above).
+            // SAFETY: AVX2 was detected above; SSE4.1 is enabled at compile time (the cfg).
             unsafe {
+                if quads > 0 {
+                    super::prefilter_avx2::mark_quads(
+                        &c,
+                        recs,
+                        &batch[..quads],
+                        &mut self.keep[..quads],
+                        &mut self.near[..quads],
+                    );
+                }
                 mark_pairs_sse41(
                     &c,
                     recs,
-                    &batch[..pairs],
-                    &mut self.keep[..pairs],
-                    &mut self.near[..pairs],
+                    &batch[quads..pairs],
+                    &mut self.keep[quads..pairs],
+                    &mut self.near[quads..pairs],
                 )
             };
             if pairs < n {
@@ -164,14 +180,14 @@ impl Filter {
 }
 
 /// The constants of the synchronised prefilter ([`Filter::mark`]).
-struct SyncedTest {
+pub(super) struct SyncedTest {
     /// The box length and its inverse (the minimum image).
-    l: f64,
-    il: f64,
+    pub(super) l: f64,
+    pub(super) il: f64,
     /// The horizon, widened by a relative 1e-6.
-    hl: f64,
+    pub(super) hl: f64,
     /// `reach^2 - 1`: a pair with `|d|^2 - 1` at most this is near.
-    near_gap: f64,
+    pub(super) near_gap: f64,
 }
 
 impl SyncedTest {
@@ -332,7 +348,7 @@ mod tests {
             .map(|k| (2 * k, 2 * k + 1))
             .collect();
         let (mut kept, mut near) = (0, 0);
-        for len in [0, 1, 2, 3, 511, 512, pairs.len()] {
+        for len in [0, 1, 2, 3, 4, 5, 6, 7, 8, 511, 512, pairs.len()] {
             let batch = &pairs[..len];
             let mut filter = Filter::default();
             filter.mark(&bbox, &recs, batch, 0.7, 2.2);
