@@ -53,47 +53,64 @@ const _: () = assert!(
         && std::mem::offset_of!((u32, u32), 1) == 4
 );
 
-/// The listed pairs of one batch.
-struct PairList<'a> {
-    items: &'a mut Vec<(u32, u32)>,
+/// The listed pairs of one batch, owned by the listing while it runs (a local, so that the
+/// buffer's address and length stay in registers: held through a `&mut Vec`, every 16-byte
+/// store below made the compiler reload them, and spill). `items.len() >= len + SLACK` at
+/// the start of every slot's ranges (`len < BATCH` there, and a long range makes room for
+/// itself and the slot's other ranges): every unrolled copy lands inside `items`.
+struct PairList {
+    items: Vec<(u32, u32)>,
     len: usize,
 }
 
-impl PairList<'_> {
+impl PairList {
     /// Append (a, b) for b in lo..hi.
     #[inline(always)]
     fn push_range(&mut self, a: usize, lo: usize, hi: usize) {
         let count = hi - lo;
         if count <= UNROLL {
             // Copy UNROLL pairs whatever the count and keep `count` of them: no branch on it.
-            let dst = &mut self.items[self.len..self.len + UNROLL];
+            debug_assert!(self.len + UNROLL <= self.items.len());
+            // SAFETY: `len + UNROLL <= items.len()` (the invariant in the type's docs).
+            let dst = unsafe { self.items.as_mut_ptr().add(self.len) };
             #[cfg(target_arch = "x86_64")]
             {
                 use std::arch::x86_64::*;
                 const _: () = assert!(UNROLL == 2);
-                // SAFETY: SSE2 is part of x86-64; `dst` is 16 bytes, and the pairs' layout is
-                // (first, second), 4 bytes each (asserted).
+                // SAFETY: SSE2 is part of x86-64; `dst` has room for two pairs (16 bytes),
+                // whose layout is (first, second), 4 bytes each (asserted), so each pair is
+                // the little-endian u64 `first | second << 32`: the two are
+                // (a | lo << 32, a | (lo + 1) << 32), one add of lo << 32 to a per-slot base.
                 unsafe {
-                    let v = _mm_set_epi32((lo + 1) as i32, a as i32, lo as i32, a as i32);
-                    _mm_storeu_si128(dst.as_mut_ptr().cast(), v);
+                    let base = _mm_set_epi64x((a as u64 | 1 << 32) as i64, a as i64);
+                    let v = _mm_add_epi64(base, _mm_set1_epi64x(((lo as u64) << 32) as i64));
+                    _mm_storeu_si128(dst.cast(), v);
                 }
             }
             #[cfg(not(target_arch = "x86_64"))]
-            for (k, d) in dst.iter_mut().enumerate() {
-                *d = (a as u32, (lo + k) as u32);
+            for k in 0..UNROLL {
+                // SAFETY: as above.
+                unsafe { dst.add(k).write((a as u32, (lo + k) as u32)) };
             }
             self.len += count;
         } else {
-            // Keep the room the unrolled copies of this slot's other ranges need.
-            let need = self.len + count + SLACK;
-            if need > self.items.len() {
-                self.items.resize(need, (0, 0));
-            }
-            for (k, b) in (lo..hi).enumerate() {
-                self.items[self.len + k] = (a as u32, b as u32);
-            }
-            self.len += count;
+            self.push_long(a, lo, hi);
         }
+    }
+
+    /// [`Self::push_range`] for a range longer than [`UNROLL`]: the copies in a loop, with room
+    /// kept for the unrolled copies of this slot's other ranges.
+    #[inline(never)]
+    fn push_long(&mut self, a: usize, lo: usize, hi: usize) {
+        let count = hi - lo;
+        let need = self.len + count + SLACK;
+        if need > self.items.len() {
+            self.items.resize(need, (0, 0));
+        }
+        for (k, b) in (lo..hi).enumerate() {
+            self.items[self.len + k] = (a as u32, b as u32);
+        }
+        self.len += count;
     }
 }
 
@@ -203,7 +220,7 @@ pub fn list_pairs(
         pairs.resize(BATCH + SLACK, (0, 0));
     }
     let mut list = PairList {
-        items: pairs,
+        items: std::mem::take(pairs),
         len: 0,
     };
     let (nb, w) = (grid.bins(), BINS_PER_WIDTH);
@@ -260,4 +277,5 @@ pub fn list_pairs(
         std::mem::swap(here, next);
     }
     sink.batch(&list.items[..list.len]);
+    *pairs = list.items;
 }
