@@ -19,6 +19,8 @@ pub(super) fn sort_by_key(key: &mut [f64], slot: &mut [u32]) {
         }
         return;
     }
+    // Both slices exactly as long: no bounds check on `slot` in the loops.
+    let slot = &mut slot[..key.len()];
     for i in 1..key.len() {
         if key[i - 1] <= key[i] {
             continue; // in place: no store
