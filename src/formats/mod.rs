@@ -10,12 +10,13 @@
 //! | `density.csv`, `density_fit.json` | [`density::DensityRow`], [`density::DensityFit`] | `bench density` | its fits, `granular plot` |
 //! | `granular bench engine` lines | `engine_bench::EngineBenchRow`, `engine_bench::VersusRow` (feature `cli`) | the engine benchmarks | tests |
 //! | a task's `timeseries.csv`, `vdf.csv`, `vdf_tau.csv` | [`series::TimeseriesRow`], [`series::VdfPoint`], [`series::VdfTauPoint`] | a finished task | the merge |
-//! | the run's `timeseries.csv`, `vdf.csv`, `vdf_tau.csv` | [`series::EnsembleTimeseriesRow`], [`series::EnsembleVdfPoint`], [`series::EnsembleVdfTauPoint`] | the merge | tests (the figures read them leniently: `plot::data`) |
+//! | the run's `timeseries.csv`, `vdf.csv`, `vdf_tau.csv` | [`series::EnsembleTimeseriesRow`], [`series::EnsembleVdfPoint`], [`series::EnsembleVdfTauPoint`] | the merge | `granular plot` (`timeseries.csv`, `vdf.csv`, leniently: [`files::read_csv_lenient`]), tests |
 //! | `accuracy_seeds.csv` | [`bench::AccuracySeedRow`] | `bench accuracy` | tests, a seed-set analysis |
 //!
 //! Reading is strict where no older file needs leniency (`deny_unknown_fields`: a misspelt or
-//! foreign field is an error naming it); a field added after files were first written carries
-//! `#[serde(default)]`, so those files still read. JSON has no NaN: serde writes a NaN as
+//! foreign field is an error naming it; the figures' CSV files, which a person may have edited
+//! or another tool written, are the exception); a field added after files were first written
+//! carries `#[serde(default)]`, so those files still read. JSON has no NaN: serde writes a NaN as
 //! `null`, and the readers here read `null` back as NaN wherever a plain number is expected
 //! (`nan`). The JSON files are written with their keys sorted at every level (the order
 //! they have always had), [`write_json`]. The run's CSV files write their numbers as Rust's
@@ -66,7 +67,7 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
 pub(crate) mod nan {
     use serde::{Deserialize, Deserializer};
 
-    /// A number, `null` as NaN.
+    /// A number, `null` (JSON) or an empty field (CSV) as NaN.
     pub fn number<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
     }

@@ -1,6 +1,9 @@
 //! The CSV files of a run: per task `timeseries.csv`, `vdf.csv` and `vdf_tau.csv`, and their
 //! ensemble versions in the run directory, one serde row type per file, written and read
-//! through [`super::files::write_csv_rows`] and [`super::files::read_csv_rows`].
+//! through [`super::files::write_csv_rows`] and [`super::files::read_csv_rows`]; the figures
+//! read the ensemble `timeseries.csv` and `vdf.csv` through the same rows, leniently
+//! ([`super::files::read_csv_lenient`]: extra columns ignored, the optional ones may be absent,
+//! an empty field, `null` or `nan` reads as NaN, or None for `seeds`).
 //!
 //! Numbers are written as Rust's `{}` prints an f64, its shortest text that reads back to the
 //! same bits (`0.001`, `1e-7`, `NaN`; not the csv crate's own float format, which spells 1 as
@@ -21,6 +24,19 @@ pub(crate) mod shortest {
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         f64::deserialize(d)
+    }
+}
+
+/// serde's `with` for an f64 of the files the figures read: written as [`shortest`], read
+/// with an empty field (and so `null` and `nan`, which [`super::files::read_csv_lenient`]
+/// empties) as NaN.
+pub(crate) mod lenient {
+    pub use super::super::nan::number as deserialize;
+    pub use super::shortest::serialize;
+
+    /// The value of an absent column.
+    pub fn nan() -> f64 {
+        f64::NAN
     }
 }
 
@@ -124,35 +140,37 @@ pub struct EnsembleSample {
     pub seeds: usize,
 }
 
-/// One row of the run directory's `timeseries.csv`: an [`EnsembleSample`] spelt out.
+/// One row of the run directory's `timeseries.csv`: an [`EnsembleSample`] spelt out. Read
+/// leniently (by the figures): only `e`, `tau` and `T_mean` must be there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct EnsembleTimeseriesRow {
-    #[serde(with = "shortest")]
+    #[serde(with = "lenient")]
     pub e: f64,
-    #[serde(with = "shortest")]
+    #[serde(with = "lenient")]
     pub tau: f64,
-    #[serde(rename = "T_mean", with = "shortest")]
+    #[serde(rename = "T_mean", with = "lenient")]
     pub t_mean: f64,
-    #[serde(rename = "T_err", with = "shortest")]
+    #[serde(rename = "T_err", default = "lenient::nan", with = "lenient")]
     pub t_err: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a2_mean: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a2_err: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a3_mean: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a3_err: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a4_mean: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a4_err: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a5_mean: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub a5_err: f64,
-    pub seeds: usize,
+    /// Seeds averaged (None: the column is absent or empty, in a file the merge did not write).
+    #[serde(default)]
+    pub seeds: Option<usize>,
 }
 
 impl From<&EnsembleSample> for EnsembleTimeseriesRow {
@@ -171,39 +189,25 @@ impl From<&EnsembleSample> for EnsembleTimeseriesRow {
             a4_err: e4,
             a5_mean: a5,
             a5_err: e5,
-            seeds: s.seeds,
+            seeds: Some(s.seeds),
         }
     }
 }
 
-impl From<EnsembleTimeseriesRow> for EnsembleSample {
-    fn from(r: EnsembleTimeseriesRow) -> Self {
-        Self {
-            e: r.e,
-            tau: r.tau,
-            temperature: r.t_mean,
-            temperature_err: r.t_err,
-            a: [r.a2_mean, r.a3_mean, r.a4_mean, r.a5_mean],
-            a_err: [r.a2_err, r.a3_err, r.a4_err, r.a5_err],
-            seeds: r.seeds,
-        }
-    }
-}
-
-/// One bin of the ensemble f(x) (a row of the run directory's `vdf.csv`).
+/// One bin of the ensemble f(x) (a row of the run directory's `vdf.csv`). Read leniently (by
+/// the figures): only `e`, `x` and `f_mean` must be there.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct EnsembleVdfPoint {
-    #[serde(with = "shortest")]
+    #[serde(with = "lenient")]
     pub e: f64,
-    #[serde(with = "shortest")]
+    #[serde(with = "lenient")]
     pub x: f64,
     /// f(x), mean over seeds.
-    #[serde(rename = "f_mean", with = "shortest")]
+    #[serde(rename = "f_mean", with = "lenient")]
     pub f: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub f_err: f64,
-    #[serde(with = "shortest")]
+    #[serde(default = "lenient::nan", with = "lenient")]
     pub maxwell: f64,
 }
 

@@ -1,14 +1,18 @@
-//! Reading a run directory's aggregated files: `timeseries.csv`, `vdf.csv` and `summary.json`
-//! (the last through its one definition, [`crate::formats::summary`]).
+//! Reading a run directory's aggregated files: `timeseries.csv`, `vdf.csv` and `summary.json`,
+//! each through its one definition ([`crate::formats::series`], [`crate::formats::summary`]),
+//! the CSV files leniently ([`crate::formats::files::read_csv_lenient`]: columns in any order,
+//! the optional ones may be absent).
 //!
 //! Parse errors name the file and the line (`path:line: what`). Missing numbers (an empty field,
-//! `nan`) read as NaN and are left out of the figures; only `e`, `tau` and `T_mean` must be real.
+//! `nan`, `null`) read as NaN and are left out of the figures; only `e`, `tau` and `T_mean` (in
+//! `vdf.csv`: `e`, `x` and `f_mean`) must be there, and `e`, `tau` (`e`, `x`) must be real.
 
-use std::fs;
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
+use crate::formats::files::read_csv_lenient;
+use crate::formats::series::{EnsembleTimeseriesRow, EnsembleVdfPoint};
 pub use crate::formats::summary::{E_TOL, RunSummary, Summary};
 
 /// One sample of `timeseries.csv`.
@@ -35,8 +39,8 @@ pub struct TimeSeries {
     pub rows: Vec<TimeRow>,
     /// T(0): `T_mean` of the tau = 0 row (rows before it, tau < 0, are drawn too).
     pub t0: f64,
-    /// Number of seeds averaged (NaN when the column is absent).
-    pub seeds: f64,
+    /// Number of seeds averaged (None when the column is absent or empty).
+    pub seeds: Option<usize>,
 }
 
 /// One bin of `vdf.csv`.
@@ -94,32 +98,28 @@ pub fn load(dir: &Path) -> Result<RunData> {
 
 /// Parses `timeseries.csv` into one series per e.
 pub fn read_timeseries(path: &Path) -> Result<Vec<TimeSeries>> {
-    const REQUIRED: [&str; 3] = ["e", "tau", "T_mean"];
-    const OPTIONAL: [&str; 10] = [
-        "T_err", "a2_mean", "a2_err", "a3_mean", "a3_err", "a4_mean", "a4_err", "a5_mean",
-        "a5_err", "seeds",
-    ];
-    let table = Table::read(path, &REQUIRED, &OPTIONAL)?;
-    if table.rows.is_empty() {
+    let rows = read_csv_lenient::<EnsembleTimeseriesRow>(path)?;
+    if rows.is_empty() {
         bail!("{}: no data rows", path.display());
     }
-    let mut tagged = Vec::with_capacity(table.rows.len());
-    for (line, v) in &table.rows {
-        if !(v[2] > 0.0 && v[2].is_finite()) {
+    let mut tagged = Vec::with_capacity(rows.len());
+    for (line, r) in rows {
+        finite(path, line, [("e", r.e), ("tau", r.tau)])?;
+        if !(r.t_mean > 0.0 && r.t_mean.is_finite()) {
             bail!(
                 "{}:{line}: T_mean must be a positive number, found {}",
                 path.display(),
-                v[2]
+                r.t_mean
             );
         }
         let row = TimeRow {
-            tau: v[1],
-            t: v[2],
-            t_err: v[3],
-            a: [v[4], v[6], v[8], v[10]],
-            a_err: [v[5], v[7], v[9], v[11]],
+            tau: r.tau,
+            t: r.t_mean,
+            t_err: r.t_err,
+            a: [r.a2_mean, r.a3_mean, r.a4_mean, r.a5_mean],
+            a_err: [r.a2_err, r.a3_err, r.a4_err, r.a5_err],
         };
-        tagged.push((v[0], (row, v[12])));
+        tagged.push((r.e, (row, r.seeds)));
     }
     group_by_e(tagged)
         .into_iter()
@@ -145,19 +145,16 @@ pub fn read_timeseries(path: &Path) -> Result<Vec<TimeSeries>> {
 /// Parses `vdf.csv` into one distribution per e (the `maxwell` column is not needed: the
 /// Maxwellian is drawn from its formula).
 pub fn read_vdf(path: &Path) -> Result<Vec<Vdf>> {
-    let table = Table::read(path, &["e", "x", "f_mean"], &["f_err"])?;
-    let tagged = table
-        .rows
-        .iter()
-        .map(|(_, v)| {
-            let row = VdfRow {
-                x: v[1],
-                f: v[2],
-                f_err: v[3],
-            };
-            (v[0], row)
-        })
-        .collect();
+    let mut tagged = Vec::new();
+    for (line, r) in read_csv_lenient::<EnsembleVdfPoint>(path)? {
+        finite(path, line, [("e", r.e), ("x", r.x)])?;
+        let row = VdfRow {
+            x: r.x,
+            f: r.f,
+            f_err: r.f_err,
+        };
+        tagged.push((r.e, row));
+    }
     Ok(group_by_e(tagged)
         .into_iter()
         .map(|(e, mut rows)| {
@@ -167,8 +164,15 @@ pub fn read_vdf(path: &Path) -> Result<Vec<Vdf>> {
         .collect())
 }
 
-fn read_text(path: &Path) -> Result<String> {
-    fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+/// The columns a row is grouped and sorted by must be real numbers.
+fn finite<const N: usize>(path: &Path, line: u64, columns: [(&str, f64); N]) -> Result<()> {
+    match columns.iter().find(|(_, v)| !v.is_finite()) {
+        Some((name, _)) => bail!(
+            "{}:{line}: column `{name}` must be a finite number",
+            path.display()
+        ),
+        None => Ok(()),
+    }
 }
 
 /// Groups values by e (within [`E_TOL`]), e ascending, keeping the order within a group.
@@ -184,102 +188,58 @@ fn group_by_e<T>(mut tagged: Vec<(f64, T)>) -> Vec<(f64, Vec<T>)> {
     groups
 }
 
-/// A numeric CSV file reduced to the wanted columns: the required ones, then the optional ones
-/// (NaN where the column is absent).
-#[derive(Debug)]
-struct Table {
-    /// (1-based line number, values in the order asked for).
-    rows: Vec<(usize, Vec<f64>)>,
-}
-
-impl Table {
-    fn read(path: &Path, required: &[&str], optional: &[&str]) -> Result<Self> {
-        let text = read_text(path)?;
-        Self::parse(path, &text, required, optional)
-    }
-
-    fn parse(path: &Path, text: &str, required: &[&str], optional: &[&str]) -> Result<Self> {
-        let p = path.display();
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty());
-        let Some((header_line, header)) = lines.next() else {
-            bail!("{p}: empty file (no header line)");
-        };
-        let names: Vec<&str> = header
-            .trim_start_matches('\u{feff}')
-            .split(',')
-            .map(str::trim)
-            .collect();
-        let index = |name: &str| names.iter().position(|n| *n == name);
-        let mut columns: Vec<Option<usize>> = Vec::new();
-        for name in required {
-            match index(name) {
-                Some(i) => columns.push(Some(i)),
-                None => bail!("{p}:{header_line}: missing column `{name}` in header `{header}`"),
-            }
-        }
-        columns.extend(optional.iter().map(|name| index(name)));
-        let wanted: Vec<&str> = required.iter().chain(optional).copied().collect();
-        let mut rows = Vec::new();
-        for (line, content) in lines {
-            let fields: Vec<&str> = content.split(',').map(str::trim).collect();
-            if fields.len() != names.len() {
-                bail!(
-                    "{p}:{line}: expected {} fields as in the header, found {}: `{content}`",
-                    names.len(),
-                    fields.len()
-                );
-            }
-            let mut values = Vec::with_capacity(columns.len());
-            for (k, col) in columns.iter().enumerate() {
-                let value = match col {
-                    None => f64::NAN,
-                    Some(i) => parse_number(fields[*i])
-                        .with_context(|| format!("{p}:{line}: column `{}`", wanted[k]))?,
-                };
-                if k < 2 && !value.is_finite() {
-                    bail!("{p}:{line}: column `{}` must be a finite number", wanted[k]);
-                }
-                values.push(value);
-            }
-            rows.push((line, values));
-        }
-        Ok(Self { rows })
-    }
-}
-
-/// A CSV number; empty, `nan` and `null` are missing values (NaN).
-fn parse_number(field: &str) -> Result<f64> {
-    if field.is_empty() || field.eq_ignore_ascii_case("null") {
-        return Ok(f64::NAN);
-    }
-    field
-        .parse::<f64>()
-        .map_err(|_| anyhow::anyhow!("`{field}` is not a number"))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// A file written here (under the system's temporary directory), read as `vdf.csv`.
+    fn vdf_of(name: &str, text: &str) -> Result<Vec<Vdf>> {
+        let path = std::env::temp_dir().join(format!("granular-{}-{name}", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let read = read_vdf(&path);
+        std::fs::remove_file(&path).unwrap();
+        read
+    }
+
     #[test]
-    fn table_errors_name_file_and_line() {
-        let path = Path::new("x.csv");
-        let err = Table::parse(path, "e,tau\n1,2\n1,zz\n", &["e", "tau"], &[]).unwrap_err();
-        let msg = format!("{err:#}");
-        assert!(msg.contains("x.csv:3") && msg.contains("zz"), "{msg}");
-        let err = Table::parse(path, "e,tau\n1\n", &["e", "tau"], &[]).unwrap_err();
-        assert!(format!("{err:#}").contains("x.csv:2"));
-        let err = Table::parse(path, "e,x\n", &["e", "tau"], &[]).unwrap_err();
-        assert!(format!("{err:#}").contains("missing column `tau`"));
-        let t = Table::parse(path, "tau,e\n\n2, 1\n3,1\r\n", &["e"], &["tau", "q"]).unwrap();
-        assert_eq!(t.rows.len(), 2);
-        assert_eq!(t.rows[0].0, 3);
-        assert_eq!(t.rows[1].1[..2], [1.0, 3.0]);
-        assert!(t.rows[1].1[2].is_nan());
+    fn csv_errors_name_file_line_and_column() {
+        for (name, text, error) in [
+            (
+                "zz.csv",
+                "e,x,f_mean\n1,2,3\n1,zz,3\n",
+                "zz.csv:3: column `x`: `zz` is not a number",
+            ),
+            (
+                "short.csv",
+                "e,x,f_mean\n\n1\n",
+                "short.csv:3: expected 3 fields as in the header, found 1: `1`",
+            ),
+            (
+                "col.csv",
+                "\ne,f_mean\n",
+                "col.csv:2: missing column `x` in header `e,f_mean`",
+            ),
+            (
+                "nan.csv",
+                "e,x,f_mean\n1,nan,3\n",
+                "nan.csv:2: column `x` must be a finite number",
+            ),
+            ("empty.csv", "", "empty.csv: empty file (no header line)"),
+        ] {
+            let msg = format!("{:#}", vdf_of(name, text).unwrap_err());
+            assert!(msg.ends_with(error), "{msg}");
+        }
+    }
+
+    #[test]
+    fn csv_reads_leniently() {
+        let text = "\u{feff}x , f_mean,e,extra\r\n\r\n  \r\n2, 1,0.9,q\r\n1,null,0.9,\r\n-1,,0.8,";
+        let v = vdf_of("odd.csv", text).unwrap();
+        assert_eq!(v.len(), 2);
+        assert_eq!((v[0].e, v[0].rows.len(), v[0].rows[0].x), (0.8, 1, -1.0));
+        let r = &v[1].rows;
+        assert_eq!((r[0].x, r[1].x, r[1].f), (1.0, 2.0, 1.0));
+        assert!(r[0].f.is_nan() && r[0].f_err.is_nan() && v[0].rows[0].f.is_nan());
     }
 
     #[test]

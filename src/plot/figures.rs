@@ -40,14 +40,14 @@ pub fn temperature<DB: Backend>(
         }
     }
     let y_range = y.log(1.25);
-    let seeds = run.series.iter().map(|s| s.seeds).fold(f64::NAN, f64::max);
+    let seeds = run.series.iter().filter_map(|s| s.seeds).max();
     let mut caption = if log_tau {
         "Granular temperature, log-log".to_string()
     } else {
         "Granular temperature, semilog".to_string()
     };
-    if seeds.is_finite() {
-        let plural = if seeds == 1.0 { "" } else { "s" };
+    if let Some(seeds) = seeds {
+        let plural = if seeds == 1 { "" } else { "s" };
         caption += &format!(" (mean of {seeds} seed{plural})");
     }
     if log_tau {
