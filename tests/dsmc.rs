@@ -10,8 +10,11 @@ use std::sync::Arc;
 mod common;
 
 use common::files::quiet;
+use granular::formats::read_json;
+use granular::formats::run::{EngineCounters, RunJson};
+use granular::formats::summary::{RunSummary, Summary};
 use granular::run::{Control, run_scene, task_list};
-use granular::scene::Scene;
+use granular::scene::{Method, Scene};
 use granular::stages::NoiseLaw;
 use granular::theory;
 
@@ -36,17 +39,11 @@ fn scene(sets: &[&str]) -> Scene {
 }
 
 /// The merged summary's runs.
-fn run(scene: &Scene, dir: &Path) -> Vec<serde_json::Value> {
+fn run(scene: &Scene, dir: &Path) -> Vec<RunSummary> {
     let summary = run_scene(scene, dir, &quiet(), Arc::new(Control::default()))
         .unwrap()
         .unwrap();
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
-    v["runs"].as_array().unwrap().clone()
-}
-
-fn f(v: &serde_json::Value) -> f64 {
-    v.as_f64().unwrap()
+    read_json::<Summary>(&summary).unwrap().runs
 }
 
 /// Known bias of the a2 estimator (a ratio of one snapshot's moments) for N velocities,
@@ -71,14 +68,7 @@ fn elastic_dsmc_is_maxwellian() {
     ]);
     let dir = scratch("elastic");
     let runs = run(&s, &dir);
-    let (a_all, err_all) = (&runs[0]["a"], &runs[0]["a_err"]);
-    let pairs = a_all
-        .as_array()
-        .unwrap()
-        .iter()
-        .zip(err_all.as_array().unwrap());
-    for (k, (a, err)) in pairs.enumerate() {
-        let (a, err) = (f(a), f(err));
+    for (k, (&a, &err)) in runs[0].a.iter().zip(&runs[0].a_err).enumerate() {
         eprintln!("e = 1: a{} = {a:.6} +- {err:.6}", k + 2);
         assert!(err > 0.0 && err < 1e-3, "a{}: error {err}", k + 2);
         assert!(
@@ -115,10 +105,9 @@ fn heated_check(n: usize, tau: f64, from: f64, claim: bool, a_err_max: f64) {
     let dir = scratch(&format!("heated-{n}"));
     let runs = run(&s, &dir);
     let r = &runs[0];
-    assert_eq!(r["method"], "dsmc");
-    let (t, t_err) = (f(&r["T_ss"]), f(&r["T_ss_err"]));
-    let a: Vec<f64> = (0..4).map(|k| f(&r["a"][k])).collect();
-    let a_err: Vec<f64> = (0..4).map(|k| f(&r["a_err"][k])).collect();
+    assert_eq!(r.method, Method::Dsmc);
+    let (t, t_err) = (r.t_ss.unwrap(), r.t_ss_err.unwrap());
+    let (a, a_err) = (r.a, r.a_err);
     let heating = theory::heating_rate(0.001, n, NoiseLaw::Uniform);
     let balance = theory::steady_temperature(0.02, e, heating, a[0], a[1]);
     let dev = t / balance - 1.0;
@@ -163,11 +152,12 @@ fn heated_check(n: usize, tau: f64, from: f64, claim: bool, a_err_max: f64) {
     }
     // The continuum thermostat's majorant held at every attempt.
     for t in task_list(&s) {
-        let json =
-            std::fs::read_to_string(dir.join("tasks").join(t.dir_name()).join("run.json")).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-        assert_eq!(v["method"], "dsmc");
-        assert_eq!(v["engine"]["bound_exceeded"], 0);
+        let v: RunJson = read_json(&dir.join("tasks").join(t.dir_name()).join("run.json")).unwrap();
+        assert_eq!(v.method, Method::Dsmc);
+        let EngineCounters::Dsmc { bound_exceeded, .. } = v.engine else {
+            panic!("a DSMC task's counters: {:?}", v.engine);
+        };
+        assert_eq!(bound_exceeded, 0);
     }
     std::fs::remove_dir_all(dir).ok();
 }
@@ -233,23 +223,23 @@ fn hcs_check(overrides: &[&str], max_err: f64) {
     let runs = run(&s, &dir);
     assert_eq!(runs.len(), 3);
     for r in &runs {
-        let e = f(&r["e"]);
+        let e = r.e;
         let h = theory::hcs_sonine(e);
-        for k in 0..2 {
-            let (a, err) = (f(&r["a"][k]), f(&r["a_err"][k]));
+        let sonine = r.a.into_iter().zip(r.a_err).zip(h);
+        for (k, ((a, err), h)) in sonine.enumerate().take(2) {
             eprintln!(
                 "HCS e = {e}: a{} = {a:.6} +- {err:.6}, hierarchy {:.6} ({:+.1} sigma)",
                 k + 2,
-                h[k],
-                (a - h[k]) / err
+                h,
+                (a - h) / err
             );
             assert!(err > 0.0 && err < max_err, "e {e}: a{} error {err}", k + 2);
             let allow = 3.0 * err + if k == 0 { a2_bias(n) } else { 0.0 };
             assert!(
-                (a - h[k]).abs() < allow,
+                (a - h).abs() < allow,
                 "e {e}: a{} = {a} +- {err} against the hierarchy's {}",
                 k + 2,
-                h[k]
+                h
             );
         }
     }
@@ -316,14 +306,14 @@ fn quick_scene_runs_under_dsmc() {
     let runs = run(&s, &dir);
     assert_eq!(runs.len(), 3);
     for r in &runs {
-        assert_eq!(r["method"], "dsmc");
-        let t = f(&r["T_ss"]);
-        let omega = theory::collision_frequency(0.02, t, f(&r["a"][0]));
-        let measured = f(&r["collisions_per_particle_per_time"]);
+        assert_eq!(r.method, Method::Dsmc);
+        let t = r.t_ss.unwrap();
+        let omega = theory::collision_frequency(0.02, t, r.a[0]);
+        let measured = r.collisions_per_particle_per_time;
         assert!(
             (measured / omega - 1.0).abs() < 0.01,
             "e {}: omega {measured} against {omega}",
-            r["e"]
+            r.e
         );
     }
     let md = std::fs::read_to_string(dir.join("summary.md")).unwrap();
@@ -365,16 +355,15 @@ fn sonine_coefficients_match_the_hierarchy_at_four_e() {
     let runs = run(&s, &dir);
     let mut failures = Vec::new();
     for r in &runs {
-        let e = f(&r["e"]);
+        let e = r.e;
         let h = theory::white_noise_sonine(e);
-        let a: Vec<f64> = (0..4).map(|k| f(&r["a"][k])).collect();
-        let err: Vec<f64> = (0..4).map(|k| f(&r["a_err"][k])).collect();
+        let (a, err) = (r.a, r.a_err);
         let heating = theory::heating_rate(0.001, n, NoiseLaw::Uniform);
         let balance = theory::steady_temperature(0.02, e, heating, a[0], a[1]);
-        let t = f(&r["T_ss"]);
+        let t = r.t_ss.unwrap();
         println!(
             "| {e} | {t:.6} ± {:.6} | {:+.3}% | {} |",
-            f(&r["T_ss_err"]),
+            r.t_ss_err.unwrap(),
             100.0 * (t / balance - 1.0),
             (0..4)
                 .map(|k| format!("{:.5} ± {:.5} ({:.5})", a[k], err[k], h[k]))

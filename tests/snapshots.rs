@@ -12,6 +12,8 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use common::files::{png_stats, quiet};
+use granular::formats::files::read_csv_rows;
+use granular::formats::series::TimeseriesRow;
 use granular::init::initial_state;
 use granular::run::{Control, run_scene, task_list};
 use granular::scene::Scene;
@@ -304,14 +306,10 @@ fn tiny_run_writes_snapshots_at_the_first_sample_past_each_tau_and_at_the_end() 
             "one file per value, no temporaries left"
         );
         // (t, tau) of every sample in the task's time series.
-        let ts = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
-        let rows: Vec<(f64, f64)> = ts
-            .lines()
-            .skip(1)
-            .map(|l| {
-                let f: Vec<f64> = l.split(',').map(|s| s.parse().unwrap()).collect();
-                (f[1], f[2])
-            })
+        let rows: Vec<(f64, f64)> = read_csv_rows::<TimeseriesRow>(&dir.join("timeseries.csv"))
+            .unwrap()
+            .iter()
+            .map(|r| (r.t, r.tau))
             .collect();
         let mut last_time = -1.0;
         for (name, at) in [

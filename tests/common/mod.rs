@@ -12,6 +12,8 @@ pub mod stages;
 use std::path::Path;
 use std::sync::Arc;
 
+use granular::formats::files::read_csv_rows;
+use granular::formats::series::TimeseriesRow;
 use granular::run::{Control, RunOptions, run_scene};
 use granular::scene::Scene;
 use granular::stages::gpu;
@@ -43,13 +45,10 @@ fn series(dir: &Path) -> Vec<Vec<[f64; 3]>> {
     tasks
         .iter()
         .map(|t| {
-            let text = std::fs::read_to_string(t.join("timeseries.csv")).unwrap();
-            text.lines()
-                .skip(1)
-                .map(|l| {
-                    let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-                    [f[2], f[3], f[4]]
-                })
+            read_csv_rows::<TimeseriesRow>(&t.join("timeseries.csv"))
+                .unwrap()
+                .iter()
+                .map(|r| [r.tau, r.temperature, r.a2])
                 .collect()
         })
         .collect()
