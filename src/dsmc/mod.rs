@@ -45,6 +45,8 @@
 mod batched;
 pub mod bench;
 mod words;
+#[cfg(target_arch = "x86_64")]
+mod words_avx2;
 
 use words::decode;
 

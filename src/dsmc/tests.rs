@@ -202,3 +202,93 @@ fn a_non_finite_velocity_is_an_error() {
     let mut d = Dsmc::new(config(0.8, None));
     assert!(d.advance(&mut s, 1.0).is_err());
 }
+
+/// The AVX2 decode (`words_avx2.rs`) gives the portable loops' batch bit for bit: waiting
+/// times, acceptance uniforms, pairs (with the null attempts of small N, where the exact-share
+/// rule rejects often) and the Wiener normals, over many batches.
+#[test]
+fn avx2_decode_is_the_portable_decode_bit_for_bit() {
+    if !crate::stages::kick::uses_avx2() {
+        return;
+    }
+    for (n, diffusion) in [
+        (2, None),
+        (3, Some(0.1)),
+        (1000, None),
+        (100_003, Some(0.01)),
+    ] {
+        let vel = vec![[0.0; 3]; n];
+        let c = config(0.8, diffusion);
+        let (mut a, mut p) = (Box::new(Batch::EMPTY), Box::new(Batch::EMPTY));
+        for batch in [0, 1, 2, 63, 64, 1 << 20, u64::MAX / 64] {
+            words::decode_with(&c, batch, &vel, &mut a, true);
+            words::decode_with(&c, batch, &vel, &mut p, false);
+            let bits = |x: &[f64; 64]| x.map(f64::to_bits);
+            assert_eq!(
+                bits(&a.wait),
+                bits(&p.wait),
+                "n = {n}, batch {batch}: waits"
+            );
+            assert_eq!(
+                bits(&a.accept),
+                bits(&p.accept),
+                "n = {n}, batch {batch}: accepts"
+            );
+            assert_eq!(a.pi, p.pi, "n = {n}, batch {batch}: i");
+            assert_eq!(a.pj, p.pj, "n = {n}, batch {batch}: j");
+            let nb = |x: &Batch| x.noise.map(|q| q.map(|v| v.map(f32::to_bits)));
+            assert_eq!(nb(&a), nb(&p), "n = {n}, batch {batch}: normals");
+        }
+    }
+}
+
+/// The AVX2 pair rule is [`pick`] lane by lane, null attempts included: over N where the
+/// exact-share rule rejects about half the words (N just above 2^31) and small N, on words that
+/// include the edges 0 and 2^64 - 1.
+#[test]
+fn avx2_pairs_are_pick_lane_by_lane() {
+    if !crate::stages::kick::uses_avx2() {
+        return;
+    }
+    let mut r = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        r ^= r << 13;
+        r ^= r >> 7;
+        r ^= r << 17;
+        r
+    };
+    for n in [
+        2usize,
+        3,
+        10,
+        100_000,
+        (1 << 31) + 12_345,
+        u32::MAX as usize,
+    ] {
+        let mut xi: Vec<u64> = (0..64).map(|_| next()).collect();
+        let mut xj: Vec<u64> = (0..64).map(|_| next()).collect();
+        (xi[0], xj[0], xi[1], xj[1]) = (0, 0, u64::MAX, u64::MAX);
+        let (mut pi, mut pj) = ([0u32; 64], [0u32; 64]);
+        // SAFETY: the processor has AVX2 (checked above).
+        unsafe { super::words_avx2::pairs(&xi, &xj, n, &mut pi, &mut pj) };
+        let mut nulls = 0;
+        for k in 0..64 {
+            let (i, ok_i) = pick(xi[k] as u32, n);
+            let (j, ok_j) = pick((xj[k] >> 32) as u32, n - 1);
+            let j = j + usize::from(j >= i);
+            let want = if ok_i & ok_j {
+                (i as u32, j as u32)
+            } else {
+                (u32::MAX, u32::MAX)
+            };
+            assert_eq!((pi[k], pj[k]), want, "n = {n}, attempt {k}");
+            nulls += usize::from(!(ok_i & ok_j));
+        }
+        if n == (1 << 31) + 12_345 {
+            assert!(
+                nulls > 10,
+                "n = {n}: about half the attempts are null, got {nulls}"
+            );
+        }
+    }
+}

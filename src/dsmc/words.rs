@@ -81,6 +81,19 @@ fn xoshiro_step(s: &mut [[u64; 4]; 4]) -> [u64; 4] {
 /// velocities.
 #[inline(always)]
 pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batch) {
+    decode_with(config, batch, vel, b, crate::stages::kick::uses_avx2());
+}
+
+/// [`decode`] through the AVX2 kernels (`words_avx2.rs`) or the portable loops: the same bits
+/// (the unit tests compare them).
+#[inline(always)]
+pub(super) fn decode_with(
+    config: &DsmcConfig,
+    batch: u64,
+    vel: &[Vec3],
+    b: &mut Batch,
+    avx2: bool,
+) {
     let seed = Lanes::new(config.key, config.stream, batch).draw(&[0, 1, 2, 3, 4, 5, 6, 7]);
     let mut s = [[0u64; 4]; 4];
     for (c, sc) in s.iter_mut().enumerate() {
@@ -104,8 +117,17 @@ pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batc
     } else {
         2 * B
     };
-    for chunk in x[..used].chunks_exact_mut(4) {
-        chunk.copy_from_slice(&xoshiro_step(&mut s));
+    let avx2 = avx2 && cfg!(target_arch = "x86_64");
+    if avx2 {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the processor has AVX2 (checked just above).
+        unsafe {
+            super::words_avx2::xoshiro_steps(&mut s, &mut x[..used])
+        };
+    } else {
+        for chunk in x[..used].chunks_exact_mut(4) {
+            chunk.copy_from_slice(&xoshiro_step(&mut s));
+        }
     }
     if config.diffusion.is_some() {
         // Eight attempts at a time, so that their Box-Muller runs on eight lanes.
@@ -123,6 +145,24 @@ pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batc
             }
         }
     }
+    let n = vel.len();
+    if avx2 {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the processor has AVX2 and FMA (`uses_avx2` checks both).
+        unsafe {
+            use super::words_avx2::{pairs, waits_and_accepts};
+            waits_and_accepts(&x[..B], &x[B..2 * B], &mut b.wait, &mut b.accept);
+            pairs(&x[..B], &x[B..2 * B], n, &mut b.pi, &mut b.pj);
+        }
+        // Without a branch: a null attempt's slot `u32::MAX` gives an address outside `vel`,
+        // which a prefetch ignores (it never faults).
+        let base = vel.as_ptr();
+        for (&i, &j) in b.pi.iter().zip(&b.pj) {
+            prefetch_any(base.wrapping_add(i as usize));
+            prefetch_any(base.wrapping_add(j as usize));
+        }
+        return;
+    }
     // Element-wise loops, so that they vectorise.
     for (w, &u) in b.wait.iter_mut().zip(&x[..B]) {
         *w = -f64::from(ln_unit(open_unit_f32((u >> 32) as u32)));
@@ -130,7 +170,6 @@ pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batc
     for (a, &u) in b.accept.iter_mut().zip(&x[B..]) {
         *a = unit(u as u32);
     }
-    let n = vel.len();
     for k in 0..B {
         let (i, ok_i) = pick(x[k] as u32, n);
         let (j, ok_j) = pick((x[B + k] >> 32) as u32, n - 1);
@@ -194,4 +233,22 @@ impl ScatterWords {
         }
         self.words[k]
     }
+}
+
+/// Ask for the cache lines of the velocity at `p` (24 bytes: the line of its first and of its
+/// last byte). `p` need not point into the slice: a prefetch never faults.
+#[inline(always)]
+fn prefetch_any(p: *const Vec3) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = p.cast::<i8>();
+        // SAFETY: prefetches never fault, whatever the address.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(p);
+            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(size_of::<Vec3>() - 1));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }

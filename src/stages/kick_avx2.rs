@@ -62,7 +62,7 @@ fn uniform_deltas(w: &[__m256i; 4], scale: __m256d) -> [__m256d; 6] {
 /// `ln_unit` of eight lanes: [`normal::ln_unit`]'s operations, lane by lane the same bits.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn ln_unit8(x: __m256) -> __m256 {
+pub(crate) fn ln_unit8(x: __m256) -> __m256 {
     let bits = _mm256_castps_si256(x);
     let e = _mm256_cvtepi32_ps(_mm256_sub_epi32(
         _mm256_srli_epi32::<23>(bits),
@@ -135,7 +135,7 @@ fn sincos_turns8(c: __m256) -> (__m256, __m256) {
 /// rounding in the sum, as the scalar conversion), then (RN(u) + 1) 2^-32.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn open_unit8(w: __m256i) -> __m256 {
+pub(crate) fn open_unit8(w: __m256i) -> __m256 {
     let hi = _mm256_cvtepi32_ps(_mm256_srli_epi32::<16>(w));
     let lo = _mm256_cvtepi32_ps(_mm256_and_si256(w, _mm256_set1_epi32(0xffff)));
     let u = _mm256_fmadd_ps(hi, _mm256_set1_ps(65536.0), lo);
