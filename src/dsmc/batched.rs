@@ -28,7 +28,7 @@ const WINDOW: usize = 32;
 /// first attempt past `t_end` (or whose time is NaN: it is discarded, the advance ends), or
 /// [`B`] if the batch ends first.
 #[inline(always)]
-fn times_from(
+pub(super) fn times_from(
     wait: &[f64; B],
     start: usize,
     mut t: f64,

@@ -44,6 +44,7 @@
 
 mod batched;
 pub mod bench;
+mod continuum;
 mod words;
 #[cfg(target_arch = "x86_64")]
 mod words_avx2;
@@ -137,8 +138,11 @@ pub struct Dsmc {
     next: Box<Batch>,
     next_of: (u64, usize),
     /// Take the attempt-by-attempt loop even without the continuum thermostat (the unit tests'
-    /// reference for the batched one).
+    /// reference for the batched ones).
     sequential: bool,
+    /// Windows of the batched continuum path cut short by a particle occurring twice
+    /// (`continuum.rs`; the unit tests check that the cut is exercised).
+    cut_windows: u64,
 }
 
 /// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
@@ -265,6 +269,7 @@ impl Dsmc {
             next: Box::new(Batch::EMPTY),
             next_of: (u64::MAX, 0),
             sequential: false,
+            cut_windows: 0,
         }
     }
 
@@ -322,7 +327,6 @@ impl Dsmc {
         let n = state.len();
         let t0 = state.time;
         let t_end = t0 + h;
-        let e = self.config.physics.restitution;
         // Attempts with a biased index are null events: raise the rate by the share kept.
         let kept = (1.0 - reject_share(n)) * (1.0 - reject_share(n - 1));
         let per_bound = self.attempt_rate_per_bound(n) / kept;
@@ -343,10 +347,48 @@ impl Dsmc {
             }
             None => 0.0,
         };
-        let mut v_bound = v2.sqrt() + margin;
+        let v_bound = v2.sqrt() + margin;
+        match self.config.diffusion {
+            Some(d) if !self.sequential => {
+                self.advance_continuum(state, t_end, per_bound, v_bound, d);
+            }
+            _ => self.advance_sequential(state, t_end, per_bound, v_bound),
+        }
+        state.time = t_end;
+        if let Some(d) = self.config.diffusion {
+            let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
+            for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
+                let mut id8 = [ids[0]; 8];
+                id8[..ids.len()].copy_from_slice(ids);
+                let w = lanes.draw(&id8);
+                let xi = normals_lanes(&w);
+                for (l, v) in vs.iter_mut().enumerate() {
+                    let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
+                    wiener(v, sd, xi[l]);
+                }
+            }
+            self.counters.syncs += 1;
+            crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
+                speed: max_speed2(&state.vel).sqrt(),
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The attempt-by-attempt loop to `t_end` from the bound `v_bound` (the reference of the
+    /// batched paths, and the continuum thermostat's where `sequential` is set).
+    #[inline(always)]
+    fn advance_sequential(
+        &mut self,
+        state: &mut State,
+        t_end: f64,
+        per_bound: f64,
+        mut v_bound: f64,
+    ) {
+        let e = self.config.physics.restitution;
         let mut bound = 2.0 * v_bound;
         let mut inv_rate = 1.0 / (per_bound * bound);
-        let mut t = t0;
+        let mut t = state.time;
         let vel = &mut state.vel;
         loop {
             let a = self.counters.attempts;
@@ -413,25 +455,6 @@ impl Dsmc {
             state.collisions += 1;
             self.stats.accepted += 1;
         }
-        state.time = t_end;
-        if let Some(d) = self.config.diffusion {
-            let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
-            for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
-                let mut id8 = [ids[0]; 8];
-                id8[..ids.len()].copy_from_slice(ids);
-                let w = lanes.draw(&id8);
-                let xi = normals_lanes(&w);
-                for (l, v) in vs.iter_mut().enumerate() {
-                    let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
-                    wiener(v, sd, xi[l]);
-                }
-            }
-            self.counters.syncs += 1;
-            crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
-                speed: max_speed2(&state.vel).sqrt(),
-            })?;
-        }
-        Ok(())
     }
 }
 

@@ -163,6 +163,73 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
     assert!(raises > 0, "no bound raise was tested");
 }
 
+/// The batched continuum path (windows of attempts with distinct particles, cut where a
+/// particle repeats, ended where the bound rises) gives the attempt-by-attempt loop's states,
+/// counters and stats bit for bit: small gases where repeats within a window are frequent, a
+/// weak thermostat (a small margin: collisions of the kicked fast particle raise the bound), a
+/// strong one, and a larger gas; then advances started from a bound far below the largest
+/// speed (the increments raise it at once and `bound_exceeded` counts).
+#[test]
+fn batched_continuum_is_the_sequential_loop_bit_for_bit() {
+    let (mut raises, mut cuts, mut exceeded) = (0, 0, 0);
+    for (n, e, d_rate) in [
+        (3, 0.8, 0.05),
+        (40, 0.8, 1e-7),
+        (40, 0.9, 0.5),
+        (500, 1.0, 1e-6),
+        (3000, 0.9, 0.01),
+    ] {
+        let mut a = gas(n, 6);
+        a.vel[n / 2][0] += 3.0;
+        let mut b = a.clone();
+        let mut da = Dsmc::new(config(e, Some(d_rate)));
+        let mut db = Dsmc::new(config(e, Some(d_rate)));
+        db.sequential = true;
+        let free = 1.0 / omega_maxwell(0.02, a.temperature());
+        for step in 0..12 {
+            // Advances of varied length, some within one batch.
+            let h = free * [3.0, 0.5, 0.01, 1.7][step % 4];
+            da.advance(&mut a, h).unwrap();
+            db.advance(&mut b, h).unwrap();
+            let what = format!("N {n}, e {e}, D {d_rate}, step {step}");
+            assert_eq!(a, b, "{what}");
+            assert_eq!(da.counters, db.counters, "{what}");
+            assert_eq!(da.stats, db.stats, "{what}");
+        }
+        // Too low a bound: the paths themselves, from a third of the largest speed.
+        let per_bound = da.attempt_rate_per_bound(n);
+        for step in 0..4 {
+            let v_bound = max_speed2(&a.vel).sqrt() / 3.0;
+            let t_end = a.time + free;
+            for (d, s) in [(&mut da, &mut a), (&mut db, &mut b)] {
+                d.touched = vec![s.time; n];
+                if d.sequential {
+                    d.advance_sequential(s, t_end, per_bound, v_bound);
+                } else {
+                    d.advance_continuum(s, t_end, per_bound, v_bound, d_rate);
+                }
+                s.time = t_end;
+            }
+            let what = format!("N {n}, e {e}, D {d_rate}, low bound {step}");
+            assert_eq!(a, b, "{what}");
+            assert_eq!(da.touched, db.touched, "{what}");
+            assert_eq!(da.counters, db.counters, "{what}");
+            assert_eq!(da.stats, db.stats, "{what}");
+        }
+        raises += da.stats.bound_raises;
+        exceeded += da.stats.bound_exceeded;
+        cuts += da.cut_windows;
+        assert!(
+            a.collisions > 2 * n as u64,
+            "N {n}: {} collisions",
+            a.collisions
+        );
+    }
+    assert!(raises > 50, "{raises} bound raises tested");
+    assert!(cuts > 50, "{cuts} cut windows tested");
+    assert!(exceeded > 10, "{exceeded} bound_exceeded attempts tested");
+}
+
 /// The continuum thermostat heats at D (1 - 1/N) per component and unit time before any
 /// collision matters (e = 1, so collisions conserve energy): T grows by 3 D (1 - 1/N) t / 3.
 /// The mean of N Gaussian increments has the standard error of the chi-square sum.

@@ -1,0 +1,264 @@
+//! The DSMC advance with the continuum thermostat, a window of attempts at a time.
+//!
+//! The same attempts, Wiener increments, decisions, collisions and counters as the sequential
+//! loop of [`Dsmc::advance`] (bit for bit: the same words, the same arithmetic per particle, in
+//! the same order). Every attempt changes both its velocities (the increment since each was
+//! last touched), so a decision depends on everything the earlier attempts did to its two
+//! particles; within a run of attempts whose particles are all distinct it depends on them only
+//! through the bound. A batch is handled so:
+//!
+//! 1. the attempt times, `t += w / Lambda` in attempt order ([`times_from`]);
+//! 2. a window of at most [`WINDOW`] attempts, cut before the first attempt that shares a
+//!    particle with an earlier one of the window ([`distinct_run`]; a cut window is counted in
+//!    `Dsmc::cut_windows`), gets, without a branch, each attempt's two incremented velocities
+//!    (not yet stored), their pair's `g^2`, the acceptance at the window's bound as a bit mask,
+//!    the `bound_exceeded` test, and a mask of the attempts whose speeds may exceed `v_bound`
+//!    (squared speed above `v_bound^2 (1 - 2^-40)`: below it the exactly rounded `sqrt` cannot
+//!    exceed `v_bound`, so the exact test is only made for those);
+//! 3. the window's attempts are then stored in order, the accepted ones collided (their
+//!    particles occur nowhere else in the window, so the later attempts' values stay valid), and
+//!    at the first attempt that raises the bound (by its increment or its collision) the window
+//!    ends there: the times from the next attempt on are recomputed at the new rate and the next
+//!    window starts after it.
+//!
+//! The end of the advance (the attempt past `t_end` is discarded) and the counters are those of
+//! the batched elastic path (`batched.rs`); the sync stays in [`Dsmc::advance`].
+
+use super::batched::times_from;
+use super::words::ScatterWords;
+use super::{Batch, Dsmc, PER_BATCH, collision_g, scatter, wiener};
+use crate::geometry::{Vec3, norm2, sub};
+use crate::state::State;
+
+const B: usize = PER_BATCH as usize;
+
+/// Attempts prepared at once (the distinct-particle check is quadratic in it; below 32, the
+/// width of the masks).
+const WINDOW: usize = 16;
+const _: () = assert!(WINDOW < 32);
+
+/// The end of the run of attempts from `w0` (to at most `w1`) whose particles are all distinct:
+/// the first attempt that shares a particle with an earlier one of `w0..`, or `w1`. Null
+/// attempts (`u32::MAX`) touch nothing and never cut the run.
+#[inline(always)]
+fn distinct_run(b: &Batch, w0: usize, w1: usize) -> usize {
+    for k in w0 + 1..w1 {
+        let (i, j) = (b.pi[k], b.pj[k]);
+        let mut hit = false;
+        for (&x, &y) in b.pi[w0..k].iter().zip(&b.pj[w0..k]) {
+            hit |= (x == i) | (x == j) | (y == i) | (y == j);
+        }
+        if hit & (i != u32::MAX) {
+            return k;
+        }
+    }
+    w1
+}
+
+/// A window's prepared attempts (index m is attempt `w0 + m`).
+struct Prepared {
+    /// The two velocities after their increments.
+    v: [[Vec3; 2]; WINDOW],
+    /// Accepted at the window's bound (the null attempts never are).
+    accept: u32,
+    /// `g^2` above the window's bound squared (`bound_exceeded`).
+    exceeded: u32,
+    /// A speed may exceed `v_bound`: the exact test is made in order.
+    near: u32,
+}
+
+/// Step 2 of the module doc for attempts `w0..w1` (distinct particles), from the current
+/// velocities and touch times, at bound `bound = 2 v_bound`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn prepare(
+    b: &Batch,
+    vel: &[Vec3],
+    touched: &[f64],
+    times: &[f64; B],
+    w0: usize,
+    w1: usize,
+    d: f64,
+    v_bound: f64,
+    bound: f64,
+    out: &mut Prepared,
+) {
+    // Below `lim2` a squared speed's exactly rounded sqrt is at most v_bound (the factor is far
+    // above the rounding of v_bound^2); a tiny v_bound (v_bound^2 inexact) checks every speed.
+    let lim2 = if v_bound > 1e-100 {
+        v_bound * v_bound * (1.0 - 1.0 / (1u64 << 40) as f64)
+    } else {
+        0.0
+    };
+    let b2 = bound * bound;
+    let (mut accept, mut exceeded, mut near) = (0u32, 0u32, 0u32);
+    for k in w0..w1 {
+        let m = k - w0;
+        let null = b.pi[k] == u32::MAX;
+        // A null attempt reads slot 0 and its bits are cleared.
+        let pq = if null {
+            [0, 0]
+        } else {
+            [b.pi[k] as usize, b.pj[k] as usize]
+        };
+        let t = times[k];
+        let mut s2 = [0.0; 2];
+        for q in 0..2 {
+            let p = pq[q];
+            let sd = (d * (t - touched[p])).sqrt();
+            let mut v = vel[p];
+            wiener(&mut v, sd, b.noise[k][q]);
+            out.v[m][q] = v;
+            s2[q] = norm2(v);
+        }
+        let g2 = norm2(sub(out.v[m][0], out.v[m][1]));
+        let u = b.accept[k] * bound;
+        let real = u32::from(!null);
+        // `!(u * u >= g2)`, as the sequential loop: a NaN g2 is accepted.
+        accept |= (u32::from(!(u * u >= g2)) & real) << m;
+        exceeded |= (u32::from(g2 > b2) & real) << m;
+        near |= (u32::from((s2[0] > lim2) | (s2[1] > lim2)) & real) << m;
+    }
+    (out.accept, out.exceeded, out.near) = (accept, exceeded, near);
+}
+
+impl Dsmc {
+    /// Advance to `t_end` with the continuum thermostat of variance rate `d`, from the bound
+    /// `v_bound` (largest speed plus the margin), at `per_bound` attempts per unit time and unit
+    /// bound; every `touched` is the advance's start. The sync is the caller's.
+    #[inline(always)]
+    pub(super) fn advance_continuum(
+        &mut self,
+        state: &mut State,
+        t_end: f64,
+        per_bound: f64,
+        mut v_bound: f64,
+        d: f64,
+    ) {
+        let e = self.config.physics.restitution;
+        let key = self.config.key;
+        let mut bound = 2.0 * v_bound;
+        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut t = state.time;
+        let mut times = [0.0f64; B];
+        let mut prep = Prepared {
+            v: [[[0.0; 3]; 2]; WINDOW],
+            accept: 0,
+            exceeded: 0,
+            near: 0,
+        };
+        loop {
+            let a = self.counters.attempts;
+            let batch = a / PER_BATCH;
+            if batch != self.batch_of {
+                self.fill(batch, &state.vel);
+            }
+            let start = (a % PER_BATCH) as usize;
+            let b = &*self.batch;
+            let vel = &mut state.vel;
+            let touched = &mut self.touched;
+            let mut end = times_from(&b.wait, start, t, inv_rate, t_end, &mut times);
+            let mut scatter_words = ScatterWords::new(key, batch);
+            let mut w0 = start;
+            while w0 < end {
+                let full = (w0 + WINDOW).min(end);
+                let w1 = distinct_run(b, w0, full);
+                self.cut_windows += u64::from(w1 < full);
+                prepare(
+                    b, vel, touched, &times, w0, w1, d, v_bound, bound, &mut prep,
+                );
+                scatter_words.draw(u64::from(prep.accept) << w0);
+                // Attempts `w0..next` are stored; `stop`: the window ends before it.
+                let mut next = w0;
+                let mut stop = w1;
+                let mut events = prep.accept | prep.near;
+                while events != 0 {
+                    let m = events.trailing_zeros() as usize;
+                    events &= events - 1;
+                    let k = w0 + m;
+                    for c in next..=k {
+                        store(b, vel, touched, &times, &prep, c - w0, c);
+                    }
+                    next = k + 1;
+                    let (i, j) = (b.pi[k] as usize, b.pj[k] as usize);
+                    let mut raised = false;
+                    if prep.near & (1 << m) != 0 {
+                        // The sequential loop's test, particle i then j.
+                        for p in [i, j] {
+                            let s = norm2(vel[p]).sqrt();
+                            if s > v_bound {
+                                v_bound = s;
+                                raised = true;
+                            }
+                        }
+                        if raised {
+                            self.stats.bound_raises += 1;
+                            bound = 2.0 * v_bound;
+                            inv_rate = 1.0 / (per_bound * bound);
+                        }
+                    }
+                    if prep.accept & (1 << m) != 0 {
+                        let g = collision_g(vel, i, j);
+                        let g2 = norm2(g);
+                        let ws = scatter_words.get(k);
+                        let s = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
+                        if s > v_bound * v_bound {
+                            v_bound = s.sqrt();
+                            bound = 2.0 * v_bound;
+                            inv_rate = 1.0 / (per_bound * bound);
+                            self.stats.bound_raises += 1;
+                            raised = true;
+                        }
+                        state.collisions += 1;
+                        self.stats.accepted += 1;
+                    }
+                    if raised {
+                        stop = k + 1;
+                        end = times_from(&b.wait, stop, times[k], inv_rate, t_end, &mut times);
+                        break;
+                    }
+                }
+                for c in next..stop {
+                    store(b, vel, touched, &times, &prep, c - w0, c);
+                }
+                let done = (1u32 << (stop - w0)) - 1;
+                self.stats.bound_exceeded += u64::from((prep.exceeded & done).count_ones());
+                w0 = stop;
+            }
+            if end < B {
+                // Attempt `end` fell past the end of the advance: drawn and discarded.
+                let used = (end + 1 - start) as u64;
+                self.counters.attempts += used;
+                self.stats.attempts += used;
+                break;
+            }
+            let used = (B - start) as u64;
+            self.counters.attempts += used;
+            self.stats.attempts += used;
+            t = times[B - 1];
+        }
+    }
+}
+
+/// Store attempt `k`'s (window index m) incremented velocities and touch times (nothing for a
+/// null attempt).
+#[inline(always)]
+fn store(
+    b: &Batch,
+    vel: &mut [Vec3],
+    touched: &mut [f64],
+    times: &[f64; B],
+    prep: &Prepared,
+    m: usize,
+    k: usize,
+) {
+    let i = b.pi[k];
+    if i == u32::MAX {
+        return;
+    }
+    let (i, j) = (i as usize, b.pj[k] as usize);
+    vel[i] = prep.v[m][0];
+    vel[j] = prep.v[m][1];
+    touched[i] = times[k];
+    touched[j] = times[k];
+}
