@@ -70,7 +70,7 @@ struct Prepared {
 /// Step 2 of the module doc for attempts `w0..w1` (distinct particles), from the current
 /// velocities and touch times, at bound `bound = 2 v_bound`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn prepare(
     b: &Batch,
     vel: &[Vec3],
@@ -115,7 +115,9 @@ fn prepare(
         let u = b.accept[k] * bound;
         let real = u32::from(!null);
         // `!(u * u >= g2)`, as the sequential loop: a NaN g2 is accepted.
-        accept |= (u32::from(!(u * u >= g2)) & real) << m;
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let accepted = !(u * u >= g2);
+        accept |= (u32::from(accepted) & real) << m;
         exceeded |= (u32::from(g2 > b2) & real) << m;
         near |= (u32::from((s2[0] > lim2) | (s2[1] > lim2)) & real) << m;
     }
