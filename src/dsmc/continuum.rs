@@ -32,25 +32,58 @@ use crate::state::State;
 
 const B: usize = PER_BATCH as usize;
 
-/// Attempts prepared at once (the distinct-particle check is quadratic in it; below 32, the
-/// width of the masks).
-const WINDOW: usize = 16;
-const _: () = assert!(WINDOW < 32);
+/// Attempts prepared at once (at most 64, the width of the masks).
+const WINDOW: usize = 32;
+const _: () = assert!(WINDOW <= 64);
 
-/// The end of the run of attempts from `w0` (to at most `w1`) whose particles are all distinct:
-/// the first attempt that shares a particle with an earlier one of `w0..`, or `w1`. Null
-/// attempts (`u32::MAX`) touch nothing and never cut the run.
-#[inline(always)]
-fn distinct_run(b: &Batch, w0: usize, w1: usize) -> usize {
-    for k in w0 + 1..w1 {
-        let (i, j) = (b.pi[k], b.pj[k]);
-        let mut hit = false;
-        for (&x, &y) in b.pi[w0..k].iter().zip(&b.pj[w0..k]) {
-            hit |= (x == i) | (x == j) | (y == i) | (y == j);
+/// Slots of the table of [`distinct_run`] (a power of two; 16 KiB of stamps stay in L1).
+const SEEN: usize = 8192;
+
+/// The particles of the current window, hashed (`p % SEEN`): a slot holds the window's stamp
+/// if some particle of that hash occurs in it.
+#[derive(Clone, Debug)]
+pub(super) struct Seen {
+    stamp: Vec<u16>,
+    epoch: u16,
+}
+
+impl Seen {
+    pub(super) fn new() -> Self {
+        Self {
+            stamp: Vec::new(),
+            epoch: 0,
         }
-        if hit & (i != u32::MAX) {
+    }
+}
+
+/// The end of a run of attempts from `w0` (to at most `w1`) whose particles are all distinct:
+/// the first attempt whose particle's hash occurs earlier in `w0..` (a real repeat, or rarely
+/// two particles of the same hash: the run is then only shorter), or `w1`. The run holds at
+/// least attempt `w0`. Null attempts (`u32::MAX`) touch nothing and never cut the run.
+#[inline(always)]
+fn distinct_run(b: &Batch, w0: usize, w1: usize, seen: &mut Seen) -> usize {
+    if seen.stamp.len() != SEEN {
+        seen.stamp = vec![0; SEEN];
+        seen.epoch = 0;
+    }
+    seen.epoch = seen.epoch.wrapping_add(1);
+    if seen.epoch == 0 {
+        seen.stamp.fill(0);
+        seen.epoch = 1;
+    }
+    let (stamp, epoch) = (&mut seen.stamp[..SEEN], seen.epoch);
+    for k in w0..w1 {
+        let (i, j) = (b.pi[k], b.pj[k]);
+        if i == u32::MAX {
+            continue;
+        }
+        let (hi, hj) = (i as usize % SEEN, j as usize % SEEN);
+        // Tested before either is stamped: i and j of one attempt may share a hash.
+        if (stamp[hi] == epoch) | (stamp[hj] == epoch) {
             return k;
         }
+        stamp[hi] = epoch;
+        stamp[hj] = epoch;
     }
     w1
 }
@@ -60,11 +93,11 @@ struct Prepared {
     /// The two velocities after their increments.
     v: [[Vec3; 2]; WINDOW],
     /// Accepted at the window's bound (the null attempts never are).
-    accept: u32,
+    accept: u64,
     /// `g^2` above the window's bound squared (`bound_exceeded`).
-    exceeded: u32,
+    exceeded: u64,
     /// A speed may exceed `v_bound`: the exact test is made in order.
-    near: u32,
+    near: u64,
 }
 
 /// Step 2 of the module doc for attempts `w0..w1` (distinct particles), from the current
@@ -91,7 +124,7 @@ fn prepare(
         0.0
     };
     let b2 = bound * bound;
-    let (mut accept, mut exceeded, mut near) = (0u32, 0u32, 0u32);
+    let (mut accept, mut exceeded, mut near) = (0u64, 0u64, 0u64);
     for k in w0..w1 {
         let m = k - w0;
         let null = b.pi[k] == u32::MAX;
@@ -113,13 +146,13 @@ fn prepare(
         }
         let g2 = norm2(sub(out.v[m][0], out.v[m][1]));
         let u = b.accept[k] * bound;
-        let real = u32::from(!null);
+        let real = u64::from(!null);
         // `!(u * u >= g2)`, as the sequential loop: a NaN g2 is accepted.
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         let accepted = !(u * u >= g2);
-        accept |= (u32::from(accepted) & real) << m;
-        exceeded |= (u32::from(g2 > b2) & real) << m;
-        near |= (u32::from((s2[0] > lim2) | (s2[1] > lim2)) & real) << m;
+        accept |= (u64::from(accepted) & real) << m;
+        exceeded |= (u64::from(g2 > b2) & real) << m;
+        near |= (u64::from((s2[0] > lim2) | (s2[1] > lim2)) & real) << m;
     }
     (out.accept, out.exceeded, out.near) = (accept, exceeded, near);
 }
@@ -164,12 +197,12 @@ impl Dsmc {
             let mut w0 = start;
             while w0 < end {
                 let full = (w0 + WINDOW).min(end);
-                let w1 = distinct_run(b, w0, full);
+                let w1 = distinct_run(b, w0, full, &mut self.seen);
                 self.cut_windows += u64::from(w1 < full);
                 prepare(
                     b, vel, touched, &times, w0, w1, d, v_bound, bound, &mut prep,
                 );
-                scatter_words.draw(u64::from(prep.accept) << w0);
+                scatter_words.draw(prep.accept << w0);
                 // Attempts `w0..next` are stored; `stop`: the window ends before it.
                 let mut next = w0;
                 let mut stop = w1;
@@ -223,7 +256,7 @@ impl Dsmc {
                 for c in next..stop {
                     store(b, vel, touched, &times, &prep, c - w0, c);
                 }
-                let done = (1u32 << (stop - w0)) - 1;
+                let done = u64::MAX >> (64 - (stop - w0));
                 self.stats.bound_exceeded += u64::from((prep.exceeded & done).count_ones());
                 w0 = stop;
             }

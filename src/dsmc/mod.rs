@@ -143,6 +143,8 @@ pub struct Dsmc {
     /// Windows of the batched continuum path cut short by a particle occurring twice
     /// (`continuum.rs`; the unit tests check that the cut is exercised).
     cut_windows: u64,
+    /// The continuum path's table of the particles of a window.
+    seen: continuum::Seen,
 }
 
 /// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
@@ -270,6 +272,7 @@ impl Dsmc {
             next_of: (u64::MAX, 0),
             sequential: false,
             cut_windows: 0,
+            seen: continuum::Seen::new(),
         }
     }
 
