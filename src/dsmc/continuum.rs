@@ -33,7 +33,7 @@ use crate::state::State;
 const B: usize = PER_BATCH as usize;
 
 /// Attempts prepared at once (at most 64, the width of the masks).
-const WINDOW: usize = 32;
+pub(super) const WINDOW: usize = 32;
 const _: () = assert!(WINDOW <= 64);
 
 /// Slots of the table of [`distinct_run`] (a power of two; 16 KiB of stamps stay in L1).
@@ -89,21 +89,22 @@ fn distinct_run(b: &Batch, w0: usize, w1: usize, seen: &mut Seen) -> usize {
 }
 
 /// A window's prepared attempts (index m is attempt `w0 + m`).
-struct Prepared {
-    /// The two velocities after their increments.
-    v: [[Vec3; 2]; WINDOW],
+pub(super) struct Prepared {
+    /// The two velocities after their increments: component c of particle q in `v[q][c][m]`.
+    pub(super) v: [[[f64; WINDOW]; 3]; 2],
     /// Accepted at the window's bound (the null attempts never are).
-    accept: u64,
+    pub(super) accept: u64,
     /// `g^2` above the window's bound squared (`bound_exceeded`).
-    exceeded: u64,
+    pub(super) exceeded: u64,
     /// A speed may exceed `v_bound`: the exact test is made in order.
-    near: u64,
+    pub(super) near: u64,
 }
 
 /// Step 2 of the module doc for attempts `w0..w1` (distinct particles), from the current
-/// velocities and touch times, at bound `bound = 2 v_bound`.
+/// velocities and touch times, at bound `bound = 2 v_bound`: four attempts at a time on AVX2
+/// (`continuum_avx2.rs`, the same operations), the rest one at a time.
 #[inline(always)]
-#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+#[allow(clippy::too_many_arguments)]
 fn prepare(
     b: &Batch,
     vel: &[Vec3],
@@ -124,37 +125,82 @@ fn prepare(
         0.0
     };
     let b2 = bound * bound;
-    let (mut accept, mut exceeded, mut near) = (0u64, 0u64, 0u64);
-    for k in w0..w1 {
-        let m = k - w0;
-        let null = b.pi[k] == u32::MAX;
-        // A null attempt reads slot 0 and its bits are cleared.
-        let pq = if null {
-            [0, 0]
-        } else {
-            [b.pi[k] as usize, b.pj[k] as usize]
-        };
-        let t = times[k];
-        let mut s2 = [0.0; 2];
-        for q in 0..2 {
-            let p = pq[q];
-            let sd = (d * (t - touched[p])).sqrt();
-            let mut v = vel[p];
-            wiener(&mut v, sd, b.noise[k][q]);
-            out.v[m][q] = v;
-            s2[q] = norm2(v);
+    (out.accept, out.exceeded, out.near) = (0, 0, 0);
+    let mut k = w0;
+    #[cfg(target_arch = "x86_64")]
+    if crate::stages::kick::uses_avx2() {
+        while k + 4 <= w1 {
+            // SAFETY: the processor has AVX2 (checked just above); `k + 4 <= w1 <= B`, and the
+            // non-null indices of the batch are slots of `vel` and `touched` (as long).
+            unsafe {
+                super::continuum_avx2::prepare4(
+                    b,
+                    vel,
+                    touched,
+                    times,
+                    k,
+                    k - w0,
+                    d,
+                    lim2,
+                    bound,
+                    b2,
+                    out,
+                )
+            };
+            k += 4;
         }
-        let g2 = norm2(sub(out.v[m][0], out.v[m][1]));
-        let u = b.accept[k] * bound;
-        let real = u64::from(!null);
-        // `!(u * u >= g2)`, as the sequential loop: a NaN g2 is accepted.
-        #[allow(clippy::neg_cmp_op_on_partial_ord)]
-        let accepted = !(u * u >= g2);
-        accept |= (u64::from(accepted) & real) << m;
-        exceeded |= (u64::from(g2 > b2) & real) << m;
-        near |= (u64::from((s2[0] > lim2) | (s2[1] > lim2)) & real) << m;
     }
-    (out.accept, out.exceeded, out.near) = (accept, exceeded, near);
+    for k in k..w1 {
+        prepare_one(b, vel, touched, times, k, k - w0, d, lim2, bound, b2, out);
+    }
+}
+
+/// [`prepare`] of attempt k (window index m).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn prepare_one(
+    b: &Batch,
+    vel: &[Vec3],
+    touched: &[f64],
+    times: &[f64; B],
+    k: usize,
+    m: usize,
+    d: f64,
+    lim2: f64,
+    bound: f64,
+    b2: f64,
+    out: &mut Prepared,
+) {
+    let null = b.pi[k] == u32::MAX;
+    // A null attempt reads slot 0 and its bits are cleared.
+    let pq = if null {
+        [0, 0]
+    } else {
+        [b.pi[k] as usize, b.pj[k] as usize]
+    };
+    let t = times[k];
+    let mut s2 = [0.0; 2];
+    let mut nv = [[0.0; 3]; 2];
+    for q in 0..2 {
+        let p = pq[q];
+        let sd = (d * (t - touched[p])).sqrt();
+        let mut v = vel[p];
+        wiener(&mut v, sd, b.noise[k][q]);
+        for (o, x) in out.v[q].iter_mut().zip(v) {
+            o[m] = x;
+        }
+        nv[q] = v;
+        s2[q] = norm2(v);
+    }
+    let g2 = norm2(sub(nv[0], nv[1]));
+    let u = b.accept[k] * bound;
+    let real = u64::from(!null);
+    // `!(u * u >= g2)`, as the sequential loop: a NaN g2 is accepted.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let accepted = !(u * u >= g2);
+    out.accept |= (u64::from(accepted) & real) << m;
+    out.exceeded |= (u64::from(g2 > b2) & real) << m;
+    out.near |= (u64::from((s2[0] > lim2) | (s2[1] > lim2)) & real) << m;
 }
 
 impl Dsmc {
@@ -177,7 +223,7 @@ impl Dsmc {
         let mut t = state.time;
         let mut times = [0.0f64; B];
         let mut prep = Prepared {
-            v: [[[0.0; 3]; 2]; WINDOW],
+            v: [[[0.0; WINDOW]; 3]; 2],
             accept: 0,
             exceeded: 0,
             near: 0,
@@ -292,8 +338,8 @@ fn store(
         return;
     }
     let (i, j) = (i as usize, b.pj[k] as usize);
-    vel[i] = prep.v[m][0];
-    vel[j] = prep.v[m][1];
+    vel[i] = std::array::from_fn(|c| prep.v[0][c][m]);
+    vel[j] = std::array::from_fn(|c| prep.v[1][c][m]);
     touched[i] = times[k];
     touched[j] = times[k];
 }

@@ -45,6 +45,8 @@
 mod batched;
 pub mod bench;
 mod continuum;
+#[cfg(target_arch = "x86_64")]
+mod continuum_avx2;
 mod words;
 #[cfg(target_arch = "x86_64")]
 mod words_avx2;
