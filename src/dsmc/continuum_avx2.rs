@@ -1,6 +1,6 @@
 //! The continuum path's preparation of four attempts at once on AVX2 (`continuum.rs`, step 2):
 //! each f64 operation of the scalar `prepare_one` on four lanes, in the same order (multiplies
-//! and adds apart, never fused), so the same bits; the velocities and touch times are gathered.
+//! and adds apart, never fused), so the same bits.
 
 use std::arch::x86_64::*;
 
@@ -33,23 +33,34 @@ pub(super) unsafe fn prepare4(
     debug_assert!(k + 4 <= B && m + 4 <= super::continuum::WINDOW);
     // SAFETY (whole body): the caller's contract; loads and stores stay within the arrays.
     unsafe {
-        let ones = _mm_set1_epi32(-1);
-        let pi = _mm_loadu_si128(b.pi.as_ptr().add(k).cast());
-        let pj = _mm_loadu_si128(b.pj.as_ptr().add(k).cast());
-        let null = _mm_cmpeq_epi32(pi, ones);
-        // Null attempts read slot 0; their bits are cleared below.
-        let idx = [_mm_andnot_si128(null, pi), _mm_andnot_si128(null, pj)];
+        // Null attempts read slot 0; their bits are cleared below. Scalar loads, not
+        // gathers (slow on some processors).
+        let mut idx = [[0usize; 4]; 2];
+        let mut real = 0u64;
+        for l in 0..4 {
+            let (i, j) = (b.pi[k + l], b.pj[k + l]);
+            if i != u32::MAX {
+                idx[0][l] = i as usize;
+                idx[1][l] = j as usize;
+                real |= 1 << l;
+            }
+        }
         let t = _mm256_loadu_pd(times.as_ptr().add(k));
         let dv = _mm256_set1_pd(d);
-        let vbase = vel.as_ptr().cast::<f64>();
         let mut nv = [[_mm256_setzero_pd(); 3]; 2];
         let mut s2 = [_mm256_setzero_pd(); 2];
         for q in 0..2 {
-            let tt = _mm256_i32gather_pd::<8>(touched.as_ptr(), idx[q]);
+            let p = idx[q];
+            let tt = _mm256_setr_pd(
+                *touched.get_unchecked(p[0]),
+                *touched.get_unchecked(p[1]),
+                *touched.get_unchecked(p[2]),
+                *touched.get_unchecked(p[3]),
+            );
             let sd = _mm256_sqrt_pd(_mm256_mul_pd(dv, _mm256_sub_pd(t, tt)));
-            let i3 = _mm_add_epi32(_mm_add_epi32(idx[q], idx[q]), idx[q]);
+            let vs = p.map(|x| *vel.get_unchecked(x));
             for c in 0..3 {
-                let v = _mm256_i32gather_pd::<8>(vbase.add(c), i3);
+                let v = _mm256_setr_pd(vs[0][c], vs[1][c], vs[2][c], vs[3][c]);
                 let n = &b.noise;
                 let xi = _mm256_cvtps_pd(_mm_setr_ps(
                     n[k][q][c],
@@ -79,7 +90,6 @@ pub(super) unsafe fn prepare4(
             _mm256_cmp_pd::<_CMP_GT_OQ>(s2[0], l2),
             _mm256_cmp_pd::<_CMP_GT_OQ>(s2[1], l2),
         )) as u64;
-        let real = !(_mm_movemask_ps(_mm_castsi128_ps(null)) as u64) & 0xf;
         out.accept |= (accepted & real) << m;
         out.exceeded |= (exceeded & real) << m;
         out.near |= (near & real) << m;
