@@ -17,6 +17,7 @@ use crate::geometry::Vec3;
 /// attempts is a slot of `vel` and of `touched`, and `vel`, `touched` are not empty.
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
+#[allow(clippy::needless_range_loop)]
 pub(super) unsafe fn prepare4(
     b: &Batch,
     vel: &[Vec3],
