@@ -10,9 +10,8 @@
 //! valid until a collision changes one of its two velocities or the bound: after each
 //! collision the later attempts of the window are checked for either particle (a vectorised
 //! scan), and on a hit or a bound raise the later decisions (and, for a raise, the times) are
-//! recomputed from the current velocities. Only
-//! the continuum thermostat, which changes both velocities at every attempt, needs the
-//! sequential loop.
+//! recomputed from the current velocities. The continuum thermostat, which changes both
+//! velocities at every attempt, has its own windows (`continuum.rs`).
 
 use super::words::ScatterWords;
 use super::{Batch, Dsmc, PER_BATCH, collision_g, scatter};

@@ -1,0 +1,92 @@
+//! The attempt-by-attempt DSMC loop: the reference of the batched paths (`batched.rs`,
+//! `continuum.rs`; `Dsmc::sequential` forces it), the module doc of `mod.rs` in its plainest
+//! form.
+
+use super::{Dsmc, PER_BATCH, collision_g, scatter, wiener};
+use crate::geometry::norm2;
+use crate::philox::{self, Stream};
+use crate::state::State;
+
+impl Dsmc {
+    /// The attempt-by-attempt loop to `t_end` from the bound `v_bound` (the reference of the
+    /// batched paths, and the continuum thermostat's where `sequential` is set).
+    #[inline(always)]
+    pub(super) fn advance_sequential(
+        &mut self,
+        state: &mut State,
+        t_end: f64,
+        per_bound: f64,
+        mut v_bound: f64,
+    ) {
+        let e = self.config.physics.restitution;
+        let mut bound = 2.0 * v_bound;
+        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut t = state.time;
+        let vel = &mut state.vel;
+        loop {
+            let a = self.counters.attempts;
+            if a / PER_BATCH != self.batch_of {
+                self.fill(a / PER_BATCH, vel);
+            }
+            let k = (a % PER_BATCH) as usize;
+            self.counters.attempts += 1;
+            self.stats.attempts += 1;
+            t += self.batch.wait[k] * inv_rate;
+            // Past the end (or NaN): the attempt is discarded.
+            if t.is_nan() || t > t_end {
+                break;
+            }
+            // The bound this attempt was drawn under: its acceptance is g / b_gen.
+            let b_gen = bound;
+            let (i, j) = (self.batch.pi[k], self.batch.pj[k]);
+            if i == u32::MAX {
+                continue;
+            }
+            let (i, j) = (i as usize, j as usize);
+            if let Some(d) = self.config.diffusion {
+                let mut raised = false;
+                for (q, p) in [i, j].into_iter().enumerate() {
+                    let sd = (d * (t - self.touched[p])).sqrt();
+                    wiener(&mut vel[p], sd, self.batch.noise[k][q]);
+                    self.touched[p] = t;
+                    let s = norm2(vel[p]).sqrt();
+                    if s > v_bound {
+                        v_bound = s;
+                        raised = true;
+                    }
+                }
+                let g2 = norm2(collision_g(vel, i, j));
+                if g2 > b_gen * b_gen {
+                    self.stats.bound_exceeded += 1;
+                }
+                if raised {
+                    self.stats.bound_raises += 1;
+                    bound = 2.0 * v_bound;
+                    inv_rate = 1.0 / (per_bound * bound);
+                }
+            }
+            let g = collision_g(vel, i, j);
+            let g2 = norm2(g);
+            let u = self.batch.accept[k] * b_gen;
+            if u * u >= g2 {
+                continue;
+            }
+            let w = philox::draw(
+                self.config.key,
+                Stream::DsmcScatter,
+                a / PER_BATCH,
+                k as u32,
+            );
+            let lost = &mut state.energy_dissipated;
+            let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            if s > v_bound * v_bound {
+                v_bound = s.sqrt();
+                bound = 2.0 * v_bound;
+                inv_rate = 1.0 / (per_bound * bound);
+                self.stats.bound_raises += 1;
+            }
+            state.collisions += 1;
+            self.stats.accepted += 1;
+        }
+    }
+}
