@@ -56,9 +56,20 @@ impl Seen {
     }
 }
 
+/// Whether attempt k's particles occur among the attempts `w0..k`.
+#[inline(never)]
+fn repeats(b: &Batch, w0: usize, k: usize) -> bool {
+    let (i, j) = (b.pi[k], b.pj[k]);
+    let mut hit = false;
+    for (&x, &y) in b.pi[w0..k].iter().zip(&b.pj[w0..k]) {
+        hit |= (x == i) | (x == j) | (y == i) | (y == j);
+    }
+    hit
+}
+
 /// The end of a run of attempts from `w0` (to at most `w1`) whose particles are all distinct:
-/// the first attempt whose particle's hash occurs earlier in `w0..` (a real repeat, or rarely
-/// two particles of the same hash: the run is then only shorter), or `w1`. The run holds at
+/// the first attempt one of whose particles occurs earlier in `w0..` (found by hash, then
+/// checked exactly), or `w1`. The run holds at
 /// least attempt `w0`. Null attempts (`u32::MAX`) touch nothing and never cut the run.
 #[inline(always)]
 fn distinct_run(b: &Batch, w0: usize, w1: usize, seen: &mut Seen) -> usize {
@@ -78,8 +89,10 @@ fn distinct_run(b: &Batch, w0: usize, w1: usize, seen: &mut Seen) -> usize {
             continue;
         }
         let (hi, hj) = (i as usize % SEEN, j as usize % SEEN);
-        // Tested before either is stamped: i and j of one attempt may share a hash.
-        if (stamp[hi] == epoch) | (stamp[hj] == epoch) {
+        // Tested before either is stamped: i and j of one attempt may share a hash. A hit is
+        // checked exactly (with 64 particles in 8192 slots about one window in five has a
+        // hash shared by two distinct particles).
+        if ((stamp[hi] == epoch) | (stamp[hj] == epoch)) && repeats(b, w0, k) {
             return k;
         }
         stamp[hi] = epoch;
