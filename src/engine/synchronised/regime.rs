@@ -18,10 +18,13 @@
 //! n = 0.02 and the study's T_ss (N = 1e5, 5e5): `granular bench engine --n 100000,500000
 //! --kick-dt 0.2,0.3,0.45,0.7,1 --regime near-list --versus regime=sweep` (the two regimes side
 //! by side: their ratio), with the per-phase split of `--regime near-list` alone, in units
-//! where a sweep-regime step costs [`SWEEP_NS`]. The measured crossover lies at dt = 0.3
-//! (near list / sweep = 1.0 at N = 5e5, 1.09 at 1e5; 136 kicks per mean free time), the
-//! model's at dt = 0.27 (150 kicks per mean free time); below it the near list wins by up to
-//! 7x (dt = 0.01), above it the sweep by up to 3x (dt = 1).
+//! where a sweep-regime step costs [`SWEEP_NS`]. The model switches at dt = 0.27 (150 kicks per
+//! mean free time). Measured after the sweep's AVX2 prefilter (the same command, `--work 1e8`
+//! at N = 5e5 and `5e7` at 1e5, an idle machine): near list / sweep = 0.84 and 1.28 at dt = 0.2
+//! and 0.3 for N = 5e5 (crossover ~0.24), 0.72 and 1.08 for N = 1e5 (crossover ~0.28), 1.72 at
+//! dt = 0.45 (N = 5e5): the model's switch lies between the two N, where either regime is within
+//! ~15% of the other; below it the near list wins by up to 7x (dt = 0.01), above it the sweep by
+//! up to 3x (dt = 1).
 
 use super::Engine;
 use super::near_list::{self, cells_per_side};
