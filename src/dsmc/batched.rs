@@ -14,7 +14,7 @@
 //! velocities at every attempt, has its own windows (`continuum.rs`).
 
 use super::words::ScatterWords;
-use super::{Batch, Dsmc, PER_BATCH, collision_g, scatter};
+use super::{Batch, Dsmc, Majorant, PER_BATCH, collision_g, scatter};
 use crate::geometry::norm2;
 use crate::state::State;
 
@@ -75,6 +75,18 @@ fn touches(b: &Batch, from: usize, end: usize, i: usize, j: usize) -> bool {
 }
 
 impl Dsmc {
+    /// Count the attempts `start..` of the current batch as drawn: through `end` where it fell
+    /// past the end of the advance (`end < B`: drawn and discarded; returns true, the advance
+    /// ends), else to the batch's end.
+    #[inline(always)]
+    pub(super) fn count_batch(&mut self, start: usize, end: usize) -> bool {
+        let over = end < B;
+        let used = (if over { end + 1 } else { B } - start) as u64;
+        self.counters.attempts += used;
+        self.stats.attempts += used;
+        over
+    }
+
     /// Advance to `t_end` without the continuum thermostat, from the largest speed squared
     /// `v2` (the module doc's bound), at `per_bound` attempts per unit time and unit bound.
     #[inline(always)]
@@ -87,9 +99,7 @@ impl Dsmc {
     ) {
         let e = self.config.physics.restitution;
         let key = self.config.key;
-        let mut v_bound = v2.sqrt();
-        let mut bound = 2.0 * v_bound;
-        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut m = Majorant::new(v2.sqrt(), per_bound);
         let mut t = state.time;
         let mut times = [0.0f64; B];
         loop {
@@ -101,12 +111,12 @@ impl Dsmc {
             let start = (a % PER_BATCH) as usize;
             let b = &*self.batch;
             let vel = &mut state.vel;
-            let mut end = times_from(&b.wait, start, t, inv_rate, t_end, &mut times);
+            let mut end = times_from(&b.wait, start, t, m.inv_rate, t_end, &mut times);
             let mut scatter_words = ScatterWords::new(key, batch);
             let mut w0 = start;
             while w0 < end {
                 let mut w1 = (w0 + WINDOW).min(end);
-                let mut mask = decide(b, vel, w0, w1, bound);
+                let mut mask = decide(b, vel, w0, w1, m.b);
                 scatter_words.draw(mask);
                 while mask != 0 {
                     let k = mask.trailing_zeros() as usize;
@@ -118,30 +128,21 @@ impl Dsmc {
                     let s = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
                     state.collisions += 1;
                     self.stats.accepted += 1;
-                    if s > v_bound * v_bound {
-                        v_bound = s.sqrt();
-                        bound = 2.0 * v_bound;
-                        inv_rate = 1.0 / (per_bound * bound);
+                    if s > m.v * m.v {
+                        m.raise(s.sqrt());
                         self.stats.bound_raises += 1;
-                        end = times_from(&b.wait, k + 1, times[k], inv_rate, t_end, &mut times);
+                        end = times_from(&b.wait, k + 1, times[k], m.inv_rate, t_end, &mut times);
                         w1 = (w0 + WINDOW).min(end);
-                        mask = decide(b, vel, k + 1, w1, bound);
+                        mask = decide(b, vel, k + 1, w1, m.b);
                     } else if touches(b, k + 1, w1, i, j) {
-                        mask = decide(b, vel, k + 1, w1, bound);
+                        mask = decide(b, vel, k + 1, w1, m.b);
                     }
                 }
                 w0 = w1;
             }
-            if end < B {
-                // Attempt `end` fell past the end of the advance: drawn and discarded.
-                let used = (end + 1 - start) as u64;
-                self.counters.attempts += used;
-                self.stats.attempts += used;
+            if self.count_batch(start, end) {
                 break;
             }
-            let used = (B - start) as u64;
-            self.counters.attempts += used;
-            self.stats.attempts += used;
             t = times[B - 1];
         }
         state.time = t_end;

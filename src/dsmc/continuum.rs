@@ -26,7 +26,7 @@
 
 use super::batched::times_from;
 use super::words::ScatterWords;
-use super::{Batch, Dsmc, PER_BATCH, collision_g, scatter, wiener};
+use super::{Batch, Dsmc, Majorant, PER_BATCH, collision_g, scatter, wiener};
 use crate::geometry::{Vec3, norm2, sub};
 use crate::state::State;
 
@@ -113,6 +113,18 @@ pub(super) struct Prepared {
     pub(super) near: u64,
 }
 
+/// What a window's preparation compares with: fixed over the window.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Limits {
+    /// The variance rate D of the Wiener increments.
+    pub(super) d: f64,
+    /// A squared speed above it may exceed `v_bound`: the exact test is then made in order.
+    pub(super) lim2: f64,
+    /// The window's pair bound B (acceptances `u B`), and B^2 (`bound_exceeded`).
+    pub(super) bound: f64,
+    pub(super) b2: f64,
+}
+
 /// Step 2 of the module doc for attempts `w0..w1` (distinct particles), from the current
 /// velocities and touch times, at bound `bound = 2 v_bound`: four attempts at a time on AVX2
 /// (`continuum_avx2.rs`, the same operations), the rest one at a time.
@@ -137,7 +149,12 @@ fn prepare(
     } else {
         0.0
     };
-    let b2 = bound * bound;
+    let lim = Limits {
+        d,
+        lim2,
+        bound,
+        b2: bound * bound,
+    };
     (out.accept, out.exceeded, out.near) = (0, 0, 0);
     let mut k = w0;
     #[cfg(target_arch = "x86_64")]
@@ -146,25 +163,13 @@ fn prepare(
             // SAFETY: the processor has AVX2 (checked just above); `k + 4 <= w1 <= B`, and the
             // non-null indices of the batch are slots of `vel` and `touched` (as long).
             unsafe {
-                super::continuum_avx2::prepare4(
-                    b,
-                    vel,
-                    touched,
-                    times,
-                    k,
-                    k - w0,
-                    d,
-                    lim2,
-                    bound,
-                    b2,
-                    out,
-                )
+                super::continuum_avx2::prepare4(b, vel, touched, times, k, k - w0, &lim, out)
             };
             k += 4;
         }
     }
     for k in k..w1 {
-        prepare_one(b, vel, touched, times, k, k - w0, d, lim2, bound, b2, out);
+        prepare_one(b, vel, touched, times, k, k - w0, &lim, out);
     }
 }
 
@@ -178,12 +183,10 @@ fn prepare_one(
     times: &[f64; B],
     k: usize,
     m: usize,
-    d: f64,
-    lim2: f64,
-    bound: f64,
-    b2: f64,
+    lim: &Limits,
     out: &mut Prepared,
 ) {
+    let Limits { d, lim2, bound, b2 } = *lim;
     let null = b.pi[k] == u32::MAX;
     // A null attempt reads slot 0 and its bits are cleared.
     let pq = if null {
@@ -226,13 +229,12 @@ impl Dsmc {
         state: &mut State,
         t_end: f64,
         per_bound: f64,
-        mut v_bound: f64,
+        v_bound: f64,
         d: f64,
     ) {
         let e = self.config.physics.restitution;
         let key = self.config.key;
-        let mut bound = 2.0 * v_bound;
-        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut mj = Majorant::new(v_bound, per_bound);
         let mut t = state.time;
         let mut times = [0.0f64; B];
         let mut prep = Prepared {
@@ -251,16 +253,14 @@ impl Dsmc {
             let b = &*self.batch;
             let vel = &mut state.vel;
             let touched = &mut self.touched;
-            let mut end = times_from(&b.wait, start, t, inv_rate, t_end, &mut times);
+            let mut end = times_from(&b.wait, start, t, mj.inv_rate, t_end, &mut times);
             let mut scatter_words = ScatterWords::new(key, batch);
             let mut w0 = start;
             while w0 < end {
                 let full = (w0 + WINDOW).min(end);
                 let w1 = distinct_run(b, w0, full, &mut self.seen);
                 self.cut_windows += u64::from(w1 < full);
-                prepare(
-                    b, vel, touched, &times, w0, w1, d, v_bound, bound, &mut prep,
-                );
+                prepare(b, vel, touched, &times, w0, w1, d, mj.v, mj.b, &mut prep);
                 scatter_words.draw(prep.accept << w0);
                 // Attempts `w0..next` are stored; `stop`: the window ends before it.
                 let mut next = w0;
@@ -280,26 +280,20 @@ impl Dsmc {
                         // The sequential loop's test, particle i then j.
                         for p in [i, j] {
                             let s = norm2(vel[p]).sqrt();
-                            if s > v_bound {
-                                v_bound = s;
+                            if s > mj.v {
+                                mj.raise(s);
                                 raised = true;
                             }
                         }
-                        if raised {
-                            self.stats.bound_raises += 1;
-                            bound = 2.0 * v_bound;
-                            inv_rate = 1.0 / (per_bound * bound);
-                        }
+                        self.stats.bound_raises += u64::from(raised);
                     }
                     if prep.accept & (1 << m) != 0 {
                         let g = collision_g(vel, i, j);
                         let g2 = norm2(g);
                         let ws = scatter_words.get(k);
                         let s = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
-                        if s > v_bound * v_bound {
-                            v_bound = s.sqrt();
-                            bound = 2.0 * v_bound;
-                            inv_rate = 1.0 / (per_bound * bound);
+                        if s > mj.v * mj.v {
+                            mj.raise(s.sqrt());
                             self.stats.bound_raises += 1;
                             raised = true;
                         }
@@ -308,7 +302,7 @@ impl Dsmc {
                     }
                     if raised {
                         stop = k + 1;
-                        end = times_from(&b.wait, stop, times[k], inv_rate, t_end, &mut times);
+                        end = times_from(&b.wait, stop, times[k], mj.inv_rate, t_end, &mut times);
                         break;
                     }
                 }
@@ -319,16 +313,9 @@ impl Dsmc {
                 self.stats.bound_exceeded += u64::from((prep.exceeded & done).count_ones());
                 w0 = stop;
             }
-            if end < B {
-                // Attempt `end` fell past the end of the advance: drawn and discarded.
-                let used = (end + 1 - start) as u64;
-                self.counters.attempts += used;
-                self.stats.attempts += used;
+            if self.count_batch(start, end) {
                 break;
             }
-            let used = (B - start) as u64;
-            self.counters.attempts += used;
-            self.stats.attempts += used;
             t = times[B - 1];
         }
     }

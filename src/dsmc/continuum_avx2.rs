@@ -4,7 +4,7 @@
 
 use std::arch::x86_64::*;
 
-use super::continuum::Prepared;
+use super::continuum::{Limits, Prepared};
 use super::{Batch, PER_BATCH};
 
 const B: usize = PER_BATCH as usize;
@@ -25,12 +25,10 @@ pub(super) unsafe fn prepare4(
     times: &[f64; B],
     k: usize,
     m: usize,
-    d: f64,
-    lim2: f64,
-    bound: f64,
-    b2: f64,
+    lim: &Limits,
     out: &mut Prepared,
 ) {
+    let Limits { d, lim2, bound, b2 } = *lim;
     debug_assert!(k + 4 <= B && m + 4 <= super::continuum::WINDOW);
     // SAFETY (whole body): the caller's contract; loads and stores stay within the arrays.
     unsafe {

@@ -152,6 +152,37 @@ pub struct Dsmc {
     seen: continuum::Seen,
 }
 
+/// The majorant in force during an advance: the speed bound `v`, the pair bound `b = 2 v` that
+/// acceptances are drawn against, and `inv_rate = 1 / (per_bound b)`, the attempt rate's inverse
+/// (a waiting time is a unit exponential times it).
+#[derive(Clone, Copy, Debug)]
+struct Majorant {
+    v: f64,
+    b: f64,
+    inv_rate: f64,
+    per_bound: f64,
+}
+
+impl Majorant {
+    #[inline(always)]
+    fn new(v: f64, per_bound: f64) -> Self {
+        let b = 2.0 * v;
+        Self {
+            v,
+            b,
+            inv_rate: 1.0 / (per_bound * b),
+            per_bound,
+        }
+    }
+
+    /// Raise the speed bound to `v` (a speed above the bound in force): the pair bound and the
+    /// attempt rate follow, which keeps the thinning exact (module doc).
+    #[inline(always)]
+    fn raise(&mut self, v: f64) {
+        *self = Self::new(v, self.per_bound);
+    }
+}
+
 /// Index in `0..n` from a word by multiply-shift, and whether it is exactly uniform: Lemire's
 /// rule, the index is uniform given that the low word of `u n` is at least `2^32 mod n`
 /// ([`reject_share`]). A DSMC attempt whose index fails it is a null event, and the attempt

@@ -2,7 +2,7 @@
 //! `continuum.rs`; `Dsmc::sequential` forces it), the module doc of `mod.rs` in its plainest
 //! form.
 
-use super::{Dsmc, PER_BATCH, collision_g, scatter, wiener};
+use super::{Dsmc, Majorant, PER_BATCH, collision_g, scatter, wiener};
 use crate::geometry::norm2;
 use crate::philox::{self, Stream};
 use crate::state::State;
@@ -16,11 +16,10 @@ impl Dsmc {
         state: &mut State,
         t_end: f64,
         per_bound: f64,
-        mut v_bound: f64,
+        v_bound: f64,
     ) {
         let e = self.config.physics.restitution;
-        let mut bound = 2.0 * v_bound;
-        let mut inv_rate = 1.0 / (per_bound * bound);
+        let mut m = Majorant::new(v_bound, per_bound);
         let mut t = state.time;
         let vel = &mut state.vel;
         loop {
@@ -31,13 +30,13 @@ impl Dsmc {
             let k = (a % PER_BATCH) as usize;
             self.counters.attempts += 1;
             self.stats.attempts += 1;
-            t += self.batch.wait[k] * inv_rate;
+            t += self.batch.wait[k] * m.inv_rate;
             // Past the end (or NaN): the attempt is discarded.
             if t.is_nan() || t > t_end {
                 break;
             }
             // The bound this attempt was drawn under: its acceptance is g / b_gen.
-            let b_gen = bound;
+            let b_gen = m.b;
             let (i, j) = (self.batch.pi[k], self.batch.pj[k]);
             if i == u32::MAX {
                 continue;
@@ -50,8 +49,8 @@ impl Dsmc {
                     wiener(&mut vel[p], sd, self.batch.noise[k][q]);
                     self.touched[p] = t;
                     let s = norm2(vel[p]).sqrt();
-                    if s > v_bound {
-                        v_bound = s;
+                    if s > m.v {
+                        m.raise(s);
                         raised = true;
                     }
                 }
@@ -59,11 +58,7 @@ impl Dsmc {
                 if g2 > b_gen * b_gen {
                     self.stats.bound_exceeded += 1;
                 }
-                if raised {
-                    self.stats.bound_raises += 1;
-                    bound = 2.0 * v_bound;
-                    inv_rate = 1.0 / (per_bound * bound);
-                }
+                self.stats.bound_raises += u64::from(raised);
             }
             let g = collision_g(vel, i, j);
             let g2 = norm2(g);
@@ -79,10 +74,8 @@ impl Dsmc {
             );
             let lost = &mut state.energy_dissipated;
             let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
-            if s > v_bound * v_bound {
-                v_bound = s.sqrt();
-                bound = 2.0 * v_bound;
-                inv_rate = 1.0 / (per_bound * bound);
+            if s > m.v * m.v {
+                m.raise(s.sqrt());
                 self.stats.bound_raises += 1;
             }
             state.collisions += 1;
