@@ -50,8 +50,9 @@
 //!
 //! Plain data: [`geometry`] (vectors, the periodic box), [`state`], [`collision`] (the
 //! collision rule), [`philox`] (the counter-based random numbers that make every run
-//! reproducible), [`noise`] (the law of the thermostat's xi), [`observables`], [`theory`]
-//! (the Sonine hierarchy, T_ss, Haff's law), [`init`]. Engines and stages: [`engine`],
+//! reproducible), [`noise`] (the law of the thermostat's xi), [`observables`], [`chaos`]
+//! (molecular chaos measured: a run's collisions against the Boltzmann operator on the same
+//! velocities), [`theory`] (the Sonine hierarchy, T_ss, Haff's law), [`init`]. Engines and stages: [`engine`],
 //! [`reference`](mod@reference) (a brute-force engine the tests compare with), [`dsmc`], [`stages`]. The
 //! interface and the plain types: [`dynamics`], [`scene`], [`formats`] (every file's serde
 //! type), [`snapshot`] (XYZ files), [`statistics`]. Drivers: [`run`], [`accuracy`] and
@@ -73,6 +74,7 @@
 pub mod accuracy;
 #[cfg(feature = "cli")]
 pub mod bench;
+pub mod chaos;
 pub mod collision;
 pub mod density;
 pub mod dsmc;

@@ -154,6 +154,18 @@ fn solve_dense(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
 /// q_p = (2p/3) mb(p), pp = p for the HCS and q_p = p (2p + 1)/3 mb(p - 1), pp = p - 1 for white
 /// noise. At e = 1 every a_k vanishes.
 pub fn sonine_hierarchy(e: f64, state: State, k_max: usize) -> Hierarchy {
+    sonine_hierarchy_scaled(e, state, k_max, &[])
+}
+
+/// [`sonine_hierarchy`] for a gas whose collisional moments are Boltzmann's times
+/// `1 + eps_p`: `scale[p - 1] = 1 + eps_p` multiplies every M_pk of the moment p (p = 1 is the
+/// energy loss, which also sets the heating or the cooling term of every other row); moments
+/// past `scale`'s end are Boltzmann's. This turns a measured violation of molecular chaos
+/// (`chaos`, the ratios `R_p` of the moments' observed to predicted collisional changes) into
+/// the a_k it implies.
+pub fn sonine_hierarchy_scaled(e: f64, state: State, k_max: usize, scale: &[f64]) -> Hierarchy {
+    let m_pk =
+        |p: usize, k: usize, e: f64| scale.get(p - 1).copied().unwrap_or(1.0) * m_pk(p, k, e);
     assert!(
         (2..=K_MAX).contains(&k_max),
         "Sonine truncation K = {k_max} outside 2..={K_MAX}"
@@ -240,6 +252,22 @@ mod tests {
                 let got = sonine_hierarchy(e, state, 8).a2_to_a5().map(round5);
                 assert_eq!(got, want, "{state:?} e = {e}");
             }
+        }
+    }
+
+    /// Scaling every collisional moment alike changes only the time unit; scaling the fourth
+    /// moment's loss up (eps_2 > 0) needs a distribution with less of a tail to balance the
+    /// noise, so a2 falls.
+    #[test]
+    fn scaled_moments_keep_the_time_unit_and_move_a2() {
+        for state in [State::WhiteNoise, State::Hcs] {
+            let plain = sonine_hierarchy(0.8, state, 8);
+            let uniform = sonine_hierarchy_scaled(0.8, state, 8, &[1.01; 8]);
+            for (a, b) in plain.a.iter().zip(&uniform.a) {
+                approx::assert_abs_diff_eq!(*a, *b, epsilon = 1e-12);
+            }
+            let lossier = sonine_hierarchy_scaled(0.8, state, 8, &[1.0, 1.001]);
+            assert!(lossier.a[0] < plain.a[0], "{state:?}: {lossier:?}");
         }
     }
 

@@ -8,7 +8,10 @@ pub mod hierarchy;
 pub mod instability;
 pub mod report;
 
-pub use hierarchy::{Hierarchy, K_MAX, State, hcs_sonine, sonine_hierarchy, white_noise_sonine};
+pub use hierarchy::{
+    Hierarchy, K_MAX, State, hcs_sonine, sonine_hierarchy, sonine_hierarchy_scaled,
+    white_noise_sonine,
+};
 pub use instability::shear_critical_length;
 
 /// Carnahan-Starling pair correlation at contact, chi = (1 - phi/2) / (1 - phi)^3.
