@@ -15,8 +15,14 @@
 //! error): R_1, R_2, R_3 (observed / predicted change per collision, 1 under molecular
 //! chaos), the collision rate over Enskog's (chi of Carnahan-Starling), the shift of T_ss
 //! that these two imply through the energy balance, `(rate R_1)^(-2/3) - 1`, and the
-//! snapshots' a2.
+//! snapshots' a2; then how the hierarchy's a2 answers each moment's loss scaled alone
+//! (`sonine_hierarchy_scaled`).
 //! `method=dsmc` runs the same with the DSMC, which is chaotic by construction: the control.
+//! The CSV on stdout has one row per seed; `molecular_chaos fit FILE...` pools the rows of each
+//! (method, e, density) and extrapolates the MD's to n -> 0 as `granular bench density` does.
+//! (`t_rel` is against the Enskog balance of the measured distribution; `bench density`'s
+//! T_ss / T_Enskog uses the hierarchy's a2, a3: it is t_rel - (a2 - a2_hierarchy) / 8 to first
+//! order.)
 
 use granular::chaos::{ChaosTally, pair_averages, power_sums};
 use granular::dsmc::{Dsmc, DsmcConfig};
@@ -25,7 +31,8 @@ use granular::engine::{Engine, EngineConfig, Physics};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use granular::philox::Stream;
 use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages};
-use granular::theory;
+use granular::statistics;
+use granular::theory::{self, State as Th};
 use rand::SeedableRng;
 use rayon::prelude::*;
 
@@ -44,7 +51,7 @@ struct Opts {
     threads: usize,
 }
 
-fn parse() -> Result<Opts, String> {
+fn parse(args: &[String]) -> Result<Opts, String> {
     let mut o = Opts {
         dsmc: false,
         n: 20_000,
@@ -58,7 +65,7 @@ fn parse() -> Result<Opts, String> {
         pairs: 0,
         threads: 1,
     };
-    for arg in std::env::args().skip(1) {
+    for arg in args {
         let (k, v) = arg
             .split_once('=')
             .ok_or(format!("`{arg}`: arguments are key=value"))?;
@@ -169,18 +176,24 @@ fn mean_se(x: &[f64]) -> (f64, f64) {
     (m, (v / x.len() as f64).sqrt())
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-    let o = parse()?;
+/// The observables of a seed, in the CSV's order after its labels.
+const NAMES: [&str; 6] = ["R1", "R2", "R3", "rate_over_enskog", "t_rel", "a2"];
+
+fn measure(o: &Opts) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(o.threads)
         .build_global()?;
     eprintln!("{o:?}");
     let runs: Vec<_> = (o.first..o.first + o.seeds)
         .into_par_iter()
-        .map(|seed| run_seed(&o, seed).map(|r| (seed, r)))
+        .map(|seed| run_seed(o, seed).map(|r| (seed, r)))
         .collect::<Result<_, _>>()?;
-    println!("seed,R1,R2,R3,rate_over_enskog,t_rel_from_collisions,a2,collisions");
-    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); 6];
+    println!(
+        "method,e,density,n,kpft,seed,{},collisions",
+        NAMES.join(",")
+    );
+    let method = if o.dsmc { "dsmc" } else { "md" };
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); NAMES.len()];
     for (seed, (tally, a2)) in &runs {
         let (r, rate) = tally.ratios();
         // The energy balance heating = rate x loss per collision, with T^(3/2) in the loss
@@ -188,16 +201,19 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         let t_rel = (rate * r[0]).powf(-2.0 / 3.0) - 1.0;
         let row = [r[0], r[1], r[2], rate, t_rel, *a2];
         println!(
-            "{seed},{},{:.0}",
-            row.map(|x| format!("{x:.6}")).join(","),
+            "{method},{},{},{},{},{seed},{},{:.0}",
+            o.e,
+            o.density,
+            o.n,
+            o.kpft,
+            row.map(|x| format!("{x:.7}")).join(","),
             tally.collisions
         );
         for (c, x) in cols.iter_mut().zip(row) {
             c.push(x);
         }
     }
-    let names = ["R1", "R2", "R3", "rate/Enskog", "T_ss/T_Enskog - 1", "a2"];
-    for (name, c) in names.iter().zip(&cols) {
+    for (name, c) in NAMES.iter().zip(&cols) {
         let (m, se) = mean_se(c);
         eprintln!("{name:>18} = {m:.6} +- {se:.6}");
     }
@@ -206,5 +222,86 @@ fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         "a2 of Boltzmann",
         theory::white_noise_sonine(o.e)[0]
     );
+    // How a2 would answer a collisional moment p scaled by 1 + eps_p alone: the signs
+    // alternate and the sizes fall slowly, so R_1..R_3 alone do not fix a2's shift.
+    let a2_at = |scale: &[f64]| theory::sonine_hierarchy_scaled(o.e, Th::WhiteNoise, 8, scale).a[0];
+    let h = 1e-4;
+    let slopes: Vec<String> = (1..=5)
+        .map(|p| {
+            let mut scale = vec![1.0; p];
+            scale[p - 1] += h;
+            format!("{:+.3}", (a2_at(&scale) - a2_at(&[])) / h)
+        })
+        .collect();
+    eprintln!(
+        "{:>18} = {} (p = 1..5)",
+        "d a2 / d eps_p",
+        slopes.join(", ")
+    );
     Ok(())
+}
+
+/// `fit FILE...`: the seeds of every (method, e, density) pooled (mean +- standard error over
+/// the seeds), then each observable of the MD extrapolated to n -> 0 as `bench density` does
+/// (linear, or quadratic where chi^2 resolves it; `statistics::density::extrapolate`).
+fn fit(files: &[String]) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    type Key = (String, String, String);
+    let mut groups: std::collections::BTreeMap<Key, Vec<Vec<f64>>> = Default::default();
+    for f in files {
+        let mut rdr = csv::Reader::from_path(f).map_err(|e| format!("{f}: {e}"))?;
+        for rec in rdr.records() {
+            let rec = rec?;
+            let key = (rec[0].to_string(), rec[1].to_string(), rec[2].to_string());
+            let vals = (6..6 + NAMES.len())
+                .map(|k| rec[k].parse::<f64>())
+                .collect::<Result<Vec<_>, _>>()?;
+            groups.entry(key).or_default().push(vals);
+        }
+    }
+    println!(
+        "method,e,density,seeds,{}",
+        NAMES.map(|n| format!("{n},{n}_err")).join(",")
+    );
+    // Per e: (density, each observable's mean and error).
+    type Point = (f64, Vec<(f64, f64)>);
+    let mut series: std::collections::BTreeMap<String, Vec<Point>> = Default::default();
+    for ((method, e, density), rows) in &groups {
+        let stats: Vec<(f64, f64)> = (0..NAMES.len())
+            .map(|k| mean_se(&rows.iter().map(|r| r[k]).collect::<Vec<_>>()))
+            .collect();
+        let cells: Vec<String> = stats
+            .iter()
+            .map(|(m, s)| format!("{m:.6},{s:.6}"))
+            .collect();
+        println!("{method},{e},{density},{},{}", rows.len(), cells.join(","));
+        if method == "md" {
+            series
+                .entry(e.clone())
+                .or_default()
+                .push((density.parse()?, stats));
+        }
+    }
+    for (e, pts) in &series {
+        for (k, name) in NAMES.iter().enumerate() {
+            let n: Vec<f64> = pts.iter().map(|p| p.0).collect();
+            let y: Vec<f64> = pts.iter().map(|p| p.1[k].0).collect();
+            let err: Vec<f64> = pts.iter().map(|p| p.1[k].1).collect();
+            match statistics::density::extrapolate(&n, &y, &err, statistics::density::N_REF) {
+                Some(x) => eprintln!(
+                    "e = {e}: {name:>16}(n -> 0) = {:.6} +- {:.6} ({:?}, slope {:+.4} +- {:.4}, chi2/dof {:.2}, {} densities)",
+                    x.x0[0], x.x0[1], x.model, x.c1[0], x.c1[1], x.chi2_dof, x.points
+                ),
+                None => eprintln!("e = {e}: {name}: too few densities to extrapolate"),
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("fit") {
+        return fit(&args[1..]);
+    }
+    measure(&parse(&args)?)
 }
