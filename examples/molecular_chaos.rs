@@ -14,7 +14,8 @@
 //! end (`pairs` random pairs each). Printed per seed and over the seeds (mean +- standard
 //! error): R_1, R_2, R_3 (observed / predicted change per collision, 1 under molecular
 //! chaos), the collision rate over Enskog's (chi of Carnahan-Starling), the shift of T_ss
-//! that these two imply through the energy balance, `(rate R_1)^(-2/3) - 1`, and the
+//! that these two imply through the energy balance, `(rate R_1)^(-2/3) - 1`, the same shift
+//! read off the snapshots' T (against the hierarchy's balance, as `bench density`), and the
 //! snapshots' a2; then how the hierarchy's a2 answers each moment's loss scaled alone
 //! (`sonine_hierarchy_scaled`).
 //! `method=dsmc` runs the same with the DSMC, which is chaotic by construction: the control.
@@ -91,11 +92,12 @@ fn parse(args: &[String]) -> Result<Opts, String> {
     Ok(o)
 }
 
-/// One seed's tally and the mean a2 of its snapshots (each advance's start and end).
+/// One seed's tally, the mean a2 of its snapshots (each advance's start and end) and their
+/// mean T over the energy balance's (`bench density`'s T_ss / T_Enskog - 1).
 fn run_seed(
     o: &Opts,
     seed: u64,
-) -> Result<(ChaosTally, f64), Box<dyn std::error::Error + Send + Sync>> {
+) -> Result<(ChaosTally, f64, f64), Box<dyn std::error::Error + Send + Sync>> {
     let (r, noise) = (0.001, NoiseLaw::Matched);
     let [a2_th, a3_th, _, _] = theory::white_noise_sonine(o.e);
     let heating = theory::heating_rate(r, o.n, noise);
@@ -135,7 +137,7 @@ fn run_seed(
         * (o.n as f64)
         * (o.n as f64 - 1.0)
         / (2.0 * volume);
-    let (mut tally, mut a2_sum, mut a2_count) = (ChaosTally::default(), 0.0, 0.0);
+    let (mut tally, mut a2_sum, mut t_sum, mut count) = (ChaosTally::default(), 0.0, 0.0, 0.0);
     let a2_of = |p: &[f64; 3]| 0.6 * p[1] * o.n as f64 / (p[0] * p[0]) - 1.0;
     let mut step = 0u64;
     let tau_of = |c: u64| 2.0 * c as f64 / o.n as f64;
@@ -164,10 +166,11 @@ fn run_seed(
             let collisions = dynamics.counters().collisions - c0;
             tally.add(&start, &stop, observed, collisions, rate_factor, dt);
             a2_sum += a2_of(&p0) + a2_of(&p1);
-            a2_count += 2.0;
+            t_sum += (p0[0] + p1[0]) / (3.0 * o.n as f64);
+            count += 2.0;
         }
     }
-    Ok((tally, a2_sum / a2_count))
+    Ok((tally, a2_sum / count, t_sum / count / t_th - 1.0))
 }
 
 fn mean_se(x: &[f64]) -> (f64, f64) {
@@ -177,7 +180,15 @@ fn mean_se(x: &[f64]) -> (f64, f64) {
 }
 
 /// The observables of a seed, in the CSV's order after its labels.
-const NAMES: [&str; 6] = ["R1", "R2", "R3", "rate_over_enskog", "t_rel", "a2"];
+const NAMES: [&str; 7] = [
+    "R1",
+    "R2",
+    "R3",
+    "rate_over_enskog",
+    "t_rel",
+    "t_rel_snapshots",
+    "a2",
+];
 
 fn measure(o: &Opts) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     rayon::ThreadPoolBuilder::new()
@@ -194,12 +205,12 @@ fn measure(o: &Opts) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     );
     let method = if o.dsmc { "dsmc" } else { "md" };
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); NAMES.len()];
-    for (seed, (tally, a2)) in &runs {
+    for (seed, (tally, a2, t_snap)) in &runs {
         let (r, rate) = tally.ratios();
         // The energy balance heating = rate x loss per collision, with T^(3/2) in the loss
         // rate: the collisions' own deviation from Enskog's shifts T_ss by this much.
         let t_rel = (rate * r[0]).powf(-2.0 / 3.0) - 1.0;
-        let row = [r[0], r[1], r[2], rate, t_rel, *a2];
+        let row = [r[0], r[1], r[2], rate, t_rel, *t_snap, *a2];
         println!(
             "{method},{},{},{},{},{seed},{},{:.0}",
             o.e,
