@@ -25,16 +25,13 @@
 //! T_ss / T_Enskog uses the hierarchy's a2, a3: it is t_rel - (a2 - a2_hierarchy) / 8 to first
 //! order.)
 
-use granular::chaos::{ChaosTally, pair_averages, power_sums};
-use granular::dsmc::{Dsmc, DsmcConfig};
-use granular::dynamics::Dynamics;
-use granular::engine::{Engine, EngineConfig, Physics};
+use granular::chaos::{ChaosTally, Probe};
 use granular::init::{InitConfig, Placement, VelocityLaw, initial_state};
-use granular::philox::Stream;
+use granular::run::protocol;
+use granular::scene::{Method, Scene};
 use granular::stages::{CpuStages, KickParams, NoiseLaw, Stages};
 use granular::statistics;
 use granular::theory::{self, State as Th};
-use rand::SeedableRng;
 use rayon::prelude::*;
 
 #[derive(Clone, Debug)]
@@ -114,31 +111,15 @@ fn run_seed(
         },
         seed,
     })?;
-    let physics = Physics::new(o.e);
-    let mut dynamics: Box<dyn Dynamics> = if o.dsmc {
-        Box::new(Dsmc::new(DsmcConfig {
-            physics,
-            density: o.density,
-            key: seed,
-            stream: Stream::Dsmc,
-            diffusion: None,
-        }))
-    } else {
-        Box::new(Engine::new(EngineConfig {
-            physics,
-            ..EngineConfig::default()
-        }))
-    };
+    // The program's own choice of dynamics for a heated task of this scene (the synchronised
+    // engine, or the DSMC with the stages' discrete kicks).
+    let mut scene = Scene::preset("quick")?;
+    scene.method = if o.dsmc { Method::Dsmc } else { Method::Md };
+    scene.system.density = o.density;
+    scene.thermostat.dt = dt;
+    let mut dynamics = protocol::dynamics(&scene, true, o.e, seed, false);
     let mut stages = CpuStages::new(Some(1))?;
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
-    let volume = o.n as f64 / o.density;
-    let rate_factor = std::f64::consts::PI
-        * theory::chi_carnahan_starling(o.density)
-        * (o.n as f64)
-        * (o.n as f64 - 1.0)
-        / (2.0 * volume);
-    let (mut tally, mut a2_sum, mut t_sum, mut count) = (ChaosTally::default(), 0.0, 0.0, 0.0);
-    let a2_of = |p: &[f64; 3]| 0.6 * p[1] * o.n as f64 / (p[0] * p[0]) - 1.0;
+    let mut probe = Probe::new(o.e, o.density, o.n, o.pairs, seed);
     let mut step = 0u64;
     let tau_of = |c: u64| 2.0 * c as f64 / o.n as f64;
     while tau_of(dynamics.counters().collisions) < o.settle + o.window {
@@ -150,27 +131,14 @@ fn run_seed(
         };
         stages.step(&mut s.vel, &s.id, Some(&kick), false)?;
         step += 1;
-        let measuring = tau_of(dynamics.counters().collisions) >= o.settle;
-        let before = measuring.then(|| {
-            (
-                power_sums(&s.vel),
-                pair_averages(&s.vel, o.e, o.pairs, &mut rng),
-            )
-        });
-        let c0 = dynamics.counters().collisions;
-        dynamics.advance(&mut s, dt)?;
-        if let Some((p0, start)) = before {
-            let p1 = power_sums(&s.vel);
-            let stop = pair_averages(&s.vel, o.e, o.pairs, &mut rng);
-            let observed = std::array::from_fn(|k| p1[k] - p0[k]);
-            let collisions = dynamics.counters().collisions - c0;
-            tally.add(&start, &stop, observed, collisions, rate_factor, dt);
-            a2_sum += a2_of(&p0) + a2_of(&p1);
-            t_sum += (p0[0] + p1[0]) / (3.0 * o.n as f64);
-            count += 2.0;
+        if tau_of(dynamics.counters().collisions) >= o.settle {
+            probe.advance(dynamics.as_mut(), &mut s, dt)?;
+        } else {
+            dynamics.advance(&mut s, dt)?;
         }
     }
-    Ok((tally, a2_sum / count, t_sum / count / t_th - 1.0))
+    let (a2, t) = probe.snapshot_means();
+    Ok((probe.tally, a2, t / t_th - 1.0))
 }
 
 fn mean_se(x: &[f64]) -> (f64, f64) {

@@ -24,7 +24,9 @@
 
 use rand::Rng;
 
+use crate::dynamics::{Dynamics, DynamicsError};
 use crate::geometry::{Vec3, dot, norm2};
+use crate::state::State;
 
 /// Power sums `[sum |v|^2, sum |v|^4, sum |v|^6]` of a set of velocities.
 pub fn power_sums(vel: &[Vec3]) -> [f64; 3] {
@@ -157,6 +159,92 @@ impl ChaosTally {
     pub fn ratios(&self) -> ([f64; 3], f64) {
         let r = std::array::from_fn(|k| self.observed[k] / self.predicted[k]);
         (r, self.collisions / self.expected_collisions)
+    }
+}
+
+/// The probe a run drives: it measures every advance it is handed, between the caller's kicks.
+///
+/// ```no_run
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// use granular::chaos::Probe;
+/// use granular::dynamics::Dynamics;
+/// # let (mut state, mut engine): (granular::state::State, Box<dyn Dynamics>) = todo!();
+/// let mut probe = Probe::new(0.8, 0.005, state.len(), 5000, 1);
+/// for _step in 0..1000 {
+///     // ... the caller's kick and centre-of-mass reset here ...
+///     probe.advance(engine.as_mut(), &mut state, 0.5)?;
+/// }
+/// let (r, rate) = probe.tally.ratios();
+/// # Ok(())
+/// # }
+/// ```
+#[derive(Clone, Debug)]
+pub struct Probe {
+    /// Restitution e of the collisions measured.
+    pub e: f64,
+    /// Random pairs per prediction (two predictions an advance).
+    pub pairs: usize,
+    /// `pi chi N (N - 1) / (2 V)` with chi of Carnahan-Starling: the Enskog rate per unit <|g|>.
+    pub rate_factor: f64,
+    /// Observed against predicted, summed over the advances measured.
+    pub tally: ChaosTally,
+    /// Sums over the snapshots (each advance's start and end) of a2 and of T, and their count.
+    pub snapshots: [f64; 3],
+    rng: rand::rngs::StdRng,
+}
+
+impl Probe {
+    /// A probe for N particles at number density n (sigma^-3), drawing its pairs from `seed`.
+    pub fn new(e: f64, density: f64, n: usize, pairs: usize, seed: u64) -> Self {
+        let nf = n as f64;
+        Probe {
+            e,
+            pairs,
+            rate_factor: std::f64::consts::PI
+                * crate::theory::chi_carnahan_starling(density)
+                * nf
+                * (nf - 1.0)
+                * density
+                / (2.0 * nf),
+            tally: ChaosTally::default(),
+            snapshots: [0.0; 3],
+            rng: rand::SeedableRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
+        }
+    }
+
+    /// Advance `state` by `h` with `dynamics`, measuring the collisions' change of the power
+    /// sums against the Boltzmann prediction at the advance's start and end.
+    pub fn advance(
+        &mut self,
+        dynamics: &mut dyn Dynamics,
+        state: &mut State,
+        h: f64,
+    ) -> Result<(), DynamicsError> {
+        let p0 = power_sums(&state.vel);
+        let start = pair_averages(&state.vel, self.e, self.pairs, &mut self.rng);
+        let c0 = dynamics.counters().collisions;
+        dynamics.advance(state, h)?;
+        let p1 = power_sums(&state.vel);
+        let stop = pair_averages(&state.vel, self.e, self.pairs, &mut self.rng);
+        let observed = std::array::from_fn(|k| p1[k] - p0[k]);
+        let collisions = dynamics.counters().collisions - c0;
+        self.tally
+            .add(&start, &stop, observed, collisions, self.rate_factor, h);
+        let n = state.len() as f64;
+        for p in [p0, p1] {
+            self.snapshots[0] += 0.6 * p[1] * n / (p[0] * p[0]) - 1.0;
+            self.snapshots[1] += p[0] / (3.0 * n);
+            self.snapshots[2] += 1.0;
+        }
+        Ok(())
+    }
+
+    /// Mean a2 and mean T of the snapshots measured.
+    pub fn snapshot_means(&self) -> (f64, f64) {
+        (
+            self.snapshots[0] / self.snapshots[2],
+            self.snapshots[1] / self.snapshots[2],
+        )
     }
 }
 
