@@ -16,11 +16,13 @@
 //!   ([`pair_change`]), at the advance's start and end (the trapezoid removes the first-order
 //!   drift of the velocities within the advance).
 //!
-//! Their ratio `R_k` is 1 under molecular chaos. In a steady state heated by white noise the
-//! balance of the noise and the collisions fixes the ratio of the collisional changes of `S_2`
-//! and `S_1`, so an MD with `R_2 / R_1 = 1 + eps` reaches the Sonine a2 of a Boltzmann gas whose
-//! fourth-moment loss is scaled by 1 + eps: a chaos violation eps shifts a2 by about
-//! `-eps / (d ln(mu_2 / mu_1) / d a2)` (docs/density.md, "Molecular chaos, measured").
+//! Their ratio `R_k` is 1 under molecular chaos, and so is the ratio of the collisions made to
+//! the Enskog number (chi of Carnahan-Starling). In a steady state heated by white noise the
+//! energy balance makes T_ss / T_Enskog = `(rate R_1)^(-2/3)` exactly; the Sonine a_k answer
+//! every moment's ratio at once (the hierarchy with each collisional moment scaled,
+//! [`crate::theory::sonine_hierarchy_scaled`], moves a2 by +0.43, -0.63, +0.36, -0.25, ...
+//! per unit eps_p at e = 0.8: an alternating series), so R_1..R_3 bound a2's shift but do not
+//! fix it (docs/density.md, "Molecular chaos, measured").
 
 use rand::Rng;
 
