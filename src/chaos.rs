@@ -21,8 +21,8 @@
 //! energy balance makes T_ss / T_Enskog = `(rate R_1)^(-2/3)` exactly; the Sonine a_k answer
 //! every moment's ratio at once (the hierarchy with each collisional moment scaled,
 //! [`crate::theory::sonine_hierarchy_scaled`], moves a2 by +0.43, -0.63, +0.36, -0.25, ...
-//! per unit eps_p at e = 0.8: an alternating series), so R_1..R_3 bound a2's shift but do not
-//! fix it (docs/density.md, "Molecular chaos, measured").
+//! per unit eps_p at e = 0.8: an alternating series), so R_1..R_3 alone do not fix a2's
+//! shift (docs/density.md, "Molecular chaos, measured").
 
 use rand::Rng;
 
