@@ -69,7 +69,13 @@ fn parse(args: &[String]) -> Result<Opts, String> {
             .ok_or(format!("`{arg}`: arguments are key=value"))?;
         let bad = || format!("`{arg}`: not a number");
         match k {
-            "method" => o.dsmc = v == "dsmc",
+            "method" => {
+                o.dsmc = match v {
+                    "md" => false,
+                    "dsmc" => true,
+                    _ => return Err(format!("`{arg}`: the methods are md and dsmc")),
+                }
+            }
             "n" => o.n = v.parse().map_err(|_| bad())?,
             "density" => o.density = v.parse().map_err(|_| bad())?,
             "e" => o.e = v.parse().map_err(|_| bad())?,
