@@ -122,6 +122,10 @@ pub enum Stream {
     /// DSMC: the scattering direction of an accepted attempt, counter (attempt % 64,
     /// attempt / 64).
     DsmcScatter = 8,
+    /// DSMC continuum thermostat: the Wiener increments that bring a fast particle up to date
+    /// at the start of a piece of an advance (`src/dsmc/pieces.rs`), counter (particle id,
+    /// sync number * 256 + piece).
+    DsmcPiece = 9,
 }
 
 /// The four words for `(seed, stream, step, particle)`.

@@ -29,15 +29,16 @@
 //! increments over the time since it was last touched, then the centre-of-mass velocity is
 //! removed ([`crate::stages::com::remove_com`]), as the kicks' COM reset does in the limit
 //! dt -> 0. Between touches the true velocities would diffuse, so `v_bound` gets a margin of 6
-//! standard deviations of the norm of the increment over the advance; an attempt whose relative
-//! speed still exceeds B (the thinning would then be inexact) is counted in
-//! [`DsmcStats::bound_exceeded`], which the runs report.
+//! standard deviations of the norm of an increment; the advance runs in pieces, each with the
+//! margin over the piece alone, the particles it would not cover brought up to date at the
+//! piece's start (`pieces.rs`). An attempt whose relative speed still exceeds B (the thinning
+//! would then be inexact) is counted in [`DsmcStats::bound_exceeded`], which the runs report.
 //!
 //! Random numbers (`words.rs`): Philox keyed by the task key seeds each batch of 64 attempts
 //! (four xoshiro256++ lanes from `draw(key, stream, a / 64, 0..8)`), which give attempt a its
 //! waiting time, i, j, acceptance and, with the continuum thermostat, the two Wiener increments
 //! of its pair; an accepted one takes the words of `draw(key, DsmcScatter, a / 64, a % 64)` for
-//! omega_hat; the syncs use [`Stream::DsmcSync`]. The attempts are handled a batch at a time
+//! omega_hat; the syncs use [`Stream::DsmcSync`], the pieces' updates [`Stream::DsmcPiece`]. The attempts are handled a batch at a time
 //! (`batched.rs` without the continuum thermostat, `continuum.rs` with it), with the result of
 //! the attempt-by-attempt loop (`Dsmc::advance_sequential`, the unit tests' reference). The
 //! attempt that would fall past the end of an advance is discarded (memoryless waiting times),
@@ -49,6 +50,7 @@ pub mod bench;
 mod continuum;
 #[cfg(target_arch = "x86_64")]
 mod continuum_avx2;
+mod pieces;
 mod sequential;
 mod words;
 #[cfg(target_arch = "x86_64")]
@@ -150,6 +152,11 @@ pub struct Dsmc {
     cut_windows: u64,
     /// The continuum path's table of the particles of a window.
     seen: continuum::Seen,
+    /// Particles brought up to date at the start of a piece (`pieces.rs`; the unit tests check
+    /// that the resync is exercised).
+    resyncs: u64,
+    /// The largest speed squared of each chunk of slots at a piece's start (`pieces.rs`).
+    chunk_max: Vec<f64>,
 }
 
 /// The majorant in force during an advance: the speed bound `v`, the pair bound `b = 2 v` that
@@ -309,6 +316,8 @@ impl Dsmc {
             sequential: false,
             cut_windows: 0,
             seen: continuum::Seen::new(),
+            resyncs: 0,
+            chunk_max: Vec::new(),
         }
     }
 
@@ -369,48 +378,63 @@ impl Dsmc {
         // Attempts with a biased index are null events: raise the rate by the share kept.
         let kept = (1.0 - reject_share(n)) * (1.0 - reject_share(n - 1));
         let per_bound = self.attempt_rate_per_bound(n) / kept;
+        let Some(d) = self.config.diffusion else {
+            let v2 = max_speed2(&state.vel);
+            if !v2.is_finite() {
+                return Err(DsmcError { speed: v2.sqrt() });
+            }
+            if self.sequential {
+                // The reference loop of the batched path (unit tests).
+                self.advance_sequential(state, t_end, per_bound, v2.sqrt());
+                state.time = t_end;
+            } else {
+                self.advance_batched(state, t_end, per_bound, v2);
+            }
+            return Ok(());
+        };
+        // Continuum thermostat: every particle is up to date at t0 (synced at the last end),
+        // and the advance runs in pieces, each at its own bound (`pieces.rs`).
+        let k = pieces::pieces(n, h, per_bound, d);
         let v2 = max_speed2(&state.vel);
         if !v2.is_finite() {
             return Err(DsmcError { speed: v2.sqrt() });
         }
-        if self.config.diffusion.is_none() && !self.sequential {
-            self.advance_batched(state, t_end, per_bound, v2);
-            return Ok(());
-        }
-        // Continuum thermostat: every particle is up to date at t0 (synced at the last end).
-        let margin = match self.config.diffusion {
-            Some(d) => {
-                self.touched.clear();
-                self.touched.resize(n, t0);
-                6.0 * (3.0 * d * h).sqrt()
+        self.touched.clear();
+        self.touched.resize(n, t0);
+        for p in 0..k {
+            let tp = state.time;
+            let tq = if p + 1 == k {
+                t_end
+            } else {
+                t0 + h * f64::from(p + 1) / f64::from(k)
+            };
+            let v_bound = if p == 0 {
+                v2.sqrt() + pieces::margin(d, tq - tp)
+            } else {
+                self.piece_bound(&mut state.vel, &state.id, p, t0, tp, tq, d)?
+            };
+            if self.sequential {
+                self.advance_sequential(state, tq, per_bound, v_bound);
+            } else {
+                self.advance_continuum(state, tq, per_bound, v_bound, d);
             }
-            None => 0.0,
-        };
-        let v_bound = v2.sqrt() + margin;
-        match self.config.diffusion {
-            Some(d) if !self.sequential => {
-                self.advance_continuum(state, t_end, per_bound, v_bound, d);
-            }
-            _ => self.advance_sequential(state, t_end, per_bound, v_bound),
+            state.time = tq;
         }
-        state.time = t_end;
-        if let Some(d) = self.config.diffusion {
-            let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
-            for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
-                let mut id8 = [ids[0]; 8];
-                id8[..ids.len()].copy_from_slice(ids);
-                let w = lanes.draw(&id8);
-                let xi = normals_lanes(&w);
-                for (l, v) in vs.iter_mut().enumerate() {
-                    let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
-                    wiener(v, sd, xi[l]);
-                }
+        let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
+        for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
+            let mut id8 = [ids[0]; 8];
+            id8[..ids.len()].copy_from_slice(ids);
+            let w = lanes.draw(&id8);
+            let xi = normals_lanes(&w);
+            for (l, v) in vs.iter_mut().enumerate() {
+                let sd = (d * (t_end - self.touched[8 * c + l])).sqrt();
+                wiener(v, sd, xi[l]);
             }
-            self.counters.syncs += 1;
-            crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
-                speed: max_speed2(&state.vel).sqrt(),
-            })?;
         }
+        self.counters.syncs += 1;
+        crate::stages::com::remove_com(&mut state.vel).map_err(|_| DsmcError {
+            speed: max_speed2(&state.vel).sqrt(),
+        })?;
         Ok(())
     }
 }

@@ -171,7 +171,7 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
 /// speed (the increments raise it at once and `bound_exceeded` counts).
 #[test]
 fn batched_continuum_is_the_sequential_loop_bit_for_bit() {
-    let (mut raises, mut cuts, mut exceeded) = (0, 0, 0);
+    let (mut raises, mut cuts, mut exceeded, mut resyncs) = (0, 0, 0, 0);
     for (n, e, d_rate) in [
         (3, 0.8, 0.05),
         (40, 0.8, 1e-7),
@@ -219,6 +219,8 @@ fn batched_continuum_is_the_sequential_loop_bit_for_bit() {
         raises += da.stats.bound_raises;
         exceeded += da.stats.bound_exceeded;
         cuts += da.cut_windows;
+        resyncs += da.resyncs;
+        assert_eq!(da.resyncs, db.resyncs);
         assert!(
             a.collisions > 2 * n as u64,
             "N {n}: {} collisions",
@@ -228,6 +230,10 @@ fn batched_continuum_is_the_sequential_loop_bit_for_bit() {
     assert!(raises > 50, "{raises} bound raises tested");
     assert!(cuts > 50, "{cuts} cut windows tested");
     assert!(exceeded > 10, "{exceeded} bound_exceeded attempts tested");
+    assert!(
+        resyncs > 50,
+        "{resyncs} particles brought up to date at a piece's start"
+    );
 }
 
 /// The continuum thermostat heats at D (1 - 1/N) per component and unit time before any
@@ -257,6 +263,19 @@ fn continuum_thermostat_heats_at_the_kicks_rate() {
     let p = s.momentum();
     assert!(norm2(p).sqrt() < 1e-9, "the sync removes the COM: {p:?}");
     assert_eq!(d.stats.bound_exceeded, 0);
+}
+
+/// The benchmark's advance (N = 1e5, half a mean free time at the study's thermostat) runs in
+/// about six pieces; without diffusion, or over no time, in one.
+#[test]
+fn pieces_follow_the_cost_model() {
+    let n = 100_000;
+    let d = Dsmc::new(config(0.8, Some(1e-3 / 12.0)));
+    let per_bound = d.attempt_rate_per_bound(n);
+    let h = 0.5 / omega_maxwell(0.02, 0.02837);
+    assert_eq!(pieces::pieces(n, h, per_bound, 1e-3 / 12.0), 6);
+    assert_eq!(pieces::pieces(n, h, per_bound, 0.0), 1);
+    assert_eq!(pieces::pieces(n, 0.0, per_bound, 1e-3 / 12.0), 1);
 }
 
 #[test]

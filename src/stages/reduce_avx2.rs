@@ -200,6 +200,44 @@ pub(crate) fn max_speed2(vel: &[Vec3]) -> f64 {
     out
 }
 
+/// [`max_speed2`] of each block of eight particles into `out` (the last block may be shorter;
+/// `out` is cleared first), and of all: the DSMC's piece boundaries (`src/dsmc/pieces.rs`).
+#[target_feature(enable = "avx2,fma")]
+pub(crate) fn max_speed2_by_8(vel: &[Vec3], out: &mut Vec<f64>) -> f64 {
+    out.clear();
+    let octs = vel.len() / 8;
+    let base = vel.as_ptr().cast::<f64>();
+    let (mut all, mut nan) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+    for o in 0..octs {
+        // SAFETY: particles 8o..8o + 8 exist: 24 f64 from base + 24 o.
+        let (x0, x1) = unsafe { (speed2_4(base.add(24 * o)), speed2_4(base.add(24 * o + 12))) };
+        // maxpd drops a NaN of its first operand: the unordered compare of both keeps it.
+        let m = _mm256_max_pd(x0, x1);
+        nan = _mm256_or_pd(nan, _mm256_cmp_pd::<_CMP_UNORD_Q>(x0, x1));
+        all = _mm256_max_pd(all, m);
+        let h = _mm_max_pd(_mm256_castpd256_pd128(m), _mm256_extractf128_pd::<1>(m));
+        out.push(_mm_cvtsd_f64(_mm_max_sd(h, _mm_unpackhi_pd(h, h))));
+    }
+    let (mut lanes, mut flags) = ([0.0f64; 4], [0.0f64; 4]);
+    // SAFETY: 4 writable f64 each.
+    unsafe {
+        _mm256_storeu_pd(lanes.as_mut_ptr(), all);
+        _mm256_storeu_pd(flags.as_mut_ptr(), nan);
+    }
+    let mut out_all = lanes.iter().fold(0.0, |a, &x| super::fixed::nan_max(a, x));
+    if 8 * octs < vel.len() {
+        let rest = vel[8 * octs..].iter().fold(0.0, |a, v| {
+            super::fixed::nan_max(a, crate::geometry::norm2(*v))
+        });
+        out.push(rest);
+        out_all = super::fixed::nan_max(out_all, rest);
+    }
+    if flags.iter().any(|f| f.to_bits() != 0) {
+        out_all = f64::NAN;
+    }
+    out_all
+}
+
 /// The moments' fixed-point sums of a block (see [`super::moments::block_sums`]).
 #[target_feature(enable = "avx2,fma")]
 pub(crate) fn moment_sums(vel: &[Vec3], s: &super::moments::Scales) -> super::moments::MomentSums {
