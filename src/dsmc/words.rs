@@ -6,18 +6,21 @@
 //! states (Blackman-Vigna; lane l of state word c is the 64-bit pair of words 8c + 2l, +1), and
 //! 32 steps of the four lanes give the 128 64-bit outputs `x[4 s + l]`: attempt k of the batch
 //! uses `x[k]` (waiting time from the high word, i from the low) and `x[64 + k]` (j from the
-//! high word, the acceptance uniform from the low); with the continuum thermostat, 64 more steps
-//! give the words of the two Wiener increments of each attempt's pair (particle q = 0, 1 of
-//! attempt k: the low and high words of `x[(2 + 2q) 64 + k]`, then of `x[(3 + 2q) 64 + k]`,
-//! Box-Muller as the kicks' Gaussian law). A resumed run regenerates the batch of its
-//! attempt counter and starts inside it, so the counters stay the whole generator state. The
-//! scattering direction of an accepted attempt k uses words 0 and 1 of
+//! high word, the acceptance uniform from the low); with the continuum thermostat, 48 more steps
+//! give the six unit normals of the two Wiener increments of each attempt's pair: three
+//! Box-Muller pairs `(rho cos, rho sin)`, pair r of attempt k from `x[(2 + r) 64 + k]` (U of
+//! `rho = sqrt(-2 ln U)` from the low word, the angle's uniform from the high, the kicks'
+//! conversions), particle 0 taking pair 0 and the first of pair 1, particle 1 the second of
+//! pair 1 and pair 2 (each pair's two normals are independent). A resumed run regenerates the
+//! batch of its attempt counter and starts inside it, so the counters stay the whole generator
+//! state. The scattering direction of an accepted attempt k uses words 0 and 1 of
 //! `draw(key, DsmcScatter, b, k)`, drawn eight accepted attempts at a time.
 
-use super::{Batch, DsmcConfig, PER_BATCH, normals_lanes, open_unit_f32, pick, prefetch, unit};
+use super::{Batch, DsmcConfig, PER_BATCH, open_unit_f32, pick, prefetch, unit};
 use crate::geometry::Vec3;
 use crate::philox::{self, Stream};
-use crate::stages::normal::ln_unit;
+use crate::stages::kick::centered_uniform_f32;
+use crate::stages::normal::{ln_unit, sincos_turns};
 
 const B: usize = PER_BATCH as usize;
 
@@ -110,10 +113,10 @@ pub(super) fn decode_with(
             s[0][l] = 1;
         }
     }
-    // Two outputs per attempt, four more with the continuum thermostat.
-    let mut x = [0u64; 6 * B];
+    // Two outputs per attempt, three more with the continuum thermostat.
+    let mut x = [0u64; 5 * B];
     let used = if config.diffusion.is_some() {
-        6 * B
+        5 * B
     } else {
         2 * B
     };
@@ -130,18 +133,16 @@ pub(super) fn decode_with(
         }
     }
     if config.diffusion.is_some() {
-        // Eight attempts at a time, so that their Box-Muller runs on eight lanes.
-        for q in 0..2 {
-            for k0 in (0..B).step_by(8) {
-                let mut w = [[0u32; 8]; 4];
-                for l in 0..8 {
-                    let (u, v) = (x[(2 + 2 * q) * B + k0 + l], x[(3 + 2 * q) * B + k0 + l]);
-                    (w[0][l], w[1][l]) = (u as u32, (u >> 32) as u32);
-                    (w[2][l], w[3][l]) = (v as u32, (v >> 32) as u32);
-                }
-                for (l, xi) in normals_lanes(&w).into_iter().enumerate() {
-                    b.noise[k0 + l][q] = xi;
-                }
+        if avx2 {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the processor has AVX2 and FMA (`uses_avx2` checks both).
+            unsafe {
+                super::words_avx2::wiener_normals(&x[2 * B..5 * B], &mut b.noise)
+            };
+        } else {
+            for k in 0..B {
+                let z = [0, 1, 2].map(|r| normal_pair(x[(2 + r) * B + k]));
+                b.noise[k] = [[z[0][0], z[0][1], z[1][0]], [z[1][1], z[2][0], z[2][1]]];
             }
         }
     }
@@ -182,6 +183,16 @@ pub(super) fn decode_with(
             (u32::MAX, u32::MAX)
         };
     }
+}
+
+/// The Box-Muller pair `(rho cos, rho sin)` of a xoshiro output: `rho = sqrt(-2 ln U)`, U
+/// from the low word, the angle `2 pi C`, C from the high word (the first two normals of
+/// [`crate::stages::normal::box_muller`]).
+#[inline(always)]
+fn normal_pair(w: u64) -> [f32; 2] {
+    let rho = (-2.0 * ln_unit(open_unit_f32(w as u32))).sqrt();
+    let (s, c) = sincos_turns(centered_uniform_f32((w >> 32) as u32));
+    [rho * c, rho * s]
 }
 
 /// The scattering words (z, azimuth) of a batch's accepted attempts, by attempt.

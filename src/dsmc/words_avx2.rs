@@ -10,7 +10,7 @@
 
 use std::arch::x86_64::*;
 
-use crate::stages::kick_avx2::{ln_unit8, open_unit8};
+use crate::stages::kick_avx2::{ln_unit8, normal_pairs8, open_unit8};
 
 /// `a.rotate_left(K)` on four u64 lanes (`L = 64 - K`: stable Rust cannot compute it).
 #[inline]
@@ -144,6 +144,38 @@ pub(super) fn pairs(xi: &[u64], xj: &[u64], n: usize, pi: &mut [u32], pj: &mut [
         unsafe {
             _mm_storeu_si128(oi.as_mut_ptr().cast(), i);
             _mm_storeu_si128(oj.as_mut_ptr().cast(), j);
+        }
+    }
+}
+
+/// The six unit normals of each attempt's Wiener increments (`noise[k]`) from its three
+/// xoshiro outputs `x[r B + k]`, r = 0, 1, 2 (B = `noise.len()`): [`normal_pairs8`] of eight
+/// attempts at a time, the portable loop's bits (`super::words`).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+pub(super) fn wiener_normals(x: &[u64], noise: &mut [[[f32; 3]; 2]]) {
+    let b = noise.len();
+    for k0 in (0..b).step_by(8) {
+        let mut z = [[[0.0f32; 8]; 2]; 3];
+        for (r, zr) in z.iter_mut().enumerate() {
+            let (mut u, mut c) = ([0u32; 8], [0u32; 8]);
+            for l in 0..8 {
+                let w = x[r * b + k0 + l];
+                (u[l], c[l]) = (w as u32, (w >> 32) as u32);
+            }
+            // SAFETY: each array is 32 readable bytes; loadu has no alignment requirement.
+            *zr = unsafe {
+                normal_pairs8(
+                    _mm256_loadu_si256(u.as_ptr().cast()),
+                    _mm256_loadu_si256(c.as_ptr().cast()),
+                )
+            };
+        }
+        for l in 0..8 {
+            noise[k0 + l] = [
+                [z[0][0][l], z[0][1][l], z[1][0][l]],
+                [z[1][1][l], z[2][0][l], z[2][1][l]],
+            ];
         }
     }
 }

@@ -177,6 +177,24 @@ pub(crate) fn normals8(w: &[__m256i; 4]) -> [[f32; 8]; 3] {
     xs
 }
 
+/// Box-Muller pairs of eight lanes: `(rho cos, rho sin)` with `rho = sqrt(-2 ln U)` of word
+/// `u[l]` and the angle `2 pi C` of word `c[l]`, `out[0][l]`, `out[1][l]`: the first two
+/// normals of [`normal::box_muller`], lane by lane the same bits (the DSMC's Wiener increments,
+/// `src/dsmc/words.rs`).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+pub(crate) fn normal_pairs8(u: __m256i, c: __m256i) -> [[f32; 8]; 2] {
+    let rho = _mm256_sqrt_ps(_mm256_mul_ps(_mm256_set1_ps(-2.0), ln_unit8(open_unit8(u))));
+    let (s, co) = sincos_turns8(centered8(c));
+    let mut out = [[0.0f32; 8]; 2];
+    // SAFETY: each row is 32 writable bytes; storeu has no alignment requirement.
+    unsafe {
+        _mm256_storeu_ps(out[0].as_mut_ptr(), _mm256_mul_ps(rho, co));
+        _mm256_storeu_ps(out[1].as_mut_ptr(), _mm256_mul_ps(rho, s));
+    }
+    out
+}
+
 /// The deltas A xi of the Gaussian law: [`normal::box_muller`] on eight lanes at once (the
 /// same bits as the scalar [`super::kick::gaussian_xi`]), then A (xi as f64) in the
 /// velocities' order.
