@@ -392,34 +392,14 @@ impl Dsmc {
             }
             return Ok(());
         };
-        // Continuum thermostat: every particle is up to date at t0 (synced at the last end),
-        // and the advance runs in pieces, each at its own bound (`pieces.rs`).
-        let k = pieces::pieces(n, h, per_bound, d);
+        // Continuum thermostat: every particle is up to date at t0 (synced at the last end).
         let v2 = max_speed2(&state.vel);
         if !v2.is_finite() {
             return Err(DsmcError { speed: v2.sqrt() });
         }
         self.touched.clear();
         self.touched.resize(n, t0);
-        for p in 0..k {
-            let tp = state.time;
-            let tq = if p + 1 == k {
-                t_end
-            } else {
-                t0 + h * f64::from(p + 1) / f64::from(k)
-            };
-            let v_bound = if p == 0 {
-                v2.sqrt() + pieces::margin(d, tq - tp)
-            } else {
-                self.piece_bound(&mut state.vel, &state.id, p, t0, tp, tq, d)?
-            };
-            if self.sequential {
-                self.advance_sequential(state, tq, per_bound, v_bound);
-            } else {
-                self.advance_continuum(state, tq, per_bound, v_bound, d);
-            }
-            state.time = tq;
-        }
+        self.advance_pieces(state, h, per_bound, v2, d)?;
         let lanes = words::Lanes::new(self.config.key, Stream::DsmcSync, self.counters.syncs);
         for (c, (vs, ids)) in state.vel.chunks_mut(8).zip(state.id.chunks(8)).enumerate() {
             let mut id8 = [ids[0]; 8];

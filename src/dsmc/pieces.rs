@@ -26,6 +26,7 @@
 use super::{Dsmc, DsmcError, normals, wiener};
 use crate::geometry::{Vec3, norm2};
 use crate::philox::{self, Stream};
+use crate::state::State;
 
 /// At most this many pieces (the piece index has 8 bits of the resync's Philox step).
 const MAX_PIECES: u32 = 64;
@@ -88,6 +89,42 @@ fn nan_max(m: f64, s: f64) -> f64 {
 }
 
 impl Dsmc {
+    /// Advance `state` (every particle up to date at its time t0) by h in pieces (module doc),
+    /// from the largest speed squared `v2`, at `per_bound` attempts per unit time and unit
+    /// bound and variance rate d; `state.time` ends at `t0 + h`. The sync is the caller's.
+    #[inline(always)]
+    pub(super) fn advance_pieces(
+        &mut self,
+        state: &mut State,
+        h: f64,
+        per_bound: f64,
+        v2: f64,
+        d: f64,
+    ) -> Result<(), DsmcError> {
+        let (t0, t_end) = (state.time, state.time + h);
+        let k = pieces(state.len(), h, per_bound, d);
+        for p in 0..k {
+            let tp = state.time;
+            let tq = if p + 1 == k {
+                t_end
+            } else {
+                t0 + h * f64::from(p + 1) / f64::from(k)
+            };
+            let v_bound = if p == 0 {
+                v2.sqrt() + margin(d, tq - tp)
+            } else {
+                self.piece_bound(&mut state.vel, &state.id, p, t0, tp, tq, d)?
+            };
+            if self.sequential {
+                self.advance_sequential(state, tq, per_bound, v_bound);
+            } else {
+                self.advance_continuum(state, tq, per_bound, v_bound, d);
+            }
+            state.time = tq;
+        }
+        Ok(())
+    }
+
     /// The bound of piece `p >= 1`, from `tp` to `tq` (module doc), bringing up to date at `tp`
     /// the particles its margin would not cover; `t0` is the advance's start, d the variance
     /// rate.
