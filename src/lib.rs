@@ -50,14 +50,14 @@
 //!
 //! Plain data: [`geometry`] (vectors, the periodic box), [`state`], [`collision`] (the
 //! collision rule), [`philox`] (the counter-based random numbers that make every run
-//! reproducible), [`noise`] (the law of the thermostat's xi), [`observables`], [`chaos`]
-//! (molecular chaos measured: a run's collisions against the Boltzmann operator on the same
-//! velocities), [`theory`] (the Sonine hierarchy, T_ss, Haff's law), [`init`]. Engines and stages: [`engine`],
+//! reproducible), [`noise`] (the law of the thermostat's xi), [`observables`], [`theory`]
+//! (the Sonine hierarchy, T_ss, Haff's law), [`init`]. Engines and stages: [`engine`],
 //! [`reference`](mod@reference) (a brute-force engine the tests compare with), [`dsmc`], [`stages`]. The
 //! interface and the plain types: [`dynamics`], [`scene`], [`formats`] (every file's serde
-//! type), [`snapshot`] (XYZ files), [`statistics`]. Drivers: [`run`], [`accuracy`] and
-//! [`density`] (the benchmarks `granular bench accuracy` and `bench density`), `plot` (the
-//! figures) and `bench` (the performance benchmarks).
+//! type), [`snapshot`] (XYZ files), [`statistics`], [`chaos`] (molecular chaos measured: a
+//! dynamics' collisions against the Boltzmann operator on the same velocities). Drivers:
+//! [`run`], [`accuracy`] and [`density`] (the benchmarks `granular bench accuracy` and `bench
+//! density`), `plot` (the figures) and `bench` (the performance benchmarks).
 //!
 //! Runs are reproducible bit for bit on a given build: the same scene gives the same files
 //! whatever the thread count, a checkpoint and resume, or a job array's split (a build that
