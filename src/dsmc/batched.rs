@@ -103,12 +103,7 @@ impl Dsmc {
         let mut t = state.time;
         let mut times = [0.0f64; B];
         loop {
-            let a = self.counters.attempts;
-            let batch = a / PER_BATCH;
-            if batch != self.batch_of {
-                self.fill(batch, &state.vel);
-            }
-            let start = (a % PER_BATCH) as usize;
+            let (batch, start) = self.next_attempt(&state.vel);
             let b = &*self.batch;
             let vel = &mut state.vel;
             let mut end = times_from(&b.wait, start, t, m.inv_rate, t_end, &mut times);

@@ -244,12 +244,7 @@ impl Dsmc {
             near: 0,
         };
         loop {
-            let a = self.counters.attempts;
-            let batch = a / PER_BATCH;
-            if batch != self.batch_of {
-                self.fill(batch, &state.vel);
-            }
-            let start = (a % PER_BATCH) as usize;
+            let (batch, start) = self.next_attempt(&state.vel);
             let b = &*self.batch;
             let vel = &mut state.vel;
             let touched = &mut self.touched;

@@ -328,6 +328,17 @@ impl Dsmc {
         0.5 * (n as f64 - 1.0) * PI * d * chi_carnahan_starling(d)
     }
 
+    /// The batch of the next attempt, made current, and the attempt's index within it.
+    #[inline(always)]
+    fn next_attempt(&mut self, vel: &[Vec3]) -> (u64, usize) {
+        let a = self.counters.attempts;
+        let batch = a / PER_BATCH;
+        if batch != self.batch_of {
+            self.fill(batch, vel);
+        }
+        (batch, (a % PER_BATCH) as usize)
+    }
+
     /// Make `batch` the current batch (decoded one batch ahead where it was the next one), then
     /// decode the one after it and prefetch its pairs' velocities.
     #[inline(always)]

@@ -2,7 +2,7 @@
 //! `continuum.rs`; `Dsmc::sequential` forces it), the module doc of `mod.rs` in its plainest
 //! form.
 
-use super::{Dsmc, Majorant, PER_BATCH, collision_g, scatter, wiener};
+use super::{Dsmc, Majorant, collision_g, scatter, wiener};
 use crate::geometry::norm2;
 use crate::philox::{self, Stream};
 use crate::state::State;
@@ -23,11 +23,7 @@ impl Dsmc {
         let mut t = state.time;
         let vel = &mut state.vel;
         loop {
-            let a = self.counters.attempts;
-            if a / PER_BATCH != self.batch_of {
-                self.fill(a / PER_BATCH, vel);
-            }
-            let k = (a % PER_BATCH) as usize;
+            let (batch, k) = self.next_attempt(vel);
             self.counters.attempts += 1;
             self.stats.attempts += 1;
             t += self.batch.wait[k] * m.inv_rate;
@@ -66,12 +62,7 @@ impl Dsmc {
             if u * u >= g2 {
                 continue;
             }
-            let w = philox::draw(
-                self.config.key,
-                Stream::DsmcScatter,
-                a / PER_BATCH,
-                k as u32,
-            );
+            let w = philox::draw(self.config.key, Stream::DsmcScatter, batch, k as u32);
             let lost = &mut state.energy_dissipated;
             let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
             if s > m.v * m.v {
