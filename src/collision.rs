@@ -84,7 +84,7 @@ pub fn energy_loss(dr: Vec3, dv: Vec3, e: f64) -> f64 {
 }
 
 /// Apply a collision to the two velocities in place and return the energy dissipated.
-#[inline]
+#[inline(always)]
 pub fn collide(vi: &mut Vec3, vj: &mut Vec3, dr: Vec3, e: f64) -> f64 {
     let dv = [vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]];
     let b = dot(dr, dv);

@@ -481,13 +481,11 @@ fn scatter(
     if d2.is_nan() || d2 <= 0.0 {
         return 0.0;
     }
-    let (lo, hi) = if i < j { (i, j) } else { (j, i) };
-    let (a_lo, a_hi) = vel.split_at_mut(hi);
-    let (vi, vj) = if i < j {
-        (&mut a_lo[lo], &mut a_hi[0])
-    } else {
-        (&mut a_hi[0], &mut a_lo[lo])
-    };
+    assert!(i != j && i.max(j) < vel.len(), "a pair of two slots");
+    let p = vel.as_mut_ptr();
+    // SAFETY: i and j are distinct slots of `vel` (asserted): two disjoint references, taken
+    // without the branch of `split_at_mut`'s order (the order is random here).
+    let (vi, vj) = unsafe { (&mut *p.add(i), &mut *p.add(j)) };
     *lost += collision::collide(vi, vj, dr, e);
     norm2(*vi).max(norm2(*vj))
 }

@@ -60,7 +60,7 @@ pub fn ln_unit(x: f32) -> f32 {
 
 /// (sin, cos) of theta = 2 pi c for c in [-1/2, 1/2]: c = q / 4 + r with q = round(4 c) and
 /// |r| <= 1/8 (both exact), the polynomials at x = 2 pi r in [-pi/4, pi/4], then the quadrant.
-#[inline]
+#[inline(always)]
 pub fn sincos_turns(c: f32) -> (f32, f32) {
     let q = (4.0 * c).round_ties_even();
     let r = c - 0.25 * q;
