@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::files::png_stats;
-use granular::density::fit::{extrapolate, fit_series};
+use granular::density::fit::{extrapolate, extrapolate_ring, fit_series};
 use granular::density::{DensityOptions, DensityRow, mean_free_path, n_for_mean_free_paths};
 use granular::formats::density::DensityModel;
 use granular::scene::Scene;
@@ -194,6 +194,44 @@ fn a_resolved_curvature_takes_the_quadratic_model() {
     let f3 = extrapolate(&x[..3], &y[..3], &[err; 3], 0.02).unwrap();
     assert_eq!(f3.model, DensityModel::Linear);
     assert!(f3.delta_chi2.is_nan());
+}
+
+/// The ring model X0 + c1 n + c2 n^2 ln n recovers its coefficients from data that follow it
+/// (within 3 standard errors of the fit), its correction at n = 0.02 is c1 n + c2 n^2 ln n, and
+/// a line through the same points misses X0 (n^2 ln n bends the curve near n = 0); every fit of
+/// `fit_series` carries it beside the polynomial one, with its scores against the DSMC.
+#[test]
+fn the_ring_model_recovers_its_coefficients() {
+    let err = 1e-5;
+    let x: Vec<f64> = NS.to_vec();
+    let truth = |n: f64| 1.0 + 0.04 * n - 0.3 * n * n * n.ln();
+    let y: Vec<f64> = x
+        .iter()
+        .zip(SIGNS)
+        .map(|(&n, s)| truth(n) + s * err)
+        .collect();
+    let f = extrapolate_ring(&x, &y, &[err; 6], 0.02).unwrap();
+    assert_eq!(f.model, DensityModel::Ring);
+    assert!((f.x0[0] - 1.0).abs() < 3.0 * f.x0[1], "{f:?}");
+    assert!((f.c1[0] - 0.04).abs() < 3.0 * f.c1[1], "{f:?}");
+    assert!((f.c2[0] + 0.3).abs() < 3.0 * f.c2[1], "{f:?}");
+    let want = f.c1[0] * 0.02 + f.c2[0] * 0.02 * 0.02 * 0.02f64.ln();
+    assert!((f.correction_at_ref[0] - want).abs() < 1e-15);
+    assert!((f.at(0.1) - (f.x0[0] + f.c1[0] * 0.1 + f.c2[0] * 0.01 * 0.1f64.ln())).abs() < 1e-15);
+    assert_eq!(f.at(0.0), f.x0[0]);
+    let (c, e) = granular::accuracy::fit::polyfit(&x, &y, &[err; 6], &[0, 1]).unwrap();
+    assert!((c[0] - 1.0).abs() > 3.0 * e[0], "{c:?} {e:?}");
+    assert!(extrapolate_ring(&x[..3], &y[..3], &[err; 3], 0.02).is_none());
+    let mut rows: Vec<DensityRow> = NS
+        .iter()
+        .zip(SIGNS)
+        .map(|(&n, s)| row("md", n, -0.0094 + 0.015 * n + s * 2e-4, 0.09 * n, 2e-4))
+        .collect();
+    rows.push(row("dsmc", 0.02, -0.0094, 0.0, 1e-4));
+    let fit = &fit_series(&rows)[0];
+    let ring = fit.ring.as_ref().expect("six MD rows: the ring fit");
+    assert_eq!(ring.a2.model, DensityModel::Ring);
+    assert!(ring.z_dsmc.is_some());
 }
 
 #[test]

@@ -90,6 +90,11 @@ pub enum DensityModel {
     /// chi^2(quadratic) > 4 (|c2| > 2 standard errors: the likelihood-ratio test of one more
     /// coefficient at ~95%).
     Quadratic,
+    /// X0 + c1 n + c2 n^2 ln n: the order after the linear one in the density expansion of a
+    /// dense gas's transport coefficients (ring collisions), fitted beside the polynomials
+    /// ([`DensityFit::ring`]) so that the spread of X0 over the models shows the
+    /// extrapolation's model dependence.
+    Ring,
 }
 
 /// A weighted least-squares fit of X(n) extrapolated to n -> 0. Each coefficient is
@@ -107,27 +112,54 @@ pub struct Extrapolation {
     pub x0: [f64; 2],
     /// The coefficient of n.
     pub c1: [f64; 2],
-    /// The coefficient of n^2.
+    /// The coefficient of n^2 (of n^2 ln n in the [`DensityModel::Ring`] model).
     pub c2: [f64; 2],
     /// chi^2 per degree of freedom of the chosen model.
     pub chi2_dof: f64,
     /// chi^2 per degree of freedom of the linear model.
     pub chi2_dof_linear: f64,
-    /// chi^2(linear) - chi^2(quadratic); NaN (`null`) with fewer than 4 points.
+    /// chi^2(linear) - chi^2(quadratic) (of the ring model, for [`DensityModel::Ring`]); NaN
+    /// (`null`) with fewer than 4 points.
     #[serde(deserialize_with = "super::nan::number")]
     pub delta_chi2: f64,
     /// The density at which the finite-density correction is quoted (the study's, 0.02).
     pub n_ref: f64,
-    /// X(n_ref) - X(0) = c1 n_ref + c2 n_ref^2 with its standard error (the coefficients'
-    /// covariance included).
+    /// X(n_ref) - X(0) = c1 n_ref + c2 n_ref^2 (n_ref^2 ln n_ref) with its standard error (the
+    /// coefficients' covariance included).
     pub correction_at_ref: [f64; 2],
 }
 
 impl Extrapolation {
     /// The fitted X at density `n`.
     pub fn at(&self, n: f64) -> f64 {
-        self.x0[0] + self.c1[0] * n + self.c2[0] * n * n
+        self.x0[0] + self.c1[0] * n + self.c2[0] * second_order(self.model, n)
     }
+}
+
+/// The function of n that multiplies c2 in `model`: n^2, or n^2 ln n (0 at n = 0) for the ring
+/// model.
+pub fn second_order(model: DensityModel, n: f64) -> f64 {
+    match model {
+        DensityModel::Ring if n > 0.0 => n * n * n.ln(),
+        DensityModel::Ring => 0.0,
+        _ => n * n,
+    }
+}
+
+/// The ring model's extrapolations of one e ([`DensityModel::Ring`]) and their scores against
+/// the DSMC.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RingFits {
+    /// MD a2(n) extrapolated to n -> 0.
+    pub a2: Extrapolation,
+    /// MD a3(n) extrapolated to n -> 0.
+    pub a3: Extrapolation,
+    /// MD T_ss / T_enskog(n) extrapolated to n -> 0.
+    #[serde(rename = "T_ratio")]
+    pub t_ratio: Extrapolation,
+    /// MD(n -> 0) against the DSMC (combined errors).
+    pub z_dsmc: Option<ZScores>,
 }
 
 /// A value with its standard error, for the three observables of the density series.
@@ -206,4 +238,8 @@ pub struct DensityFit {
     pub agrees_with_dsmc: Option<bool>,
     /// Every density with more than one N: the largest N against the smallest.
     pub n_checks: Vec<NCheck>,
+    /// The same extrapolations in the ring model (at least 4 MD rows): their X0 against the
+    /// polynomial fits' is the extrapolation's model dependence.
+    #[serde(default)]
+    pub ring: Option<RingFits>,
 }

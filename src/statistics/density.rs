@@ -2,9 +2,10 @@
 //! MD a2(n), a3(n) and T_ss / T_enskog(n), linear in n or quadratic where chi^2 says so
 //! ([`DensityModel`]), compared with the DSMC (the Boltzmann limit) and the hierarchy.
 
-use super::fit::polyfit_cov;
+use super::fit::{basis_fit_cov, polyfit_cov};
 use crate::formats::density::{
-    DensityFit, DensityModel, DensityRow, Extrapolation, NCheck, Observables, ZScores,
+    DensityFit, DensityModel, DensityRow, Extrapolation, NCheck, Observables, RingFits, ZScores,
+    second_order,
 };
 
 /// The density at which the finite-density correction is quoted: the study's.
@@ -13,17 +14,15 @@ pub const N_REF: f64 = 0.02;
 /// Two values of e (or n) closer than this are the same.
 const TOL: f64 = 1e-9;
 
-/// chi^2 of the polynomial `c` (powers 0, 1, ...) through (x, y +- err).
-fn chi2(c: &[f64], x: &[f64], y: &[f64], err: &[f64]) -> f64 {
+/// chi^2 of `model` with coefficients `c` (of 1, n and its second-order term) through
+/// (x, y +- err).
+fn chi2(model: DensityModel, c: &[f64], x: &[f64], y: &[f64], err: &[f64]) -> f64 {
     x.iter()
         .zip(y)
         .zip(err)
         .map(|((&x, &y), &e)| {
-            let f: f64 = c
-                .iter()
-                .enumerate()
-                .map(|(k, c)| c * x.powi(k as i32))
-                .sum();
+            let terms = [1.0, x, second_order(model, x)];
+            let f: f64 = c.iter().zip(terms).map(|(c, t)| c * t).sum();
             ((f - y) / e).powi(2)
         })
         .sum()
@@ -35,23 +34,77 @@ fn chi2(c: &[f64], x: &[f64], y: &[f64], err: &[f64]) -> f64 {
 /// 3 points (a line through 2 points has no test) or a singular system.
 pub fn extrapolate(n: &[f64], y: &[f64], err: &[f64], n_ref: f64) -> Option<Extrapolation> {
     let (cl, covl) = polyfit_cov(n, y, err, &[0, 1])?;
-    let chi2_lin = chi2(&cl, n, y, err);
-    let dof_lin = (n.len() - 2) as f64;
+    let chi2_lin = chi2(DensityModel::Linear, &cl, n, y, err);
     let quad = if n.len() >= 4 {
         polyfit_cov(n, y, err, &[0, 1, 2])
     } else {
         None
     };
-    let delta = quad
-        .as_ref()
-        .map_or(f64::NAN, |(c, _)| chi2_lin - chi2(c, n, y, err));
-    let (model, c, cov, chi2_model) = match quad {
+    let delta = quad.as_ref().map_or(f64::NAN, |(c, _)| {
+        chi2_lin - chi2(DensityModel::Quadratic, c, n, y, err)
+    });
+    match quad {
         Some((c, cov)) if delta > 4.0 => {
-            let x = chi2(&c, n, y, err);
-            (DensityModel::Quadratic, c, cov, x)
+            let model = DensityModel::Quadratic;
+            let x = chi2(model, &c, n, y, err);
+            Some(summarise(model, n, &c, &cov, x, chi2_lin, delta, n_ref))
         }
-        _ => (DensityModel::Linear, cl, covl, chi2_lin),
-    };
+        _ => Some(summarise(
+            DensityModel::Linear,
+            n,
+            &cl,
+            &covl,
+            chi2_lin,
+            chi2_lin,
+            delta,
+            n_ref,
+        )),
+    }
+}
+
+/// Fit X(n) = X0 + c1 n + c2 n^2 ln n ([`DensityModel::Ring`]) to (n, y +- err), the errors
+/// scaled by the Birge ratio where chi^2 per degree of freedom exceeds 1; None with fewer than
+/// 4 points or a singular system.
+pub fn extrapolate_ring(n: &[f64], y: &[f64], err: &[f64], n_ref: f64) -> Option<Extrapolation> {
+    if n.len() < 4 {
+        return None;
+    }
+    let model = DensityModel::Ring;
+    let basis: Vec<Box<dyn Fn(f64) -> f64>> = vec![
+        Box::new(|_| 1.0),
+        Box::new(|x| x),
+        Box::new(move |x| second_order(model, x)),
+    ];
+    let (c, cov) = basis_fit_cov(n, y, err, &basis)?;
+    let (cl, _) = polyfit_cov(n, y, err, &[0, 1])?;
+    let chi2_lin = chi2(DensityModel::Linear, &cl, n, y, err);
+    let x = chi2(model, &c, n, y, err);
+    Some(summarise(
+        model,
+        n,
+        &c,
+        &cov,
+        x,
+        chi2_lin,
+        chi2_lin - x,
+        n_ref,
+    ))
+}
+
+/// The [`Extrapolation`] of a fitted model: coefficients `c` with covariance `cov`, its chi^2
+/// `chi2_model`, the linear model's `chi2_lin` and their difference `delta`.
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    model: DensityModel,
+    n: &[f64],
+    c: &[f64],
+    cov: &[Vec<f64>],
+    chi2_model: f64,
+    chi2_lin: f64,
+    delta: f64,
+    n_ref: f64,
+) -> Extrapolation {
+    let dof_lin = (n.len() - 2) as f64;
     let dof = (n.len() - c.len()) as f64;
     let chi2_dof = chi2_model / dof;
     let birge2 = chi2_dof.max(1.0);
@@ -59,17 +112,15 @@ pub fn extrapolate(n: &[f64], y: &[f64], err: &[f64], n_ref: f64) -> Option<Extr
         c.get(k)
             .map_or([0.0, 0.0], |&v| [v, (cov[k][k] * birge2).max(0.0).sqrt()])
     };
-    // X(n_ref) - X0 = sum_{k >= 1} c_k n_ref^k; variance g^T Cov g.
-    let g: Vec<f64> = (0..c.len())
-        .map(|k| if k == 0 { 0.0 } else { n_ref.powi(k as i32) })
-        .collect();
+    // X(n_ref) - X0 = c1 n_ref + c2 f2(n_ref); variance g^T Cov g.
+    let g: Vec<f64> = [0.0, n_ref, second_order(model, n_ref)][..c.len()].to_vec();
     let corr: f64 = c.iter().zip(&g).map(|(c, g)| c * g).sum();
     let var: f64 = (0..c.len())
         .flat_map(|i| (0..c.len()).map(move |j| (i, j)))
         .map(|(i, j)| g[i] * cov[i][j] * g[j])
         .sum::<f64>()
         * birge2;
-    Some(Extrapolation {
+    Extrapolation {
         model,
         points: n.len(),
         x0: coef(0),
@@ -80,7 +131,7 @@ pub fn extrapolate(n: &[f64], y: &[f64], err: &[f64], n_ref: f64) -> Option<Extr
         delta_chi2: delta,
         n_ref,
         correction_at_ref: [corr, var.max(0.0).sqrt()],
-    })
+    }
 }
 
 /// (value - reference) / sqrt(err^2 + ref_err^2).
@@ -131,6 +182,18 @@ fn fit_e(rows: &[DensityRow], e: f64) -> Option<DensityFit> {
     let a2 = fit(|o| o.a2)?;
     let a3 = fit(|o| o.a3)?;
     let t_ratio = fit(|o| o.t_ratio)?;
+    let ring_fit = |get: fn(&Observables) -> [f64; 2]| {
+        let (y, err): (Vec<f64>, Vec<f64>) = md.iter().map(|r| get(&observables(r)).into()).unzip();
+        extrapolate_ring(&n, &y, &err, N_REF)
+    };
+    let ring = (|| {
+        Some(RingFits {
+            a2: ring_fit(|o| o.a2)?,
+            a3: ring_fit(|o| o.a3)?,
+            t_ratio: ring_fit(|o| o.t_ratio)?,
+            z_dsmc: None,
+        })
+    })();
     // The DSMC row with the most samples, if several.
     let dsmc = of_e("dsmc")
         .max_by(|a, b| {
@@ -149,7 +212,16 @@ fn fit_e(rows: &[DensityRow], e: f64) -> Option<DensityFit> {
         t_ratio: z(t_ratio.x0, r.t_ratio),
     };
     let z_dsmc = dsmc.as_ref().map(scores);
+    let ring = ring.map(|mut r| {
+        r.z_dsmc = dsmc.as_ref().map(|d| ZScores {
+            a2: z(r.a2.x0, d.a2),
+            a3: z(r.a3.x0, d.a3),
+            t_ratio: z(r.t_ratio.x0, d.t_ratio),
+        });
+        r
+    });
     Some(DensityFit {
+        ring,
         e,
         noise: md[0].noise.clone(),
         z_hierarchy: scores(&hierarchy),

@@ -18,7 +18,23 @@ pub fn polyfit_cov(
     err: &[f64],
     powers: &[i32],
 ) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
-    let m = powers.len();
+    let basis: Vec<Box<dyn Fn(f64) -> f64>> = powers
+        .iter()
+        .map(|&p| Box::new(move |x: f64| x.powi(p)) as Box<dyn Fn(f64) -> f64>)
+        .collect();
+    basis_fit_cov(x, y, err, &basis)
+}
+
+/// Weighted least squares of y = sum_i c_i f_i(x) over the basis functions `basis` (weights
+/// 1 / err^2): the coefficients and their covariance matrix, or None if the system is singular
+/// or there are not more points than coefficients.
+pub fn basis_fit_cov(
+    x: &[f64],
+    y: &[f64],
+    err: &[f64],
+    basis: &[Box<dyn Fn(f64) -> f64>],
+) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
+    let m = basis.len();
     if x.len() <= m {
         return None;
     }
@@ -28,10 +44,11 @@ pub fn polyfit_cov(
     let mut b = vec![0.0; m];
     for ((&xi, &yi), &ei) in x.iter().zip(y).zip(err) {
         let w = 1.0 / (ei * ei);
+        let f: Vec<f64> = basis.iter().map(|f| f(xi)).collect();
         for r in 0..m {
-            b[r] += w * yi * xi.powi(powers[r]);
+            b[r] += w * yi * f[r];
             for c in 0..m {
-                a[r][c] += w * xi.powi(powers[r] + powers[c]);
+                a[r][c] += w * f[r] * f[c];
             }
         }
     }
