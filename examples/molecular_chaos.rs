@@ -20,7 +20,8 @@
 //! (`sonine_hierarchy_scaled`).
 //! `method=dsmc` runs the same with the DSMC, which is chaotic by construction: the control.
 //! The CSV on stdout has one row per seed; `molecular_chaos fit FILE...` pools the rows of each
-//! (method, e, density) and extrapolates the MD's to n -> 0 as `granular bench density` does.
+//! (method, e, density) and extrapolates the MD's to n -> 0 as `granular bench density` does (the
+//! polynomial model, then the ring model).
 //! (`t_rel` is against the Enskog balance of the measured distribution; `bench density`'s
 //! T_ss / T_Enskog uses the hierarchy's a2, a3: it is t_rel - (a2 - a2_hierarchy) / 8 to first
 //! order.)
@@ -271,12 +272,18 @@ fn fit(files: &[String]) -> Result<(), Box<dyn std::error::Error + Send + Sync>>
             let n: Vec<f64> = pts.iter().map(|p| p.0).collect();
             let y: Vec<f64> = pts.iter().map(|p| p.1[k].0).collect();
             let err: Vec<f64> = pts.iter().map(|p| p.1[k].1).collect();
-            match statistics::density::extrapolate(&n, &y, &err, statistics::density::N_REF) {
-                Some(x) => eprintln!(
+            let fits = [
+                statistics::density::extrapolate(&n, &y, &err, statistics::density::N_REF),
+                statistics::density::extrapolate_ring(&n, &y, &err, statistics::density::N_REF),
+            ];
+            if fits[0].is_none() {
+                eprintln!("e = {e}: {name}: too few densities to extrapolate");
+            }
+            for x in fits.into_iter().flatten() {
+                eprintln!(
                     "e = {e}: {name:>16}(n -> 0) = {:.6} +- {:.6} ({:?}, slope {:+.4} +- {:.4}, chi2/dof {:.2}, {} densities)",
                     x.x0[0], x.x0[1], x.model, x.c1[0], x.c1[1], x.chi2_dof, x.points
-                ),
-                None => eprintln!("e = {e}: {name}: too few densities to extrapolate"),
+                );
             }
         }
     }
