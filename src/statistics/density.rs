@@ -1,6 +1,7 @@
 //! The n -> 0 extrapolation of `granular bench density`: per e, weighted least squares of the
 //! MD a2(n), a3(n) and T_ss / T_enskog(n), linear in n or quadratic where chi^2 says so
-//! ([`DensityModel`]), compared with the DSMC (the Boltzmann limit) and the hierarchy.
+//! ([`DensityModel`]), and beside them the ring model `X0 + c1 n + c2 n^2 ln n`, compared with
+//! the DSMC (the Boltzmann limit) and the hierarchy.
 
 use super::fit::{basis_fit_cov, polyfit_cov};
 use crate::formats::density::{
@@ -175,15 +176,19 @@ fn fit_e(rows: &[DensityRow], e: f64) -> Option<DensityFit> {
         return None;
     }
     let n: Vec<f64> = md.iter().map(|r| r.density).collect();
+    // One observable's values and errors over the MD rows.
+    let series = |get: fn(&Observables) -> [f64; 2]| -> (Vec<f64>, Vec<f64>) {
+        md.iter().map(|r| get(&observables(r)).into()).unzip()
+    };
     let fit = |get: fn(&Observables) -> [f64; 2]| {
-        let (y, err): (Vec<f64>, Vec<f64>) = md.iter().map(|r| get(&observables(r)).into()).unzip();
+        let (y, err) = series(get);
         extrapolate(&n, &y, &err, N_REF)
     };
     let a2 = fit(|o| o.a2)?;
     let a3 = fit(|o| o.a3)?;
     let t_ratio = fit(|o| o.t_ratio)?;
     let ring_fit = |get: fn(&Observables) -> [f64; 2]| {
-        let (y, err): (Vec<f64>, Vec<f64>) = md.iter().map(|r| get(&observables(r)).into()).unzip();
+        let (y, err) = series(get);
         extrapolate_ring(&n, &y, &err, N_REF)
     };
     let ring = (|| {
