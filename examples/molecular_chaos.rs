@@ -148,12 +148,6 @@ fn run_seed(
     Ok((probe.tally, a2, t / t_th - 1.0))
 }
 
-fn mean_se(x: &[f64]) -> (f64, f64) {
-    let m = x.iter().sum::<f64>() / x.len() as f64;
-    let v = x.iter().map(|y| (y - m).powi(2)).sum::<f64>() / (x.len() as f64 - 1.0).max(1.0);
-    (m, (v / x.len() as f64).sqrt())
-}
-
 /// The observables of a seed, in the CSV's order after its labels.
 const NAMES: [&str; 7] = [
     "R1",
@@ -200,7 +194,7 @@ fn measure(o: &Opts) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
         }
     }
     for (name, c) in NAMES.iter().zip(&cols) {
-        let (m, se) = mean_se(c);
+        let (m, se) = statistics::over_seeds(c, 0.0);
         eprintln!("{name:>18} = {m:.6} +- {se:.6}");
     }
     eprintln!(
@@ -253,7 +247,7 @@ fn fit(files: &[String]) -> Result<(), Box<dyn std::error::Error + Send + Sync>>
     let mut series: std::collections::BTreeMap<String, Vec<Point>> = Default::default();
     for ((method, e, density), rows) in &groups {
         let stats: Vec<(f64, f64)> = (0..NAMES.len())
-            .map(|k| mean_se(&rows.iter().map(|r| r[k]).collect::<Vec<_>>()))
+            .map(|k| statistics::over_seeds(&rows.iter().map(|r| r[k]).collect::<Vec<_>>(), 0.0))
             .collect();
         let cells: Vec<String> = stats
             .iter()

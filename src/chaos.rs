@@ -198,16 +198,10 @@ pub struct Probe {
 impl Probe {
     /// A probe for N particles at number density n (sigma^-3), drawing its pairs from `seed`.
     pub fn new(e: f64, density: f64, n: usize, pairs: usize, seed: u64) -> Self {
-        let nf = n as f64;
         Probe {
             e,
             pairs,
-            rate_factor: std::f64::consts::PI
-                * crate::theory::chi_carnahan_starling(density)
-                * nf
-                * (nf - 1.0)
-                * density
-                / (2.0 * nf),
+            rate_factor: crate::theory::enskog_pair_rate(n, density),
             tally: ChaosTally::default(),
             snapshots: [0.0; 3],
             rng: rand::SeedableRng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),

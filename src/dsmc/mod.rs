@@ -58,8 +58,6 @@ mod words_avx2;
 
 use words::decode;
 
-use std::f64::consts::PI;
-
 use serde::{Deserialize, Serialize};
 
 use crate::collision;
@@ -68,7 +66,6 @@ use crate::philox::{self, Stream};
 use crate::stages::kick::{centered_uniform_f32, open_unit_f32};
 use crate::stages::normal::sincos_turns;
 use crate::state::State;
-use crate::theory::chi_carnahan_starling;
 
 /// Attempts per batch: one eight-lane Philox draw at step word `attempt / 64` seeds its words
 /// (`words.rs`).
@@ -324,8 +321,7 @@ impl Dsmc {
     /// Collision attempts per unit time and unit bound B for N particles:
     /// `(N - 1) pi n chi / 2`, the N (N - 1) / 2 pairs times the pair rate `pi chi B / V`.
     pub fn attempt_rate_per_bound(&self, n: usize) -> f64 {
-        let d = self.config.density;
-        0.5 * (n as f64 - 1.0) * PI * d * chi_carnahan_starling(d)
+        crate::theory::enskog_pair_rate(n, self.config.density)
     }
 
     /// The batch of the next attempt, made current, and the attempt's index within it.

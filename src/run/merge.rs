@@ -21,18 +21,8 @@ use super::result::{
 use super::task::{Sample, Steady};
 use crate::formats::summary::{RunSummary, Summary, Theory};
 use crate::scene::Scene;
+use crate::statistics::over_seeds;
 use crate::theory;
-
-/// Mean and standard error over seeds (the error of one seed is its own batch-means error).
-fn over_seeds(values: &[f64], single_err: f64) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, single_err);
-    }
-    let var = values.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
-}
 
 /// Least-squares slope of y on x.
 fn slope(x: &[f64], y: &[f64]) -> f64 {

@@ -9,4 +9,4 @@ pub mod density;
 pub mod fit;
 pub mod steady;
 
-pub use steady::{mean_and_error, steady};
+pub use steady::{mean_and_error, over_seeds, steady};

@@ -1,6 +1,6 @@
 //! Steady-state statistics of one task's time series: the mean over the window and its
-//! batch-means standard error ([`mean_and_error`]), and the per-task [`Steady`] averages of
-//! `run.json` ([`steady`]).
+//! batch-means standard error ([`mean_and_error`]), the per-task [`Steady`] averages of
+//! `run.json` ([`steady`]), and the mean and error over seeds ([`over_seeds`]).
 
 use crate::formats::run::Steady;
 use crate::observables::Sample;
@@ -23,6 +23,18 @@ pub fn mean_and_error(x: &[f64]) -> (f64, f64) {
     let bm = means.iter().sum::<f64>() / batches as f64;
     let var = means.iter().map(|m| (m - bm) * (m - bm)).sum::<f64>() / (batches - 1) as f64;
     (mean, (var / batches as f64).sqrt())
+}
+
+/// Mean and standard error over seeds, `sqrt(var / n)` with the n - 1 variance; with a single
+/// seed its own error `single_err`.
+pub fn over_seeds(values: &[f64], single_err: f64) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, single_err);
+    }
+    let var = values.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
 }
 
 /// Steady-state averages over the samples with tau >= `from`.

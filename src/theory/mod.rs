@@ -25,6 +25,14 @@ pub fn omega_maxwell(density: f64, temperature: f64) -> f64 {
     4.0 * PI.sqrt() * density * chi_carnahan_starling(density) * temperature.sqrt()
 }
 
+/// The Enskog collision rate of `n_particles` particles at number density `density`, per unit
+/// mean relative speed <|g|>: the N (N - 1) / 2 pairs, each colliding at `pi chi g / V` (sigma =
+/// 1, V = N / n), so `(N - 1) pi n chi / 2` (the DSMC's attempt rate per unit bound, the
+/// molecular-chaos probe's prediction).
+pub fn enskog_pair_rate(n_particles: usize, density: f64) -> f64 {
+    0.5 * (n_particles as f64 - 1.0) * PI * density * chi_carnahan_starling(density)
+}
+
 /// Collision frequency per particle with the first Sonine correction, omega_M (1 - a2/16).
 pub fn collision_frequency(density: f64, temperature: f64, a2: f64) -> f64 {
     omega_maxwell(density, temperature) * (1.0 - a2 / 16.0)
