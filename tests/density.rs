@@ -36,7 +36,6 @@ fn refused(args: &[&str]) -> String {
 fn bad_options_name_the_flag_and_the_fix() {
     for (args, flag, fix) in [
         (&["--e", "1.0"][..], "--e 1", "give e.g. --e 0.8,0.95"),
-        (&["--density", "0.01,0.02"], "--density", "at least 3"),
         (
             &["--density", "0.01,0.02,0.9"],
             "--density 0.9",
@@ -119,6 +118,7 @@ fn row(method: &str, n: f64, a2: f64, t_rel: f64, err: f64) -> DensityRow {
         kicks_per_free_time: 40.0,
         dt: 1.0,
         seeds: 5,
+        first_seed: None,
         settle: 11.0,
         window: 300.0,
         t_ss: 0.03 * (1.0 + t_rel),
@@ -318,4 +318,24 @@ fn a_tiny_series_end_to_end_and_resumed() {
     assert!(fits[0].dsmc.is_some() && fits[0].n_checks.len() == 1);
     let again = granular::density::run(&base, &opts, &dir).unwrap();
     assert_eq!(again, rows, "resumed from the CSV, nothing rerun");
+    // One more density into the same directory adds its row to the series and refits it all.
+    let one = DensityOptions {
+        densities: vec![0.02],
+        n_at: vec![(0.02, 300)],
+        dsmc: false,
+        ..opts.clone()
+    };
+    let grown = granular::density::run(&base, &one, &dir).unwrap();
+    assert_eq!(grown.len(), 6, "{grown:?}");
+    assert_eq!(&grown[..5], &rows[..], "the earlier rows kept");
+    assert_eq!((grown[5].density, grown[5].first_seed), (0.02, Some(1)));
+    let refit: Vec<granular::density::DensityFit> =
+        granular::formats::read_json(&dir.join("density_fit.json")).unwrap();
+    assert_ne!(refit, fits, "the fit takes the new row");
+    // The same point with other seeds is a new measurement, not the one already there.
+    let other_seeds = base.with_overrides(&["seeds.first=11".into()]).unwrap();
+    let more = granular::density::run(&other_seeds, &one, &dir).unwrap();
+    assert_eq!(more.len(), 7);
+    assert_eq!(more[6].first_seed, Some(11));
+    assert_ne!(more[6].a2, more[5].a2);
 }

@@ -34,7 +34,9 @@ use crate::scene::{Method, Scene};
 /// Run the series on `base` (r, the noise law, backend and threads are taken from it) into
 /// `out`: returns the rows and writes `out/density.csv`, `out/density_fit.json` and the
 /// figures. A point whose row is already in `out/density.csv` with the same parameters is
-/// taken from there instead of being run again (an interrupted series resumes point by point).
+/// taken from there instead of being run again (an interrupted series resumes point by point);
+/// the other rows already there are kept and fitted with the new ones, so that a series grows
+/// by running more points (other densities, N or seeds) into its directory.
 pub fn run(base: &Scene, opts: &DensityOptions, out: &Path) -> Result<Vec<DensityRow>> {
     opts.validate()?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -54,6 +56,12 @@ pub fn run(base: &Scene, opts: &DensityOptions, out: &Path) -> Result<Vec<Densit
     for p in points
         .iter()
         .filter(|p| p.n == opts.max_n && p.method == Method::Md)
+        .filter(|p| {
+            !opts
+                .n_at
+                .iter()
+                .any(|&(d, _)| (d - p.density).abs() < 1e-12)
+        })
     {
         eprintln!(
             "note: n = {} needs N = {} for {} mean free paths; capped at --max-n {} (L = {:.1} \
@@ -66,23 +74,30 @@ pub fn run(base: &Scene, opts: &DensityOptions, out: &Path) -> Result<Vec<Densit
         );
     }
     let started = Instant::now();
-    let mut rows = Vec::new();
+    // The series: every row already in the CSV (kept, so that a run of other points into the
+    // same directory adds to it), then this run's new points.
+    let mut rows = previous;
     for (k, p) in points.iter().enumerate() {
-        let row = match previous.iter().find(|r| p.matches(r, base)) {
-            Some(r) => {
-                eprintln!("{}: taken from {}", p.label(), csv.display());
-                r.clone()
-            }
-            None => run_point(base, p)?,
-        };
-        rows.push(row);
-        write_density_csv(&csv, &rows)?;
+        if rows.iter().any(|r| p.matches(r, base)) {
+            eprintln!("{}: taken from {}", p.label(), csv.display());
+        } else {
+            rows.push(run_point(base, p)?);
+            write_density_csv(&csv, &rows)?;
+        }
         eprintln!(
             "{}",
             crate::accuracy::progress_line(k + 1, points.len(), started.elapsed())
         );
     }
-    write_fits(out, &rows)?;
+    let fits = write_fits(out, &rows)?;
+    for e in opts.restitution.iter().copied() {
+        if !fits.iter().any(|f| (f.e - e).abs() < 1e-12) {
+            eprintln!(
+                "note: e = {e}: fewer than 3 MD rows, so no n -> 0 fit; to add these rows to a \
+                 series, append them to its density.csv and run `granular plot` on its directory"
+            );
+        }
+    }
     #[cfg(feature = "plot")]
     crate::plot::plot_density(out, &rows)?;
     Ok(rows)
@@ -122,6 +137,7 @@ fn run_point(base: &Scene, p: &DensityPoint) -> Result<DensityRow> {
         kicks_per_free_time: p.kicks_per_free_time,
         dt: p.dt,
         seeds: p.seeds,
+        first_seed: Some(base.seeds.first),
         settle: p.settle,
         window: p.window,
         t_ss: t,

@@ -108,12 +108,8 @@ impl DensityOptions {
                 );
             }
         }
-        if self.densities.len() < 3 {
-            bail!(
-                "--density: {} value(s) given; the n -> 0 fit needs at least 3 (4 to test a \
-                 quadratic), e.g. --density 0.005,0.01,0.02,0.05",
-                self.densities.len()
-            );
+        if self.densities.is_empty() {
+            bail!("--density: no value given; give e.g. --density 0.005,0.01,0.02,0.05");
         }
         for &n in self.densities.iter().chain([&self.dsmc_density]) {
             if !(n > 0.0 && n <= MAX_DENSITY) {
@@ -359,13 +355,14 @@ impl DensityPoint {
         )
     }
 
-    /// Whether `row` is this point's result (same method, e, n, N, noise law, K, seeds, settle,
-    /// window and T_enskog, which carries r), so that a series can resume.
+    /// Whether `row` is this point's result (same method, e, n, N, noise law, K, seeds and
+    /// first seed, settle, window and T_enskog, which carries r), so that a series can resume.
     pub fn matches(&self, row: &DensityRow, base: &Scene) -> bool {
         let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0);
         row.method == self.method.name()
             && row.n == self.n
             && row.seeds == self.seeds
+            && row.first_seed.is_none_or(|f| f == base.seeds.first)
             && row.noise == base.thermostat.noise.name()
             && same(row.e, self.e)
             && same(row.density, self.density)

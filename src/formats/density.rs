@@ -33,6 +33,10 @@ pub struct DensityRow {
     pub dt: f64,
     /// Independent seeds averaged over.
     pub seeds: u64,
+    /// The first of them (`seeds.first`; the seeds are first, first + 1, ...). Empty in rows
+    /// written before the column existed, which then match a point of any first seed.
+    #[serde(default)]
+    pub first_seed: Option<u64>,
     /// Collisions per particle discarded before the window (per seed).
     pub settle: f64,
     /// Collisions per particle averaged over (per seed).
