@@ -218,6 +218,9 @@ struct Batch {
     /// The unit normals of the Wiener increments of the pair's two particles (continuum
     /// thermostat only).
     noise: [[[f32; 3]; 2]; PER_BATCH as usize],
+    /// The xoshiro outputs the fields above are decoded from (scratch of [`words::decode`],
+    /// kept here so that a batch's decode writes them without clearing 2.5 KB first).
+    words: [u64; 5 * PER_BATCH as usize],
 }
 
 impl Batch {
@@ -227,6 +230,7 @@ impl Batch {
         pj: [0; PER_BATCH as usize],
         accept: [0.0; PER_BATCH as usize],
         noise: [[[0.0; 3]; 2]; PER_BATCH as usize],
+        words: [0; 5 * PER_BATCH as usize],
     };
 }
 

@@ -114,7 +114,7 @@ pub(super) fn decode_with(
         }
     }
     // Two outputs per attempt, three more with the continuum thermostat.
-    let mut x = [0u64; 5 * B];
+    let x = &mut b.words;
     let used = if config.diffusion.is_some() {
         5 * B
     } else {
