@@ -48,7 +48,13 @@ pub(super) fn times_from(
 /// The accepted attempts among `start..end` at bound `bound`, as bits: attempt k is accepted
 /// unless `(accept_k bound)^2 >= g^2` (null attempts never are).
 #[inline(always)]
-fn decide(b: &Batch, vel: &[crate::geometry::Vec3], start: usize, end: usize, bound: f64) -> u64 {
+pub(super) fn decide(
+    b: &Batch,
+    vel: &[crate::geometry::Vec3],
+    start: usize,
+    end: usize,
+    bound: f64,
+) -> u64 {
     let mut mask = 0u64;
     for k in start..end {
         let i = b.pi[k];

@@ -70,6 +70,11 @@ pub struct DsmcBenchRow {
     pub ns_per_collision_with_kick: Option<f64>,
     /// Wall seconds of the timed part.
     pub wall_s: f64,
+    /// Elastic mode: the attempts' own cost, wall ns per attempt, of the same gas's batches
+    /// without any collision ([`attempt_costs`]): `[decode, decode + times + decisions]`. Times
+    /// `attempts_per_collision` they give the share of `ns_per_collision` that is attempts;
+    /// the rest is the collisions and their bookkeeping.
+    pub attempt_ns: Option<[f64; 2]>,
 }
 
 /// Run one measurement.
@@ -154,7 +159,45 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
             .map(|ns| ns as f64 / collisions as f64),
         ns_per_collision_with_kick: kicked.then(|| per(engine_s + kick_s)),
         wall_s: engine_s + kick_s,
+        attempt_ns: (mode == "elastic").then(|| attempt_costs(&dsmc, &state.vel)),
     })
+}
+
+/// Wall ns per attempt of `dsmc`'s batches on velocities `vel`, none of them executed:
+/// `[decode, decode + times + decisions]` (decode: the words, waiting times, pairs and
+/// prefetches, [`super::words::decode`]; then the running attempt times and the acceptance
+/// masks of `batched.rs`, windows of 32, at the bound of the largest speed). The velocities
+/// never change, so the decisions' loads are as cached as in the real loop's.
+pub fn attempt_costs(dsmc: &Dsmc, vel: &[crate::geometry::Vec3]) -> [f64; 2] {
+    use super::batched::{decide, times_from};
+    const B: usize = super::PER_BATCH as usize;
+    let batches = (2e7 / B as f64) as u64;
+    let mut b = Box::new(super::Batch::EMPTY);
+    let per = |t: Instant| t.elapsed().as_secs_f64() * 1e9 / (batches * B as u64) as f64;
+    let mut keep = 0u64;
+    let t = Instant::now();
+    for k in 0..batches {
+        super::words::decode(&dsmc.config, k, vel, &mut b);
+        keep = keep.wrapping_add(u64::from(b.pi[k as usize % B]));
+    }
+    let decode = per(t);
+    let v2 = vel
+        .iter()
+        .map(|v| crate::geometry::norm2(*v))
+        .fold(0.0, f64::max);
+    let bound = 2.0 * v2.sqrt();
+    let mut times = [0.0f64; B];
+    let t = Instant::now();
+    for k in 0..batches {
+        super::words::decode(&dsmc.config, k, vel, &mut b);
+        let end = times_from(&b.wait, 0, 0.0, 1.0, f64::INFINITY, &mut times);
+        for w0 in (0..end).step_by(32) {
+            keep = keep.wrapping_add(decide(&b, vel, w0, (w0 + 32).min(end), bound));
+        }
+    }
+    let decided = per(t);
+    std::hint::black_box((keep, times));
+    [decode, decided]
 }
 
 /// Processor time of the calling thread so far, in ns (Linux; `None` elsewhere).
