@@ -93,8 +93,9 @@ pub fn run(base: &Scene, opts: &DensityOptions, out: &Path) -> Result<Vec<Densit
     for e in opts.restitution.iter().copied() {
         if !fits.iter().any(|f| (f.e - e).abs() < 1e-12) {
             eprintln!(
-                "note: e = {e}: fewer than 3 MD rows, so no n -> 0 fit; to add these rows to a \
-                 series, append them to its density.csv and run `granular plot` on its directory"
+                "note: e = {e}: fewer than 3 MD rows, so no n -> 0 fit; to add these points to a \
+                 series, run them with --out at the series' directory (its rows are kept and \
+                 refitted), or append their rows to its density.csv and run `granular plot` on it"
             );
         }
     }
