@@ -165,7 +165,7 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
 
 /// Wall ns per attempt of `dsmc`'s batches on velocities `vel`, none of them executed:
 /// `[decode, decode + times + decisions]` (decode: the words, waiting times, pairs and
-/// prefetches, [`super::words::decode`]; then the running attempt times and the acceptance
+/// prefetches, `words::decode`; then the running attempt times and the acceptance
 /// masks of `batched.rs`, windows of 32, at the bound of the largest speed). The velocities
 /// never change, so the decisions' loads are as cached as in the real loop's.
 pub fn attempt_costs(dsmc: &Dsmc, vel: &[crate::geometry::Vec3]) -> [f64; 2] {
