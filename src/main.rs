@@ -168,8 +168,9 @@ struct DensityArgs {
     #[arg(long, default_value_t = 100_000)]
     max_n: usize,
     /// DENSITY=N: run N particles at that density instead of the chosen N (repeat for several
-    /// N at one density; the defaults are the N check at n = 0.1).
-    #[arg(long, value_name = "DENSITY=N", default_values_t = vec!["0.1=10000".to_string(), "0.1=40000".to_string()])]
+    /// N at one density). Without it: the N check, 0.1=10000 and 0.1=40000, where 0.1 is one of
+    /// --density.
+    #[arg(long, value_name = "DENSITY=N")]
     n_at: Vec<String>,
     /// Samples N x window x seeds per MD point.
     #[arg(long, default_value_t = 1.5e7)]
@@ -576,6 +577,17 @@ fn bench_density(args: DensityArgs) -> anyhow::Result<()> {
             })
         })
         .collect::<anyhow::Result<Vec<(f64, usize)>>>()?;
+    // The default N check applies where its density is run (a series of other densities
+    // needs no --n-at to leave it out).
+    let n_at = if args.n_at.is_empty() {
+        granular::density::DensityOptions::default()
+            .n_at
+            .into_iter()
+            .filter(|&(d, _)| args.density.iter().any(|&x| (x - d).abs() < 1e-12))
+            .collect()
+    } else {
+        n_at
+    };
     let opts = granular::density::DensityOptions {
         restitution: args.e,
         densities: args.density,

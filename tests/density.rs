@@ -52,6 +52,12 @@ fn bad_options_name_the_flag_and_the_fix() {
             "expected DENSITY=N",
         ),
         (&["--seeds", "1"], "--seeds 1", "give e.g. --seeds 5"),
+        // One density without 0.1: the default N check at 0.1 drops out instead of refusing.
+        (
+            &["--density", "0.0025", "--seeds", "1"],
+            "--seeds 1",
+            "give e.g. --seeds 5",
+        ),
         (
             &["--min-n", "5000", "--max-n", "1000"],
             "--min-n 5000",
