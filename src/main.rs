@@ -297,6 +297,10 @@ struct EngineBenchArgs {
     /// Heating strength r of the kicked mode's thermostat (the study's).
     #[arg(long, default_value_t = 0.001)]
     r: f64,
+    /// Number density n of the gas (the study's 0.02; `bench density`'s dilute points go down
+    /// to 0.0025).
+    #[arg(long, default_value_t = granular::bench::DENSITY)]
+    density: f64,
     /// Regimes of the synchronised engine (comma-separated): `auto` (its own choice per call),
     /// `sweep` or `near-list`.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![Regime::Auto])]
@@ -662,6 +666,13 @@ fn bench_stages(args: &StagesBenchArgs) -> anyhow::Result<()> {
 }
 
 fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
+    if !(args.density > 0.0 && args.density <= 0.5) {
+        anyhow::bail!(
+            "--density {}: a density must lie in (0, 0.5] (the random placement's reach); give \
+             e.g. --density 0.02",
+            args.density
+        );
+    }
     let engines = if args.engine.is_empty() {
         vec![if !args.kick_dt.is_empty() {
             EngineKind::Synced
@@ -713,6 +724,7 @@ fn bench_engine(args: &EngineBenchArgs) -> anyhow::Result<()> {
                     .flat_map(|w| reaches.iter().map(move |r| (w, r)))
                 {
                     let opts = EngineBenchOptions {
+                        density: args.density,
                         threads,
                         kick_dt,
                         work: args.work,

@@ -162,6 +162,7 @@ fn engine_row(engine: EngineKind) -> EngineBenchRow {
     let only = |on: bool, x: u64| on.then_some(x);
     EngineBenchRow {
         n: 1000,
+        density: 0.005,
         mode: BenchMode::Kicked,
         engine,
         cell_width: (!synced).then_some(2.0),
@@ -202,6 +203,10 @@ fn bench_rows_round_trip() {
         let row = engine_row(engine);
         let line = serde_json::to_string(&row).unwrap();
         assert_eq!(EngineBenchRow::from_json(&line).unwrap(), row, "{line}");
+        // A line from before the density field was the study's density.
+        let old = line.replace("\"density\":0.005,", "");
+        assert_ne!(old, line);
+        assert_eq!(EngineBenchRow::from_json(&old).unwrap().density, 0.02);
     }
     let row = VersusRow {
         n: 1000,

@@ -36,7 +36,7 @@ pub mod stages;
 mod versus;
 pub use versus::run_versus;
 
-/// Number density of both modes (the study's).
+/// Number density of both modes by default (the study's; `--density`).
 pub const DENSITY: f64 = 0.02;
 
 /// Steps of the elastic mode, in mean free times: the synchronised engine cuts them into its
@@ -97,6 +97,9 @@ pub(crate) fn engine(
 #[derive(Clone, Debug)]
 pub struct EngineBenchOptions {
     pub n: usize,
+    /// Number density n (sigma^-3): the study's 0.02 by default; the dilute series of
+    /// `bench density` runs down to 0.0025, where a step sweeps more empty space per particle.
+    pub density: f64,
     pub threads: usize,
     /// Kick interval dt; `None` runs the elastic mode.
     pub kick_dt: Option<f64>,
@@ -123,6 +126,7 @@ impl EngineBenchOptions {
     pub fn new(n: usize, engine: EngineKind) -> Self {
         Self {
             n,
+            density: DENSITY,
             threads: 1,
             kick_dt: None,
             work: 2e6,
@@ -137,12 +141,12 @@ impl EngineBenchOptions {
     }
 }
 
-/// A gas of N particles at the benchmarks' density, Gaussian velocities at `temperature`,
+/// A gas of N particles at number density `density`, Gaussian velocities at `temperature`,
 /// random placement.
-pub(crate) fn start(n: usize, temperature: f64, seed: u64) -> State {
+pub(crate) fn start(n: usize, density: f64, temperature: f64, seed: u64) -> State {
     initial_state(&InitConfig {
         n,
-        density: DENSITY,
+        density,
         velocities: VelocityLaw::Gaussian { temperature },
         placement: Placement::Random,
         seed,
@@ -202,7 +206,7 @@ pub fn run_engine(opts: &EngineBenchOptions) -> EngineBenchRow {
 /// The elastic mode's start: a Maxwellian gas at T = 1, the engine configuration and the
 /// synchronised engine's tuning (its own choice of regime).
 pub(crate) fn elastic_setup(opts: &EngineBenchOptions) -> (State, EngineConfig, SyncTuning) {
-    let s = start(opts.n, 1.0, opts.seed);
+    let s = start(opts.n, opts.density, 1.0, opts.seed);
     let config = EngineConfig {
         threads: opts.threads,
         ..Default::default()
@@ -220,7 +224,7 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     let before = eng.counters();
     let c0 = s.collisions;
     let target = opts.work as u64;
-    let chunk = elastic_chunk(opts.engine) / omega_maxwell(DENSITY, 1.0);
+    let chunk = elastic_chunk(opts.engine) / omega_maxwell(opts.density, 1.0);
     let t = Instant::now();
     while s.collisions - c0 < target {
         eng.advance(&mut s, chunk).expect("elastic run");
@@ -230,6 +234,7 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
     let counts = counts_since(&eng.counters(), &before);
     EngineBenchRow {
         n: opts.n,
+        density: opts.density,
         mode: BenchMode::Elastic,
         engine: opts.engine,
         cell_width: cell_width(opts),
@@ -305,9 +310,9 @@ pub(crate) fn kicked_setup(
     let e = opts.restitution;
     let a = white_noise_sonine(e);
     let heating = heating_rate(opts.r, opts.n, NoiseLaw::Uniform);
-    let temperature = steady_temperature(DENSITY, e, heating, a[0], a[1]);
+    let temperature = steady_temperature(opts.density, e, heating, a[0], a[1]);
     let amplitude = (opts.r * dt).sqrt();
-    let s = start(opts.n, temperature, opts.seed);
+    let s = start(opts.n, opts.density, temperature, opts.seed);
     let config = EngineConfig {
         threads: opts.threads,
         ..EngineConfig::new(e)
@@ -348,6 +353,7 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
     let particle_steps = (steps * opts.n as u64) as f64;
     EngineBenchRow {
         n: opts.n,
+        density: opts.density,
         mode: BenchMode::Kicked,
         engine: opts.engine,
         cell_width: cell_width(opts),
@@ -361,7 +367,9 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         steps,
         restitution: Some(opts.restitution),
         stages: Some(thermostat.describe()),
-        kicks_per_free_time: Some(1.0 / (collision_frequency(DENSITY, s.temperature(), 0.0) * dt)),
+        kicks_per_free_time: Some(
+            1.0 / (collision_frequency(opts.density, s.temperature(), 0.0) * dt),
+        ),
         regime: eng.counters().last_regime,
         rebuilds_per_step: (opts.engine == EngineKind::Synced)
             .then(|| since(eng.counters().near_list_rebuilds, before.near_list_rebuilds))

@@ -18,9 +18,8 @@
 use std::time::Instant;
 
 use super::{
-    BenchMode, CostUnit, DENSITY, ELASTIC_WARM_UP, EngineBenchOptions, KICKED_WARM_UP_STEPS,
-    Thermostat, Versus, VersusRow, elastic_chunk, elastic_setup, engine, kicked_setup,
-    kicked_steps,
+    BenchMode, CostUnit, ELASTIC_WARM_UP, EngineBenchOptions, KICKED_WARM_UP_STEPS, Thermostat,
+    Versus, VersusRow, elastic_chunk, elastic_setup, engine, kicked_setup, kicked_steps,
 };
 use crate::dynamics::Dynamics;
 use crate::engine::SyncTuning;
@@ -127,7 +126,7 @@ enum Turns {
 }
 
 fn elastic_turns(opts: &EngineBenchOptions) -> Turns {
-    let chunk = elastic_chunk(opts.engine) / omega_maxwell(DENSITY, 1.0);
+    let chunk = elastic_chunk(opts.engine) / omega_maxwell(opts.density, 1.0);
     Turns::Elastic {
         h: chunk / TURNS_PER_CHUNK,
         work: opts.work as u64,

@@ -141,12 +141,20 @@ impl Versus {
     }
 }
 
+/// The density of `granular bench engine` lines without a `density` field.
+fn study_density() -> f64 {
+    0.02
+}
+
 /// One engine benchmark measurement.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EngineBenchRow {
     /// Particles N.
     pub n: usize,
+    /// Number density n (sigma^-3); lines written before the field have the study's 0.02.
+    #[serde(default = "study_density")]
+    pub density: f64,
     /// The mode measured.
     pub mode: BenchMode,
     /// The engine measured.
