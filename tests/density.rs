@@ -345,3 +345,17 @@ fn a_tiny_series_end_to_end_and_resumed() {
     assert_eq!(more[6].first_seed, Some(11));
     assert_ne!(more[6].a2, more[5].a2);
 }
+
+#[test]
+fn bench_engine_refuses_an_impossible_density() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granular"))
+        .args(["bench", "engine", "--n", "1000", "--density", "0.9"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("--density 0.9") && err.contains("give e.g. --density 0.02"),
+        "{err}"
+    );
+}
