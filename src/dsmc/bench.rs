@@ -181,11 +181,7 @@ pub fn attempt_costs(dsmc: &Dsmc, vel: &[crate::geometry::Vec3]) -> [f64; 2] {
         keep = keep.wrapping_add(u64::from(b.pi[k as usize % B]));
     }
     let decode = per(t);
-    let v2 = vel
-        .iter()
-        .map(|v| crate::geometry::norm2(*v))
-        .fold(0.0, f64::max);
-    let bound = 2.0 * v2.sqrt();
+    let bound = 2.0 * crate::stages::moments::max_speed2(vel).sqrt();
     let mut times = [0.0f64; B];
     let t = Instant::now();
     for k in 0..batches {
