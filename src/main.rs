@@ -302,7 +302,7 @@ struct EngineBenchArgs {
     #[arg(long, default_value_t = granular::bench::DENSITY)]
     density: f64,
     /// Regimes of the synchronised engine (comma-separated): `auto` (its own choice per call),
-    /// `sweep` or `near-list`.
+    /// `sweep`, `near-list` or `swept-boxes`.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![Regime::Auto])]
     regime: Vec<Regime>,
     /// Work per measurement: collisions (elastic) or particle-steps (kicked).

@@ -3,7 +3,8 @@
 //! study's per-step reset (`Stages::step`, then `Engine::advance`) bit for bit: the same
 //! collisions, positions and velocities by id after every step, in both regimes, for a kick
 //! every ~1/1000 of a mean free time (dt = 0.04), every ~1/40 (dt = 1) and a step of several
-//! substeps (dt = 8, where only the first substep reads the state).
+//! substeps (dt = 8, where only the first substep reads the state), and in the swept-box
+//! regime (forced at dt = 1, the engine's own choice at dt = 8).
 
 mod common;
 
@@ -33,6 +34,8 @@ fn folded_com_reset_is_the_per_step_reset_bit_for_bit() {
         (Regime::Sweep, 1.0),
         (Regime::Auto, 1.0),
         (Regime::Sweep, 8.0),
+        (Regime::SweptBoxes, 1.0),
+        (Regime::Auto, 8.0),
     ] {
         let start = gas(3000, VelocityLaw::Gaussian { temperature: t_ss }, 17);
         let (mut a, mut b) = (start.clone(), start);

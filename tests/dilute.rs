@@ -1,9 +1,11 @@
 //! The dilute heated gas, where `granular bench density` first measured an a2 at K = 40 kicks
 //! per mean free time about 1e-3 above the DSMC's (docs/density.md): the synchronised engine
-//! there against the brute-force reference and its two regimes against each other, with the
-//! matched Gaussian kick and the run's COM reset. At n = 0.01 and K = 40 a call is two
-//! substeps (the rms flight per step is 0.6 diameters), at n = 0.005 three (1.2 diameters):
-//! the same collisions bit for bit, so the engine is not where a K-dependence of a2 comes from.
+//! there against the brute-force reference and its regimes against each other, with the
+//! matched Gaussian kick and the run's COM reset. At n = 0.01 and K = 40 the sweep would cut a
+//! call into two substeps (the rms flight per step is 0.6 diameters), at n = 0.005 into three
+//! (1.2 diameters), at 0.0025 into five: the engine hands those calls to the swept boxes. Both
+//! give the same collisions bit for bit, so the engine is not where a K-dependence of a2 comes
+//! from.
 
 mod common;
 
@@ -51,12 +53,13 @@ fn dilute_gas(n: usize, density: f64, k: f64) -> (State, f64, f64) {
     (s, dt, KickParams::amplitude_for(R, dt))
 }
 
-/// The engine's own choice (the sweep, in two or three substeps a call) against the
-/// reference until the reference has `collisions`.
-fn against_reference(n: usize, density: f64, collisions: usize) {
+/// The synchronised engine in `regime` against the reference until the reference has
+/// `collisions`; returns the regime of its last call. The sweep, forced, takes two or more
+/// substeps a call here.
+fn against_reference(n: usize, density: f64, collisions: usize, regime: Regime) -> Regime {
     let (start, dt, amplitude) = dilute_gas(n, density, 40.0);
     let (mut a, mut b) = (start.clone(), start);
-    let mut fast = synchronised(E, Regime::Auto);
+    let mut fast = synchronised(E, regime);
     let mut reference = ReferenceEngine::new(E);
     let mut step = 0;
     while reference.log.len() < collisions {
@@ -66,20 +69,30 @@ fn against_reference(n: usize, density: f64, collisions: usize) {
         reference.advance(&mut b, dt);
         step += 1;
     }
-    let label = format!("n = {density}, N = {n}, dt = {dt:.3}");
-    assert_eq!(fast.last_regime(), Regime::Sweep, "{label}");
-    assert!(
-        fast.counters().substeps.unwrap() >= 2 * step,
-        "{label}: one substep a call"
-    );
+    let label = format!("{regime:?}, n = {density}, N = {n}, dt = {dt:.3}");
+    if regime == Regime::Sweep {
+        assert!(
+            fast.counters().substeps.unwrap() >= 2 * step,
+            "{label}: one substep a call"
+        );
+    }
     assert_same_log(&label, &fast.log, &reference.log);
     assert_eq!(by_id(&a), by_id(&b), "{label}: states differ");
+    fast.last_regime()
 }
 
+/// The engine's own choice where the sweep would need several substeps a call is the
+/// swept-box regime; both it and the sweep forced give the reference's collisions.
 #[test]
 fn dilute_kicked_gas_matches_the_reference() {
-    against_reference(400, 0.01, 4000);
-    against_reference(400, 0.005, 4000);
+    for density in [0.01, 0.005, 0.0025] {
+        assert_eq!(
+            against_reference(400, density, 4000, Regime::Auto),
+            Regime::SweptBoxes,
+            "n = {density}"
+        );
+        against_reference(400, density, 4000, Regime::Sweep);
+    }
 }
 
 /// The long form (`cargo test --release --test dilute -- --ignored`, ~10 min): N = 1000 for
@@ -88,8 +101,11 @@ fn dilute_kicked_gas_matches_the_reference() {
 #[test]
 #[ignore]
 fn dilute_kicked_gas_matches_the_reference_long() {
-    against_reference(1000, 0.01, 30_000);
-    against_reference(1000, 0.005, 30_000);
+    for density in [0.01, 0.005] {
+        for regime in [Regime::Auto, Regime::Sweep] {
+            against_reference(1000, density, 30_000, regime);
+        }
+    }
     let (start, dt, amplitude) = dilute_gas(10_000, 0.01, 40.0);
     let (mut a, mut b) = (start.clone(), start);
     let (mut sweep, mut near) = (

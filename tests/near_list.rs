@@ -149,16 +149,22 @@ fn the_engine_chooses_its_regime_from_the_step() {
     });
     eng.advance(&mut s, 0.04).unwrap();
     assert_eq!(eng.last_regime(), Regime::NearList, "the study's dt = 0.04");
-    eng.advance(&mut s, 10.0).unwrap();
+    eng.advance(&mut s, 1.0).unwrap();
     assert_eq!(
         eng.last_regime(),
         Regime::Sweep,
-        "a quarter of a mean free time"
+        "a fortieth of a mean free time: one substep of the sweep"
+    );
+    eng.advance(&mut s, 10.0).unwrap();
+    assert_eq!(
+        eng.last_regime(),
+        Regime::SweptBoxes,
+        "a quarter of a mean free time: the sweep would take 6 substeps"
     );
     // Half steps (a run's sampling steps) keep the regime of the steps.
     for _ in 0..4 {
         eng.advance(&mut s, 5.0).unwrap();
-        assert_eq!(eng.last_regime(), Regime::Sweep, "half steps");
+        assert_eq!(eng.last_regime(), Regime::SweptBoxes, "half steps");
     }
     // Back to short steps: the near list once the calls' typical length has decayed to
     // theirs (10% a call), with a new list (the sweep reordered the slots).

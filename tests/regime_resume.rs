@@ -1,9 +1,9 @@
-//! A checkpoint written under one regime of the synchronised engine resumes under the other,
+//! A checkpoint written under one regime of the synchronised engine resumes under another,
 //! with the run's real CPU stages (Philox kick, fixed-point COM reset and moments, which do not
 //! depend on the slot order): the resumed runs give the uninterrupted runs' collisions, states
-//! and moments bit for bit. The near-list regime reorders its slots by cell, the sweep by
-//! column, so the checkpoints of the two hold the particles in different orders; that changes
-//! nothing that comes out.
+//! and moments bit for bit. The near-list regime reorders its slots by cell, the sweep and the
+//! swept boxes by column, so the checkpoints hold the particles in different orders; that
+//! changes nothing that comes out.
 
 mod common;
 
@@ -73,7 +73,7 @@ fn a_checkpoint_of_either_regime_resumes_in_the_other_bit_for_bit() {
     let start = gas(n, VelocityLaw::Gaussian { temperature: t_ss }, 33);
     // The uninterrupted runs, one per regime.
     let mut whole = Vec::new();
-    for regime in [Regime::NearList, Regime::Sweep] {
+    for regime in [Regime::NearList, Regime::Sweep, Regime::SweptBoxes] {
         let mut s = start.clone();
         let mut eng = engine(regime);
         let m = steps(&mut s, &mut eng, 0, 2 * half);
@@ -85,16 +85,23 @@ fn a_checkpoint_of_either_regime_resumes_in_the_other_bit_for_bit() {
         "{} collisions",
         whole[0].0.collisions
     );
-    assert_eq!(
-        by_id(&whole[0].0),
-        by_id(&whole[1].0),
-        "the two regimes differ"
-    );
-    assert_eq!(whole[0].1, whole[1].1, "moments of the two regimes");
+    for (other, regime) in whole[1..].iter().zip(["sweep", "swept boxes"]) {
+        assert_eq!(
+            by_id(&whole[0].0),
+            by_id(&other.0),
+            "the near list and the {regime} differ"
+        );
+        assert_eq!(
+            whole[0].1, other.1,
+            "moments of the near list and the {regime}"
+        );
+    }
     let dir = scratch("ckpt");
     for (first, second) in [
         (Regime::NearList, Regime::Sweep),
         (Regime::Sweep, Regime::NearList),
+        (Regime::SweptBoxes, Regime::Sweep),
+        (Regime::NearList, Regime::SweptBoxes),
     ] {
         let mut s = start.clone();
         steps(&mut s, &mut engine(first), 0, half);

@@ -46,7 +46,7 @@ fn compare_with_reach(
     let h = free_times_per_step / omega_maxwell(0.02, 1.0);
     let (mut fs, mut rs) = (start.clone(), start);
     let mut fast = swept(e);
-    fast.reach = reach;
+    fast.reach = Some(reach);
     let mut reference = ReferenceEngine::new(e);
     let mut step = 0;
     while reference.log.len() < MIN_COLLISIONS {

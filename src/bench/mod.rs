@@ -85,9 +85,7 @@ pub(crate) fn engine(
             if let Some(w) = opts.cell_width {
                 e.column_width = w;
             }
-            if let Some(r) = opts.reach {
-                e.reach = r;
-            }
+            e.reach = opts.reach;
             Box::new(e)
         }
     }
@@ -238,8 +236,7 @@ fn elastic(opts: &EngineBenchOptions) -> EngineBenchRow {
         mode: BenchMode::Elastic,
         engine: opts.engine,
         cell_width: cell_width(opts),
-        reach: (opts.engine == EngineKind::Swept)
-            .then(|| opts.reach.unwrap_or(crate::engine::DEFAULT_REACH)),
+        reach: reach(opts),
         threads: opts.threads,
         collisions,
         us_per_collision: wall * 1e6 / collisions as f64,
@@ -284,6 +281,14 @@ fn entries_per_particle_substep(
     let entries = since(now.entries, before.entries)?;
     (opts.engine == EngineKind::Swept && substeps > 0)
         .then(|| entries as f64 / (substeps as f64 * opts.n as f64))
+}
+
+/// The swept-box engine's substep reach (its default at the bench's density unless given).
+fn reach(opts: &EngineBenchOptions) -> Option<f64> {
+    (opts.engine == EngineKind::Swept).then(|| {
+        opts.reach
+            .unwrap_or_else(|| crate::engine::default_reach(opts.density))
+    })
 }
 
 fn cell_width(opts: &EngineBenchOptions) -> Option<f64> {
@@ -357,8 +362,7 @@ fn kicked(opts: &EngineBenchOptions, dt: f64) -> EngineBenchRow {
         mode: BenchMode::Kicked,
         engine: opts.engine,
         cell_width: cell_width(opts),
-        reach: (opts.engine == EngineKind::Swept)
-            .then(|| opts.reach.unwrap_or(crate::engine::DEFAULT_REACH)),
+        reach: reach(opts),
         threads: opts.threads,
         collisions,
         us_per_collision: t_engine * 1e6 / collisions.max(1) as f64,

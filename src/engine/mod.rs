@@ -2,11 +2,12 @@
 //! t + h, every collision in time order, and leaves every particle synchronised at t + h.
 //!
 //! Which engine runs when (`run::protocol::dynamics` picks):
-//! - `synchronised/`: [`Engine`], the synchronised engine, in two regimes it chooses per call
+//! - `synchronised/`: [`Engine`], the synchronised engine, in three regimes it chooses per call
 //!   ([`Regime`]): substeps with one skin for all particles on a column grid, each substep's
-//!   first events found by a half-shell sweep (kicks of ~1/40 of a mean free time and
-//!   longer), or the near pairs kept across calls (the study's kicks, ~1/1000 of a mean free
-//!   time). **Heated runs**: the thermostat's kicks change every velocity every dt, and so
+//!   first events found by a half-shell sweep (kicks of ~1/40 of a mean free time at the
+//!   study's density), the near pairs kept across calls (the study's kicks, ~1/1000 of a mean
+//!   free time), or the call handed to the swept-box engine below where the sweep would need
+//!   several substeps (a dilute gas, long kicks). **Heated runs**: the thermostat's kicks change every velocity every dt, and so
 //!   every prediction. Also what the two below hand the calls their grids cannot take (a box too
 //!   small for them, N < 2).
 //! - `swept/`: [`SweptEngine`], the swept-box engine: substeps in which each particle's
@@ -44,5 +45,8 @@ mod synchronised;
 pub use free_flight::{DEFAULT_CELL_WIDTH, FreeFlightEngine, FreeFlightStats, MIN_DIMS};
 pub use kernel::threads::PARALLEL_MIN_SLOTS;
 pub use kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, Physics, predict};
-pub use swept::{DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, SweptEngine, SweptStats};
+pub use swept::{
+    DEFAULT_COLUMN_WIDTH, DEFAULT_REACH, REACH_DENSITY, REACH_EXPONENT, SweptEngine, SweptStats,
+    default_reach,
+};
 pub use synchronised::{Engine, EngineStats, NearListStats, Regime, SyncTuning};

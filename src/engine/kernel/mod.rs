@@ -146,6 +146,15 @@ pub struct PhaseTimes {
 }
 
 impl PhaseTimes {
+    /// Add `other`'s time to each phase.
+    pub fn add(&mut self, other: &Self) {
+        self.plan += other.plan;
+        self.rebuild += other.rebuild;
+        self.sweep += other.sweep;
+        self.events += other.events;
+        self.write_back += other.write_back;
+    }
+
     /// Each phase's time from `before` to `self`, times `scale`.
     pub fn since(&self, before: &Self, scale: f64) -> Self {
         Self {

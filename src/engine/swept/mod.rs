@@ -83,6 +83,30 @@ pub use boxes::SweptBox;
 /// 2: 3.21-3.31 / 3.79-3.80, 2.5: 3.19-3.25 / 3.85, 3: 3.31-3.37 / 4.04-4.09.
 pub const DEFAULT_REACH: f64 = 2.0;
 
+/// The density (the study's) at and above which the substep's reach is [`DEFAULT_REACH`].
+pub const REACH_DENSITY: f64 = 0.02;
+
+/// How the default reach grows below [`REACH_DENSITY`]: as `(REACH_DENSITY / n)^REACH_EXPONENT`.
+/// A dilute gas has few candidates per box, so its boxes may be longer before their searches
+/// cost more than the fills they save. The optimum measured in the elastic benchmark (`granular
+/// bench engine --n 20000 --density n --versus reach=R`, one thread, ratios side by side) lies
+/// at 2-4 diameters for n = 0.02 (flat: 3 and 4 within 1.5% of 2), 4-6 at n = 0.01 (ratios to
+/// 2: 3 0.87, 4 0.82, 6 0.80, 8 0.87), 8-12 at 0.005 (4 0.75, 8 0.68, 12 0.69, 16 0.86) and
+/// about 11 at 0.0025 (4 0.67, 8 0.56, 11 0.54, 16 0.58); at n = 0.1 1, 1.5 and 3 are all
+/// within 0.7% of 2. This exponent puts the reach at 3.6, 6.5 and 11.7 there.
+pub const REACH_EXPONENT: f64 = 0.85;
+
+/// The default substep reach (diameters travelled at the rms speed) at number density
+/// `density`: [`DEFAULT_REACH`] at and above [`REACH_DENSITY`], growing as
+/// `(REACH_DENSITY / n)^REACH_EXPONENT` below it.
+pub fn default_reach(density: f64) -> f64 {
+    if density > 0.0 && density < REACH_DENSITY {
+        DEFAULT_REACH * (REACH_DENSITY / density).powf(REACH_EXPONENT)
+    } else {
+        DEFAULT_REACH
+    }
+}
+
 /// Default column side (diameters). Any side is exact; wide columns mean fewer entries per box
 /// (each box enters every column it overlaps) and longer sorted lists. Measured at N = 1e5,
 /// reach 2 (`--cell-width ...`, same build): 2.5: 6.1, 3: 5.8, 4: 5.5, 5: 5.4, 6: 5.4, 8: 5.5;
@@ -139,9 +163,9 @@ pub struct SweptStats {
 pub struct SweptEngine {
     /// Restitution, collapse limit and recording are used; the substep fields are ignored.
     pub config: EngineConfig,
-    /// Substep length as the distance travelled at the rms speed (diameters);
-    /// [`DEFAULT_REACH`].
-    pub reach: f64,
+    /// Substep length as the distance travelled at the rms speed (diameters); `None` (the
+    /// default): [`default_reach`] at the gas's density.
+    pub reach: Option<f64>,
     /// Smallest column side (diameters, > 1); [`DEFAULT_COLUMN_WIDTH`].
     pub column_width: f64,
     pub stats: SweptStats,
@@ -186,9 +210,18 @@ pub struct SweptEngine {
 impl SweptEngine {
     pub fn new(config: EngineConfig) -> Self {
         let pool = thread_pool(config.threads);
+        Self::with_pool(config, pool)
+    }
+
+    /// An engine of `config` that runs on `pool` (the synchronised engine's own, when it hands
+    /// a call to this one).
+    pub(in crate::engine) fn with_pool(
+        config: EngineConfig,
+        pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    ) -> Self {
         Self {
             config,
-            reach: DEFAULT_REACH,
+            reach: None,
             column_width: DEFAULT_COLUMN_WIDTH,
             stats: SweptStats::default(),
             phases: PhaseTimes::default(),
@@ -245,7 +278,7 @@ impl SweptEngine {
         // Columns narrower than asked for in small boxes (any width is exact; a box must only
         // span at most half of them), down to sigma.
         let dims = ((bbox.length / self.column_width).floor() as usize).max(MIN_DIMS);
-        if n < 2 || bbox.length < MIN_DIMS as f64 || h == 0.0 {
+        if !Self::takes(n, bbox.length, h) {
             return self.advance_fallback(state, h);
         }
         self.cols.layout(dims, bbox.length);
@@ -272,6 +305,12 @@ impl SweptEngine {
         self.write_back(state, end);
         self.phases.write_back += t1.elapsed().as_secs_f64();
         result
+    }
+
+    /// Whether a call of `n` particles in a box of side `length` over `h` runs here; the
+    /// others (N < 2, h = 0, a box too small for the columns) go to the synchronised engine.
+    pub(in crate::engine) fn takes(n: usize, length: f64, h: f64) -> bool {
+        n >= 2 && length >= MIN_DIMS as f64 && h > 0.0
     }
 
     /// Delegate to the synchronised engine (small boxes, N < 2, h = 0).
@@ -379,8 +418,9 @@ impl SweptEngine {
         speeds_tests::check_kept_speeds(&self.recs, self.speeds);
         let v_rms = (sum_v2 / n as f64).sqrt();
         let remaining = t_final - now;
+        let reach = self.reach.unwrap_or_else(|| default_reach(state.density()));
         let mut h = if v_rms > 0.0 {
-            self.reach / v_rms
+            reach / v_rms
         } else {
             remaining
         };

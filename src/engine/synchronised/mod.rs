@@ -9,7 +9,10 @@
 //!   every particle predicted at every call; for kicks about a mean free time / 40 and longer;
 //! - the *near-list* regime (`near_list.rs`, `near_pairs.rs`): the pairs within `sigma + D`
 //!   kept across calls, only those that may close their gap within the call tested; for the
-//!   study's kicks, ~1/1000 of a mean free time.
+//!   study's kicks, ~1/1000 of a mean free time;
+//! - the *swept-box* regime: the call handed to the swept-box engine ([`SweptEngine`]) as one
+//!   substep of per-particle boxes, where the sweep would need several substeps (a dilute gas,
+//!   or long kicks).
 //!
 //! Files: this one (the engine, its counters, a call's loop of substeps and the sweep's
 //! schedule), `substep.rs` (at each substep's start: the plan, the anchors and the grid's
@@ -59,6 +62,7 @@ use crate::engine::kernel::queue::{Event, NONE};
 use crate::engine::kernel::record::{self, Record};
 use crate::engine::kernel::threads::{run_on, thread_pool};
 use crate::engine::kernel::{CollisionRecord, EngineConfig, EngineError, PhaseTimes, queue};
+use crate::engine::swept::SweptEngine;
 use crate::geometry::{Vec3, axpy};
 use crate::state::State;
 use columns::ColumnGrid;
@@ -144,6 +148,8 @@ pub struct Engine {
     /// The uniform velocity this call subtracts as it first reads the state's velocities
     /// (see [`Engine::advance_shifted`]).
     shift: Vec3,
+    /// The swept-box regime's engine (made at its first call).
+    boxes: Option<Box<SweptEngine>>,
 }
 
 /// Subtract `shift` from every velocity in place (nothing for a zero shift), as
@@ -224,6 +230,10 @@ impl Engine {
             if let Some(skin) = self.near_list_skin(state, h, scan) {
                 subtract(&mut state.vel, shift);
                 return self.advance_near_list(state, h, scan.v_max, skin);
+            }
+            if let Some(reach) = self.swept_boxes_reach(state, h, scan) {
+                subtract(&mut state.vel, shift);
+                return self.advance_swept_boxes(state, h, reach);
             }
             first_sum_v2 = scan.sum_v2;
             self.shift = shift;

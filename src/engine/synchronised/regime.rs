@@ -1,6 +1,17 @@
 //! Which regime of the synchronised engine advances a call, chosen by the engine from the step
 //! h, the largest speed and the density.
 //!
+//! - The *swept-box* regime hands the call to the swept-box engine ([`SweptEngine`]), one
+//!   substep of per-particle swept boxes as long as the call. The engine takes it wherever the
+//!   sweep would cut the call into more than one substep (the rms flight of a call above half
+//!   the skin bound, `skin_speeds v_rms h > max_skin`: a dilute gas, or long kicks): a sweep
+//!   substep costs about the same per particle whatever its length, the swept boxes' cost grows
+//!   only with their candidates. Side by side (`granular bench engine --n 20000 --density n
+//!   --kick-dt dt --versus regime=sweep`, one thread), the sweep costs 3.2 times the swept boxes
+//!   at n = 0.0025 and K = 40 kicks per mean free time (five substeps a call), 1.9 at n = 0.005
+//!   (three), 1.4 at n = 0.01 (two) and 2.1 at n = 0.02 with K = 10 (three); where the sweep
+//!   takes one substep it is the faster (n = 0.02, K = 40: 65 against 104 ns per particle-step).
+//!
 //! - The *sweep* regime rebuilds its column grid and predicts every particle at every call
 //!   (and every substep of a long call): its cost per particle-step is about [`SWEEP_NS`]
 //!   whatever h is.
@@ -29,6 +40,7 @@
 use super::Engine;
 use super::near_list::{self, cells_per_side};
 use crate::engine::kernel::EngineError;
+use crate::engine::swept::{SweptEngine, default_reach};
 use crate::geometry::{Vec3, norm2, sub};
 use crate::state::State;
 
@@ -65,6 +77,10 @@ pub enum Regime {
     /// Near pairs kept across calls (where the box holds at least 3 cells of `sigma + D`;
     /// elsewhere the sweep).
     NearList,
+    /// The call handed to the swept-box engine, one substep of per-particle swept boxes
+    /// (where its columns fit the box; elsewhere the sweep). Auto takes it where the sweep
+    /// would need more than one substep: a dilute gas or long kicks (module doc).
+    SweptBoxes,
 }
 
 /// What one pass over a call's incoming velocities finds: the largest speed (the regime's
@@ -187,10 +203,60 @@ impl Engine {
         };
         let (skin, cost) = best_skin(call, lo, hi);
         match self.tuning.regime {
-            Regime::Sweep => None,
+            Regime::Sweep | Regime::SweptBoxes => None,
             Regime::NearList => Some(skin),
             Regime::Auto => (cost < SWEEP_NS).then_some(skin),
         }
+    }
+
+    /// The reach of the swept-box regime for this call, or `None` for the sweep regime: in
+    /// [`Regime::Auto`] where the sweep would cut the call into more than one substep (module
+    /// doc). The reach is the swept-box engine's own at the density, or the call's length at
+    /// the rms speed where that is longer: the call in one substep as far as its boxes allow.
+    pub(super) fn swept_boxes_reach(
+        &self,
+        state: &State,
+        h: f64,
+        scan: VelocityScan,
+    ) -> Option<f64> {
+        let n = state.len();
+        if !SweptEngine::takes(n, state.bbox.length, h) {
+            return None;
+        }
+        let v_rms = (scan.sum_v2 / n as f64).sqrt();
+        let reach = default_reach(state.density()).max(v_rms * h);
+        let several = self.tuning.skin_speeds * v_rms * h > self.skin_cap(&state.bbox);
+        match self.tuning.regime {
+            Regime::SweptBoxes => Some(reach),
+            Regime::Auto => several.then_some(reach),
+            Regime::Sweep | Regime::NearList => None,
+        }
+    }
+
+    /// One call in the swept-box regime: the swept-box engine (on this engine's threads) from
+    /// the records of the state, its counters added to this engine's.
+    pub(super) fn advance_swept_boxes(
+        &mut self,
+        state: &mut State,
+        h: f64,
+        reach: f64,
+    ) -> Result<(), EngineError> {
+        self.last_regime = Regime::SweptBoxes;
+        self.near.invalidate();
+        let (config, pool) = (self.config.clone(), self.pool.clone());
+        let boxes = self
+            .boxes
+            .get_or_insert_with(|| Box::new(SweptEngine::with_pool(config, pool)));
+        boxes.reach = Some(reach);
+        let (stats, phases) = (boxes.stats, boxes.phases);
+        let result = boxes.advance(state, h);
+        self.stats.collisions += boxes.stats.collisions - stats.collisions;
+        self.stats.pair_tests += boxes.stats.pair_tests - stats.pair_tests;
+        self.stats.substeps += boxes.stats.substeps - stats.substeps;
+        self.stats.stale_events += boxes.stats.stale_events - stats.stale_events;
+        self.phases.add(&boxes.phases.since(&phases, 1.0));
+        self.log.append(&mut boxes.log);
+        result
     }
 
     /// One call in the near-list regime.

@@ -40,14 +40,7 @@ impl Engine {
             None => checked_sum_of_speed2(self.recs.iter().map(|r| &r.vel), |_, _, _| {})?,
         };
         let v_rms = (sum_v2 / state.len() as f64).sqrt();
-        let (dims_max, _) = ColumnGrid::layout(&bbox, self.tuning.max_skin);
-        let skin_cap = if dims_max == 1 {
-            self.tuning
-                .max_skin
-                .min(ColumnGrid::single_cell_max_skin(&bbox))
-        } else {
-            self.tuning.max_skin
-        };
+        let skin_cap = self.skin_cap(&bbox);
         let remaining = t_final - now;
         let speed = self.tuning.skin_speeds * v_rms;
         let mut h_sub = if speed > 0.0 {
@@ -76,6 +69,19 @@ impl Engine {
         };
         self.grid.dims = dims;
         Ok(Window { end, skin })
+    }
+
+    /// The largest skin a substep may take in `bbox`: the tuning's, or less in a box of one
+    /// column.
+    pub(super) fn skin_cap(&self, bbox: &crate::geometry::PeriodicBox) -> f64 {
+        let (dims_max, _) = ColumnGrid::layout(bbox, self.tuning.max_skin);
+        if dims_max == 1 {
+            self.tuning
+                .max_skin
+                .min(ColumnGrid::single_cell_max_skin(bbox))
+        } else {
+            self.tuning.max_skin
+        }
     }
 
     /// Anchor every particle where it is now, bin, and gather the records in the new slot
