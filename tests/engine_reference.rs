@@ -254,3 +254,65 @@ fn multithreaded_sweep_gives_the_same_sequence() {
         assert_eq!(s1, s2, "N = {n}");
     }
 }
+
+/// The swept-box regime runs the swept-box engine on the synchronised engine's own threads:
+/// 2 threads give the 1-thread collision sequence and final state bit for bit at N = 40000
+/// (the parallel fills and write-back), and both give the sweep regime's.
+#[test]
+fn multithreaded_swept_boxes_regime_gives_the_same_sequence() {
+    let n = granular::engine::PARALLEL_MIN_SLOTS + 7232;
+    let cfg = InitConfig {
+        n,
+        density: 0.02,
+        velocities: VelocityLaw::Uniform { half_width: 1.0 },
+        placement: Placement::Random,
+        seed: 9,
+    };
+    let start = initial_state(&cfg).unwrap();
+    let run = |threads, regime| {
+        let mut s = start.clone();
+        let mut eng = Engine::with_tuning(
+            EngineConfig {
+                physics: Physics::new(0.9),
+                threads,
+                record_collisions: true,
+            },
+            SyncTuning::with_regime(regime),
+        );
+        for step in 0..4 {
+            perturb(&mut s, step);
+            eng.advance(&mut s, 3.0).unwrap();
+        }
+        assert_eq!(eng.last_regime(), regime, "{threads} threads");
+        (eng.log, eng.stats.collisions, s)
+    };
+    let one = run(1, Regime::SweptBoxes);
+    let two = run(2, Regime::SweptBoxes);
+    let sweep = run(1, Regime::Sweep);
+    assert!(one.0.len() > 4000, "{} collisions", one.0.len());
+    assert_eq!(
+        one.1,
+        one.0.len() as u64,
+        "the regime counts its collisions"
+    );
+    assert_eq!(one, two, "1 and 2 threads");
+    assert_eq!(one.0, sweep.0, "swept boxes and sweep: collisions");
+    // The regimes order their slots differently (both by column, on different grids).
+    let by_id = |s: &State| {
+        let mut v: Vec<_> = (0..s.len())
+            .map(|k| (s.id[k], s.pos[k], s.vel[k]))
+            .collect();
+        v.sort_by_key(|x| x.0);
+        v
+    };
+    assert_eq!(
+        by_id(&one.2),
+        by_id(&sweep.2),
+        "swept boxes and sweep: final state"
+    );
+    assert_eq!(
+        one.2.time.to_bits(),
+        sweep.2.time.to_bits(),
+        "swept boxes and sweep: time"
+    );
+}
