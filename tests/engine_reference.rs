@@ -209,6 +209,33 @@ fn a_slow_slot_finds_a_midpoint_slot_its_near_list_lacks() {
     }
 }
 
+/// N particles at n = 0.02 with uniform velocities (seed 9), kicked by `perturb` and advanced
+/// by h each of `steps` steps by the synchronised engine in `regime` on `threads` threads:
+/// the engine (its log and counters) and the final state.
+fn kicked_run(n: usize, steps: u64, h: f64, threads: usize, regime: Regime) -> (Engine, State) {
+    let mut s = initial_state(&InitConfig {
+        n,
+        density: 0.02,
+        velocities: VelocityLaw::Uniform { half_width: 1.0 },
+        placement: Placement::Random,
+        seed: 9,
+    })
+    .unwrap();
+    let mut eng = Engine::with_tuning(
+        EngineConfig {
+            physics: Physics::new(0.9),
+            threads,
+            record_collisions: true,
+        },
+        SyncTuning::with_regime(regime),
+    );
+    for step in 0..steps {
+        perturb(&mut s, step);
+        eng.advance(&mut s, h).unwrap();
+    }
+    (eng, s)
+}
+
 /// 2 threads give the 1-thread collision sequence and final state bit for bit: at N = 3000
 /// (the parallel sweep, one substep per call), and at N = 40000 (also the parallel rebuild and
 /// write-back, from `granular::engine::PARALLEL_MIN_SLOTS` = 32768 slots), with
@@ -217,28 +244,8 @@ fn a_slow_slot_finds_a_midpoint_slot_its_near_list_lacks() {
 fn multithreaded_sweep_gives_the_same_sequence() {
     let big = granular::engine::PARALLEL_MIN_SLOTS + 7232;
     for (n, steps, h, substeps) in [(3000, 150, 0.3, 1), (big, 4, 3.0, 3)] {
-        let cfg = InitConfig {
-            n,
-            density: 0.02,
-            velocities: VelocityLaw::Uniform { half_width: 1.0 },
-            placement: Placement::Random,
-            seed: 9,
-        };
-        let start = initial_state(&cfg).unwrap();
         let run = |threads| {
-            let mut s = start.clone();
-            let mut eng = Engine::with_tuning(
-                EngineConfig {
-                    physics: Physics::new(0.9),
-                    threads,
-                    record_collisions: true,
-                },
-                SyncTuning::with_regime(Regime::Sweep),
-            );
-            for step in 0..steps {
-                perturb(&mut s, step);
-                eng.advance(&mut s, h).unwrap();
-            }
+            let (eng, s) = kicked_run(n, steps, h, threads, Regime::Sweep);
             (eng.log, eng.stats, s)
         };
         let (log1, stats1, s1) = run(1);
@@ -261,28 +268,8 @@ fn multithreaded_sweep_gives_the_same_sequence() {
 #[test]
 fn multithreaded_swept_boxes_regime_gives_the_same_sequence() {
     let n = granular::engine::PARALLEL_MIN_SLOTS + 7232;
-    let cfg = InitConfig {
-        n,
-        density: 0.02,
-        velocities: VelocityLaw::Uniform { half_width: 1.0 },
-        placement: Placement::Random,
-        seed: 9,
-    };
-    let start = initial_state(&cfg).unwrap();
     let run = |threads, regime| {
-        let mut s = start.clone();
-        let mut eng = Engine::with_tuning(
-            EngineConfig {
-                physics: Physics::new(0.9),
-                threads,
-                record_collisions: true,
-            },
-            SyncTuning::with_regime(regime),
-        );
-        for step in 0..4 {
-            perturb(&mut s, step);
-            eng.advance(&mut s, 3.0).unwrap();
-        }
+        let (eng, s) = kicked_run(n, 4, 3.0, threads, regime);
         assert_eq!(eng.last_regime(), regime, "{threads} threads");
         (eng.log, eng.stats.collisions, s)
     };
