@@ -284,7 +284,7 @@ impl SweptEngine {
         self.cols.layout(dims, bbox.length);
         let t0 = Instant::now();
         self.setup(state);
-        self.unsorted_substeps = SORT_EVERY;
+        self.unsorted_substeps = 0;
         self.phases.rebuild += t0.elapsed().as_secs_f64();
         let t_final = state.time + h;
         let mut now = state.time;
@@ -326,15 +326,21 @@ impl SweptEngine {
         result
     }
 
-    /// The records, all at the state's time (in the state's order; each substep sorts them).
+    /// The records, all at the state's time, sorted as [`Self::sort_records`] sorts them:
+    /// straight from the state into their sorted places (the records in the state's order,
+    /// then sorted, give the same records in the same order).
     fn setup(&mut self, state: &State) {
-        let n = state.len();
+        let (pos, vel, id, t) = (&state.pos, &state.vel, &state.id, state.time);
         self.collided.clear();
-        self.recs.clear();
-        reserve_huge(&mut self.recs, n);
-        let t = state.time;
-        self.recs
-            .extend((0..n).map(|o| Record::new(state.pos[o], state.vel[o], t, state.id[o])));
+        sized(&mut self.recs, state.len());
+        self.speeds = sort_by_column(
+            &self.cols,
+            &state.bbox,
+            t,
+            |o| Record::new(pos[o], vel[o], t, id[o]),
+            (&mut self.order, &mut self.column_start),
+            &mut self.recs,
+        );
     }
 
     /// Sort the records by the column (y, z) of their positions at `now` and, within a column,
@@ -342,38 +348,17 @@ impl SweptEngine {
     /// neighbours in memory, nearly in x order. Sets the exact speeds on the way (the sum in
     /// slot order, as [`speeds`] takes it).
     fn sort_records(&mut self, state: &State, now: f64) {
-        let (bbox, d) = (state.bbox, self.cols.dims);
-        let cols = &self.cols;
-        let xb = RECORD_XBINS;
-        let inv_x = xb as f64 / bbox.length;
-        let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
-        self.order.clear();
-        self.order.extend((self.recs.iter()).map(|r| {
-            let v = r.vel;
-            sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            v_max = v_max.max(largest_component(v));
-            let p = axpy(r.pos, r.vel, now - r.t);
-            let k = truncate_to_index(bbox.wrap_coord(p[0]) * inv_x, xb - 1);
-            (cols.column_at(&bbox, p) * xb + k) as u32
-        }));
-        let start = &mut self.column_start;
-        start.clear();
-        start.resize(d * d * xb + 1, 0);
-        for &c in &self.order {
-            start[c as usize + 1] += 1;
-        }
-        for k in 1..start.len() {
-            start[k] += start[k - 1];
-        }
-        reserve_huge(&mut self.sorted, self.recs.len());
-        self.sorted.resize(self.recs.len(), Record::default());
-        for (r, &c) in self.recs.iter().zip(&self.order) {
-            let at = &mut start[c as usize];
-            self.sorted[*at as usize] = *r;
-            *at += 1;
-        }
+        sized(&mut self.sorted, self.recs.len());
+        let recs = &self.recs;
+        self.speeds = sort_by_column(
+            &self.cols,
+            &state.bbox,
+            now,
+            |o| recs[o],
+            (&mut self.order, &mut self.column_start),
+            &mut self.sorted,
+        );
         std::mem::swap(&mut self.recs, &mut self.sorted);
-        self.speeds = (sum_v2, v_max);
     }
 
     /// Keep the speeds through a collision of slots i and j whose velocities were `before`:
@@ -460,6 +445,55 @@ impl SweptEngine {
     fn write_back(&mut self, state: &mut State, t: f64) {
         record::write_back(&self.recs, state, t, self.pool.as_deref());
     }
+}
+
+/// Make `v` hold `n` records (in huge pages where it grows): the sorts overwrite every one, so
+/// a buffer of the right length is left as it is.
+fn sized(v: &mut Vec<Record>, n: usize) {
+    if v.len() != n {
+        reserve_huge(v, n);
+        v.resize(n, Record::default());
+    }
+}
+
+/// The stable counting sort of the records `record(0..)` (as many as `sorted` holds) by the
+/// column and x-bin of their positions at `now` into `sorted`, with the scratch `order` and
+/// `start`; returns their sum of v^2 (in the input's order) and largest velocity component.
+fn sort_by_column(
+    cols: &BoxColumns,
+    bbox: &crate::geometry::PeriodicBox,
+    now: f64,
+    record: impl Fn(usize) -> Record,
+    (order, start): (&mut Vec<u32>, &mut Vec<u32>),
+    sorted: &mut [Record],
+) -> (f64, f64) {
+    let (d, xb) = (cols.dims, RECORD_XBINS);
+    let inv_x = xb as f64 / bbox.length;
+    let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
+    order.clear();
+    order.extend((0..sorted.len()).map(|o| {
+        let r = record(o);
+        let v = r.vel;
+        sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        v_max = v_max.max(largest_component(v));
+        let p = axpy(r.pos, r.vel, now - r.t);
+        let k = truncate_to_index(bbox.wrap_coord(p[0]) * inv_x, xb - 1);
+        (cols.column_at(bbox, p) * xb + k) as u32
+    }));
+    start.clear();
+    start.resize(d * d * xb + 1, 0);
+    for &c in order.iter() {
+        start[c as usize + 1] += 1;
+    }
+    for k in 1..start.len() {
+        start[k] += start[k - 1];
+    }
+    for (o, &c) in order.iter().enumerate() {
+        let at = &mut start[c as usize];
+        sorted[*at as usize] = record(o);
+        *at += 1;
+    }
+    (sum_v2, v_max)
 }
 
 /// The largest of a velocity's components in magnitude.
