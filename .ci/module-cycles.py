@@ -4,7 +4,8 @@ docs/design.md (CI fails on either).
 
 A top-level module is `src/X.rs` or the folder `src/X/` (with `src/X.rs` or `src/X/mod.rs`);
 `src/X_tests.rs`, a test module that `src/X.rs` includes by `#[path]`, belongs to X;
-`src/lib.rs` and `src/main.rs` are the roots and belong to none. X depends on Y when a file of X
+`src/lib.rs` is the root and belongs to none; `src/bin/` holds the program (its own crate, which
+uses the library as `granular::`), outside the layers. X depends on Y when a file of X
 names `crate::Y` (in a path or a `use crate::{Y, ...}` group; comments and doc links included,
 since a doc link is a dependency of the documentation). Prints every module's dependencies and
 every strongly connected component with more than one module, with one file:line per edge.
@@ -29,8 +30,8 @@ def top_module(rel, modules):
         name = parts[0][:-3]
         if name.endswith("_tests") and name[: -len("_tests")] in modules:
             return name[: -len("_tests")]
-        return None if name in ("lib", "main") else name
-    return parts[0]
+        return None if name == "lib" else name
+    return None if parts[0] == "bin" else parts[0]
 
 
 def layers(modules):
@@ -73,8 +74,9 @@ def main():
     for entry in os.listdir(ROOT):
         path = os.path.join(ROOT, entry)
         if os.path.isdir(path):
-            modules.add(entry)
-        elif entry.endswith(".rs") and entry not in ("lib.rs", "main.rs"):
+            if entry != "bin":
+                modules.add(entry)
+        elif entry.endswith(".rs") and entry != "lib.rs":
             modules.add(entry[:-3])
     modules = {m for m in modules if not (m.endswith("_tests") and m[: -len("_tests")] in modules)}
     edges = {m: {} for m in modules}
