@@ -7,12 +7,12 @@
 //!   first events found by a half-shell sweep (kicks of ~1/40 of a mean free time at the
 //!   study's density), the near pairs kept across calls (the study's kicks, ~1/1000 of a mean
 //!   free time), or the call handed to the swept-box engine below where the sweep would need
-//!   several substeps (a dilute gas, long kicks). **Heated runs**: the thermostat's kicks change every velocity every dt, and so
-//!   every prediction. Also what the two below hand the calls their grids cannot take (a box too
-//!   small for them, N < 2).
+//!   several substeps (a dilute gas, long kicks). **Heated runs**: the thermostat's kicks
+//!   change every velocity every dt, and so every prediction. Also what the two below hand the
+//!   calls their grids cannot take (a box too small for them, N < 2).
 //! - `swept/`: [`SweptEngine`], the swept-box engine: substeps in which each particle's
-//!   candidates come from its own swept box. **Unheated runs**: the relaxation before every
-//!   run, and free cooling.
+//!   candidates come from its own swept box. **Unheated runs** (the relaxation before every
+//!   run, free cooling), and the heated calls that the synchronised engine hands it.
 //! - `free_flight/`: [`FreeFlightEngine`], the free-flight comparator: classic asynchronous
 //!   EDMD, fixed cells and crossing events. **Benchmarks and tests only** (`granular bench
 //!   engine --engine free-flight`, `tests/free_flight.rs`, `tests/swept.rs`); no run uses it.

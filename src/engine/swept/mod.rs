@@ -1,5 +1,7 @@
 //! The swept-box engine: synchronised substeps with a *per-particle* reach, for runs whose
-//! velocities change only by collisions between calls (elastic relaxation, free cooling).
+//! velocities change only by collisions between calls (elastic relaxation, free cooling), and
+//! for the kicked calls that the synchronised engine hands it as one substep (its swept-box
+//! regime: a dilute gas, long kicks). Any velocities may change between calls.
 //!
 //! Design:
 //! - A call is cut into substeps `[t0, t1]` of about `reach / v_rms`. At each substep start
