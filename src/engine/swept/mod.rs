@@ -286,7 +286,6 @@ impl SweptEngine {
         self.cols.layout(dims, bbox.length);
         let t0 = Instant::now();
         self.setup(state);
-        self.unsorted_substeps = 0;
         self.phases.rebuild += t0.elapsed().as_secs_f64();
         let t_final = state.time + h;
         let mut now = state.time;
@@ -328,12 +327,25 @@ impl SweptEngine {
         result
     }
 
-    /// The records, all at the state's time, sorted as [`Self::sort_records`] sorts them:
+    /// The records, all at the state's time. Sorted as [`Self::sort_records`] sorts them,
     /// straight from the state into their sorted places (the records in the state's order,
-    /// then sorted, give the same records in the same order).
+    /// then sorted, give the same records in the same order); but where the last sort is fewer
+    /// than [`SORT_EVERY`] substeps old, copied in the state's order, which is then the order
+    /// the last call wrote back (nearly sorted, unless the caller reordered the state: any order
+    /// gives the same collisions). The kicked calls of the synchronised engine's swept-box
+    /// regime, one substep each, sort at every third.
     fn setup(&mut self, state: &State) {
         let (pos, vel, id, t) = (&state.pos, &state.vel, &state.id, state.time);
         self.collided.clear();
+        if self.unsorted_substeps < SORT_EVERY && self.recs.len() == state.len() {
+            let mut speeds = (0.0, 0.0);
+            for (o, r) in self.recs.iter_mut().enumerate() {
+                *r = Record::new(pos[o], vel[o], t, id[o]);
+                add_speed(&mut speeds, r.vel);
+            }
+            self.speeds = speeds;
+            return;
+        }
         sized(&mut self.recs, state.len());
         self.speeds = sort_by_column(
             &self.cols,
@@ -343,6 +355,7 @@ impl SweptEngine {
             (&mut self.order, &mut self.column_start),
             &mut self.recs,
         );
+        self.unsorted_substeps = 0;
     }
 
     /// Sort the records by the column (y, z) of their positions at `now` and, within a column,
@@ -471,13 +484,11 @@ fn sort_by_column(
 ) -> (f64, f64) {
     let (d, xb) = (cols.dims, RECORD_XBINS);
     let inv_x = xb as f64 / bbox.length;
-    let (mut sum_v2, mut v_max) = (0.0, 0.0f64);
+    let mut speeds = (0.0, 0.0);
     order.clear();
     order.extend((0..sorted.len()).map(|o| {
         let r = record(o);
-        let v = r.vel;
-        sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        v_max = v_max.max(largest_component(v));
+        add_speed(&mut speeds, r.vel);
         let p = axpy(r.pos, r.vel, now - r.t);
         let k = truncate_to_index(bbox.wrap_coord(p[0]) * inv_x, xb - 1);
         (cols.column_at(bbox, p) * xb + k) as u32
@@ -495,7 +506,15 @@ fn sort_by_column(
         sorted[*at as usize] = record(o);
         *at += 1;
     }
-    (sum_v2, v_max)
+    speeds
+}
+
+/// Add a velocity to the running (sum of v^2, largest component) of [`SweptEngine::speeds`]
+/// (the sum in the records' order: its bits set the substep's length).
+#[inline(always)]
+fn add_speed((sum_v2, v_max): &mut (f64, f64), v: Vec3) {
+    *sum_v2 += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    *v_max = v_max.max(largest_component(v));
 }
 
 /// The largest of a velocity's components in magnitude.

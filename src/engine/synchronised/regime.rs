@@ -224,7 +224,9 @@ impl Engine {
             return None;
         }
         let v_rms = (scan.sum_v2 / n as f64).sqrt();
-        let reach = default_reach(state.density()).max(v_rms * h);
+        // A hair above the call's flight: the swept-box engine's own sum of v^2 (in its slot
+        // order) may differ in its last bits, and must not cut the call in two.
+        let reach = default_reach(state.density()).max(v_rms * h * (1.0 + 1e-9));
         let several = self.tuning.skin_speeds * v_rms * h > self.skin_cap(&state.bbox);
         match self.tuning.regime {
             Regime::SweptBoxes => Some(reach),
