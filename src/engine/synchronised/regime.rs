@@ -6,11 +6,11 @@
 //!   sweep would cut the call into more than one substep (the rms flight of a call above half
 //!   the skin bound, `skin_speeds v_rms h > max_skin`: a dilute gas, or long kicks): a sweep
 //!   substep costs about the same per particle whatever its length, the swept boxes' cost grows
-//!   only with their candidates. Side by side (`granular bench engine --n 20000 --density n
-//!   --kick-dt dt --versus regime=sweep`, one thread), the sweep costs 3.2 times the swept boxes
-//!   at n = 0.0025 and K = 40 kicks per mean free time (five substeps a call), 1.9 at n = 0.005
-//!   (three), 1.4 at n = 0.01 (two) and 2.1 at n = 0.02 with K = 10 (three); where the sweep
-//!   takes one substep it is the faster (n = 0.02, K = 40: 65 against 104 ns per particle-step).
+//!   only with their candidates. Side by side (`granular bench engine --n 100000 --density n
+//!   --kick-dt dt --versus regime=sweep`, one thread), the sweep costs 3.3 times the swept boxes
+//!   at n = 0.0025 and K = 40 kicks per mean free time (five substeps a call), 2.1 at n = 0.005
+//!   (three), 1.4 at n = 0.01 (two) and 2.2 at n = 0.02 with K = 10 (three); where the sweep
+//!   takes one substep it is the faster (n = 0.02, K = 40: 64 against 96 ns per particle-step).
 //!
 //! - The *sweep* regime rebuilds its column grid and predicts every particle at every call
 //!   (and every substep of a long call): its cost per particle-step is about [`SWEEP_NS`]
