@@ -260,6 +260,18 @@ impl SweptEngine {
 
     /// [`Self::advance`] on the calling thread.
     fn advance_here(&mut self, state: &mut State, h: f64) -> Result<(), EngineError> {
+        checked_sum_speed2(state)?;
+        self.advance_checked(state, h)
+    }
+
+    /// [`Self::advance_here`] without its check of the velocities: for the synchronised engine's
+    /// swept-box regime, whose own scan of the call's velocities has refused a non-finite one
+    /// (on its pool, which this engine shares).
+    pub(in crate::engine) fn advance_checked(
+        &mut self,
+        state: &mut State,
+        h: f64,
+    ) -> Result<(), EngineError> {
         assert!(
             h >= 0.0 && h.is_finite(),
             "step length must be finite and >= 0"
@@ -271,7 +283,6 @@ impl SweptEngine {
                 length: bbox.length,
             });
         }
-        checked_sum_speed2(state)?;
         assert!(
             n <= entry::SLOT_MASK as usize + 1,
             "the swept engine's entries hold slots below 2^29"

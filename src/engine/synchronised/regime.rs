@@ -236,7 +236,8 @@ impl Engine {
     }
 
     /// One call in the swept-box regime: the swept-box engine (on this engine's threads) from
-    /// the records of the state, its counters added to this engine's.
+    /// the records of the state, its counters added to this engine's. `state`'s velocities have
+    /// passed this call's scan ([`scan_velocities`]: none is non-finite).
     pub(super) fn advance_swept_boxes(
         &mut self,
         state: &mut State,
@@ -245,13 +246,15 @@ impl Engine {
     ) -> Result<(), EngineError> {
         self.last_regime = Regime::SweptBoxes;
         self.near.invalidate();
-        let (config, pool) = (self.config.clone(), self.pool.clone());
-        let boxes = self
-            .boxes
-            .get_or_insert_with(|| Box::new(SweptEngine::with_pool(config, pool)));
+        if self.boxes.is_none() {
+            let (config, pool) = (self.config.clone(), self.pool.clone());
+            self.boxes = Some(Box::new(SweptEngine::with_pool(config, pool)));
+        }
+        let boxes = self.boxes.as_mut().expect("made above");
         boxes.reach = Some(reach);
         let (stats, phases) = (boxes.stats, boxes.phases);
-        let result = boxes.advance(state, h);
+        // Already on the pool, with the velocities checked by this call's scan.
+        let result = boxes.advance_checked(state, h);
         self.stats.collisions += boxes.stats.collisions - stats.collisions;
         self.stats.pair_tests += boxes.stats.pair_tests - stats.pair_tests;
         self.stats.substeps += boxes.stats.substeps - stats.substeps;
