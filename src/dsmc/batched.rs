@@ -14,19 +14,20 @@
 //! velocities at every attempt, has its own windows (`continuum.rs`).
 
 use super::words::ScatterWords;
-use super::{Batch, Dsmc, Majorant, PER_BATCH, collision_g, scatter};
+use super::{Batch, Dsmc, Majorant, PER_BATCH, PairRule, collision_g, scatter};
 use crate::geometry::norm2;
 use crate::state::State;
 
 const B: usize = PER_BATCH as usize;
 
 /// Attempts decided at once: a collision's check of the later decisions scans at most this many.
-const WINDOW: usize = 32;
+pub(super) const WINDOW: usize = 32;
 
 /// Attempt times from `start` on, `t += wait[k] * inv_rate` in order, into `times`; returns the
 /// first attempt past `t_end` (or whose time is NaN: it is discarded, the advance ends), or
-/// [`B`] if the batch ends first.
-#[inline(always)]
+/// [`B`] if the batch ends first. Not inlined: inside the advance's loops the running time
+/// was kept on the stack, a store and a load on every attempt's dependency chain.
+#[inline(never)]
 pub(super) fn times_from(
     wait: &[f64; B],
     start: usize,
@@ -71,7 +72,7 @@ pub(super) fn decide(
 
 /// Whether an attempt of `from..end` involves particle i or j.
 #[inline(always)]
-fn touches(b: &Batch, from: usize, end: usize, i: usize, j: usize) -> bool {
+pub(super) fn touches(b: &Batch, from: usize, end: usize, i: usize, j: usize) -> bool {
     let (i, j) = (i as u32, j as u32);
     let mut hit = false;
     for (&x, &y) in b.pi[from..end].iter().zip(&b.pj[from..end]) {
@@ -109,7 +110,7 @@ impl Dsmc {
         let mut t = state.time;
         let mut times = [0.0f64; B];
         loop {
-            let (batch, start) = self.next_attempt(&state.vel);
+            let (batch, start) = self.next_attempt(&state.vel, PairRule::uniform(state.vel.len()));
             let b = &*self.batch;
             let vel = &mut state.vel;
             let mut end = times_from(&b.wait, start, t, m.inv_rate, t_end, &mut times);

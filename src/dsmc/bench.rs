@@ -174,10 +174,11 @@ pub fn attempt_costs(dsmc: &Dsmc, vel: &[crate::geometry::Vec3]) -> [f64; 2] {
     let batches = (2e7 / B as f64) as u64;
     let mut b = Box::new(super::Batch::EMPTY);
     let per = |t: Instant| t.elapsed().as_secs_f64() * 1e9 / (batches * B as u64) as f64;
+    let rule = super::PairRule::uniform(vel.len());
     let mut keep = 0u64;
     let t = Instant::now();
     for k in 0..batches {
-        super::words::decode(&dsmc.config, k, vel, &mut b);
+        super::words::decode(&dsmc.config, k, vel, rule, &mut b);
         keep = keep.wrapping_add(u64::from(b.pi[k as usize % B]));
     }
     let decode = per(t);
@@ -185,7 +186,7 @@ pub fn attempt_costs(dsmc: &Dsmc, vel: &[crate::geometry::Vec3]) -> [f64; 2] {
     let mut times = [0.0f64; B];
     let t = Instant::now();
     for k in 0..batches {
-        super::words::decode(&dsmc.config, k, vel, &mut b);
+        super::words::decode(&dsmc.config, k, vel, rule, &mut b);
         let end = times_from(&b.wait, 0, 0.0, 1.0, f64::INFINITY, &mut times);
         for w0 in (0..end).step_by(32) {
             keep = keep.wrapping_add(decide(&b, vel, w0, (w0 + 32).min(end), bound));

@@ -26,7 +26,7 @@
 
 use super::batched::times_from;
 use super::words::ScatterWords;
-use super::{Batch, Dsmc, Majorant, PER_BATCH, collision_g, scatter, wiener};
+use super::{Batch, Dsmc, Majorant, PER_BATCH, PairRule, collision_g, scatter, wiener};
 use crate::geometry::{Vec3, norm2, sub};
 use crate::state::State;
 
@@ -244,7 +244,7 @@ impl Dsmc {
             near: 0,
         };
         loop {
-            let (batch, start) = self.next_attempt(&state.vel);
+            let (batch, start) = self.next_attempt(&state.vel, PairRule::uniform(state.vel.len()));
             let b = &*self.batch;
             let vel = &mut state.vel;
             let touched = &mut self.touched;

@@ -52,6 +52,7 @@ mod continuum;
 mod continuum_avx2;
 mod pieces;
 mod sequential;
+mod tiers;
 mod words;
 #[cfg(target_arch = "x86_64")]
 mod words_avx2;
@@ -134,13 +135,13 @@ pub struct Dsmc {
     pub stats: DsmcStats,
     /// Time each particle was last brought up to date (continuum thermostat), by slot.
     touched: Vec<f64>,
-    /// The attempts of batch `batch_of`, decoded.
+    /// The attempts of batch `batch_of.0`, decoded by the pair rule `batch_of.1`.
     batch: Box<Batch>,
-    batch_of: u64,
-    /// The attempts of batch `next_of` for `next_n` particles, decoded one batch ahead so that
-    /// their velocities' prefetches have a batch's time to arrive.
+    batch_of: (u64, PairRule),
+    /// The attempts of batch `next_of.0` by the pair rule `next_of.1`, decoded one batch ahead
+    /// so that their velocities' prefetches have a batch's time to arrive.
     next: Box<Batch>,
-    next_of: (u64, usize),
+    next_of: (u64, PairRule),
     /// Take the attempt-by-attempt loop even without the continuum thermostat (the unit tests'
     /// reference for the batched ones).
     sequential: bool,
@@ -154,6 +155,16 @@ pub struct Dsmc {
     resyncs: u64,
     /// The largest speed squared of each chunk of slots at a piece's start (`pieces.rs`).
     chunk_max: Vec<f64>,
+    /// The two-tier layout of a long advance's velocities (`tiers.rs`).
+    tiers: tiers::Tiers,
+    /// Spare slots per tier instead of [`tiers::slack`]'s (the unit tests make the tiers fill,
+    /// so that their rebuild is exercised).
+    tier_slack: Option<usize>,
+    /// Expected uniform attempts per particle from which an advance takes the tiers
+    /// ([`tiers::TIERS_FROM`]; the unit tests force or forbid them).
+    tiers_from: f64,
+    /// Layouts rebuilt within an advance (the unit tests check that it is exercised).
+    tier_rebuilds: u64,
 }
 
 /// The majorant in force during an advance: the speed bound `v`, the pair bound `b = 2 v` that
@@ -201,6 +212,51 @@ fn pick(u: u32, n: usize) -> (usize, bool) {
 /// The share of words for which [`pick`] over `0..n` is rejected: `(2^32 mod n) / 2^32`.
 fn reject_share(n: usize) -> f64 {
     ((1u64 << 32) % n as u64) as f64 / 4_294_967_296.0
+}
+
+/// How an attempt's two words become its pair of slots: i by [`pick`] over `0..n_i`, then
+/// mapped by [`PairRule::slot`] (slots below `split` weigh 1, the others 2: a virtual index
+/// below `split` is the slot itself, above it two virtual indices share a slot); j by [`pick`]
+/// over `0..n_j`, moved past i. The uniform rule over N slots is `n_i = split = N`,
+/// `n_j = N - 1`; the tiers' rule (`tiers.rs`) weighs the fast tier's slots twice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PairRule {
+    n_i: usize,
+    split: usize,
+    n_j: usize,
+}
+
+impl PairRule {
+    /// No rule: the key of a batch not decoded yet.
+    const NONE: PairRule = PairRule {
+        n_i: 0,
+        split: 0,
+        n_j: 0,
+    };
+
+    /// Every pair of `0..n` alike.
+    fn uniform(n: usize) -> Self {
+        Self {
+            n_i: n,
+            split: n,
+            n_j: n - 1,
+        }
+    }
+
+    /// The slot of a virtual index `v < n_i`.
+    #[inline(always)]
+    fn slot(self, v: usize) -> usize {
+        if v < self.split {
+            v
+        } else {
+            self.split + ((v - self.split) >> 1)
+        }
+    }
+
+    /// The share of attempts whose two words are both in [`pick`]'s exact share.
+    fn kept(self) -> f64 {
+        (1.0 - reject_share(self.n_i)) * (1.0 - reject_share(self.n_j))
+    }
 }
 
 /// The attempts of one Philox batch, decoded.
@@ -311,14 +367,18 @@ impl Dsmc {
             stats: DsmcStats::default(),
             touched: Vec::new(),
             batch: Box::new(Batch::EMPTY),
-            batch_of: u64::MAX,
+            batch_of: (u64::MAX, PairRule::NONE),
             next: Box::new(Batch::EMPTY),
-            next_of: (u64::MAX, 0),
+            next_of: (u64::MAX, PairRule::NONE),
             sequential: false,
             cut_windows: 0,
             seen: continuum::Seen::new(),
             resyncs: 0,
             chunk_max: Vec::new(),
+            tiers: tiers::Tiers::default(),
+            tier_slack: None,
+            tiers_from: tiers::TIERS_FROM,
+            tier_rebuilds: 0,
         }
     }
 
@@ -330,11 +390,11 @@ impl Dsmc {
 
     /// The batch of the next attempt, made current, and the attempt's index within it.
     #[inline(always)]
-    fn next_attempt(&mut self, vel: &[Vec3]) -> (u64, usize) {
+    fn next_attempt<T>(&mut self, vel: &[T], rule: PairRule) -> (u64, usize) {
         let a = self.counters.attempts;
         let batch = a / PER_BATCH;
-        if batch != self.batch_of {
-            self.fill(batch, vel);
+        if (batch, rule) != self.batch_of {
+            self.fill(batch, vel, rule);
         }
         (batch, (a % PER_BATCH) as usize)
     }
@@ -342,16 +402,16 @@ impl Dsmc {
     /// Make `batch` the current batch (decoded one batch ahead where it was the next one), then
     /// decode the one after it and prefetch its pairs' velocities.
     #[inline(always)]
-    fn fill(&mut self, batch: u64, vel: &[Vec3]) {
+    fn fill<T>(&mut self, batch: u64, vel: &[T], rule: PairRule) {
         let n = vel.len();
-        if self.next_of == (batch, n) {
+        if self.next_of == (batch, rule) {
             std::mem::swap(&mut self.batch, &mut self.next);
         } else {
-            decode(&self.config, batch, vel, &mut self.batch);
+            decode(&self.config, batch, vel, rule, &mut self.batch);
         }
-        self.batch_of = batch;
-        decode(&self.config, batch + 1, vel, &mut self.next);
-        self.next_of = (batch + 1, n);
+        self.batch_of = (batch, rule);
+        decode(&self.config, batch + 1, vel, rule, &mut self.next);
+        self.next_of = (batch + 1, rule);
         if self.touched.len() == n {
             for (&i, &j) in self.next.pi.iter().zip(&self.next.pj) {
                 if i != u32::MAX {
@@ -387,12 +447,19 @@ impl Dsmc {
         let t0 = state.time;
         let t_end = t0 + h;
         // Attempts with a biased index are null events: raise the rate by the share kept.
-        let kept = (1.0 - reject_share(n)) * (1.0 - reject_share(n - 1));
-        let per_bound = self.attempt_rate_per_bound(n) / kept;
+        let per_bound = self.attempt_rate_per_bound(n) / PairRule::uniform(n).kept();
         let Some(d) = self.config.diffusion else {
             let v2 = max_speed2(&state.vel);
             if !v2.is_finite() {
                 return Err(DsmcError { speed: v2.sqrt() });
+            }
+            if self.takes_tiers(n, h, per_bound, v2) {
+                if self.sequential {
+                    self.advance_tiers_sequential(state, t_end, v2);
+                } else {
+                    self.advance_tiers(state, t_end, v2);
+                }
+                return Ok(());
             }
             if self.sequential {
                 // The reference loop of the batched path (unit tests).
@@ -450,11 +517,8 @@ fn prefetch<T>(vel: &[T], i: usize) {
     let _ = (vel, i);
 }
 
-/// Collide an accepted pair (i, j) (relative velocity `g`, `g2 = |g|^2`): the impact
-/// direction through its elastic image, `omega_hat` uniform on the sphere from the scattering
-/// words `ws` of its attempt (z uniform in [-1, 1), azimuth 2 pi C), then
-/// [`collision::collide`] with `dr = g - |g| omega_hat`, adding the energy lost to `lost`.
-/// Returns the larger of the two new speeds squared (0 if `dr` vanished and nothing changed).
+/// Collide an accepted pair (i, j) (relative velocity `g`, `g2 = |g|^2`): [`collide_pair`] of
+/// the two slots. Returns the larger of the two new speeds squared (0 if nothing changed).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn scatter(
@@ -467,6 +531,29 @@ fn scatter(
     e: f64,
     lost: &mut f64,
 ) -> f64 {
+    let (vi, vj) = two_slots(vel, i, j);
+    let s = collide_pair(vi, vj, g, g2, ws, e, lost);
+    s[0].max(s[1])
+}
+
+/// Collide the velocities `vi`, `vj` of an accepted pair (relative velocity `g`,
+/// `g2 = |g|^2`): the impact direction through its elastic image, `omega_hat` uniform on the
+/// sphere from the scattering words `ws` of its attempt (z uniform in [-1, 1), azimuth
+/// 2 pi C), then [`collision::collide`] with `dr = g - |g| omega_hat`, adding the energy lost
+/// to `lost`. Returns the two new speeds squared (both 0 if `dr` vanished and nothing
+/// changed). The velocities are collided as values and stored once: the new speeds are then
+/// computed from registers, not reloaded from the stores just made (a reload wider than the
+/// stores cannot be forwarded and stalls).
+#[inline(always)]
+fn collide_pair(
+    vi: &mut Vec3,
+    vj: &mut Vec3,
+    g: Vec3,
+    g2: f64,
+    ws: [u32; 2],
+    e: f64,
+    lost: &mut f64,
+) -> [f64; 2] {
     let z = 2.0 * philox::centered_uniform(ws[0]);
     let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
     let rho = (1.0 - z * z).max(0.0).sqrt();
@@ -479,15 +566,22 @@ fn scatter(
     ];
     let d2 = norm2(dr);
     if d2.is_nan() || d2 <= 0.0 {
-        return 0.0;
+        return [0.0; 2];
     }
-    assert!(i != j && i.max(j) < vel.len(), "a pair of two slots");
-    let p = vel.as_mut_ptr();
-    // SAFETY: i and j are distinct slots of `vel` (asserted): two disjoint references, taken
+    let (mut a, mut b) = (*vi, *vj);
+    *lost += collision::collide(&mut a, &mut b, dr, e);
+    (*vi, *vj) = (a, b);
+    [norm2(a), norm2(b)]
+}
+
+/// The elements i and j (distinct) of `x`, as two disjoint references.
+#[inline(always)]
+fn two_slots<T>(x: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    assert!(i != j && i.max(j) < x.len(), "a pair of two slots");
+    let p = x.as_mut_ptr();
+    // SAFETY: i and j are distinct elements of `x` (asserted): two disjoint references, taken
     // without the branch of `split_at_mut`'s order (the order is random here).
-    let (vi, vj) = unsafe { (&mut *p.add(i), &mut *p.add(j)) };
-    *lost += collision::collide(vi, vj, dr, e);
-    norm2(*vi).max(norm2(*vj))
+    unsafe { (&mut *p.add(i), &mut *p.add(j)) }
 }
 
 /// `v_i - v_j`.

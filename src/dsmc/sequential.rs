@@ -2,7 +2,7 @@
 //! `continuum.rs`; `Dsmc::sequential` forces it), the module doc of `mod.rs` in its plainest
 //! form.
 
-use super::{Dsmc, Majorant, collision_g, scatter, wiener};
+use super::{Dsmc, Majorant, PairRule, collision_g, scatter, wiener};
 use crate::geometry::norm2;
 use crate::philox::{self, Stream};
 use crate::state::State;
@@ -23,7 +23,7 @@ impl Dsmc {
         let mut t = state.time;
         let vel = &mut state.vel;
         loop {
-            let (batch, k) = self.next_attempt(vel);
+            let (batch, k) = self.next_attempt(vel, PairRule::uniform(vel.len()));
             self.counters.attempts += 1;
             self.stats.attempts += 1;
             t += self.batch.wait[k] * m.inv_rate;

@@ -41,10 +41,18 @@ fn pick_covers_the_range_and_rejects_exactly_the_biased_words() {
 /// collisions is Poisson, so its relative standard error is 1 / sqrt(collisions).
 #[test]
 fn elastic_collision_frequency_is_enskog_within_poisson_errors() {
+    // The tiers (each advance is 2 collisions per particle) and the uniform majorant.
+    for tiers_from in [tiers::TIERS_FROM, f64::INFINITY] {
+        collision_frequency_check(tiers_from);
+    }
+}
+
+fn collision_frequency_check(tiers_from: f64) {
     let mut s = gas(4000, 1);
     let t = s.temperature();
     let p0 = s.momentum();
     let mut d = Dsmc::new(config(1.0, None));
+    d.tiers_from = tiers_from;
     let omega = omega_maxwell(0.02, t);
     let time = 20.0 / omega;
     for _ in 0..10 {
@@ -55,7 +63,7 @@ fn elastic_collision_frequency_is_enskog_within_poisson_errors() {
     let sigma = omega / c.sqrt();
     assert!(
         (measured - omega).abs() < 4.0 * sigma,
-        "omega {measured} against {omega} +- {sigma}"
+        "tiers from {tiers_from}: omega {measured} against {omega} +- {sigma}"
     );
     assert!(
         (s.temperature() / t - 1.0).abs() < 1e-12,
@@ -67,6 +75,11 @@ fn elastic_collision_frequency_is_enskog_within_poisson_errors() {
     }
     assert_eq!(d.stats.bound_exceeded, 0);
     assert!(d.stats.accepted as f64 == c);
+    assert_eq!(
+        d.tiers.moves > 0,
+        tiers_from.is_finite(),
+        "the tiers were (not) taken"
+    );
 }
 
 /// Free cooling from a Maxwellian: over each short interval h the energy lost is that of
@@ -78,10 +91,19 @@ fn elastic_collision_frequency_is_enskog_within_poisson_errors() {
 /// most 3e-3, allowed for.
 #[test]
 fn energy_loss_rate_is_the_maxwellian_cooling_rate() {
+    // The uniform majorant and the tiers (each interval is far too short to take them
+    // unforced).
+    for tiers_from in [f64::INFINITY, 0.0] {
+        energy_loss_rate_check(tiers_from);
+    }
+}
+
+fn energy_loss_rate_check(tiers_from: f64) {
     let n = 20_000;
     let mut s = gas(n, 2);
     let e = 0.8;
     let mut d = Dsmc::new(config(e, None));
+    d.tiers_from = tiers_from;
     let k0 = s.kinetic_energy();
     let intervals = 20;
     let h = 0.5 / omega_maxwell(0.02, s.temperature()) / intervals as f64;
@@ -98,7 +120,7 @@ fn energy_loss_rate_is_the_maxwellian_cooling_rate() {
     let se = (var / intervals as f64).sqrt();
     assert!(
         (m - 1.0).abs() < 4.0 * se + 3e-3,
-        "loss rate / Haff {m} +- {se}"
+        "tiers from {tiers_from}: loss rate / Haff {m} +- {se}"
     );
     // The energy budget closes: initial = final + dissipated.
     assert!((k0 - s.kinetic_energy() - s.energy_dissipated).abs() < 1e-9 * k0);
@@ -143,6 +165,8 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
         let mut da = Dsmc::new(config(e, None));
         let mut db = Dsmc::new(config(e, None));
         db.sequential = true;
+        // The uniform majorant (the tiers' test is below).
+        (da.tiers_from, db.tiers_from) = (f64::INFINITY, f64::INFINITY);
         // Three collisions per particle a step.
         let h = 3.0 / omega_maxwell(0.02, a.temperature());
         for step in 0..8 {
@@ -161,6 +185,63 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
         );
     }
     assert!(raises > 0, "no bound raise was tested");
+}
+
+/// The tiers' batched advance (`tiers.rs`: decisions a window at a time, the collided
+/// particles put in their tiers at the window's end or before a later attempt of the window
+/// that involves them) gives its attempt-by-attempt loop's states, counters and stats bit for
+/// bit: small gases where later attempts often share a particle with a collision, cooling and
+/// elastic, after a kick that makes one particle the fastest (bound raises), with advances of
+/// varied length (some ending inside a batch, some shorter than the tiers' threshold, which
+/// take the uniform loop), and with one spare slot per tier, so that the fast tier fills and
+/// the layout is rebuilt.
+#[test]
+fn tiers_are_their_sequential_loop_bit_for_bit() {
+    let (mut raises, mut moves, mut rebuilds) = (0, 0, 0);
+    for (n, e, slack) in [
+        (3, 0.8, None),
+        (40, 0.8, Some(1)),
+        (500, 1.0, None),
+        (500, 0.9, Some(1)),
+        (3000, 0.9, None),
+    ] {
+        let mut a = gas(n, 5);
+        a.vel[n / 2][0] += 3.0;
+        let mut b = a.clone();
+        let mut da = Dsmc::new(config(e, None));
+        let mut db = Dsmc::new(config(e, None));
+        db.sequential = true;
+        (da.tier_slack, db.tier_slack) = (slack, slack);
+        let free = 1.0 / omega_maxwell(0.02, a.temperature());
+        for step in 0..12 {
+            let h = free * [3.0, 0.5, 0.01, 1.7][step % 4];
+            let tiered = {
+                let per_bound = da.attempt_rate_per_bound(n) / PairRule::uniform(n).kept();
+                da.takes_tiers(n, h, per_bound, max_speed2(&a.vel))
+            };
+            da.advance(&mut a, h).unwrap();
+            db.advance(&mut b, h).unwrap();
+            let what = format!("N {n}, e {e}, slack {slack:?}, step {step}, tiers {tiered}");
+            assert_eq!(a, b, "{what}");
+            assert_eq!(da.counters, db.counters, "{what}");
+            assert_eq!(da.stats, db.stats, "{what}");
+            assert_eq!(da.tier_rebuilds, db.tier_rebuilds, "{what}");
+        }
+        raises += da.stats.bound_raises;
+        moves += da.tiers.moves;
+        rebuilds += da.tier_rebuilds;
+        assert!(
+            a.collisions > 3 * n as u64,
+            "N {n}: {} collisions",
+            a.collisions
+        );
+    }
+    assert!(raises > 20, "{raises} bound raises tested");
+    assert!(moves > 1000, "{moves} moves between tiers tested");
+    assert!(
+        rebuilds > 10,
+        "{rebuilds} layouts rebuilt within an advance tested"
+    );
 }
 
 /// The batched continuum path (windows of attempts with distinct particles, cut where a
@@ -307,8 +388,9 @@ fn avx2_decode_is_the_portable_decode_bit_for_bit() {
         let c = config(0.8, diffusion);
         let (mut a, mut p) = (Box::new(Batch::EMPTY), Box::new(Batch::EMPTY));
         for batch in [0, 1, 2, 63, 64, 1 << 20, u64::MAX / 64] {
-            words::decode_with(&c, batch, &vel, &mut a, true);
-            words::decode_with(&c, batch, &vel, &mut p, false);
+            let rule = PairRule::uniform(n);
+            words::decode_with(&c, batch, &vel, rule, &mut a, true);
+            words::decode_with(&c, batch, &vel, rule, &mut p, false);
             let bits = |x: &[f64; 64]| x.map(f64::to_bits);
             assert_eq!(
                 bits(&a.wait),
@@ -354,27 +436,38 @@ fn avx2_pairs_are_pick_lane_by_lane() {
         let mut xi: Vec<u64> = (0..64).map(|_| next()).collect();
         let mut xj: Vec<u64> = (0..64).map(|_| next()).collect();
         (xi[0], xj[0], xi[1], xj[1]) = (0, 0, u64::MAX, u64::MAX);
-        let (mut pi, mut pj) = ([0u32; 64], [0u32; 64]);
-        // SAFETY: the processor has AVX2 (checked above).
-        unsafe { super::words_avx2::pairs(&xi, &xj, n, &mut pi, &mut pj) };
-        let mut nulls = 0;
-        for k in 0..64 {
-            let (i, ok_i) = pick(xi[k] as u32, n);
-            let (j, ok_j) = pick((xj[k] >> 32) as u32, n - 1);
-            let j = j + usize::from(j >= i);
-            let want = if ok_i & ok_j {
-                (i as u32, j as u32)
-            } else {
-                (u32::MAX, u32::MAX)
-            };
-            assert_eq!((pi[k], pj[k]), want, "n = {n}, attempt {k}");
-            nulls += usize::from(!(ok_i & ok_j));
-        }
-        if n == (1 << 31) + 12_345 {
-            assert!(
-                nulls > 10,
-                "n = {n}: about half the attempts are null, got {nulls}"
-            );
+        // The uniform rule, and the tiers' with the fast slots from a third of the range
+        // (where it fits below 2^32).
+        let tiered = (n < 1 << 31).then(|| PairRule {
+            n_i: n + n / 3 * 2 - n / 3,
+            split: n - n / 3,
+            n_j: n - 1,
+        });
+        for rule in [Some(PairRule::uniform(n)), tiered].into_iter().flatten() {
+            let (mut pi, mut pj) = ([0u32; 64], [0u32; 64]);
+            // SAFETY: the processor has AVX2 (checked above).
+            unsafe { super::words_avx2::pairs(&xi, &xj, rule, &mut pi, &mut pj) };
+            let mut nulls = 0;
+            for k in 0..64 {
+                let (i, ok_i) = pick(xi[k] as u32, rule.n_i);
+                let i = rule.slot(i);
+                let (j, ok_j) = pick((xj[k] >> 32) as u32, rule.n_j);
+                let j = j + usize::from(j >= i);
+                let want = if ok_i & ok_j {
+                    (i as u32, j as u32)
+                } else {
+                    (u32::MAX, u32::MAX)
+                };
+                assert!(want.0 == u32::MAX || want.0 < n as u32 && want.1 < n as u32);
+                assert_eq!((pi[k], pj[k]), want, "{rule:?}, attempt {k}");
+                nulls += usize::from(!(ok_i & ok_j));
+            }
+            if n == (1 << 31) + 12_345 {
+                assert!(
+                    nulls > 10,
+                    "n = {n}: about half the attempts are null, got {nulls}"
+                );
+            }
         }
     }
 }

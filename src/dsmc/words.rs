@@ -16,8 +16,7 @@
 //! state. The scattering direction of an accepted attempt k uses words 0 and 1 of
 //! `draw(key, DsmcScatter, b, k)`, drawn eight accepted attempts at a time.
 
-use super::{Batch, DsmcConfig, PER_BATCH, open_unit_f32, pick, prefetch, unit};
-use crate::geometry::Vec3;
+use super::{Batch, DsmcConfig, PER_BATCH, PairRule, open_unit_f32, pick, prefetch, unit};
 use crate::philox::{self, Stream};
 use crate::stages::kick::centered_uniform_f32;
 use crate::stages::normal::{ln_unit, sincos_turns};
@@ -80,20 +79,28 @@ fn xoshiro_step(s: &mut [[u64; 4]; 4]) -> [u64; 4] {
     out
 }
 
-/// Draw and decode the attempts of `batch` into `b` (module doc), and prefetch their pairs'
-/// velocities.
+/// Draw and decode the attempts of `batch` into `b` (module doc), their pairs by `rule` over
+/// the slots of `vel`, and prefetch their pairs' velocities.
 #[inline(always)]
-pub(super) fn decode(config: &DsmcConfig, batch: u64, vel: &[Vec3], b: &mut Batch) {
-    decode_with(config, batch, vel, b, crate::stages::kick::uses_avx2());
+pub(super) fn decode<T>(config: &DsmcConfig, batch: u64, vel: &[T], rule: PairRule, b: &mut Batch) {
+    decode_with(
+        config,
+        batch,
+        vel,
+        rule,
+        b,
+        crate::stages::kick::uses_avx2(),
+    );
 }
 
 /// [`decode`] through the AVX2 kernels (`words_avx2.rs`) or the portable loops: the same bits
 /// (the unit tests compare them).
 #[inline(always)]
-pub(super) fn decode_with(
+pub(super) fn decode_with<T>(
     config: &DsmcConfig,
     batch: u64,
-    vel: &[Vec3],
+    vel: &[T],
+    rule: PairRule,
     b: &mut Batch,
     avx2: bool,
 ) {
@@ -146,14 +153,13 @@ pub(super) fn decode_with(
             }
         }
     }
-    let n = vel.len();
     if avx2 {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the processor has AVX2 and FMA (`uses_avx2` checks both).
         unsafe {
             use super::words_avx2::{pairs, waits_and_accepts};
             waits_and_accepts(&x[..B], &x[B..2 * B], &mut b.wait, &mut b.accept);
-            pairs(&x[..B], &x[B..2 * B], n, &mut b.pi, &mut b.pj);
+            pairs(&x[..B], &x[B..2 * B], rule, &mut b.pi, &mut b.pj);
         }
         // Without a branch: a null attempt's slot `u32::MAX` gives an address outside `vel`,
         // which a prefetch ignores (it never faults).
@@ -172,8 +178,9 @@ pub(super) fn decode_with(
         *a = unit(u as u32);
     }
     for k in 0..B {
-        let (i, ok_i) = pick(x[k] as u32, n);
-        let (j, ok_j) = pick((x[B + k] >> 32) as u32, n - 1);
+        let (i, ok_i) = pick(x[k] as u32, rule.n_i);
+        let i = rule.slot(i);
+        let (j, ok_j) = pick((x[B + k] >> 32) as u32, rule.n_j);
         let j = j + usize::from(j >= i);
         (b.pi[k], b.pj[k]) = if ok_i & ok_j {
             prefetch(vel, i);
@@ -246,10 +253,11 @@ impl ScatterWords {
     }
 }
 
-/// Ask for the cache lines of the velocity at `p` (24 bytes: the line of its first and of its
-/// last byte). `p` need not point into the slice: a prefetch never faults.
+/// Ask for the cache lines of the velocity (or record) at `p`: the line of its first and, unless
+/// it is aligned to its size (a 32-byte record never straddles two lines), of its last byte.
+/// `p` need not point into the slice: a prefetch never faults.
 #[inline(always)]
-fn prefetch_any(p: *const Vec3) {
+fn prefetch_any<T>(p: *const T) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
@@ -257,7 +265,9 @@ fn prefetch_any(p: *const Vec3) {
         // SAFETY: prefetches never fault, whatever the address.
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(size_of::<Vec3>() - 1));
+            if align_of::<T>() < size_of::<T>() {
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(size_of::<T>() - 1));
+            }
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

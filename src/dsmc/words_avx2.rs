@@ -10,6 +10,7 @@
 
 use std::arch::x86_64::*;
 
+use super::PairRule;
 use crate::stages::kick_avx2::{ln_unit8, normal_pairs8, open_unit8};
 
 /// `a.rotate_left(K)` on four u64 lanes (`L = 64 - K`: stable Rust cannot compute it).
@@ -100,16 +101,19 @@ pub(super) fn waits_and_accepts(x: &[u64], xa: &[u64], wait: &mut [f64], accept:
     }
 }
 
-/// The pairs of `pi.len()` attempts, four at a time: i by [`super::pick`] over `0..n` from the
-/// low word of `xi[k]`, j over `0..n - 1` from the high word of `xj[k]`, moved past i
-/// (`j + (j >= i)`); both `u32::MAX` unless both words are in the exact share.
+/// The pairs of `pi.len()` attempts by `rule`, four at a time: i by [`super::pick`] over
+/// `0..rule.n_i` from the low word of `xi[k]`, mapped by [`PairRule::slot`], j over
+/// `0..rule.n_j` from the high word of `xj[k]`, moved past i (`j + (j >= i)`); both `u32::MAX`
+/// unless both words are in the exact share.
 #[inline]
 #[target_feature(enable = "avx2")]
-pub(super) fn pairs(xi: &[u64], xj: &[u64], n: usize, pi: &mut [u32], pj: &mut [u32]) {
-    let ni = _mm256_set1_epi64x(n as i64);
-    let nj = _mm256_set1_epi64x(n as i64 - 1);
-    let ti = _mm256_set1_epi64x(((1u64 << 32) % n as u64) as i64);
-    let tj = _mm256_set1_epi64x(((1u64 << 32) % (n as u64 - 1)) as i64);
+pub(super) fn pairs(xi: &[u64], xj: &[u64], rule: PairRule, pi: &mut [u32], pj: &mut [u32]) {
+    let ni = _mm256_set1_epi64x(rule.n_i as i64);
+    let nj = _mm256_set1_epi64x(rule.n_j as i64);
+    let ti = _mm256_set1_epi64x(((1u64 << 32) % rule.n_i as u64) as i64);
+    let tj = _mm256_set1_epi64x(((1u64 << 32) % rule.n_j as u64) as i64);
+    let split = _mm256_set1_epi64x(rule.split as i64);
+    let below = _mm256_set1_epi64x(rule.split as i64 - 1);
     let low = _mm256_set1_epi64x(0xffff_ffff);
     let one = _mm256_set1_epi64x(1);
     let pack = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
@@ -127,7 +131,10 @@ pub(super) fn pairs(xi: &[u64], xj: &[u64], n: usize, pi: &mut [u32], pj: &mut [
         };
         let mi = _mm256_mul_epu32(a, ni);
         let mj = _mm256_mul_epu32(_mm256_srli_epi64::<32>(b), nj);
-        let i = _mm256_srli_epi64::<32>(mi);
+        let v = _mm256_srli_epi64::<32>(mi);
+        // `PairRule::slot`: `split + (v - split) / 2` where `v >= split` (`v > split - 1`).
+        let halved = _mm256_add_epi64(split, _mm256_srli_epi64::<1>(_mm256_sub_epi64(v, split)));
+        let i = _mm256_blendv_epi8(v, halved, _mm256_cmpgt_epi64(v, below));
         let j = _mm256_srli_epi64::<32>(mj);
         // j >= i  <=>  !(i > j), as 64-bit lanes holding values below 2^32.
         let j = _mm256_add_epi64(j, _mm256_andnot_si256(_mm256_cmpgt_epi64(i, j), one));

@@ -1,0 +1,450 @@
+//! The two-tier majorant of a long advance without the continuum thermostat.
+//!
+//! The uniform majorant draws every pair against `B = 2 V` (V the largest speed), while the
+//! mean relative speed of a Maxwellian is `<g> = 4 sqrt(T / pi)`: at N = 1e5 (V near 5.3
+//! sqrt(T)) 4.9 attempts per collision. Here the velocities are copied for the advance into a
+//! layout of two tiers: the slow tier, slots `0..s_cap`, holds particles of speed at most
+//! `c = V / 2`, the fast tier, slots `s_cap..`, those above it (and any that slowed since).
+//! A slot's bound is `c_k = c` (slow) or `2 c = V` (fast), and pair (k, l) is drawn against
+//! `b_kl = c_k + c_l >= |v_k| + |v_l| >= g_kl`: an attempt takes k in proportion to `c_k` (a
+//! virtual index over `0..M`, `M = s_cap + 2 f_cap`, [`PairRule::slot`]) and l uniform among the
+//! other `T - 1` slots, and is accepted with probability `g_kl / b_kl`. The unordered pair is
+//! then drawn with probability `(c_k + c_l) / (c M (T - 1))` per attempt, so at the attempt
+//! rate `Lambda = pi n chi c M (T - 1) / N` (times the pick rule's kept share) it collides at
+//! `pi n chi g_kl / N`, the uniform majorant's rate: the same process. About 7% of a
+//! Maxwellian is above `V / 2`, so the mean bound is about `(1.07 / 2) B` and the attempts per
+//! collision about 2.5.
+//!
+//! Each tier has spare slots (a spare slot holds NaN: an attempt on it is null). After a
+//! collision a slow particle faster than c moves to a spare fast slot and a fast particle at
+//! most c to a spare slow one; the decisions of the window are then redone. Where a slow
+//! particle must move and the fast tier has no spare slot, the layout is rebuilt from the
+//! velocities (the bound V then the exact largest speed) and the rest of the batch's attempts
+//! are discarded (undrawn as far as the process is concerned: fresh memoryless waiting times
+//! follow from the next batch), so the counters stay the whole generator state. A raise of V (a
+//! collision made the fastest particle) raises c with it and the rate, as in the uniform loop.
+//!
+//! The layout is built at the start of each such advance from the state, in slot order, and
+//! written back at its end: a function of the state alone, so a resumed run builds the same
+//! one. [`advance_tiers`](Dsmc::advance_tiers) decides a window of attempts at a time as
+//! `batched.rs`; [`advance_tiers_sequential`](Dsmc::advance_tiers_sequential) is its
+//! attempt-by-attempt reference (the unit tests compare them bit for bit).
+
+use super::batched::{WINDOW, times_from};
+use super::words::ScatterWords;
+use super::{Batch, Dsmc, PER_BATCH, PairRule, collide_pair, max_speed2, two_slots};
+use crate::geometry::{Vec3, norm2, sub};
+use crate::philox::{self, Stream};
+use crate::state::State;
+
+const B: usize = PER_BATCH as usize;
+
+/// Expected uniform attempts per particle from which an advance takes the tiers: the layout's
+/// copy in and out costs a few attempts' worth per particle (the elastic benchmark's and the
+/// relaxation's calls of 4 mean free times are ~10 attempts per particle; a kicked call at
+/// the study's dt = 1 is 0.06, and keeps the uniform majorant).
+pub(super) const TIERS_FROM: f64 = 4.0;
+
+/// A particle's velocity and its state slot, in one 32-byte line share: a move copies one
+/// record, and a decision loads one line per particle.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub(super) struct Rec {
+    v: Vec3,
+    from: u64,
+}
+
+/// A spare slot: every attempt on it is null (its `g^2` is NaN, never accepted).
+const SPARE: Rec = Rec {
+    v: [f64::NAN; 3],
+    from: u64::MAX,
+};
+
+/// `v_i - v_j` of two records.
+#[inline(always)]
+fn rel(vel: &[Rec], i: usize, j: usize) -> Vec3 {
+    sub(vel[i].v, vel[j].v)
+}
+
+/// [`collide_pair`] of records i and j: the two new speeds squared (both 0 if nothing
+/// changed).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn scatter_speeds(
+    vel: &mut [Rec],
+    i: usize,
+    j: usize,
+    g: Vec3,
+    g2: f64,
+    ws: [u32; 2],
+    e: f64,
+    lost: &mut f64,
+) -> [f64; 2] {
+    let (ri, rj) = two_slots(vel, i, j);
+    collide_pair(&mut ri.v, &mut rj.v, g, g2, ws, e, lost)
+}
+
+/// Spare slots of each tier for a layout with `fast` fast particles: a fast tier's count
+/// wanders by about its square root over an advance, a cooling gas's falls.
+pub(super) fn slack(fast: usize) -> usize {
+    fast / 16 + 64
+}
+
+/// The two-tier layout (module doc).
+#[derive(Clone, Debug, Default)]
+pub(super) struct Tiers {
+    /// Records by tier slot: slow `0..s_cap`, fast `s_cap..`; a spare slot holds [`SPARE`].
+    pub(super) vel: Vec<Rec>,
+    /// Spare slots of each tier (a stack).
+    spare_slow: Vec<u32>,
+    spare_fast: Vec<u32>,
+    /// The first fast slot.
+    pub(super) s_cap: usize,
+    /// Particles moved between tiers (work counter).
+    pub(super) moves: u64,
+    /// Collided particles not yet put in their tiers: (slot, new speed squared).
+    pending: Vec<(usize, f64)>,
+}
+
+/// Where a collided particle went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Placed {
+    /// It stays in its slot.
+    Stays,
+    /// It moved to this slot (its old one is now spare).
+    Moved(usize),
+    /// It must move to the fast tier, which has no spare slot: the layout must be rebuilt.
+    Full,
+}
+
+impl Tiers {
+    /// Lay out `vel` (state slots) with the slow bound `c2 = c^2` and `slack` spare slots per
+    /// tier (None: [`slack`]).
+    fn build(&mut self, vel: &[Vec3], c2: f64, slack: Option<usize>) {
+        let fast = vel.iter().filter(|v| norm2(**v) > c2).count();
+        let spare = slack.unwrap_or_else(|| self::slack(fast));
+        let slow = vel.len() - fast;
+        self.s_cap = slow + spare;
+        let len = self.s_cap + fast + spare;
+        self.vel.clear();
+        self.vel.resize(len, SPARE);
+        self.pending.clear();
+        let (mut a, mut b) = (0, self.s_cap);
+        for (k, v) in vel.iter().enumerate() {
+            let to = if norm2(*v) > c2 { &mut b } else { &mut a };
+            self.vel[*to] = Rec {
+                v: *v,
+                from: k as u64,
+            };
+            *to += 1;
+        }
+        self.spare_slow.clear();
+        self.spare_slow
+            .extend((slow..self.s_cap).rev().map(|k| k as u32));
+        self.spare_fast.clear();
+        self.spare_fast
+            .extend((self.s_cap + fast..len).rev().map(|k| k as u32));
+    }
+
+    /// Put the pending particles in their tiers for the slow bound `c2`, in the order they
+    /// collided; false where one must move to a full fast tier (the layout must be rebuilt).
+    #[inline(always)]
+    fn flush(&mut self, c2: f64) -> bool {
+        let mut ok = true;
+        for q in 0..self.pending.len() {
+            let (k, s2) = self.pending[q];
+            if self.place(k, s2, c2) == Placed::Full {
+                ok = false;
+                break;
+            }
+        }
+        self.pending.clear();
+        ok
+    }
+
+    /// Copy the velocities back to their state slots.
+    fn write_back(&self, vel: &mut [Vec3]) {
+        for r in &self.vel {
+            if r.from != u64::MAX {
+                vel[r.from as usize] = r.v;
+            }
+        }
+    }
+
+    /// The pair rule of the layout: slow slots weigh 1, fast ones 2.
+    fn rule(&self) -> PairRule {
+        let t = self.vel.len();
+        PairRule {
+            n_i: 2 * t - self.s_cap,
+            split: self.s_cap,
+            n_j: t - 1,
+        }
+    }
+
+    /// Put the particle in slot k, of new speed squared `s2`, in its tier for the slow bound
+    /// `c2 = c^2`.
+    #[inline(always)]
+    fn place(&mut self, k: usize, s2: f64, c2: f64) -> Placed {
+        let (from, to) = if k < self.s_cap {
+            if s2 <= c2 {
+                return Placed::Stays;
+            }
+            (&mut self.spare_slow, &mut self.spare_fast)
+        } else {
+            if s2 > c2 {
+                return Placed::Stays;
+            }
+            (&mut self.spare_fast, &mut self.spare_slow)
+        };
+        let Some(d) = to.pop() else {
+            // A fast particle may stay where it is; a slow one may not.
+            return if k < self.s_cap {
+                Placed::Full
+            } else {
+                Placed::Stays
+            };
+        };
+        from.push(k as u32);
+        self.moves += 1;
+        let d = d as usize;
+        self.vel[d] = self.vel[k];
+        self.vel[k] = SPARE;
+        Placed::Moved(d)
+    }
+}
+
+/// The majorant in force: half the fast bound `c = V / 2` (the slow tier's bound) and the
+/// attempt rate `per_c c`.
+#[derive(Clone, Copy, Debug)]
+struct TierRate {
+    c: f64,
+    inv_rate: f64,
+    per_c: f64,
+}
+
+impl TierRate {
+    #[inline(always)]
+    fn new(v: f64, per_c: f64) -> Self {
+        let c = 0.5 * v;
+        Self {
+            c,
+            inv_rate: 1.0 / (per_c * c),
+            per_c,
+        }
+    }
+
+    /// The bound `c_k + c_l` of slots k and l of a layout whose fast tier starts at `s_cap`.
+    #[inline(always)]
+    fn pair_bound(&self, k: usize, l: usize, s_cap: usize) -> f64 {
+        self.c * f64::from(2 + u32::from(k >= s_cap) + u32::from(l >= s_cap))
+    }
+}
+
+/// Raise the bound if one of a collision's new speeds squared `s` is above it; returns whether
+/// it rose.
+#[inline(always)]
+fn raise(m: &mut TierRate, stats: &mut super::DsmcStats, s: [f64; 2]) -> bool {
+    let top = s[0].max(s[1]);
+    let v = 2.0 * m.c;
+    let raised = top > v * v;
+    if raised {
+        *m = TierRate::new(top.sqrt(), m.per_c);
+        stats.bound_raises += 1;
+    }
+    raised
+}
+
+/// The end of the window of [`WINDOW`] attempts that holds attempt k of a batch.
+#[inline(always)]
+fn window_end(k: usize) -> usize {
+    ((k / WINDOW + 1) * WINDOW).min(B)
+}
+
+/// Whether an attempt after k in k's window (`k + 1..window_end(k)`) involves slot i or j:
+/// the window's 32 attempts compared at once (a fixed-length loop, which vectorises), the bits
+/// up to k dropped.
+#[inline(always)]
+fn touches_after(b: &Batch, k: usize, i: usize, j: usize) -> bool {
+    let base = window_end(k) - WINDOW;
+    let (i, j) = (i as u32, j as u32);
+    let (pi, pj) = (&b.pi[base..base + WINDOW], &b.pj[base..base + WINDOW]);
+    let mut m = 0u64;
+    for q in 0..WINDOW {
+        let hit = (pi[q] == i) | (pi[q] == j) | (pj[q] == i) | (pj[q] == j);
+        m |= u64::from(hit) << q;
+    }
+    (m >> (k + 1 - base)) != 0
+}
+
+/// The accepted attempts among `start..end`, as bits: attempt k is accepted where
+/// `(accept_k b_kl)^2 < g^2` (never on a null attempt or a spare slot).
+#[inline(always)]
+fn decide(b: &Batch, vel: &[Rec], start: usize, end: usize, m: &TierRate, s_cap: usize) -> u64 {
+    let mut mask = 0u64;
+    for k in start..end {
+        let i = b.pi[k];
+        if i == u32::MAX {
+            continue;
+        }
+        let (i, j) = (i as usize, b.pj[k] as usize);
+        let g2 = norm2(rel(vel, i, j));
+        let u = b.accept[k] * m.pair_bound(i, j, s_cap);
+        mask |= u64::from(u * u < g2) << k;
+    }
+    mask
+}
+
+impl Dsmc {
+    /// Whether an advance of `h` from the largest speed squared `v2` at `per_bound` uniform
+    /// attempts per unit time and unit bound takes the tiers ([`TIERS_FROM`]).
+    pub(super) fn takes_tiers(&self, n: usize, h: f64, per_bound: f64, v2: f64) -> bool {
+        n >= 2 && per_bound * 2.0 * v2.sqrt() * h >= self.tiers_from * n as f64
+    }
+
+    /// Lay out `vel` for the largest speed squared `v2`; returns the rate of the new layout.
+    fn lay_out(&mut self, vel: &[Vec3], v2: f64) -> TierRate {
+        let v = v2.sqrt();
+        self.tiers.build(vel, 0.25 * v * v, self.tier_slack);
+        let n = vel.len() as f64;
+        let rule = self.tiers.rule();
+        // pi n chi / N per pair and unit bound, times the sum of the pair bounds over c.
+        let per_pair = 2.0 * self.attempt_rate_per_bound(vel.len()) / (n * (n - 1.0));
+        let per_c = per_pair * rule.n_i as f64 * rule.n_j as f64 / rule.kept();
+        TierRate::new(v, per_c)
+    }
+
+    /// Rebuild the layout from its velocities (after a [`Placed::Full`]); the attempts left in
+    /// the current batch are discarded.
+    fn rebuild(&mut self, state: &mut State) -> TierRate {
+        self.tiers.write_back(&mut state.vel);
+        self.tier_rebuilds += 1;
+        self.counters.attempts = self.counters.attempts.next_multiple_of(PER_BATCH);
+        let v2 = max_speed2(&state.vel);
+        self.lay_out(&state.vel, v2)
+    }
+
+    /// Advance to `t_end` by the tiers, from the largest speed squared `v2` (finite), a window
+    /// of decisions at a time (module doc).
+    #[inline(always)]
+    pub(super) fn advance_tiers(&mut self, state: &mut State, t_end: f64, v2: f64) {
+        let e = self.config.physics.restitution;
+        let key = self.config.key;
+        let mut m = self.lay_out(&state.vel, v2);
+        let mut t = state.time;
+        let mut times = [0.0f64; B];
+        'batches: loop {
+            let rule = self.tiers.rule();
+            let tiers_vel = std::mem::take(&mut self.tiers.vel);
+            let (batch, start) = self.next_attempt(&tiers_vel, rule);
+            self.tiers.vel = tiers_vel;
+            let s_cap = self.tiers.s_cap;
+            let b = &*self.batch;
+            let mut end = times_from(&b.wait, start, t, m.inv_rate, t_end, &mut times);
+            let mut scatter_words = ScatterWords::new(key, batch);
+            let mut w0 = start;
+            let mut cut = None;
+            'windows: while w0 < end {
+                let wend = window_end(w0);
+                let mut w1 = wend.min(end);
+                let mut mask = decide(b, &self.tiers.vel, w0, w1, &m, s_cap);
+                scatter_words.draw(mask);
+                while mask != 0 {
+                    let k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let (i, j) = (b.pi[k] as usize, b.pj[k] as usize);
+                    let vel = &mut self.tiers.vel;
+                    let g = rel(vel, i, j);
+                    let g2 = norm2(g);
+                    let ws = scatter_words.get(k);
+                    let lost = &mut state.energy_dissipated;
+                    let s = scatter_speeds(vel, i, j, g, g2, ws, e, lost);
+                    state.collisions += 1;
+                    self.stats.accepted += 1;
+                    self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
+                    let raised = raise(&mut m, &mut self.stats, s);
+                    // A later attempt of the window on i or j: the tiers are settled first.
+                    let hit = touches_after(b, k, i, j);
+                    if hit && !self.tiers.flush(m.c * m.c) {
+                        cut = Some(k);
+                        break 'windows;
+                    }
+                    if raised {
+                        end = times_from(&b.wait, k + 1, times[k], m.inv_rate, t_end, &mut times);
+                        w1 = wend.min(end);
+                    }
+                    if hit || raised {
+                        mask = decide(b, &self.tiers.vel, k + 1, w1, &m, s_cap);
+                    }
+                }
+                if w1 == wend && !self.tiers.flush(m.c * m.c) {
+                    cut = Some(w1 - 1);
+                    break 'windows;
+                }
+                w0 = w1;
+            }
+            if let Some(k) = cut {
+                self.count_batch(start, k);
+                t = times[k];
+                m = self.rebuild(state);
+                continue 'batches;
+            }
+            if self.count_batch(start, end) {
+                break;
+            }
+            t = times[B - 1];
+        }
+        self.tiers.write_back(&mut state.vel);
+        state.time = t_end;
+    }
+
+    /// The attempt-by-attempt loop of the tiers to `t_end` from the largest speed squared `v2`
+    /// (the reference of [`Dsmc::advance_tiers`]).
+    pub(super) fn advance_tiers_sequential(&mut self, state: &mut State, t_end: f64, v2: f64) {
+        let e = self.config.physics.restitution;
+        let mut m = self.lay_out(&state.vel, v2);
+        let mut t = state.time;
+        loop {
+            let rule = self.tiers.rule();
+            let tiers_vel = std::mem::take(&mut self.tiers.vel);
+            let (batch, k) = self.next_attempt(&tiers_vel, rule);
+            self.tiers.vel = tiers_vel;
+            // A window's end: its collided particles go to their tiers.
+            if k % WINDOW == 0 && !self.tiers.flush(m.c * m.c) {
+                m = self.rebuild(state);
+                continue;
+            }
+            self.counters.attempts += 1;
+            self.stats.attempts += 1;
+            t += self.batch.wait[k] * m.inv_rate;
+            if t.is_nan() || t > t_end {
+                break;
+            }
+            let (i, j) = (self.batch.pi[k], self.batch.pj[k]);
+            if i == u32::MAX {
+                continue;
+            }
+            let (i, j) = (i as usize, j as usize);
+            let vel = &mut self.tiers.vel;
+            let g = rel(vel, i, j);
+            let g2 = norm2(g);
+            let u = self.batch.accept[k] * m.pair_bound(i, j, self.tiers.s_cap);
+            // Accepted where `u^2 < g^2`: never where g^2 is NaN (a spare slot).
+            let accepted = u * u < g2;
+            if !accepted {
+                continue;
+            }
+            let w = philox::draw(self.config.key, Stream::DsmcScatter, batch, k as u32);
+            let lost = &mut state.energy_dissipated;
+            let s = scatter_speeds(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            state.collisions += 1;
+            self.stats.accepted += 1;
+            self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
+            raise(&mut m, &mut self.stats, s);
+            if touches_after(&self.batch, k, i, j) && !self.tiers.flush(m.c * m.c) {
+                m = self.rebuild(state);
+            }
+        }
+        self.tiers.write_back(&mut state.vel);
+        state.time = t_end;
+    }
+}
