@@ -126,6 +126,10 @@ pub enum Stream {
     /// at the start of a piece of an advance (`src/dsmc/pieces.rs`), counter (particle id,
     /// sync number * 256 + piece).
     DsmcPiece = 9,
+    /// DSMC tiers (`src/dsmc/tiers.rs`): the attempt count of a segment of an advance and the
+    /// time of its last attempt, sequential draws from block `batch << 16` (the batch the
+    /// segment's start reserves).
+    DsmcSegment = 10,
 }
 
 /// The four words for `(seed, stream, step, particle)`.
@@ -163,10 +167,16 @@ pub struct PhiloxRng {
 
 impl PhiloxRng {
     pub fn new(seed: u64, stream: Stream) -> Self {
+        Self::from_block(seed, stream, 0)
+    }
+
+    /// The stream from its 4-word block `block` on (several independent sequences in one
+    /// stream, each at its own range of blocks).
+    pub fn from_block(seed: u64, stream: Stream, block: u64) -> Self {
         Self {
             seed,
             stream,
-            block: 0,
+            block,
             buf: [0; 4],
             used: 4,
         }

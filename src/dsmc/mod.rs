@@ -224,6 +224,8 @@ struct PairRule {
     n_i: usize,
     split: usize,
     n_j: usize,
+    /// Whether the attempts' waiting times are decoded (the tiers count their attempts).
+    timed: bool,
 }
 
 impl PairRule {
@@ -232,6 +234,7 @@ impl PairRule {
         n_i: 0,
         split: 0,
         n_j: 0,
+        timed: true,
     };
 
     /// Every pair of `0..n` alike.
@@ -240,6 +243,7 @@ impl PairRule {
             n_i: n,
             split: n,
             n_j: n - 1,
+            timed: true,
         }
     }
 

@@ -442,6 +442,7 @@ fn avx2_pairs_are_pick_lane_by_lane() {
             n_i: n + n / 3 * 2 - n / 3,
             split: n - n / 3,
             n_j: n - 1,
+            timed: false,
         });
         for rule in [Some(PairRule::uniform(n)), tiered].into_iter().flatten() {
             let (mut pi, mut pj) = ([0u32; 64], [0u32; 64]);

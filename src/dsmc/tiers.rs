@@ -30,12 +30,14 @@
 //! `batched.rs`; [`advance_tiers_sequential`](Dsmc::advance_tiers_sequential) is its
 //! attempt-by-attempt reference (the unit tests compare them bit for bit).
 
-use super::batched::{WINDOW, times_from};
+use super::batched::WINDOW;
 use super::words::ScatterWords;
 use super::{Batch, Dsmc, PER_BATCH, PairRule, collide_pair, max_speed2, two_slots};
 use crate::geometry::{Vec3, norm2, sub};
+use crate::philox::PhiloxRng;
 use crate::philox::{self, Stream};
 use crate::state::State;
+use rand_distr::{Beta, Distribution, Poisson};
 
 const B: usize = PER_BATCH as usize;
 
@@ -178,6 +180,7 @@ impl Tiers {
             n_i: 2 * t - self.s_cap,
             split: self.s_cap,
             n_j: t - 1,
+            timed: false,
         }
     }
 
@@ -313,14 +316,52 @@ impl Dsmc {
         TierRate::new(v, per_c)
     }
 
-    /// Rebuild the layout from its velocities (after a [`Placed::Full`]); the attempts left in
-    /// the current batch are discarded.
+    /// Rebuild the layout from its velocities (where [`Tiers::place`] found the fast tier
+    /// full).
     fn rebuild(&mut self, state: &mut State) -> TierRate {
         self.tiers.write_back(&mut state.vel);
         self.tier_rebuilds += 1;
-        self.counters.attempts = self.counters.attempts.next_multiple_of(PER_BATCH);
         let v2 = max_speed2(&state.vel);
         self.lay_out(&state.vel, v2)
+    }
+
+    /// Start a segment at time `t` at the rate of `m` (module doc): the counter moves to the
+    /// next batch boundary, that batch keys the segment's generator, and the attempts start
+    /// at the batch after it.
+    fn segment(&mut self, t: f64, t_end: f64, m: &TierRate) -> Segment {
+        let batch = self.counters.attempts.next_multiple_of(PER_BATCH) / PER_BATCH;
+        self.counters.attempts = (batch + 1) * PER_BATCH;
+        let mut rng = PhiloxRng::from_block(self.config.key, Stream::DsmcSegment, batch << 16);
+        let mean = (t_end - t) / m.inv_rate;
+        let count = match Poisson::new(mean) {
+            Ok(p) if mean > 0.0 => p.sample(&mut rng) as u64,
+            _ => 0,
+        };
+        Segment {
+            start: t,
+            count,
+            done: 0,
+            rng,
+        }
+    }
+
+    /// After a collision of slots i and j at attempt k that raised the bound, or where a
+    /// flush found the fast tier full (`full`): the segment ends at attempt k's time, the
+    /// pending particles are settled at the new bound (a full fast tier rebuilds the layout),
+    /// and the next segment starts.
+    fn next_segment(
+        &mut self,
+        state: &mut State,
+        seg: &mut Segment,
+        m: &mut TierRate,
+        t_end: f64,
+        full: bool,
+    ) {
+        let t = seg.last_time(t_end);
+        if full || !self.tiers.flush(m.c * m.c) {
+            *m = self.rebuild(state);
+        }
+        *seg = self.segment(t, t_end, m);
     }
 
     /// Advance to `t_end` by the tiers, from the largest speed squared `v2` (finite), a window
@@ -330,22 +371,24 @@ impl Dsmc {
         let e = self.config.physics.restitution;
         let key = self.config.key;
         let mut m = self.lay_out(&state.vel, v2);
-        let mut t = state.time;
-        let mut times = [0.0f64; B];
-        'batches: loop {
+        let mut seg = self.segment(state.time, t_end, &m);
+        while seg.done < seg.count {
             let rule = self.tiers.rule();
             let tiers_vel = std::mem::take(&mut self.tiers.vel);
             let (batch, start) = self.next_attempt(&tiers_vel, rule);
             self.tiers.vel = tiers_vel;
             let s_cap = self.tiers.s_cap;
             let b = &*self.batch;
-            let mut end = times_from(&b.wait, start, t, m.inv_rate, t_end, &mut times);
+            // The segment's attempts left, as an end within the batch (past it: B).
+            let left = start as u64 + (seg.count - seg.done);
+            let end = left.min(B as u64) as usize;
             let mut scatter_words = ScatterWords::new(key, batch);
             let mut w0 = start;
+            // The attempt after which the segment ends, and whether for a full fast tier.
             let mut cut = None;
             'windows: while w0 < end {
                 let wend = window_end(w0);
-                let mut w1 = wend.min(end);
+                let w1 = wend.min(end);
                 let mut mask = decide(b, &self.tiers.vel, w0, w1, &m, s_cap);
                 scatter_words.draw(mask);
                 while mask != 0 {
@@ -361,37 +404,34 @@ impl Dsmc {
                     state.collisions += 1;
                     self.stats.accepted += 1;
                     self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
-                    let raised = raise(&mut m, &mut self.stats, s);
-                    // A later attempt of the window on i or j: the tiers are settled first.
-                    let hit = touches_after(b, k, i, j);
-                    if hit && !self.tiers.flush(m.c * m.c) {
-                        cut = Some(k);
+                    if raise(&mut m, &mut self.stats, s) {
+                        cut = Some((k, false));
                         break 'windows;
                     }
-                    if raised {
-                        end = times_from(&b.wait, k + 1, times[k], m.inv_rate, t_end, &mut times);
-                        w1 = wend.min(end);
-                    }
-                    if hit || raised {
+                    // A later attempt of the window on i or j: the tiers are settled first.
+                    if touches_after(b, k, i, j) {
+                        if !self.tiers.flush(m.c * m.c) {
+                            cut = Some((k, true));
+                            break 'windows;
+                        }
                         mask = decide(b, &self.tiers.vel, k + 1, w1, &m, s_cap);
                     }
                 }
-                if w1 == wend && !self.tiers.flush(m.c * m.c) {
-                    cut = Some(w1 - 1);
+                // A window's end with attempts of the segment after it.
+                if w1 == wend && (w1 as u64) < left && !self.tiers.flush(m.c * m.c) {
+                    cut = Some((w1 - 1, true));
                     break 'windows;
                 }
                 w0 = w1;
             }
-            if let Some(k) = cut {
-                self.count_batch(start, k);
-                t = times[k];
-                m = self.rebuild(state);
-                continue 'batches;
+            let last = cut.map_or(end - 1, |(k, _)| k);
+            let used = (last + 1 - start) as u64;
+            seg.done += used;
+            self.counters.attempts += used;
+            self.stats.attempts += used;
+            if let Some((_, full)) = cut {
+                self.next_segment(state, &mut seg, &mut m, t_end, full);
             }
-            if self.count_batch(start, end) {
-                break;
-            }
-            t = times[B - 1];
         }
         self.tiers.write_back(&mut state.vel);
         state.time = t_end;
@@ -402,23 +442,20 @@ impl Dsmc {
     pub(super) fn advance_tiers_sequential(&mut self, state: &mut State, t_end: f64, v2: f64) {
         let e = self.config.physics.restitution;
         let mut m = self.lay_out(&state.vel, v2);
-        let mut t = state.time;
-        loop {
+        let mut seg = self.segment(state.time, t_end, &m);
+        while seg.done < seg.count {
             let rule = self.tiers.rule();
             let tiers_vel = std::mem::take(&mut self.tiers.vel);
             let (batch, k) = self.next_attempt(&tiers_vel, rule);
             self.tiers.vel = tiers_vel;
             // A window's end: its collided particles go to their tiers.
             if k % WINDOW == 0 && !self.tiers.flush(m.c * m.c) {
-                m = self.rebuild(state);
+                self.next_segment(state, &mut seg, &mut m, t_end, true);
                 continue;
             }
             self.counters.attempts += 1;
             self.stats.attempts += 1;
-            t += self.batch.wait[k] * m.inv_rate;
-            if t.is_nan() || t > t_end {
-                break;
-            }
+            seg.done += 1;
             let (i, j) = (self.batch.pi[k], self.batch.pj[k]);
             if i == u32::MAX {
                 continue;
@@ -439,12 +476,33 @@ impl Dsmc {
             state.collisions += 1;
             self.stats.accepted += 1;
             self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
-            raise(&mut m, &mut self.stats, s);
-            if touches_after(&self.batch, k, i, j) && !self.tiers.flush(m.c * m.c) {
-                m = self.rebuild(state);
+            if raise(&mut m, &mut self.stats, s) {
+                self.next_segment(state, &mut seg, &mut m, t_end, false);
+            } else if touches_after(&self.batch, k, i, j) && !self.tiers.flush(m.c * m.c) {
+                self.next_segment(state, &mut seg, &mut m, t_end, true);
             }
         }
         self.tiers.write_back(&mut state.vel);
         state.time = t_end;
+    }
+}
+
+/// A piece of an advance at one attempt rate (module doc): `count` attempts drawn for
+/// `start..t_end`, `done` made.
+struct Segment {
+    start: f64,
+    count: u64,
+    done: u64,
+    rng: PhiloxRng,
+}
+
+impl Segment {
+    /// The time of the segment's last attempt made: given `count` attempts uniform over
+    /// `start..t_end`, the `done`-th of them is at `start + (t_end - start) Beta(done,
+    /// count - done + 1)` whatever the attempts' outcomes.
+    fn last_time(&mut self, t_end: f64) -> f64 {
+        let (a, b) = (self.done as f64, (self.count - self.done + 1) as f64);
+        let x: f64 = Beta::new(a, b).map_or(1.0, |d| d.sample(&mut self.rng));
+        self.start + (t_end - self.start) * x
     }
 }

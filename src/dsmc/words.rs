@@ -158,7 +158,11 @@ pub(super) fn decode_with<T>(
         // SAFETY: the processor has AVX2 and FMA (`uses_avx2` checks both).
         unsafe {
             use super::words_avx2::{pairs, waits_and_accepts};
-            waits_and_accepts(&x[..B], &x[B..2 * B], &mut b.wait, &mut b.accept);
+            if rule.timed {
+                waits_and_accepts::<true>(&x[..B], &x[B..2 * B], &mut b.wait, &mut b.accept);
+            } else {
+                waits_and_accepts::<false>(&x[..B], &x[B..2 * B], &mut b.wait, &mut b.accept);
+            }
             pairs(&x[..B], &x[B..2 * B], rule, &mut b.pi, &mut b.pj);
         }
         // Without a branch: a null attempt's slot `u32::MAX` gives an address outside `vel`,
@@ -171,7 +175,7 @@ pub(super) fn decode_with<T>(
         return;
     }
     // Element-wise loops, so that they vectorise.
-    for (w, &u) in b.wait.iter_mut().zip(&x[..B]) {
+    for (w, &u) in b.wait.iter_mut().zip(&x[..B]).filter(|_| rule.timed) {
         *w = -f64::from(ln_unit(open_unit_f32((u >> 32) as u32)));
     }
     for (a, &u) in b.accept.iter_mut().zip(&x[B..]) {

@@ -68,12 +68,18 @@ fn halves<const HI: bool>(x: &[u64]) -> __m256i {
     _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_castps_si256(s))
 }
 
-/// Waiting times `-ln U` (U = `open_unit_f32` of the high word of `x[k]`) and acceptance
-/// uniforms (the low word of `xa[k]` times 2^-32, exact) of `wait.len()` attempts, eight at a
-/// time: [`super::words::decode`]'s element-wise loops.
+/// Waiting times `-ln U` (U = `open_unit_f32` of the high word of `x[k]`; only where `WAITS`:
+/// the tiers count their attempts instead) and acceptance uniforms (the low word of `xa[k]`
+/// times 2^-32, exact) of `wait.len()` attempts, eight at a time: [`super::words::decode`]'s
+/// element-wise loops.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-pub(super) fn waits_and_accepts(x: &[u64], xa: &[u64], wait: &mut [f64], accept: &mut [f64]) {
+pub(super) fn waits_and_accepts<const WAITS: bool>(
+    x: &[u64],
+    xa: &[u64],
+    wait: &mut [f64],
+    accept: &mut [f64],
+) {
     let bias = _mm256_set1_epi32(i32::MIN);
     let two31 = _mm256_set1_pd(2_147_483_648.0);
     let scale = _mm256_set1_pd(1.0 / 4_294_967_296.0);
@@ -82,19 +88,24 @@ pub(super) fn waits_and_accepts(x: &[u64], xa: &[u64], wait: &mut [f64], accept:
         .zip(accept.chunks_exact_mut(8))
         .enumerate()
     {
-        let l = ln_unit8(open_unit8(halves::<true>(&x[8 * k..])));
-        let neg = _mm256_set1_ps(-0.0);
-        let l = _mm256_xor_ps(l, neg);
-        let lo = _mm256_cvtps_pd(_mm256_castps256_ps128(l));
-        let hi = _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(l));
+        if WAITS {
+            let l = ln_unit8(open_unit8(halves::<true>(&x[8 * k..])));
+            let neg = _mm256_set1_ps(-0.0);
+            let l = _mm256_xor_ps(l, neg);
+            let lo = _mm256_cvtps_pd(_mm256_castps256_ps128(l));
+            let hi = _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(l));
+            // SAFETY: `w8` is eight writable f64.
+            unsafe {
+                _mm256_storeu_pd(w8.as_mut_ptr(), lo);
+                _mm256_storeu_pd(w8.as_mut_ptr().add(4), hi);
+            }
+        }
         // u as f64 exactly: (u - 2^31 as i32) + 2^31, both steps exact in f64.
         let u = _mm256_xor_si256(halves::<false>(&xa[8 * k..]), bias);
         let ulo = _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_castsi256_si128(u)), two31);
         let uhi = _mm256_add_pd(_mm256_cvtepi32_pd(_mm256_extracti128_si256::<1>(u)), two31);
-        // SAFETY: `w8` and `a8` are eight writable f64 each.
+        // SAFETY: `a8` is eight writable f64.
         unsafe {
-            _mm256_storeu_pd(w8.as_mut_ptr(), lo);
-            _mm256_storeu_pd(w8.as_mut_ptr().add(4), hi);
             _mm256_storeu_pd(a8.as_mut_ptr(), _mm256_mul_pd(ulo, scale));
             _mm256_storeu_pd(a8.as_mut_ptr().add(4), _mm256_mul_pd(uhi, scale));
         }
