@@ -329,7 +329,7 @@ impl Dsmc {
     /// next batch boundary, that batch keys the segment's generator, and the attempts start
     /// at the batch after it.
     fn segment(&mut self, t: f64, t_end: f64, m: &TierRate) -> Segment {
-        let batch = self.counters.attempts.next_multiple_of(PER_BATCH) / PER_BATCH;
+        let batch = self.counters.attempts.div_ceil(PER_BATCH);
         self.counters.attempts = (batch + 1) * PER_BATCH;
         let mut rng = PhiloxRng::from_block(self.config.key, Stream::DsmcSegment, batch << 16);
         let mean = (t_end - t) / m.inv_rate;
