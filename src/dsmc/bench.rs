@@ -12,7 +12,7 @@ use std::time::Instant;
 use anyhow::Result;
 use serde::Serialize;
 
-use super::{Dsmc, DsmcConfig};
+use super::{Dsmc, DsmcConfig, max_speed2};
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
 use crate::noise::{KickParams, NoiseLaw};
 use crate::philox::Stream;
@@ -71,7 +71,8 @@ pub struct DsmcBenchRow {
     /// Wall seconds of the timed part.
     pub wall_s: f64,
     /// Elastic mode: the attempts' own cost, wall ns per attempt, of the same gas's batches
-    /// without any collision ([`attempt_costs`]): `[decode, decode + times + decisions]`. Times
+    /// without any collision, by the majorant its calls take (the tiers,
+    /// `dsmc::tiers::attempt_costs`): `[decode, decode + decisions]`. Times
     /// `attempts_per_collision` they give the share of `ns_per_collision` that is attempts;
     /// the rest is the collisions and their bookkeeping.
     pub attempt_ns: Option<[f64; 2]>,
@@ -159,7 +160,14 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
             .map(|ns| ns as f64 / collisions as f64),
         ns_per_collision_with_kick: kicked.then(|| per(engine_s + kick_s)),
         wall_s: engine_s + kick_s,
-        attempt_ns: (mode == "elastic").then(|| attempt_costs(&dsmc, &state.vel)),
+        attempt_ns: (mode == "elastic").then(|| {
+            let per_bound = dsmc.attempt_rate_per_bound(opts.n);
+            if dsmc.takes_tiers(opts.n, h, per_bound, max_speed2(&state.vel)) {
+                super::tiers::attempt_costs(&dsmc.config, &state.vel)
+            } else {
+                attempt_costs(&dsmc, &state.vel)
+            }
+        }),
     })
 }
 

@@ -16,7 +16,7 @@
 //! accepted pair collides with an impact direction n_hat of density `|g . n_hat|` on the sphere
 //! (the hard-sphere kernel), drawn through its elastic image: the elastically scattered relative
 //! velocity `g omega_hat` is uniform on the sphere of radius g, and n_hat is along
-//! `g - g omega_hat`; the velocities then change by [`collision::collide`], the MD's own
+//! `g - g omega_hat`; the velocities then change by [`crate::collision::collide`], the MD's own
 //! restitution rule. `v_bound` is the exact largest speed at the start of each
 //! [`Dsmc::advance`] and is raised whenever a collision (or a Wiener increment) makes a faster
 //! particle; raising the attempt rate whenever the bound rises keeps the thinning exact (a
@@ -61,7 +61,6 @@ use words::decode;
 
 use serde::{Deserialize, Serialize};
 
-use crate::collision;
 use crate::geometry::{Vec3, norm2};
 use crate::philox::{self, Stream};
 use crate::stages::kick::{centered_uniform_f32, open_unit_f32};
@@ -540,14 +539,18 @@ fn scatter(
     s[0].max(s[1])
 }
 
-/// Collide the velocities `vi`, `vj` of an accepted pair (relative velocity `g`,
+/// Collide the velocities `vi`, `vj` of an accepted pair (relative velocity `g = v_i - v_j`,
 /// `g2 = |g|^2`): the impact direction through its elastic image, `omega_hat` uniform on the
 /// sphere from the scattering words `ws` of its attempt (z uniform in [-1, 1), azimuth
-/// 2 pi C), then [`collision::collide`] with `dr = g - |g| omega_hat`, adding the energy lost
-/// to `lost`. Returns the two new speeds squared (both 0 if `dr` vanished and nothing
-/// changed). The velocities are collided as values and stored once: the new speeds are then
-/// computed from registers, not reloaded from the stores just made (a reload wider than the
-/// stores cannot be forwarded and stalls).
+/// 2 pi C), n_hat along `dr = g - |g| omega_hat`, then the MD's restitution rule
+/// ([`crate::collision::collide`]) `v_i -= (1 + e)/2 (n_hat . g) n_hat`, `v_j += ...`, in closed form:
+/// with `|omega_hat| = 1`, `dr . g = |dr|^2 / 2`, so the change is `-(1 + e)/4 dr` and the
+/// energy lost `(1 - e^2)/4 (n_hat . g)^2 = (1 - e^2)/16 |dr|^2`, without the rule's dot
+/// product and division on the collision's chain of latencies. Adds the energy lost to `lost`;
+/// returns the two new speeds squared (both 0 if `dr` vanished and nothing changed). The
+/// velocities are collided as values and stored once: the new speeds are computed from
+/// registers, not reloaded from the stores just made (a reload wider than the stores cannot be
+/// forwarded and stalls).
 #[inline(always)]
 fn collide_pair(
     vi: &mut Vec3,
@@ -560,9 +563,14 @@ fn collide_pair(
 ) -> [f64; 2] {
     let z = 2.0 * philox::centered_uniform(ws[0]);
     let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
-    let rho = (1.0 - z * z).max(0.0).sqrt();
+    let (s, c) = (f64::from(s), f64::from(c));
+    // The f32 sine and cosine have `s^2 + c^2 = 1` only to 1e-7; the closed form needs
+    // `|omega_hat| = 1` to f64 rounding (else an elastic collision would change the energy by
+    // 1e-7 of it), so the azimuth's circle is renormalised here, off the chain (the words
+    // alone).
+    let rho = ((1.0 - z * z).max(0.0) / (s * s + c * c)).sqrt();
     let gm = g2.sqrt();
-    let omega = [rho * f64::from(c), rho * f64::from(s), z];
+    let omega = [rho * c, rho * s, z];
     let dr = [
         g[0] - gm * omega[0],
         g[1] - gm * omega[1],
@@ -572,8 +580,13 @@ fn collide_pair(
     if d2.is_nan() || d2 <= 0.0 {
         return [0.0; 2];
     }
+    let q = 0.25 * (1.0 + e);
     let (mut a, mut b) = (*vi, *vj);
-    *lost += collision::collide(&mut a, &mut b, dr, e);
+    for k in 0..3 {
+        a[k] -= q * dr[k];
+        b[k] += q * dr[k];
+    }
+    *lost += (1.0 - e * e) / 16.0 * d2;
     (*vi, *vj) = (a, b);
     [norm2(a), norm2(b)]
 }

@@ -187,6 +187,59 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
     assert!(raises > 0, "no bound raise was tested");
 }
 
+/// The closed form of the collision (`collide_pair`: the change `-(1 + e)/4 dr`, the loss
+/// `(1 - e^2)/16 |dr|^2`) is the MD's restitution rule `collision::collide` with the same impact
+/// direction, to rounding, over random pairs, words and e; and it conserves momentum, and
+/// energy at e = 1.
+#[test]
+fn closed_form_collision_is_the_restitution_rule() {
+    let mut rng = crate::philox::PhiloxRng::new(11, Stream::Test);
+    use rand::RngCore;
+    let mut f = || crate::philox::centered_uniform(rng.next_u32()) * 6.0;
+    for k in 0..2000 {
+        let e = [1.0, 0.8, 0.3, 0.0][k % 4];
+        let (vi, vj) = ([f(), f(), f()], [f(), f(), f()]);
+        let ws = [
+            (k as u32).wrapping_mul(2_654_435_761),
+            (k as u32) ^ 0x5bd1_e995,
+        ];
+        let g = crate::geometry::sub(vi, vj);
+        let g2 = norm2(g);
+        let (mut a, mut b, mut lost) = (vi, vj, 0.0);
+        let s = collide_pair(&mut a, &mut b, g, g2, ws, e, &mut lost);
+        // The same impact direction, by the MD's rule.
+        let z = 2.0 * philox::centered_uniform(ws[0]);
+        let (sn, cs) = sincos_turns(centered_uniform_f32(ws[1]));
+        let (sn, cs) = (f64::from(sn), f64::from(cs));
+        let rho = (1.0 - z * z).max(0.0).sqrt() / (sn * sn + cs * cs).sqrt();
+        let omega = [rho * cs, rho * sn, z];
+        let dr: Vec3 = std::array::from_fn(|c| g[c] - g2.sqrt() * omega[c]);
+        let (mut ra, mut rb) = (vi, vj);
+        let want_lost = crate::collision::collide(&mut ra, &mut rb, dr, e);
+        let scale = 1e-13 * (1.0 + g2);
+        for c in 0..3 {
+            assert!(
+                (a[c] - ra[c]).abs() < scale,
+                "pair {k}: {a:?} against {ra:?}"
+            );
+            assert!(
+                (b[c] - rb[c]).abs() < scale,
+                "pair {k}: {b:?} against {rb:?}"
+            );
+            assert!((a[c] + b[c] - vi[c] - vj[c]).abs() < 1e-13 * (1.0 + g2));
+        }
+        assert!(
+            (lost - want_lost).abs() < scale,
+            "pair {k}: loss {lost} against {want_lost}"
+        );
+        assert_eq!(s, [norm2(a), norm2(b)]);
+        if e == 1.0 {
+            let before = norm2(vi) + norm2(vj);
+            assert!((s[0] + s[1] - before).abs() < 1e-13 * before);
+        }
+    }
+}
+
 /// The tiers' batched advance (`tiers.rs`: decisions a window at a time, the collided
 /// particles put in their tiers at the window's end or before a later attempt of the window
 /// that involves them) gives its attempt-by-attempt loop's states, counters and stats bit for

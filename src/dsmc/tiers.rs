@@ -89,7 +89,7 @@ fn scatter_speeds(
 /// Spare slots of each tier for a layout with `fast` fast particles: a fast tier's count
 /// wanders by about its square root over an advance, a cooling gas's falls.
 pub(super) fn slack(fast: usize) -> usize {
-    fast / 16 + 64
+    fast / 16 + 16
 }
 
 /// The two-tier layout (module doc).
@@ -113,8 +113,8 @@ pub(super) struct Tiers {
 enum Placed {
     /// It stays in its slot.
     Stays,
-    /// It moved to this slot (its old one is now spare).
-    Moved(usize),
+    /// It moved to a spare slot of the other tier (its old one is now spare).
+    Moved,
     /// It must move to the fast tier, which has no spare slot: the layout must be rebuilt.
     Full,
 }
@@ -151,13 +151,31 @@ impl Tiers {
     /// Put the pending particles in their tiers for the slow bound `c2`, in the order they
     /// collided; false where one must move to a full fast tier (the layout must be rebuilt).
     #[inline(always)]
+    ///
+    /// Which of them change tier is found first for all without a branch (a slow one above c,
+    /// a fast one at most c: about one in eight), then only those are placed: a branch on each
+    /// particle's speed was mispredicted at every move.
     fn flush(&mut self, c2: f64) -> bool {
         let mut ok = true;
-        for q in 0..self.pending.len() {
-            let (k, s2) = self.pending[q];
-            if self.place(k, s2, c2) == Placed::Full {
-                ok = false;
-                break;
+        for chunk in self.pending.chunks(64) {
+            let mut change = 0u64;
+            for (q, &(k, s2)) in chunk.iter().enumerate() {
+                change |= u64::from((k < self.s_cap) == (s2 > c2)) << q;
+            }
+            while change != 0 && ok {
+                let (k, s2) = chunk[change.trailing_zeros() as usize];
+                change &= change - 1;
+                let placed = Self::place(
+                    &mut self.vel,
+                    &mut self.spare_slow,
+                    &mut self.spare_fast,
+                    self.s_cap,
+                    k,
+                    s2,
+                    c2,
+                );
+                ok = placed != Placed::Full;
+                self.moves += u64::from(placed == Placed::Moved);
             }
         }
         self.pending.clear();
@@ -185,34 +203,41 @@ impl Tiers {
     }
 
     /// Put the particle in slot k, of new speed squared `s2`, in its tier for the slow bound
-    /// `c2 = c^2`.
+    /// `c2 = c^2` (of a layout `vel` with its spare stacks and first fast slot `s_cap`).
     #[inline(always)]
-    fn place(&mut self, k: usize, s2: f64, c2: f64) -> Placed {
-        let (from, to) = if k < self.s_cap {
+    fn place(
+        vel: &mut [Rec],
+        spare_slow: &mut Vec<u32>,
+        spare_fast: &mut Vec<u32>,
+        s_cap: usize,
+        k: usize,
+        s2: f64,
+        c2: f64,
+    ) -> Placed {
+        let (from, to) = if k < s_cap {
             if s2 <= c2 {
                 return Placed::Stays;
             }
-            (&mut self.spare_slow, &mut self.spare_fast)
+            (spare_slow, spare_fast)
         } else {
             if s2 > c2 {
                 return Placed::Stays;
             }
-            (&mut self.spare_fast, &mut self.spare_slow)
+            (spare_fast, spare_slow)
         };
         let Some(d) = to.pop() else {
             // A fast particle may stay where it is; a slow one may not.
-            return if k < self.s_cap {
+            return if k < s_cap {
                 Placed::Full
             } else {
                 Placed::Stays
             };
         };
         from.push(k as u32);
-        self.moves += 1;
         let d = d as usize;
-        self.vel[d] = self.vel[k];
-        self.vel[k] = SPARE;
-        Placed::Moved(d)
+        vel[d] = vel[k];
+        vel[k] = SPARE;
+        Placed::Moved
     }
 }
 
@@ -505,4 +530,38 @@ impl Segment {
         let x: f64 = Beta::new(a, b).map_or(1.0, |d| d.sample(&mut self.rng));
         self.start + (t_end - self.start) * x
     }
+}
+
+/// Wall ns per attempt of the tiers' batches on velocities `vel` laid out once, none of them
+/// executed: `[decode, decode + decisions]` (decode: the words, acceptance uniforms, pairs by
+/// the layout's rule and prefetches, `words::decode`; then the acceptance masks, windows of
+/// 32). The velocities never change, so the decisions' loads are as cached as in the real
+/// loop's.
+pub(super) fn attempt_costs(config: &super::DsmcConfig, vel: &[Vec3]) -> [f64; 2] {
+    use std::time::Instant;
+    let v = max_speed2(vel).sqrt();
+    let mut tiers = Tiers::default();
+    tiers.build(vel, 0.25 * v * v, None);
+    let rule = tiers.rule();
+    let m = TierRate::new(v, 1.0);
+    let batches = (2e7 / B as f64) as u64;
+    let mut b = Box::new(Batch::EMPTY);
+    let per = |t: Instant| t.elapsed().as_secs_f64() * 1e9 / (batches * B as u64) as f64;
+    let mut keep = 0u64;
+    let t = Instant::now();
+    for k in 0..batches {
+        super::words::decode(config, k, &tiers.vel, rule, &mut b);
+        keep = keep.wrapping_add(u64::from(b.pi[k as usize % B]));
+    }
+    let decode = per(t);
+    let t = Instant::now();
+    for k in 0..batches {
+        super::words::decode(config, k, &tiers.vel, rule, &mut b);
+        for w0 in (0..B).step_by(WINDOW) {
+            keep = keep.wrapping_add(decide(&b, &tiers.vel, w0, w0 + WINDOW, &m, tiers.s_cap));
+        }
+    }
+    let decided = per(t);
+    std::hint::black_box(keep);
+    [decode, decided]
 }
