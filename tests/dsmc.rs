@@ -190,13 +190,16 @@ fn homogeneous_cooling_state_matches_the_hierarchy() {
     hcs_check(&[], 1e-3);
 }
 
-/// The issue's resolution of the HCS: standard errors <= 1e-4 on a2 and a3 (N = 1e5, 8 seeds,
-/// window tau = 20..400; 416 s on the loaded 2-core machine, docs/dsmc.md):
+/// The issue's resolution of the HCS: standard errors <= 1e-4 on a2 and a3 (N = 1e5, 16 seeds,
+/// window tau = 20..400; about 80 s on the 2-core machine, docs/dsmc.md):
 /// `cargo test --release --test dsmc homogeneous_cooling_state_to -- --ignored --nocapture`.
+/// 16 seeds rather than 8: an error estimated from 8 seeds' spread is itself uncertain by a
+/// quarter, and two 8-seed sets of the same build put e = 0.8's a3 at -4.8 and +2.7 of their
+/// own errors from the hierarchy (pooled: -1.3).
 #[test]
 #[ignore]
 fn homogeneous_cooling_state_to_1e_4() {
-    hcs_check(&["system.n=100000", "seeds.count=8", "run.tau=400"], 1e-4);
+    hcs_check(&["system.n=100000", "seeds.count=16", "run.tau=400"], 1e-4);
 }
 
 /// The `cooling` preset under DSMC with `overrides`: a2, a3 of each e within 3 standard errors
@@ -333,10 +336,11 @@ fn quick_scene_runs_under_dsmc() {
 
 /// The full check of issue 18 (docs/dsmc.md records its output): at e = 0.8, 0.85, 0.9,
 /// 0.95, the continuum white-noise steady state with a2's standard error at most 1e-4, and
-/// a2..a5 within 3 standard errors of the K = 8 hierarchy. The window, 1300 collisions per
-/// particle, is sized from the run to tau = 1200 (window 1000), whose largest a2 error, 1.06e-4
-/// at e = 0.95, scales as 1 / sqrt(window) to 0.93e-4. About 30 minutes on the shared 2-core
-/// machine: `cargo test --release --test dsmc four_e -- --ignored --nocapture`.
+/// a2..a5 within 3 standard errors of the K = 8 hierarchy. The window, 2300 collisions per
+/// particle: at 1300 the largest a2 error (e = 0.95, from 2 seeds) came out at 0.7-1.08e-4
+/// from run to run, at the edge; 2300 scales it by 1 / sqrt(window) to about 0.8e-4. About 3
+/// minutes on the 2-core machine: `cargo test --release --test dsmc four_e -- --ignored
+/// --nocapture`.
 #[test]
 #[ignore]
 fn sonine_coefficients_match_the_hierarchy_at_four_e() {
@@ -347,7 +351,7 @@ fn sonine_coefficients_match_the_hierarchy_at_four_e() {
         "thermostat.dt=0",
         "relaxation.tau=20",
         "run.restitution=[0.8,0.85,0.9,0.95]",
-        "run.tau=1500",
+        "run.tau=2500",
         "sampling.steady_from_tau=200",
         "seeds.count=2",
     ]);

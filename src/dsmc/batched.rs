@@ -127,7 +127,8 @@ impl Dsmc {
                     let g = collision_g(vel, i, j);
                     let g2 = norm2(g);
                     let ws = scatter_words.get(k);
-                    let s = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
+                    let [si, sj] = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
+                    let s = si.max(sj);
                     state.collisions += 1;
                     self.stats.accepted += 1;
                     if s > m.v * m.v {

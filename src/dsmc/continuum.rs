@@ -286,7 +286,9 @@ impl Dsmc {
                         let g = collision_g(vel, i, j);
                         let g2 = norm2(g);
                         let ws = scatter_words.get(k);
-                        let s = scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
+                        let [si, sj] =
+                            scatter(vel, i, j, g, g2, ws, e, &mut state.energy_dissipated);
+                        let s = si.max(sj);
                         if s > mj.v * mj.v {
                             mj.raise(s.sqrt());
                             self.stats.bound_raises += 1;

@@ -520,26 +520,19 @@ fn prefetch<T>(vel: &[T], i: usize) {
     let _ = (vel, i);
 }
 
-/// Collide an accepted pair (i, j) (relative velocity `g`, `g2 = |g|^2`): [`collide_pair`] of
-/// the two slots. Returns the larger of the two new speeds squared (0 if nothing changed).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scatter(
-    vel: &mut [Vec3],
-    i: usize,
-    j: usize,
-    g: Vec3,
-    g2: f64,
-    ws: [u32; 2],
-    e: f64,
-    lost: &mut f64,
-) -> f64 {
-    let (vi, vj) = two_slots(vel, i, j);
-    let s = collide_pair(vi, vj, g, g2, ws, e, lost);
-    s[0].max(s[1])
+/// A slot of velocities: a velocity, or the tiers' record holding one.
+trait Slot {
+    fn vel(&mut self) -> &mut Vec3;
 }
 
-/// Collide the velocities `vi`, `vj` of an accepted pair (relative velocity `g = v_i - v_j`,
+impl Slot for Vec3 {
+    #[inline(always)]
+    fn vel(&mut self) -> &mut Vec3 {
+        self
+    }
+}
+
+/// Collide the accepted pair of slots i and j (relative velocity `g = v_i - v_j`,
 /// `g2 = |g|^2`): the impact direction through its elastic image, `omega_hat` uniform on the
 /// sphere from the scattering words `ws` of its attempt (z uniform in [-1, 1), azimuth
 /// 2 pi C), n_hat along `dr = g - |g| omega_hat`, then the MD's restitution rule
@@ -552,9 +545,11 @@ fn scatter(
 /// registers, not reloaded from the stores just made (a reload wider than the stores cannot be
 /// forwarded and stalls).
 #[inline(always)]
-fn collide_pair(
-    vi: &mut Vec3,
-    vj: &mut Vec3,
+#[allow(clippy::too_many_arguments)]
+fn scatter<T: Slot>(
+    vel: &mut [T],
+    i: usize,
+    j: usize,
     g: Vec3,
     g2: f64,
     ws: [u32; 2],
@@ -581,6 +576,8 @@ fn collide_pair(
         return [0.0; 2];
     }
     let q = 0.25 * (1.0 + e);
+    let (si, sj) = two_slots(vel, i, j);
+    let (vi, vj) = (si.vel(), sj.vel());
     let (mut a, mut b) = (*vi, *vj);
     for k in 0..3 {
         a[k] -= q * dr[k];

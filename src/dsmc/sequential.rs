@@ -64,7 +64,8 @@ impl Dsmc {
             }
             let w = philox::draw(self.config.key, Stream::DsmcScatter, batch, k as u32);
             let lost = &mut state.energy_dissipated;
-            let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            let [si, sj] = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            let s = si.max(sj);
             if s > m.v * m.v {
                 m.raise(s.sqrt());
                 self.stats.bound_raises += 1;

@@ -14,6 +14,15 @@ fn gas(n: usize, seed: u64) -> State {
     .unwrap()
 }
 
+/// The batched and the sequential run of a bit-for-bit test agree: states, counters, work
+/// counters and rebuilt layouts.
+fn assert_same(what: &str, (a, da): (&State, &Dsmc), (b, db): (&State, &Dsmc)) {
+    assert_eq!(a, b, "{what}");
+    assert_eq!(da.counters, db.counters, "{what}");
+    assert_eq!(da.stats, db.stats, "{what}");
+    assert_eq!(da.tier_rebuilds, db.tier_rebuilds, "{what}");
+}
+
 fn config(e: f64, diffusion: Option<f64>) -> DsmcConfig {
     DsmcConfig {
         physics: crate::collision::Physics::new(e),
@@ -172,10 +181,7 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
         for step in 0..8 {
             da.advance(&mut a, h).unwrap();
             db.advance(&mut b, h).unwrap();
-            assert_eq!(a, b, "N {n}, e {e}, step {step}");
-            assert_eq!(da.counters, db.counters);
-            assert_eq!(da.stats.accepted, db.stats.accepted);
-            assert_eq!(da.stats.bound_raises, db.stats.bound_raises);
+            assert_same(&format!("N {n}, e {e}, step {step}"), (&a, &da), (&b, &db));
         }
         raises += da.stats.bound_raises;
         assert!(
@@ -187,7 +193,7 @@ fn batched_advance_is_the_sequential_loop_bit_for_bit() {
     assert!(raises > 0, "no bound raise was tested");
 }
 
-/// The closed form of the collision (`collide_pair`: the change `-(1 + e)/4 dr`, the loss
+/// The closed form of the collision (`scatter`: the change `-(1 + e)/4 dr`, the loss
 /// `(1 - e^2)/16 |dr|^2`) is the MD's restitution rule `collision::collide` with the same impact
 /// direction, to rounding, over random pairs, words and e; and it conserves momentum, and
 /// energy at e = 1.
@@ -205,8 +211,9 @@ fn closed_form_collision_is_the_restitution_rule() {
         ];
         let g = crate::geometry::sub(vi, vj);
         let g2 = norm2(g);
-        let (mut a, mut b, mut lost) = (vi, vj, 0.0);
-        let s = collide_pair(&mut a, &mut b, g, g2, ws, e, &mut lost);
+        let (mut pair, mut lost) = ([vi, vj], 0.0);
+        let s = scatter(&mut pair, 0, 1, g, g2, ws, e, &mut lost);
+        let [a, b] = pair;
         // The same impact direction, by the MD's rule.
         let z = 2.0 * philox::centered_uniform(ws[0]);
         let (sn, cs) = sincos_turns(centered_uniform_f32(ws[1]));
@@ -275,10 +282,7 @@ fn tiers_are_their_sequential_loop_bit_for_bit() {
             da.advance(&mut a, h).unwrap();
             db.advance(&mut b, h).unwrap();
             let what = format!("N {n}, e {e}, slack {slack:?}, step {step}, tiers {tiered}");
-            assert_eq!(a, b, "{what}");
-            assert_eq!(da.counters, db.counters, "{what}");
-            assert_eq!(da.stats, db.stats, "{what}");
-            assert_eq!(da.tier_rebuilds, db.tier_rebuilds, "{what}");
+            assert_same(&what, (&a, &da), (&b, &db));
         }
         raises += da.stats.bound_raises;
         moves += da.tiers.moves;
@@ -325,10 +329,11 @@ fn batched_continuum_is_the_sequential_loop_bit_for_bit() {
             let h = free * [3.0, 0.5, 0.01, 1.7][step % 4];
             da.advance(&mut a, h).unwrap();
             db.advance(&mut b, h).unwrap();
-            let what = format!("N {n}, e {e}, D {d_rate}, step {step}");
-            assert_eq!(a, b, "{what}");
-            assert_eq!(da.counters, db.counters, "{what}");
-            assert_eq!(da.stats, db.stats, "{what}");
+            assert_same(
+                &format!("N {n}, e {e}, D {d_rate}, step {step}"),
+                (&a, &da),
+                (&b, &db),
+            );
         }
         // Too low a bound: the paths themselves, from a third of the largest speed.
         let per_bound = da.attempt_rate_per_bound(n);
@@ -345,10 +350,8 @@ fn batched_continuum_is_the_sequential_loop_bit_for_bit() {
                 s.time = t_end;
             }
             let what = format!("N {n}, e {e}, D {d_rate}, low bound {step}");
-            assert_eq!(a, b, "{what}");
+            assert_same(&what, (&a, &da), (&b, &db));
             assert_eq!(da.touched, db.touched, "{what}");
-            assert_eq!(da.counters, db.counters, "{what}");
-            assert_eq!(da.stats, db.stats, "{what}");
         }
         raises += da.stats.bound_raises;
         exceeded += da.stats.bound_exceeded;

@@ -32,7 +32,7 @@
 
 use super::batched::WINDOW;
 use super::words::ScatterWords;
-use super::{Batch, Dsmc, PER_BATCH, PairRule, collide_pair, max_speed2, two_slots};
+use super::{Batch, Dsmc, Majorant, PER_BATCH, PairRule, max_speed2, scatter};
 use crate::geometry::{Vec3, norm2, sub};
 use crate::philox::PhiloxRng;
 use crate::philox::{self, Stream};
@@ -68,22 +68,11 @@ fn rel(vel: &[Rec], i: usize, j: usize) -> Vec3 {
     sub(vel[i].v, vel[j].v)
 }
 
-/// [`collide_pair`] of records i and j: the two new speeds squared (both 0 if nothing
-/// changed).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn scatter_speeds(
-    vel: &mut [Rec],
-    i: usize,
-    j: usize,
-    g: Vec3,
-    g2: f64,
-    ws: [u32; 2],
-    e: f64,
-    lost: &mut f64,
-) -> [f64; 2] {
-    let (ri, rj) = two_slots(vel, i, j);
-    collide_pair(&mut ri.v, &mut rj.v, g, g2, ws, e, lost)
+impl super::Slot for Rec {
+    #[inline(always)]
+    fn vel(&mut self) -> &mut Vec3 {
+        &mut self.v
+    }
 }
 
 /// Spare slots of each tier for a layout with `fast` fast particles: a fast tier's count
@@ -241,42 +230,34 @@ impl Tiers {
     }
 }
 
-/// The majorant in force: half the fast bound `c = V / 2` (the slow tier's bound) and the
-/// attempt rate `per_c c`.
-#[derive(Clone, Copy, Debug)]
-struct TierRate {
-    c: f64,
-    inv_rate: f64,
-    per_c: f64,
+/// The slow tier's bound `c = V / 2` of the majorant in force (its speed bound V is the fast
+/// tier's).
+#[inline(always)]
+fn slow_bound(m: &Majorant) -> f64 {
+    0.5 * m.v
 }
 
-impl TierRate {
-    #[inline(always)]
-    fn new(v: f64, per_c: f64) -> Self {
-        let c = 0.5 * v;
-        Self {
-            c,
-            inv_rate: 1.0 / (per_c * c),
-            per_c,
-        }
-    }
+/// The bound `c_k + c_l` of slots k and l of a layout whose fast tier starts at `s_cap`.
+#[inline(always)]
+fn pair_bound(m: &Majorant, k: usize, l: usize, s_cap: usize) -> f64 {
+    slow_bound(m) * f64::from(2 + u32::from(k >= s_cap) + u32::from(l >= s_cap))
+}
 
-    /// The bound `c_k + c_l` of slots k and l of a layout whose fast tier starts at `s_cap`.
-    #[inline(always)]
-    fn pair_bound(&self, k: usize, l: usize, s_cap: usize) -> f64 {
-        self.c * f64::from(2 + u32::from(k >= s_cap) + u32::from(l >= s_cap))
-    }
+/// The slow bound squared, against which [`Tiers::flush`] places particles.
+#[inline(always)]
+fn slow2(m: &Majorant) -> f64 {
+    let c = slow_bound(m);
+    c * c
 }
 
 /// Raise the bound if one of a collision's new speeds squared `s` is above it; returns whether
 /// it rose.
 #[inline(always)]
-fn raise(m: &mut TierRate, stats: &mut super::DsmcStats, s: [f64; 2]) -> bool {
+fn raise(m: &mut Majorant, stats: &mut super::DsmcStats, s: [f64; 2]) -> bool {
     let top = s[0].max(s[1]);
-    let v = 2.0 * m.c;
-    let raised = top > v * v;
+    let raised = top > m.v * m.v;
     if raised {
-        *m = TierRate::new(top.sqrt(), m.per_c);
+        m.raise(top.sqrt());
         stats.bound_raises += 1;
     }
     raised
@@ -307,7 +288,7 @@ fn touches_after(b: &Batch, k: usize, i: usize, j: usize) -> bool {
 /// The accepted attempts among `start..end`, as bits: attempt k is accepted where
 /// `(accept_k b_kl)^2 < g^2` (never on a null attempt or a spare slot).
 #[inline(always)]
-fn decide(b: &Batch, vel: &[Rec], start: usize, end: usize, m: &TierRate, s_cap: usize) -> u64 {
+fn decide(b: &Batch, vel: &[Rec], start: usize, end: usize, m: &Majorant, s_cap: usize) -> u64 {
     let mut mask = 0u64;
     for k in start..end {
         let i = b.pi[k];
@@ -316,7 +297,7 @@ fn decide(b: &Batch, vel: &[Rec], start: usize, end: usize, m: &TierRate, s_cap:
         }
         let (i, j) = (i as usize, b.pj[k] as usize);
         let g2 = norm2(rel(vel, i, j));
-        let u = b.accept[k] * m.pair_bound(i, j, s_cap);
+        let u = b.accept[k] * pair_bound(m, i, j, s_cap);
         mask |= u64::from(u * u < g2) << k;
     }
     mask
@@ -330,30 +311,42 @@ impl Dsmc {
     }
 
     /// Lay out `vel` for the largest speed squared `v2`; returns the rate of the new layout.
-    fn lay_out(&mut self, vel: &[Vec3], v2: f64) -> TierRate {
+    fn lay_out(&mut self, vel: &[Vec3], v2: f64) -> Majorant {
         let v = v2.sqrt();
         self.tiers.build(vel, 0.25 * v * v, self.tier_slack);
         let n = vel.len() as f64;
         let rule = self.tiers.rule();
         // pi n chi / N per pair and unit bound, times the sum of the pair bounds over c.
         let per_pair = 2.0 * self.attempt_rate_per_bound(vel.len()) / (n * (n - 1.0));
-        let per_c = per_pair * rule.n_i as f64 * rule.n_j as f64 / rule.kept();
-        TierRate::new(v, per_c)
+        // The rate `pi n chi c M (T - 1) / N`, over the pair bound `B = 2 V = 4 c`.
+        let per_bound = 0.25 * per_pair * rule.n_i as f64 * rule.n_j as f64 / rule.kept();
+        Majorant::new(v, per_bound)
     }
 
     /// Rebuild the layout from its velocities (where [`Tiers::place`] found the fast tier
     /// full).
-    fn rebuild(&mut self, state: &mut State) -> TierRate {
+    fn rebuild(&mut self, state: &mut State) -> Majorant {
         self.tiers.write_back(&mut state.vel);
         self.tier_rebuilds += 1;
         let v2 = max_speed2(&state.vel);
         self.lay_out(&state.vel, v2)
     }
 
+    /// The batch and index of the next attempt by the layout's pair rule (decoding the batch
+    /// where it is not the current one).
+    #[inline(always)]
+    fn next_tier_attempt(&mut self) -> (u64, usize) {
+        let rule = self.tiers.rule();
+        let vel = std::mem::take(&mut self.tiers.vel);
+        let next = self.next_attempt(&vel, rule);
+        self.tiers.vel = vel;
+        next
+    }
+
     /// Start a segment at time `t` at the rate of `m` (module doc): the counter moves to the
     /// next batch boundary, that batch keys the segment's generator, and the attempts start
     /// at the batch after it.
-    fn segment(&mut self, t: f64, t_end: f64, m: &TierRate) -> Segment {
+    fn segment(&mut self, t: f64, t_end: f64, m: &Majorant) -> Segment {
         let batch = self.counters.attempts.div_ceil(PER_BATCH);
         self.counters.attempts = (batch + 1) * PER_BATCH;
         let mut rng = PhiloxRng::from_block(self.config.key, Stream::DsmcSegment, batch << 16);
@@ -378,12 +371,12 @@ impl Dsmc {
         &mut self,
         state: &mut State,
         seg: &mut Segment,
-        m: &mut TierRate,
+        m: &mut Majorant,
         t_end: f64,
         full: bool,
     ) {
         let t = seg.last_time(t_end);
-        if full || !self.tiers.flush(m.c * m.c) {
+        if full || !self.tiers.flush(slow2(&m)) {
             *m = self.rebuild(state);
         }
         *seg = self.segment(t, t_end, m);
@@ -398,10 +391,7 @@ impl Dsmc {
         let mut m = self.lay_out(&state.vel, v2);
         let mut seg = self.segment(state.time, t_end, &m);
         while seg.done < seg.count {
-            let rule = self.tiers.rule();
-            let tiers_vel = std::mem::take(&mut self.tiers.vel);
-            let (batch, start) = self.next_attempt(&tiers_vel, rule);
-            self.tiers.vel = tiers_vel;
+            let (batch, start) = self.next_tier_attempt();
             let s_cap = self.tiers.s_cap;
             let b = &*self.batch;
             // The segment's attempts left, as an end within the batch (past it: B).
@@ -425,7 +415,7 @@ impl Dsmc {
                     let g2 = norm2(g);
                     let ws = scatter_words.get(k);
                     let lost = &mut state.energy_dissipated;
-                    let s = scatter_speeds(vel, i, j, g, g2, ws, e, lost);
+                    let s = scatter(vel, i, j, g, g2, ws, e, lost);
                     state.collisions += 1;
                     self.stats.accepted += 1;
                     self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
@@ -435,7 +425,7 @@ impl Dsmc {
                     }
                     // A later attempt of the window on i or j: the tiers are settled first.
                     if touches_after(b, k, i, j) {
-                        if !self.tiers.flush(m.c * m.c) {
+                        if !self.tiers.flush(slow2(&m)) {
                             cut = Some((k, true));
                             break 'windows;
                         }
@@ -443,7 +433,7 @@ impl Dsmc {
                     }
                 }
                 // A window's end with attempts of the segment after it.
-                if w1 == wend && (w1 as u64) < left && !self.tiers.flush(m.c * m.c) {
+                if w1 == wend && (w1 as u64) < left && !self.tiers.flush(slow2(&m)) {
                     cut = Some((w1 - 1, true));
                     break 'windows;
                 }
@@ -469,12 +459,9 @@ impl Dsmc {
         let mut m = self.lay_out(&state.vel, v2);
         let mut seg = self.segment(state.time, t_end, &m);
         while seg.done < seg.count {
-            let rule = self.tiers.rule();
-            let tiers_vel = std::mem::take(&mut self.tiers.vel);
-            let (batch, k) = self.next_attempt(&tiers_vel, rule);
-            self.tiers.vel = tiers_vel;
+            let (batch, k) = self.next_tier_attempt();
             // A window's end: its collided particles go to their tiers.
-            if k % WINDOW == 0 && !self.tiers.flush(m.c * m.c) {
+            if k % WINDOW == 0 && !self.tiers.flush(slow2(&m)) {
                 self.next_segment(state, &mut seg, &mut m, t_end, true);
                 continue;
             }
@@ -489,7 +476,7 @@ impl Dsmc {
             let vel = &mut self.tiers.vel;
             let g = rel(vel, i, j);
             let g2 = norm2(g);
-            let u = self.batch.accept[k] * m.pair_bound(i, j, self.tiers.s_cap);
+            let u = self.batch.accept[k] * pair_bound(&m, i, j, self.tiers.s_cap);
             // Accepted where `u^2 < g^2`: never where g^2 is NaN (a spare slot).
             let accepted = u * u < g2;
             if !accepted {
@@ -497,13 +484,13 @@ impl Dsmc {
             }
             let w = philox::draw(self.config.key, Stream::DsmcScatter, batch, k as u32);
             let lost = &mut state.energy_dissipated;
-            let s = scatter_speeds(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
             state.collisions += 1;
             self.stats.accepted += 1;
             self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
             if raise(&mut m, &mut self.stats, s) {
                 self.next_segment(state, &mut seg, &mut m, t_end, false);
-            } else if touches_after(&self.batch, k, i, j) && !self.tiers.flush(m.c * m.c) {
+            } else if touches_after(&self.batch, k, i, j) && !self.tiers.flush(slow2(&m)) {
                 self.next_segment(state, &mut seg, &mut m, t_end, true);
             }
         }
@@ -543,7 +530,7 @@ pub(super) fn attempt_costs(config: &super::DsmcConfig, vel: &[Vec3]) -> [f64; 2
     let mut tiers = Tiers::default();
     tiers.build(vel, 0.25 * v * v, None);
     let rule = tiers.rule();
-    let m = TierRate::new(v, 1.0);
+    let m = Majorant::new(v, 1.0);
     let batches = (2e7 / B as f64) as u64;
     let mut b = Box::new(Batch::EMPTY);
     let per = |t: Instant| t.elapsed().as_secs_f64() * 1e9 / (batches * B as u64) as f64;
