@@ -376,7 +376,7 @@ impl Dsmc {
         full: bool,
     ) {
         let t = seg.last_time(t_end);
-        if full || !self.tiers.flush(slow2(&m)) {
+        if full || !self.tiers.flush(slow2(m)) {
             *m = self.rebuild(state);
         }
         *seg = self.segment(t, t_end, m);
