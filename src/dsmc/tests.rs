@@ -138,11 +138,18 @@ fn energy_loss_rate_check(tiers_from: f64) {
 /// Counters are the whole generator state: an engine rebuilt from them continues bit for bit.
 #[test]
 fn counters_resume_bit_for_bit() {
-    for diffusion in [None, Some(1e-3)] {
+    // The uniform majorant, the tiers (forced: each advance is under a collision per
+    // particle), the continuum thermostat.
+    for (diffusion, tiers_from) in [
+        (None, f64::INFINITY),
+        (None, 0.0),
+        (Some(1e-3), f64::INFINITY),
+    ] {
         let mut a = gas(500, 3);
         let mut b = a.clone();
         let mut da = Dsmc::new(config(0.8, diffusion));
         let mut db = Dsmc::new(config(0.8, diffusion));
+        (da.tiers_from, db.tiers_from) = (tiers_from, tiers_from);
         for _ in 0..6 {
             da.advance(&mut a, 3.0).unwrap();
         }
@@ -150,12 +157,13 @@ fn counters_resume_bit_for_bit() {
             db.advance(&mut b, 3.0).unwrap();
         }
         let mut dc = Dsmc::new(config(0.8, diffusion));
+        dc.tiers_from = tiers_from;
         dc.counters = db.counters;
         let mut c = b.clone();
         for _ in 0..3 {
             dc.advance(&mut c, 3.0).unwrap();
         }
-        assert_eq!(a, c, "diffusion {diffusion:?}");
+        assert_eq!(a, c, "diffusion {diffusion:?}, tiers from {tiers_from}");
         assert!(a.collisions > 100);
     }
 }
