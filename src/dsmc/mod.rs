@@ -17,10 +17,14 @@
 //! (the hard-sphere kernel), drawn through its elastic image: the elastically scattered relative
 //! velocity `g omega_hat` is uniform on the sphere of radius g, and n_hat is along
 //! `g - g omega_hat`; the velocities then change by [`crate::collision::collide`], the MD's own
-//! restitution rule. `v_bound` is the exact largest speed at the start of each
-//! [`Dsmc::advance`] and is raised whenever a collision (or a Wiener increment) makes a faster
-//! particle; raising the attempt rate whenever the bound rises keeps the thinning exact (a
-//! majorant may depend on the past, it only has to bound the rates at every instant).
+//! restitution rule (in closed form, `scatter`). `v_bound` is the exact largest speed at the
+//! start of each [`Dsmc::advance`] and is raised whenever a collision (or a Wiener increment)
+//! makes a faster particle; raising the attempt rate whenever the bound rises keeps the
+//! thinning exact (a majorant may depend on the past, it only has to bound the rates at every
+//! instant). A long advance without the continuum thermostat (the relaxation, the elastic
+//! benchmark's calls) takes a tighter majorant instead, two tiers of slots with bounds V/2 and V
+//! (`tiers.rs`: 2.7 attempts per collision at N = 1e5 against 4.9), whose attempts are counted
+//! by Poisson draws rather than timed.
 //!
 //! Continuum thermostat (`thermostat.dt = 0`): each velocity component gets the Wiener increment
 //! of variance `D s` over a time s, `D = r Var(xi)` (the discrete kicks' heating rate per
@@ -38,9 +42,10 @@
 //! (four xoshiro256++ lanes from `draw(key, stream, a / 64, 0..8)`), which give attempt a its
 //! waiting time, i, j, acceptance and, with the continuum thermostat, the two Wiener increments
 //! of its pair; an accepted one takes the words of `draw(key, DsmcScatter, a / 64, a % 64)` for
-//! omega_hat; the syncs use [`Stream::DsmcSync`], the pieces' updates [`Stream::DsmcPiece`]. The attempts are handled a batch at a time
-//! (`batched.rs` without the continuum thermostat, `continuum.rs` with it), with the result of
-//! the attempt-by-attempt loop (`Dsmc::advance_sequential`, the unit tests' reference). The
+//! omega_hat; the syncs use [`Stream::DsmcSync`], the pieces' updates [`Stream::DsmcPiece`],
+//! the tiers' attempt counts [`Stream::DsmcSegment`]. The attempts are handled a batch at a
+//! time (`batched.rs` without the continuum thermostat, `continuum.rs` with it, `tiers.rs` for
+//! the long advances), with the result of the attempt-by-attempt loop (`Dsmc::advance_sequential`, the unit tests' reference). The
 //! attempt that would fall past the end of an advance is discarded (memoryless waiting times),
 //! so the whole generator state is [`DsmcCounters`], and a checkpoint holding it resumes bit for
 //! bit.
@@ -559,11 +564,13 @@ fn scatter<T: Slot>(
     let z = 2.0 * philox::centered_uniform(ws[0]);
     let (s, c) = sincos_turns(centered_uniform_f32(ws[1]));
     let (s, c) = (f64::from(s), f64::from(c));
-    // The f32 sine and cosine have `s^2 + c^2 = 1` only to 1e-7; the closed form needs
-    // `|omega_hat| = 1` to f64 rounding (else an elastic collision would change the energy by
-    // 1e-7 of it), so the azimuth's circle is renormalised here, off the chain (the words
-    // alone).
-    let rho = ((1.0 - z * z).max(0.0) / (s * s + c * c)).sqrt();
+    // The f32 sine and cosine have `s^2 + c^2 = 1 + eps` with eps ~ 1e-7 only; the closed form
+    // needs `|omega_hat| = 1` to f64 rounding (else an elastic collision would change the
+    // energy by 1e-7 of it), so the azimuth's circle is renormalised by `1 / sqrt(1 + eps)` to
+    // O(eps^3) = 1e-21, a polynomial rather than a division and a square root (the divider was
+    // the collision's busiest unit).
+    let eps = s * s + c * c - 1.0;
+    let rho = (1.0 - z * z).max(0.0).sqrt() * (1.0 - eps * (0.5 - 0.375 * eps));
     let gm = g2.sqrt();
     let omega = [rho * c, rho * s, z];
     let dr = [

@@ -13,16 +13,25 @@
 //! rate `Lambda = pi n chi c M (T - 1) / N` (times the pick rule's kept share) it collides at
 //! `pi n chi g_kl / N`, the uniform majorant's rate: the same process. About 7% of a
 //! Maxwellian is above `V / 2`, so the mean bound is about `(1.07 / 2) B` and the attempts per
-//! collision about 2.5.
+//! collision about 2.5 (2.7 measured at N = 1e5: the spare slots, and V rising in an advance).
 //!
-//! Each tier has spare slots (a spare slot holds NaN: an attempt on it is null). After a
-//! collision a slow particle faster than c moves to a spare fast slot and a fast particle at
-//! most c to a spare slow one; the decisions of the window are then redone. Where a slow
-//! particle must move and the fast tier has no spare slot, the layout is rebuilt from the
-//! velocities (the bound V then the exact largest speed) and the rest of the batch's attempts
-//! are discarded (undrawn as far as the process is concerned: fresh memoryless waiting times
-//! follow from the next batch), so the counters stay the whole generator state. A raise of V (a
-//! collision made the fastest particle) raises c with it and the rate, as in the uniform loop.
+//! Each tier has spare slots (a spare slot holds NaN: an attempt on it is null). A collided
+//! particle is put in its tier at the end of its window of [`WINDOW`] attempts, or before a
+//! later attempt of the window that involves it, whichever comes first (until then no
+//! attempt uses its bound): a slow particle faster than c moves to a spare fast slot, a fast
+//! one at most c to a spare slow slot if there is one. Placing it on the collision's chain of
+//! latencies cost about 30 ns per move in mispredicted branches. Where a slow particle must move
+//! and the fast tier has no spare slot, the layout is rebuilt from the velocities (V then the
+//! exact largest speed).
+//!
+//! The attempts are counted, not timed: a segment of the advance at one rate draws its number
+//! of attempts K from the Poisson law of mean `Lambda (t_end - t_start)`; a rate change after
+//! its q-th attempt (a collision raised V, and c with it, or the layout was rebuilt) ends it at
+//! that attempt's time, `t_start + (t_end - t_start) Beta(q, K - q + 1)` (given K the times are
+//! uniform order statistics, independent of the attempts' outcomes), and the next segment
+//! starts there at the new rate. A segment's start moves the attempt counter to the next batch
+//! boundary, keys its generator by that batch ([`Stream::DsmcSegment`]) and starts its
+//! attempts at the batch after it, so the counters stay the whole generator state.
 //!
 //! The layout is built at the start of each such advance from the state, in slot order, and
 //! written back at its end: a function of the state alone, so a resumed run builds the same
@@ -86,6 +95,8 @@ pub(super) fn slack(fast: usize) -> usize {
 pub(super) struct Tiers {
     /// Records by tier slot: slow `0..s_cap`, fast `s_cap..`; a spare slot holds [`SPARE`].
     pub(super) vel: Vec<Rec>,
+    /// Scratch of [`Tiers::build`]: the fast particles' records.
+    fast: Vec<Rec>,
     /// Spare slots of each tier (a stack).
     spare_slow: Vec<u32>,
     spare_fast: Vec<u32>,
@@ -111,24 +122,33 @@ enum Placed {
 impl Tiers {
     /// Lay out `vel` (state slots) with the slow bound `c2 = c^2` and `slack` spare slots per
     /// tier (None: [`slack`]).
+    ///
+    /// One pass: the slow particles go straight to their slots, the fast ones (a few percent)
+    /// through a scratch list, each slot written once (not cleared first: at N = 1e5 that
+    /// would be 3.2 MB more to write at every call).
     fn build(&mut self, vel: &[Vec3], c2: f64, slack: Option<usize>) {
-        let fast = vel.iter().filter(|v| norm2(**v) > c2).count();
-        let spare = slack.unwrap_or_else(|| self::slack(fast));
-        let slow = vel.len() - fast;
-        self.s_cap = slow + spare;
-        let len = self.s_cap + fast + spare;
         self.vel.clear();
-        self.vel.resize(len, SPARE);
+        self.fast.clear();
         self.pending.clear();
-        let (mut a, mut b) = (0, self.s_cap);
         for (k, v) in vel.iter().enumerate() {
-            let to = if norm2(*v) > c2 { &mut b } else { &mut a };
-            self.vel[*to] = Rec {
+            let r = Rec {
                 v: *v,
                 from: k as u64,
             };
-            *to += 1;
+            if norm2(*v) > c2 {
+                self.fast.push(r);
+            } else {
+                self.vel.push(r);
+            }
         }
+        let (slow, fast) = (self.vel.len(), self.fast.len());
+        let spare = slack.unwrap_or_else(|| self::slack(fast));
+        self.s_cap = slow + spare;
+        let len = self.s_cap + fast + spare;
+        self.vel.reserve_exact(len - slow);
+        self.vel.resize(self.s_cap, SPARE);
+        self.vel.extend_from_slice(&self.fast);
+        self.vel.resize(len, SPARE);
         self.spare_slow.clear();
         self.spare_slow
             .extend((slow..self.s_cap).rev().map(|k| k as u32));
