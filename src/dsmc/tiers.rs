@@ -104,8 +104,38 @@ pub(super) struct Tiers {
     pub(super) s_cap: usize,
     /// Particles moved between tiers (work counter).
     pub(super) moves: u64,
-    /// Collided particles not yet put in their tiers: (slot, new speed squared).
-    pending: Vec<(usize, f64)>,
+    /// Collided particles not yet put in their tiers.
+    pending: Pending,
+}
+
+/// The collided particles of a window not yet put in their tiers (at most the window's
+/// [`WINDOW`] collisions' two each): slot and new speed squared.
+#[derive(Clone, Debug)]
+struct Pending {
+    slot: [usize; 2 * WINDOW],
+    s2: [f64; 2 * WINDOW],
+    len: usize,
+}
+
+impl Default for Pending {
+    fn default() -> Self {
+        Self {
+            slot: [0; 2 * WINDOW],
+            s2: [0.0; 2 * WINDOW],
+            len: 0,
+        }
+    }
+}
+
+impl Pending {
+    /// Add a collided pair: slots i and j, new speeds squared `s`.
+    #[inline(always)]
+    fn push(&mut self, i: usize, j: usize, s: [f64; 2]) {
+        let q = self.len;
+        (self.slot[q], self.slot[q + 1]) = (i, j);
+        (self.s2[q], self.s2[q + 1]) = (s[0], s[1]);
+        self.len = q + 2;
+    }
 }
 
 /// Where a collided particle went.
@@ -129,7 +159,7 @@ impl Tiers {
     fn build(&mut self, vel: &[Vec3], c2: f64, slack: Option<usize>) {
         self.vel.clear();
         self.fast.clear();
-        self.pending.clear();
+        self.pending.len = 0;
         for (k, v) in vel.iter().enumerate() {
             let r = Rec {
                 v: *v,
@@ -159,20 +189,22 @@ impl Tiers {
 
     /// Put the pending particles in their tiers for the slow bound `c2`, in the order they
     /// collided; false where one must move to a full fast tier (the layout must be rebuilt).
-    #[inline(always)]
     ///
     /// Which of them change tier is found first for all without a branch (a slow one above c,
     /// a fast one at most c: about one in eight), then only those are placed: a branch on each
     /// particle's speed was mispredicted at every move.
+    #[inline(always)]
     fn flush(&mut self, c2: f64) -> bool {
         let mut ok = true;
-        for chunk in self.pending.chunks(64) {
-            let mut change = 0u64;
-            for (q, &(k, s2)) in chunk.iter().enumerate() {
-                change |= u64::from((k < self.s_cap) == (s2 > c2)) << q;
-            }
+        let p = &self.pending;
+        let mut change = 0u64;
+        for q in 0..p.len {
+            change |= u64::from((p.slot[q] < self.s_cap) == (p.s2[q] > c2)) << q;
+        }
+        {
             while change != 0 && ok {
-                let (k, s2) = chunk[change.trailing_zeros() as usize];
+                let q = change.trailing_zeros() as usize;
+                let (k, s2) = (self.pending.slot[q], self.pending.s2[q]);
                 change &= change - 1;
                 let placed = Self::place(
                     &mut self.vel,
@@ -187,7 +219,7 @@ impl Tiers {
                 self.moves += u64::from(placed == Placed::Moved);
             }
         }
-        self.pending.clear();
+        self.pending.len = 0;
         ok
     }
 
@@ -438,7 +470,7 @@ impl Dsmc {
                     let s = scatter(vel, i, j, g, g2, ws, e, lost);
                     state.collisions += 1;
                     self.stats.accepted += 1;
-                    self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
+                    self.tiers.pending.push(i, j, s);
                     if raise(&mut m, &mut self.stats, s) {
                         cut = Some((k, false));
                         break 'windows;
@@ -507,7 +539,7 @@ impl Dsmc {
             let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
             state.collisions += 1;
             self.stats.accepted += 1;
-            self.tiers.pending.extend([(i, s[0]), (j, s[1])]);
+            self.tiers.pending.push(i, j, s);
             if raise(&mut m, &mut self.stats, s) {
                 self.next_segment(state, &mut seg, &mut m, t_end, false);
             } else if touches_after(&self.batch, k, i, j) && !self.tiers.flush(slow2(&m)) {
