@@ -40,11 +40,10 @@
 //! attempt-by-attempt reference (the unit tests compare them bit for bit).
 
 use super::batched::WINDOW;
-use super::words::ScatterWords;
 use super::{Batch, Dsmc, Majorant, PER_BATCH, PairRule, max_speed2, scatter};
 use crate::geometry::{Vec3, norm2, sub};
 use crate::philox::PhiloxRng;
-use crate::philox::{self, Stream};
+use crate::philox::Stream;
 use crate::state::State;
 use rand_distr::{Beta, Distribution, Poisson};
 
@@ -315,6 +314,16 @@ fn raise(m: &mut Majorant, stats: &mut super::DsmcStats, s: [f64; 2]) -> bool {
     raised
 }
 
+/// The scattering words (z, azimuth) of attempt k: the low and high words of its third xoshiro
+/// output, `x[2 B + k]` (the tiers decode it; the uniform loops draw Philox words per accepted
+/// attempt instead, eight lanes at a time, which cost more than an output per attempt here,
+/// where more than a third of the attempts are accepted).
+#[inline(always)]
+fn scatter_words(b: &Batch, k: usize) -> [u32; 2] {
+    let x = b.words[2 * B + k];
+    [x as u32, (x >> 32) as u32]
+}
+
 /// The end of the window of [`WINDOW`] attempts that holds attempt k of a batch.
 #[inline(always)]
 fn window_end(k: usize) -> usize {
@@ -384,15 +393,15 @@ impl Dsmc {
         self.lay_out(&state.vel, v2)
     }
 
-    /// The batch and index of the next attempt by the layout's pair rule (decoding the batch
-    /// where it is not the current one).
+    /// The index in its batch of the next attempt by the layout's pair rule (decoding the
+    /// batch where it is not the current one).
     #[inline(always)]
-    fn next_tier_attempt(&mut self) -> (u64, usize) {
+    fn next_tier_attempt(&mut self) -> usize {
         let rule = self.tiers.rule();
         let vel = std::mem::take(&mut self.tiers.vel);
-        let next = self.next_attempt(&vel, rule);
+        let (_, k) = self.next_attempt(&vel, rule);
         self.tiers.vel = vel;
-        next
+        k
     }
 
     /// Start a segment at time `t` at the rate of `m` (module doc): the counter moves to the
@@ -439,17 +448,15 @@ impl Dsmc {
     #[inline(always)]
     pub(super) fn advance_tiers(&mut self, state: &mut State, t_end: f64, v2: f64) {
         let e = self.config.physics.restitution;
-        let key = self.config.key;
         let mut m = self.lay_out(&state.vel, v2);
         let mut seg = self.segment(state.time, t_end, &m);
         while seg.done < seg.count {
-            let (batch, start) = self.next_tier_attempt();
+            let start = self.next_tier_attempt();
             let s_cap = self.tiers.s_cap;
             let b = &*self.batch;
             // The segment's attempts left, as an end within the batch (past it: B).
             let left = start as u64 + (seg.count - seg.done);
             let end = left.min(B as u64) as usize;
-            let mut scatter_words = ScatterWords::new(key, batch);
             let mut w0 = start;
             // The attempt after which the segment ends, and whether for a full fast tier.
             let mut cut = None;
@@ -457,7 +464,6 @@ impl Dsmc {
                 let wend = window_end(w0);
                 let w1 = wend.min(end);
                 let mut mask = decide(b, &self.tiers.vel, w0, w1, &m, s_cap);
-                scatter_words.draw(mask);
                 while mask != 0 {
                     let k = mask.trailing_zeros() as usize;
                     mask &= mask - 1;
@@ -465,7 +471,7 @@ impl Dsmc {
                     let vel = &mut self.tiers.vel;
                     let g = rel(vel, i, j);
                     let g2 = norm2(g);
-                    let ws = scatter_words.get(k);
+                    let ws = scatter_words(b, k);
                     let lost = &mut state.energy_dissipated;
                     let s = scatter(vel, i, j, g, g2, ws, e, lost);
                     state.collisions += 1;
@@ -511,9 +517,9 @@ impl Dsmc {
         let mut m = self.lay_out(&state.vel, v2);
         let mut seg = self.segment(state.time, t_end, &m);
         while seg.done < seg.count {
-            let (batch, k) = self.next_tier_attempt();
+            let k = self.next_tier_attempt();
             // A window's end: its collided particles go to their tiers.
-            if k % WINDOW == 0 && !self.tiers.flush(slow2(&m)) {
+            if k.is_multiple_of(WINDOW) && !self.tiers.flush(slow2(&m)) {
                 self.next_segment(state, &mut seg, &mut m, t_end, true);
                 continue;
             }
@@ -534,9 +540,9 @@ impl Dsmc {
             if !accepted {
                 continue;
             }
-            let w = philox::draw(self.config.key, Stream::DsmcScatter, batch, k as u32);
+            let ws = scatter_words(&self.batch, k);
             let lost = &mut state.energy_dissipated;
-            let s = scatter(vel, i, j, g, g2, [w[0], w[1]], e, lost);
+            let s = scatter(vel, i, j, g, g2, ws, e, lost);
             state.collisions += 1;
             self.stats.accepted += 1;
             self.tiers.pending.push(i, j, s);

@@ -122,8 +122,12 @@ pub(super) fn decode_with<T>(
     }
     // Two outputs per attempt, three more with the continuum thermostat.
     let x = &mut b.words;
+    // Two outputs per attempt; three more with the continuum thermostat; one more for the
+    // tiers' scattering words (`tiers::scatter_words`).
     let used = if config.diffusion.is_some() {
         5 * B
+    } else if !rule.timed {
+        3 * B
     } else {
         2 * B
     };
