@@ -6,7 +6,9 @@
 //! states (Blackman-Vigna; lane l of state word c is the 64-bit pair of words 8c + 2l, +1), and
 //! 32 steps of the four lanes give the 128 64-bit outputs `x[4 s + l]`: attempt k of the batch
 //! uses `x[k]` (waiting time from the high word, i from the low) and `x[64 + k]` (j from the
-//! high word, the acceptance uniform from the low); with the continuum thermostat, 48 more steps
+//! high word, the acceptance uniform from the low); the tiers (`tiers.rs`), which time no
+//! attempt, take 16 more steps for `x[128 + k]`, the scattering words (z from the low word, the
+//! azimuth from the high) of an accepted attempt; with the continuum thermostat, 48 more steps
 //! give the six unit normals of the two Wiener increments of each attempt's pair: three
 //! Box-Muller pairs `(rho cos, rho sin)`, pair r of attempt k from `x[(2 + r) 64 + k]` (U of
 //! `rho = sqrt(-2 ln U)` from the low word, the angle's uniform from the high, the kicks'
