@@ -72,7 +72,7 @@ pub(super) fn decide(
 
 /// Whether an attempt of `from..end` involves particle i or j.
 #[inline(always)]
-pub(super) fn touches(b: &Batch, from: usize, end: usize, i: usize, j: usize) -> bool {
+fn touches(b: &Batch, from: usize, end: usize, i: usize, j: usize) -> bool {
     let (i, j) = (i as u32, j as u32);
     let mut hit = false;
     for (&x, &y) in b.pi[from..end].iter().zip(&b.pj[from..end]) {

@@ -161,7 +161,7 @@ pub fn run(opts: &DsmcBenchOptions) -> Result<DsmcBenchRow> {
         ns_per_collision_with_kick: kicked.then(|| per(engine_s + kick_s)),
         wall_s: engine_s + kick_s,
         attempt_ns: (mode == "elastic").then(|| {
-            let per_bound = dsmc.attempt_rate_per_bound(opts.n);
+            let per_bound = dsmc.uniform_per_bound(opts.n);
             if dsmc.takes_tiers(opts.n, h, per_bound, max_speed2(&state.vel)) {
                 super::tiers::attempt_costs(&dsmc.config, &state.vel)
             } else {

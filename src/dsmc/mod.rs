@@ -390,6 +390,12 @@ impl Dsmc {
         }
     }
 
+    /// The uniform majorant's attempts per unit time and unit bound for N particles: attempts
+    /// with a biased index are null events, so the rate is raised by the share kept.
+    fn uniform_per_bound(&self, n: usize) -> f64 {
+        self.attempt_rate_per_bound(n) / PairRule::uniform(n).kept()
+    }
+
     /// Collision attempts per unit time and unit bound B for N particles:
     /// `(N - 1) pi n chi / 2`, the N (N - 1) / 2 pairs times the pair rate `pi chi B / V`.
     pub fn attempt_rate_per_bound(&self, n: usize) -> f64 {
@@ -454,8 +460,7 @@ impl Dsmc {
         let n = state.len();
         let t0 = state.time;
         let t_end = t0 + h;
-        // Attempts with a biased index are null events: raise the rate by the share kept.
-        let per_bound = self.attempt_rate_per_bound(n) / PairRule::uniform(n).kept();
+        let per_bound = self.uniform_per_bound(n);
         let Some(d) = self.config.diffusion else {
             let v2 = max_speed2(&state.vel);
             if !v2.is_finite() {

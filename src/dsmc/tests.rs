@@ -283,10 +283,7 @@ fn tiers_are_their_sequential_loop_bit_for_bit() {
         let free = 1.0 / omega_maxwell(0.02, a.temperature());
         for step in 0..12 {
             let h = free * [3.0, 0.5, 0.01, 1.7][step % 4];
-            let tiered = {
-                let per_bound = da.attempt_rate_per_bound(n) / PairRule::uniform(n).kept();
-                da.takes_tiers(n, h, per_bound, max_speed2(&a.vel))
-            };
+            let tiered = da.takes_tiers(n, h, da.uniform_per_bound(n), max_speed2(&a.vel));
             da.advance(&mut a, h).unwrap();
             db.advance(&mut b, h).unwrap();
             let what = format!("N {n}, e {e}, slack {slack:?}, step {step}, tiers {tiered}");
