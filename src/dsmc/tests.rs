@@ -1,6 +1,8 @@
 use super::*;
 use crate::geometry::PeriodicBox;
 use crate::init::{InitConfig, Placement, VelocityLaw, initial_state};
+use crate::philox;
+use crate::stages::normal::sincos_turns;
 use crate::theory::omega_maxwell;
 
 fn gas(n: usize, seed: u64) -> State {
