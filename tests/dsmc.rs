@@ -204,11 +204,6 @@ fn homogeneous_cooling_state_to_1e_4() {
 
 /// The `cooling` preset under DSMC with `overrides`: a2, a3 of each e within 3 standard errors
 /// (plus the estimator's bias for a2) of the hierarchy, each error below `max_err`.
-///
-/// The standard error is the larger of two estimates of it: the seeds' spread (the summary's)
-/// and the seeds' own batch-means errors pooled, `sqrt(sum err_i^2) / n`. With 8-16 seeds the
-/// spread alone is uncertain by a fifth to a quarter, and the lines that failed moved with the
-/// seeds, each with an error well below its siblings' (docs/dsmc.md).
 fn hcs_check(overrides: &[&str], max_err: f64) {
     // Applied in order: the overrides replace the defaults before them.
     let sets: Vec<String> = [
@@ -230,27 +225,14 @@ fn hcs_check(overrides: &[&str], max_err: f64) {
     let dir = scratch(&format!("hcs-{n}"));
     let runs = run(&s, &dir);
     assert_eq!(runs.len(), 3);
-    let tasks: Vec<RunJson> = task_list(&s)
-        .iter()
-        .map(|t| read_json(&dir.join("tasks").join(t.dir_name()).join("run.json")).unwrap())
-        .collect();
     for r in &runs {
         let e = r.e;
         let h = theory::hcs_sonine(e);
-        let mine: Vec<&RunJson> = tasks.iter().filter(|t| t.e == e).collect();
-        assert!(mine.len() >= 2, "e {e}: {} tasks", mine.len());
-        let pooled = |k: usize| {
-            let sum: f64 = mine.iter().map(|t| t.steady.a_err[k].powi(2)).sum();
-            sum.sqrt() / mine.len() as f64
-        };
         let sonine = r.a.into_iter().zip(r.a_err).zip(h);
-        for (k, ((a, spread), h)) in sonine.enumerate().take(2) {
-            let err = spread.max(pooled(k));
+        for (k, ((a, err), h)) in sonine.enumerate().take(2) {
             eprintln!(
-                "HCS e = {e}: a{} = {a:.6} +- {err:.6} (spread {spread:.6}, pooled {:.6}), \
-                 hierarchy {:.6} ({:+.1} sigma)",
+                "HCS e = {e}: a{} = {a:.6} +- {err:.6}, hierarchy {:.6} ({:+.1} sigma)",
                 k + 2,
-                pooled(k),
                 h,
                 (a - h) / err
             );

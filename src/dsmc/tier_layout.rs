@@ -144,23 +144,21 @@ impl Tiers {
         for q in 0..p.len {
             change |= u64::from((p.slot[q] < self.s_cap) == (p.s2[q] > c2)) << q;
         }
-        {
-            while change != 0 && ok {
-                let q = change.trailing_zeros() as usize;
-                let (k, s2) = (self.pending.slot[q], self.pending.s2[q]);
-                change &= change - 1;
-                let placed = Self::place(
-                    &mut self.vel,
-                    &mut self.spare_slow,
-                    &mut self.spare_fast,
-                    self.s_cap,
-                    k,
-                    s2,
-                    c2,
-                );
-                ok = placed != Placed::Full;
-                self.moves += u64::from(placed == Placed::Moved);
-            }
+        while change != 0 && ok {
+            let q = change.trailing_zeros() as usize;
+            let (k, s2) = (self.pending.slot[q], self.pending.s2[q]);
+            change &= change - 1;
+            let placed = Self::place(
+                &mut self.vel,
+                &mut self.spare_slow,
+                &mut self.spare_fast,
+                self.s_cap,
+                k,
+                s2,
+                c2,
+            );
+            ok = placed != Placed::Full;
+            self.moves += u64::from(placed == Placed::Moved);
         }
         self.pending.len = 0;
         ok

@@ -20,9 +20,9 @@
 //! later attempt of the window that involves it, whichever comes first (until then no
 //! attempt uses its bound): a slow particle faster than c moves to a spare fast slot, a fast
 //! one at most c to a spare slow slot if there is one. Placing it on the collision's chain of
-//! latencies cost about 30 ns per move in mispredicted branches. Where a slow particle must move
-//! and the fast tier has no spare slot, the layout is rebuilt from the velocities (V then the
-//! exact largest speed).
+//! latencies cost a mispredicted branch at every move, and with it the next collisions' work.
+//! Where a slow particle must move and the fast tier has no spare slot, the layout is rebuilt
+//! from the velocities (V then the exact largest speed).
 //!
 //! The attempts are counted, not timed: a segment of the advance at one rate draws its number
 //! of attempts K from the Poisson law of mean `Lambda (t_end - t_start)`; a rate change after
