@@ -25,7 +25,7 @@ use super::observe::Observer;
 use super::protocol::{Start, TaskDriver, relax};
 use super::result::{EnsembleResult, TaskResult};
 use super::task::TaskId;
-use super::{StageChoice, task_list, task_pool};
+use super::{StageChoice, run_tasks, task_list, task_threads};
 use crate::scene::Scene;
 use crate::state::State;
 
@@ -52,43 +52,36 @@ where
     O: Observer + Send,
     F: Fn(&TaskId) -> O + Sync,
 {
-    use rayon::prelude::*;
     scene.validate()?;
     let stages = StageChoice::resolve(scene)?;
     let tasks = task_list(scene);
-    let pool = task_pool(scene)?;
+    let threads = task_threads(scene);
     let mut seeds: Vec<u64> = tasks.iter().map(|t| t.seed).collect();
     seeds.dedup();
-    let done: Vec<(TaskResult, O)> = pool.install(|| {
-        let relaxed: Vec<State> = seeds
-            .par_iter()
-            .with_max_len(1)
-            .map(|&seed| relax(scene, seed, &mut |_| {}))
-            .collect::<Result<_>>()?;
-        tasks
-            .par_iter()
-            .with_max_len(1)
-            .map(|t| {
-                let k = seeds
-                    .iter()
-                    .position(|&s| s == t.seed)
-                    .expect("a task's seed");
-                let state = relaxed[k].clone();
-                let (task_stages, _) = stages.make(state.len())?;
-                let start = Start::Relaxed {
-                    state,
-                    relaxation_computed: t.e_index == 0,
-                };
-                let mut obs = make(t);
-                let driver = TaskDriver::new(scene, *t, start, task_stages, stages.note.clone());
-                let result = driver
-                    .run(&mut obs)
-                    .with_context(|| format!("task seed {} e {}", t.seed, t.e))?
-                    .with_context(|| format!("task seed {} e {}: stopped", t.seed, t.e))?;
-                Ok((result, obs))
-            })
-            .collect::<Result<_>>()
-    })?;
+    let relaxed: Vec<State> = run_tasks(threads, &seeds, |&seed| relax(scene, seed, &mut |_| {}))
+        .into_iter()
+        .collect::<Result<_>>()?;
+    let done: Vec<(TaskResult, O)> = run_tasks(threads, &tasks, |t| {
+        let k = seeds
+            .iter()
+            .position(|&s| s == t.seed)
+            .expect("a task's seed");
+        let state = relaxed[k].clone();
+        let (task_stages, _) = stages.make(state.len())?;
+        let start = Start::Relaxed {
+            state,
+            relaxation_computed: t.e_index == 0,
+        };
+        let mut obs = make(t);
+        let driver = TaskDriver::new(scene, *t, start, task_stages, stages.note.clone());
+        let result = driver
+            .run(&mut obs)
+            .with_context(|| format!("task seed {} e {}", t.seed, t.e))?
+            .with_context(|| format!("task seed {} e {}: stopped", t.seed, t.e))?;
+        Ok((result, obs))
+    })
+    .into_iter()
+    .collect::<Result<_>>()?;
     let (results, observers): (Vec<TaskResult>, Vec<O>) = done.into_iter().unzip();
     let ensemble = merge(scene, &results)?;
     Ok(MemoryRun {

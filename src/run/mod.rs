@@ -311,16 +311,8 @@ pub fn run_scene(
             ctx.backend_note
         );
     }
-    let pool = task_pool(scene)?;
-    let results: Vec<Result<Outcome>> = pool.install(|| {
-        use rayon::prelude::*;
-        // Seed-major order: the first task of a seed relaxes it, its other tasks wait on the
-        // seed's lock file and then load the shared relaxed state (`task::relaxed`).
-        tasks
-            .par_iter()
-            .with_max_len(1)
-            .map(|t| task::run_task(&ctx, &progress, t))
-            .collect()
+    let results = run_tasks(task_threads(scene), &tasks, |t| {
+        task::run_task(&ctx, &progress, t)
     });
     progress.finish();
     let mut interrupted = false;
@@ -338,15 +330,66 @@ pub fn run_scene(
     Ok(Some(summary))
 }
 
-/// The thread pool a scene's tasks run on: `execution.threads` threads (0: all cores).
-fn task_pool(scene: &Scene) -> Result<rayon::ThreadPool> {
-    let threads = match scene.execution.threads {
+/// The worker threads a scene's tasks run on: `execution.threads` (0: all cores).
+pub(super) fn task_threads(scene: &Scene) -> usize {
+    match scene.execution.threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
-    };
-    Ok(rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?)
+    }
+}
+
+/// Stack of a task's worker thread: the main thread's 8 MiB, where `--task` runs its task.
+const TASK_STACK: usize = 8 << 20;
+
+/// `run` on every task, on `threads` plain worker threads that take the next task in order
+/// (seed-major: the first task of a seed relaxes it, its other tasks wait on the seed's lock
+/// file and then load the shared relaxed state, `task::relaxed`); the results in task order.
+///
+/// Plain threads rather than a rayon pool: a rayon worker that waits (a task's stages run on
+/// their own one-thread pool, `StageChoice::make`) steals other jobs meanwhile, so a whole
+/// other task ran on top of the waiting one's stack. The tasks nested as deep as the run had
+/// tasks per thread (600 seeds overflowed the stack), and a task of a seed could come to wait
+/// on that seed's lock held by the task beneath it.
+pub(super) fn run_tasks<T: Sync, R: Send>(
+    threads: usize,
+    tasks: &[T],
+    run: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::Mutex;
+    use std::sync::atomic::AtomicUsize;
+    let next = AtomicUsize::new(0);
+    let results: Vec<Mutex<Option<R>>> = tasks.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|s| {
+        let workers: Vec<_> = (0..threads.clamp(1, tasks.len().max(1)))
+            .map(|w| {
+                std::thread::Builder::new()
+                    .name(format!("task worker {w}"))
+                    .stack_size(TASK_STACK)
+                    .spawn_scoped(s, || {
+                        loop {
+                            let k = next.fetch_add(1, Ordering::Relaxed);
+                            let Some(t) = tasks.get(k) else { break };
+                            let r = run(t);
+                            *results[k].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+                        }
+                    })
+                    .expect("spawning a task worker thread")
+            })
+            .collect();
+        for w in workers {
+            if let Err(panic) = w.join() {
+                std::panic::resume_unwind(panic);
+            }
+        }
+    });
+    results
+        .into_iter()
+        .map(|r| {
+            r.into_inner()
+                .unwrap_or_else(|p| p.into_inner())
+                .expect("every task ran")
+        })
+        .collect()
 }
 
 fn report_outcome(outcome: &Outcome, out: &Path) {
@@ -360,5 +403,44 @@ fn report_outcome(outcome: &Outcome, out: &Path) {
             "task finished; merge with `granular merge {}` once all tasks are done",
             out.display()
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::run_tasks;
+    use std::cell::Cell;
+
+    thread_local! {
+        /// Tasks running on this thread now.
+        static DEPTH: Cell<usize> = const { Cell::new(0) };
+    }
+
+    /// Tasks that wait on another rayon pool, as every task's CPU stages do (their own
+    /// one-thread pool), run one at a time on each worker: none runs on top of another, and
+    /// the results come back in task order. Under the former rayon task pool a waiting worker
+    /// stole the next task, nesting them (600 seeds overflowed the stack).
+    #[test]
+    fn tasks_never_nest_on_a_worker() {
+        let stages = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let tasks: Vec<u64> = (0..200).collect();
+        let work = |t: u64| (0..1000u64).map(|x| x ^ t).sum::<u64>();
+        let done = run_tasks(2, &tasks, |&t| {
+            let depth = DEPTH.with(|d| {
+                d.set(d.get() + 1);
+                d.get()
+            });
+            let sum: u64 = (0..20).map(|_| stages.install(|| work(t))).sum();
+            DEPTH.with(|d| d.set(d.get() - 1));
+            (depth, sum)
+        });
+        assert_eq!(done.len(), tasks.len());
+        for (t, &(depth, sum)) in tasks.iter().zip(&done) {
+            assert_eq!(depth, 1, "task {t} ran on top of another");
+            assert_eq!(sum, 20 * work(*t), "task {t}'s result out of order");
+        }
     }
 }

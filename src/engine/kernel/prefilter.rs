@@ -73,10 +73,10 @@ impl Filter {
         horizon: f64,
         reach: f64,
     ) {
-        let n = batch.len();
         let c = SyncedTest::new(bbox, horizon, reach);
         #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
         {
+            let n = batch.len();
             self.keep.resize(n, false);
             self.near.resize(n, false);
             // Four pairs at a time where the processor has AVX2, then two at a time.
