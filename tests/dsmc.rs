@@ -190,16 +190,17 @@ fn homogeneous_cooling_state_matches_the_hierarchy() {
     hcs_check(&[], 1e-3);
 }
 
-/// The resolution of the HCS: standard errors <= 1e-4 on a2 and a3 (N = 1e5, 16 seeds,
-/// window tau = 20..400; about 80 s on the 2-core machine, docs/dsmc.md):
+/// The resolution of the HCS: standard errors <= 1e-4 on a2 and a3 (N = 1e5, 32 seeds,
+/// window tau = 20..400; about 150 s on the 2-core machine, docs/dsmc.md):
 /// `cargo test --release --test dsmc homogeneous_cooling_state_to -- --ignored --nocapture`.
-/// 16 seeds rather than 8: an error estimated from 8 seeds' spread is itself uncertain by a
-/// quarter, and two 8-seed sets of the same build put e = 0.8's a3 at -4.8 and +2.7 of their
-/// own errors from the hierarchy (pooled: -1.3).
+/// 32 seeds: the error is the seeds' spread, and a spread of 16 is itself uncertain by a fifth
+/// (15 degrees of freedom), so that 3 such errors are a 1% two-sided band per line, not 0.3%:
+/// 16-seed sets of one build put e = 0.95's a3 at -3.7 and +1.1 of their own errors.
+/// At 32 the errors shrink by 1/sqrt 2 and their own uncertainty to an eighth.
 #[test]
 #[ignore]
 fn homogeneous_cooling_state_to_1e_4() {
-    hcs_check(&["system.n=100000", "seeds.count=16", "run.tau=400"], 1e-4);
+    hcs_check(&["system.n=100000", "seeds.count=32", "run.tau=400"], 1e-4);
 }
 
 /// The `cooling` preset under DSMC with `overrides`: a2, a3 of each e within 3 standard errors
