@@ -118,3 +118,35 @@ fn theory_all_reference_e_and_the_study_scene() {
         }
     }
 }
+
+/// `--nonlinear` adds the hierarchy without its linearisation: in the JSON as `nonlinear`
+/// (absent without the flag), in the text as a second table of the same numbers; the linear
+/// values stay as they were. Its a_k lie within a2^2 (2e-4 at e = 0.8) of the linear ones and
+/// differ from them (the products a_k a_l are of that order; src/theory/nonlinear.rs tests
+/// the quadrature against the exact linear coefficients).
+#[test]
+fn theory_nonlinear_adds_a_second_solution() {
+    let plain = granular(&["theory", "--e", "0.8", "--json"]);
+    assert!(!plain.contains("nonlinear"), "{plain}");
+    let out = granular(&["theory", "--e", "0.8", "--json", "--nonlinear"]);
+    check(out.trim(), &ROWS[0]);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let text = granular(&["theory", "--e", "0.8", "--nonlinear"]);
+    for (state, key) in [("white_noise", "a"), ("hcs", "a")] {
+        let linear = numbers(&v[state][key]);
+        let nonlinear = numbers(&v["nonlinear"][state]);
+        assert_eq!(nonlinear.len(), 4);
+        let a2sq = linear[0] * linear[0];
+        for (k, (l, n)) in linear.iter().zip(&nonlinear).enumerate() {
+            assert!((n - l).abs() < a2sq, "{state} a{}: {n} against {l}", k + 2);
+            assert!(n != l, "{state} a{}: no change", k + 2);
+        }
+    }
+    let row = text
+        .lines()
+        .filter(|l| l.starts_with("| 0.8 |"))
+        .nth(1)
+        .unwrap_or_else(|| panic!("no second e = 0.8 row in\n{text}"));
+    let hcs = numbers(&v["nonlinear"]["hcs"]);
+    assert!(row.ends_with(&format!("| {:.6} |", hcs[3])), "{row}");
+}

@@ -97,7 +97,7 @@ fn table() -> &'static Table {
     })
 }
 
-fn m_pk(p: usize, k: usize, e: f64) -> f64 {
+pub(super) fn m_pk(p: usize, k: usize, e: f64) -> f64 {
     table().m[p][k].as_ref().expect("M_pk tabulated").at(e)
 }
 
@@ -106,12 +106,21 @@ fn w_k(k: usize, e: f64) -> f64 {
 }
 
 /// <c^2p> of the Maxwellian, Gamma(p + 3/2) / Gamma(3/2).
-fn mb(p: usize) -> f64 {
+pub(super) fn mb(p: usize) -> f64 {
     (1..=p).map(|j| j as f64 + 0.5).product()
 }
 
+/// The balance of moment p: (q_p, pp) with q_p = (2p/3) mb(p), pp = p for the HCS and
+/// q_p = p (2p + 1)/3 mb(p - 1), pp = p - 1 for white noise (m_p = q_p <c^2pp>/mb(pp) m_1).
+pub(super) fn balance(state: State, p: usize) -> (f64, usize) {
+    match state {
+        State::Hcs => (2.0 * p as f64 / 3.0 * mb(p), p),
+        State::WhiteNoise => ((p * (2 * p + 1)) as f64 / 3.0 * mb(p - 1), p - 1),
+    }
+}
+
 /// (-1)^k C(p, k), zero for k > p.
-fn s(p: usize, k: usize) -> f64 {
+pub(super) fn s(p: usize, k: usize) -> f64 {
     if k > p {
         return 0.0;
     }
@@ -120,7 +129,7 @@ fn s(p: usize, k: usize) -> f64 {
 }
 
 /// Solves `m x = b` by Gaussian elimination with partial pivoting (`m` is row-major n x n).
-fn solve_dense(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+pub(super) fn solve_dense(mut m: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     let n = b.len();
     for c in 0..n {
         let piv = (c..n)
@@ -175,10 +184,7 @@ pub fn sonine_hierarchy_scaled(e: f64, state: State, k_max: usize, scale: &[f64]
     let mut mat = Vec::with_capacity(ks.len());
     let mut rhs = Vec::with_capacity(ks.len());
     for &p in &ks {
-        let (q, pp) = match state {
-            State::Hcs => (2.0 * p as f64 / 3.0 * mb(p), p),
-            State::WhiteNoise => ((p * (2 * p + 1)) as f64 / 3.0 * mb(p - 1), p - 1),
-        };
+        let (q, pp) = balance(state, p);
         mat.push(
             ks.iter()
                 .map(|&k| m_pk(p, k, e) - q * (m10 * s(pp, k) + m_pk(1, k, e)))

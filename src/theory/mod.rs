@@ -6,6 +6,8 @@ use crate::noise::NoiseLaw;
 
 pub mod hierarchy;
 pub mod instability;
+pub mod nonlinear;
+mod quadrature;
 pub mod report;
 
 pub use hierarchy::{

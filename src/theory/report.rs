@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use super::nonlinear::{collisional_moments, nonlinear_hierarchy};
 use super::{
     K_MAX, State, collision_frequency, heating_rate, shear_critical_length, sonine_hierarchy,
     steady_temperature,
@@ -56,6 +57,15 @@ pub struct HcsTheory {
     pub shear_critical_length: f64,
 }
 
+/// a2..a5 of the hierarchy without its linearisation ([`super::nonlinear`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct NonlinearTheory {
+    /// White-noise heating.
+    pub white_noise: [f64; 4],
+    /// The homogeneous cooling state.
+    pub hcs: [f64; 4],
+}
+
 /// One line of `granular theory --json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct TheoryRow {
@@ -65,6 +75,22 @@ pub struct TheoryRow {
     pub white_noise: WhiteNoiseTheory,
     /// The homogeneous cooling state.
     pub hcs: HcsTheory,
+    /// With `--nonlinear`: the a_k with the quadratic terms (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nonlinear: Option<NonlinearTheory>,
+}
+
+/// [`NonlinearTheory`] at restitution `e` (one quadrature, about 0.5 s).
+pub fn nonlinear_row(e: f64) -> NonlinearTheory {
+    let moments = collisional_moments(e);
+    let a = |state| {
+        let a = nonlinear_hierarchy(&moments, e, state, K_MAX);
+        [a[0], a[1], a[2], a[3]]
+    };
+    NonlinearTheory {
+        white_noise: a(State::WhiteNoise),
+        hcs: a(State::Hcs),
+    }
 }
 
 /// The theory of `gas` at restitution `e`.
@@ -84,6 +110,7 @@ pub fn theory_row(e: f64, gas: &Gas) -> TheoryRow {
             a: hcs,
             shear_critical_length: shear_critical_length(e, gas.density),
         },
+        nonlinear: None,
     }
 }
 
@@ -114,4 +141,26 @@ pub fn theory_text(row: &TheoryRow) -> String {
         a(&row.hcs.a),
         row.hcs.shear_critical_length
     )
+}
+
+/// The header of the text table of [`nonlinear_text`].
+pub fn nonlinear_header() -> String {
+    format!(
+        "Sonine hierarchy (K = {K_MAX}) with the products a_k a_l (k, l <= {}) and the balance kept whole\n\
+         | e | a2 | a3 | a4 | a5 | a2 HCS | a3 HCS | a4 HCS | a5 HCS |\n\
+         |---|---|---|---|---|---|---|---|---|",
+        super::nonlinear::QUADRATIC_K
+    )
+}
+
+/// One row of the nonlinear table, to 6 decimals (its differences from the linear values are
+/// of order 1e-5).
+pub fn nonlinear_text(e: f64, n: &NonlinearTheory) -> String {
+    let a = |v: &[f64; 4]| {
+        v.iter()
+            .map(|x| format!("{x:.6}"))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    };
+    format!("| {e} | {} | {} |", a(&n.white_noise), a(&n.hcs))
 }

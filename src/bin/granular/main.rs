@@ -88,6 +88,11 @@ struct TheoryArgs {
     /// Print one JSON line per e.
     #[arg(long)]
     json: bool,
+    /// Also solve the hierarchy without its linearisation (the products a_k a_l of the
+    /// collisional moments by quadrature, about 0.5 s per e): a second table, or the JSON's
+    /// `nonlinear` field.
+    #[arg(long)]
+    nonlinear: bool,
 }
 
 #[derive(Subcommand)]
@@ -286,7 +291,10 @@ fn print_summary(summary: &Path) -> anyhow::Result<()> {
 }
 
 fn theory(args: &TheoryArgs) -> anyhow::Result<()> {
-    use granular::theory::report::{Gas, theory_header, theory_row, theory_text};
+    use granular::theory::report::{
+        Gas, TheoryRow, nonlinear_header, nonlinear_row, nonlinear_text, theory_header, theory_row,
+        theory_text,
+    };
     let mut gas = Gas::default();
     let mut es = vec![0.8];
     if let Some(scene) = &args.scene {
@@ -311,15 +319,28 @@ fn theory(args: &TheoryArgs) -> anyhow::Result<()> {
     if let Some(e) = es.iter().find(|e| !(0.0..=1.0).contains(*e)) {
         anyhow::bail!("--e {e}: the coefficient of restitution must lie in [0, 1]");
     }
-    if !args.json {
-        println!("{}", theory_header(&gas));
+    let mut rows: Vec<TheoryRow> = es.iter().map(|&e| theory_row(e, &gas)).collect();
+    if args.nonlinear {
+        for row in &mut rows {
+            row.nonlinear = Some(nonlinear_row(row.e));
+        }
     }
-    for &e in &es {
-        let row = theory_row(e, &gas);
-        if args.json {
-            println!("{}", serde_json::to_string(&row)?);
-        } else {
-            println!("{}", theory_text(&row));
+    if args.json {
+        for row in &rows {
+            println!("{}", serde_json::to_string(row)?);
+        }
+        return Ok(());
+    }
+    println!("{}", theory_header(&gas));
+    for row in &rows {
+        println!("{}", theory_text(row));
+    }
+    if args.nonlinear {
+        println!("\n{}", nonlinear_header());
+        for row in &rows {
+            if let Some(n) = &row.nonlinear {
+                println!("{}", nonlinear_text(row.e, n));
+            }
         }
     }
     Ok(())
