@@ -6,17 +6,19 @@
 //! `sonine_moments.json`) and also linearises the balance's product q_p <c^2pp> m_1. Here the
 //! balance is kept whole and the quadratic coefficients Q_pkl (k, l <= [`QUADRATIC_K`]) come
 //! from a quadrature that is exact for polynomials; the same quadrature reproduces every
-//! M_pk (a test, to 1e-9), which checks it and its normalisation. Against large DSMC
-//! ensembles of the HCS at e = 0.8 this moves a3..a5 most of the way from the linear values
-//! to the measured ones (docs/dsmc.md, "How exact the hierarchy is").
+//! M_pk (a test, to 1e-9), which checks it and its normalisation. Large DSMC ensembles of the
+//! HCS agree with it within 1.6 standard errors (about 1e-5) at every a_k for e = 0.7-0.95,
+//! where the linear values miss a3..a5 by 3-4 errors at e = 0.8 (docs/dsmc.md, "How exact
+//! the hierarchy is").
 //!
 //! The quadrature: c1 = C + g/2, c2 = C - g/2, so phi(c1) phi(c2) = pi^-3 exp(-2 C^2 - g^2/2).
 //! With g along z, the azimuth of sigma about g is fixed by isotropy (2 pi) and so is g's
 //! direction (4 pi): sigma = (sqrt(1 - mu^2), 0, mu), mu = g_hat . sigma in [0, 1]. C by
 //! Gauss-Hermite in each component (exact: the integrand is a polynomial in C), mu by
 //! Gauss-Legendre (a polynomial once C is summed: odd powers of sqrt(1 - mu^2) cancel), |g|
-//! by Gauss-Legendre on [0, 18] against g^3 exp(-g^2/2) (the tail past 18 is below 1e-50 of
-//! the integral). C_y enters only as C_y^2, so half its nodes with twice their weight.
+//! by 140 Gauss-Legendre nodes on [0, 18] (an integrand g^m exp(-g^2/2), m <= 51, whose tail
+//! past 18 is below 1e-38 of its peak). C_y enters only as C_y^2, so half its nodes with twice
+//! their weight.
 
 use rayon::prelude::*;
 
@@ -64,7 +66,7 @@ fn sonine_all(x: f64) -> [f64; K_MAX + 1] {
 type Partial = ([[f64; K_MAX + 1]; K_MAX + 1], Vec<f64>);
 
 /// The collisional moments at restitution `e` with the products up to [`QUADRATIC_K`] (about
-/// 0.3 s on one core).
+/// 0.8 s of processor time, on rayon's threads).
 pub fn collisional_moments(e: f64) -> CollisionalMoments {
     collisional_moments_to(e, QUADRATIC_K)
 }
@@ -164,7 +166,7 @@ pub fn collisional_moments_to(e: f64, quadratic_k: usize) -> CollisionalMoments 
 }
 
 /// a2..a5 of the K = 8 hierarchy with the products a_k a_l (k, l <= 4) and the balance kept
-/// whole, at restitution `e` (computes the moments: about 0.3 s).
+/// whole, at restitution `e` (computes the moments: [`collisional_moments`]).
 pub fn nonlinear_sonine(e: f64, state: State) -> [f64; 4] {
     let a = nonlinear_hierarchy(&collisional_moments(e), e, state, K_MAX);
     [a[0], a[1], a[2], a[3]]
