@@ -317,6 +317,14 @@ fn summarise(scene: &Scene, e: f64, data: &[&TaskResult]) -> RunSummary {
     }
 }
 
+/// The bias of the a2 estimator for N velocities, -2/(3N) to first order in 1/N: the
+/// expectation of a ratio of one snapshot's moments `<v^4>/<v^2>^2` (docs/physics.md,
+/// "Sonine coefficients"; measured: DSMC's HCS at N = 1e4 reads a2 -9.7e-5 ± 2.6e-5 below
+/// N = 1e5's, against -6.0e-5 expected, docs/dsmc.md).
+pub fn a2_estimator_bias(n: usize) -> f64 {
+    -2.0 / (3.0 * n as f64)
+}
+
 pub(super) fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
     let mut s = format!(
         "# {}: N = {}, n = {}, {} seeds\n\n",
@@ -376,6 +384,16 @@ pub(super) fn summary_markdown(scene: &Scene, runs: &[RunSummary]) -> String {
             );
         }
     }
+    // The a2 estimator's known bias where it is not small against a2's error.
+    let bias = a2_estimator_bias(scene.system.n);
+    if let Some(r) = runs.iter().find(|r| bias.abs() > 0.3 * r.a_err[0]) {
+        s += &format!(
+            "\nNote: at N = {}, a2 (a ratio of one snapshot's moments) is biased by about -2/(3N) = {bias:.1e}, {:.1} of its standard error at e = {}; it is included in the a2 above, not subtracted (a3..a5 have no such first-order term; docs/physics.md, \"Sonine coefficients\").\n",
+            scene.system.n,
+            bias.abs() / r.a_err[0],
+            r.e
+        );
+    }
     for w in runs.iter().flat_map(|r| &r.warnings) {
         s += &format!("\nWarning: {w}.\n");
     }
@@ -399,5 +417,43 @@ mod tests {
         let (m, e) = steady_over_seeds(&v, &[1e-9; 5]);
         assert_eq!(m, 3.0);
         assert!((e - (2.5f64 / 5.0).sqrt()).abs() < 1e-15, "{e}");
+    }
+
+    /// summary.md names a2's estimator bias where it is at least 0.3 of a2's error, and only
+    /// there.
+    #[test]
+    fn summary_notes_the_a2_estimator_bias_where_it_matters() {
+        let sets: Vec<String> = [
+            "method=dsmc",
+            "system.n=300",
+            "run.restitution=[0.9]",
+            "relaxation.tau=1",
+            "run.tau=4",
+            "sampling.steady_from_tau=1",
+            "sampling.vdf_at_tau=[]",
+            "seeds.count=1",
+            "execution.backend=\"cpu\"",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let scene = Scene::preset("quick")
+            .unwrap()
+            .with_overrides(&sets)
+            .unwrap();
+        let mut runs = crate::run::run_in_memory(&scene)
+            .unwrap()
+            .ensemble
+            .summary
+            .runs;
+        let bias = 2.0 / 900.0;
+        runs[0].a_err[0] = bias / 0.29;
+        assert!(!summary_markdown(&scene, &runs).contains("Note: "));
+        runs[0].a_err[0] = bias / 1.5;
+        let md = summary_markdown(&scene, &runs);
+        assert!(
+            md.contains("Note: at N = 300, a2 (a ratio of one snapshot's moments) is biased by about -2/(3N) = -2.2e-3, 1.5 of its standard error at e = 0.9;"),
+            "{md}"
+        );
     }
 }
