@@ -134,7 +134,13 @@ fn theory_nonlinear_adds_a_second_solution() {
     let text = granular(&["theory", "--e", "0.8", "--nonlinear"]);
     for (state, key) in [("white_noise", "a"), ("hcs", "a")] {
         let linear = numbers(&v[state][key]);
-        let nonlinear = numbers(&v["nonlinear"][state]);
+        let nonlinear = numbers(&v["nonlinear"][state]["a"]);
+        // e = 0.8: the Sonine series has converged (K = 7 and 8 within 2e-6).
+        let k_change = v["nonlinear"][state]["k7_to_k8"].as_f64().unwrap();
+        assert!(
+            k_change > 0.0 && k_change < 2e-6,
+            "{state}: K 7-8 {k_change}"
+        );
         assert_eq!(nonlinear.len(), 4);
         let a2sq = linear[0] * linear[0];
         for (k, (l, n)) in linear.iter().zip(&nonlinear).enumerate() {
@@ -147,6 +153,6 @@ fn theory_nonlinear_adds_a_second_solution() {
         .filter(|l| l.starts_with("| 0.8 |"))
         .nth(1)
         .unwrap_or_else(|| panic!("no second e = 0.8 row in\n{text}"));
-    let hcs = numbers(&v["nonlinear"]["hcs"]);
-    assert!(row.ends_with(&format!("| {:.6} |", hcs[3])), "{row}");
+    let hcs = numbers(&v["nonlinear"]["hcs"]["a"]);
+    assert!(row.contains(&format!("| {:.6} |", hcs[3])), "{row}");
 }

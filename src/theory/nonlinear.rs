@@ -166,21 +166,22 @@ pub fn collisional_moments_to(e: f64, quadratic_k: usize) -> CollisionalMoments 
 }
 
 /// a2..a5 of the K = 8 hierarchy with the products a_k a_l (k, l <= 4) and the balance kept
-/// whole, at restitution `e` (computes the moments: [`collisional_moments`]).
-pub fn nonlinear_sonine(e: f64, state: State) -> [f64; 4] {
-    let a = nonlinear_hierarchy(&collisional_moments(e), e, state, K_MAX);
-    [a[0], a[1], a[2], a[3]]
+/// whole, at restitution `e` (computes the moments: [`collisional_moments`]); `None` where
+/// Newton's method finds no solution from the linear one.
+pub fn nonlinear_sonine(e: f64, state: State) -> Option<[f64; 4]> {
+    let a = nonlinear_hierarchy(&collisional_moments(e), e, state, K_MAX)?;
+    Some([a[0], a[1], a[2], a[3]])
 }
 
 /// a_2..a_K of the hierarchy truncated at `k_max` with the quadratic terms of `moments`
 /// (which must be those at `e`) and the exact M_pk, solved by Newton's method from the
-/// linearised solution.
+/// linearised solution; `None` if it has not converged after 50 steps.
 pub fn nonlinear_hierarchy(
     moments: &CollisionalMoments,
     e: f64,
     state: State,
     k_max: usize,
-) -> Vec<f64> {
+) -> Option<Vec<f64>> {
     let ks: Vec<usize> = (2..=k_max).collect();
     let kq = moments.quadratic_k.min(k_max);
     // m_p(a) and its gradient.
@@ -220,11 +221,12 @@ pub fn nonlinear_hierarchy(
         for (a, d) in a.iter_mut().zip(&step) {
             *a += d;
         }
-        if size < 1e-15 {
-            break;
+        let scale = a.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+        if size <= 1e-14 * scale {
+            return Some(a);
         }
     }
-    a
+    None
 }
 
 #[cfg(test)]
@@ -279,7 +281,7 @@ mod tests {
                 .map(|(&x, m)| {
                     let e = 1.0 - x;
                     let lin = sonine_hierarchy(e, state, K_MAX).a;
-                    let nl = nonlinear_hierarchy(m, e, state, K_MAX);
+                    let nl = nonlinear_hierarchy(m, e, state, K_MAX).unwrap();
                     [(nl[0] - lin[0]) / (x * x), (nl[1] - lin[1]) / (x * x)]
                 })
                 .collect();
@@ -303,8 +305,8 @@ mod tests {
         for (e, bound) in [(0.8, 2e-7), (0.6, 1.5e-6)] {
             let (kept, all) = (collisional_moments(e), collisional_moments_to(e, K_MAX));
             for state in [State::Hcs, State::WhiteNoise] {
-                let a = nonlinear_hierarchy(&kept, e, state, K_MAX);
-                let b = nonlinear_hierarchy(&all, e, state, K_MAX);
+                let a = nonlinear_hierarchy(&kept, e, state, K_MAX).unwrap();
+                let b = nonlinear_hierarchy(&all, e, state, K_MAX).unwrap();
                 for k in 0..4 {
                     let d = (a[k] - b[k]).abs();
                     assert!(d < bound, "e {e} {state:?} a{}: {d:e}", k + 2);

@@ -57,13 +57,23 @@ pub struct HcsTheory {
     pub shear_critical_length: f64,
 }
 
-/// a2..a5 of the hierarchy without its linearisation ([`super::nonlinear`]).
+/// One state's solution without the linearisation ([`super::nonlinear`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct NonlinearState {
+    /// a2..a5 (NaN, `null` in JSON, where Newton's method found no solution).
+    pub a: [f64; 4],
+    /// The truncation's size: the largest change of a2..a5 from K = 7 to K = 8 (1e-6 at
+    /// e = 0.8, 1e-4 at e = 0.6, where the Sonine series converges slowly).
+    pub k7_to_k8: f64,
+}
+
+/// The hierarchy without its linearisation at one e.
 #[derive(Clone, Debug, Serialize)]
 pub struct NonlinearTheory {
     /// White-noise heating.
-    pub white_noise: [f64; 4],
+    pub white_noise: NonlinearState,
     /// The homogeneous cooling state.
-    pub hcs: [f64; 4],
+    pub hcs: NonlinearState,
 }
 
 /// One line of `granular theory --json`.
@@ -83,13 +93,21 @@ pub struct TheoryRow {
 /// [`NonlinearTheory`] at restitution `e` (one quadrature, about 0.5 s).
 pub fn nonlinear_row(e: f64) -> NonlinearTheory {
     let moments = collisional_moments(e);
-    let a = |state| {
-        let a = nonlinear_hierarchy(&moments, e, state, K_MAX);
-        [a[0], a[1], a[2], a[3]]
+    let solve = |state, k| nonlinear_hierarchy(&moments, e, state, k);
+    let one = |state| {
+        let (k8, k7) = (solve(state, K_MAX), solve(state, K_MAX - 1));
+        let a = k8
+            .as_ref()
+            .map_or([f64::NAN; 4], |a| [a[0], a[1], a[2], a[3]]);
+        let k7_to_k8 = match (&k8, &k7) {
+            (Some(a), Some(b)) => (0..4).fold(0.0f64, |m, k| m.max((a[k] - b[k]).abs())),
+            _ => f64::NAN,
+        };
+        NonlinearState { a, k7_to_k8 }
     };
     NonlinearTheory {
-        white_noise: a(State::WhiteNoise),
-        hcs: a(State::Hcs),
+        white_noise: one(State::WhiteNoise),
+        hcs: one(State::Hcs),
     }
 }
 
@@ -146,21 +164,22 @@ pub fn theory_text(row: &TheoryRow) -> String {
 /// The header of the text table of [`nonlinear_text`].
 pub fn nonlinear_header() -> String {
     format!(
-        "Sonine hierarchy (K = {K_MAX}) with the products a_k a_l (k, l <= {}) and the balance kept whole\n\
-         | e | a2 | a3 | a4 | a5 | a2 HCS | a3 HCS | a4 HCS | a5 HCS |\n\
-         |---|---|---|---|---|---|---|---|---|",
+        "Sonine hierarchy (K = {K_MAX}) with the products a_k a_l (k, l <= {}) and the balance kept whole; \
+         K 7-8: the largest change of a2..a5 from K = 7 to 8 (the truncation's size)\n\
+         | e | a2 | a3 | a4 | a5 | K 7-8 | a2 HCS | a3 HCS | a4 HCS | a5 HCS | K 7-8 HCS |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|",
         super::nonlinear::QUADRATIC_K
     )
 }
 
 /// One row of the nonlinear table, to 6 decimals (its differences from the linear values are
-/// of order 1e-5).
+/// of order 1e-5); "-" where no solution was found.
 pub fn nonlinear_text(e: f64, n: &NonlinearTheory) -> String {
-    let a = |v: &[f64; 4]| {
-        v.iter()
-            .map(|x| format!("{x:.6}"))
-            .collect::<Vec<_>>()
-            .join(" | ")
+    let or_dash = |x: f64, text: String| if x.is_finite() { text } else { "-".into() };
+    let state = |s: &NonlinearState| {
+        let a: Vec<String> = s.a.iter().map(|&x| or_dash(x, format!("{x:.6}"))).collect();
+        let k = s.k7_to_k8;
+        format!("{} | {}", a.join(" | "), or_dash(k, format!("{k:.0e}")))
     };
-    format!("| {e} | {} | {} |", a(&n.white_noise), a(&n.hcs))
+    format!("| {e} | {} | {} |", state(&n.white_noise), state(&n.hcs))
 }
