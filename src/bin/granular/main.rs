@@ -335,6 +335,11 @@ fn theory(args: &TheoryArgs) -> anyhow::Result<()> {
     for row in &rows {
         println!("{}", theory_text(row));
     }
+    if es.iter().any(|&e| e < 0.6) && !args.nonlinear {
+        println!(
+            "\nNote: at e < 0.6 the HCS's Sonine series is far from converged (its a_k change by 4e-4 from K = 7 to 8 already at e = 0.6, and the expansion breaks down from e ~ 0.4); `--nonlinear` prints the truncation's size."
+        );
+    }
     if args.nonlinear {
         println!("\n{}", nonlinear_header());
         for row in &rows {
