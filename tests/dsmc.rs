@@ -203,10 +203,10 @@ fn homogeneous_cooling_state_to_1e_4() {
     hcs_check(&["system.n=100000", "seeds.count=32", "run.tau=400"], 1e-4);
 }
 
-/// The `cooling` preset under DSMC with `overrides`: a2, a3 of each e within 3 standard errors
-/// (plus the estimator's bias for a2) of the hierarchy, each error below `max_err`.
-fn hcs_check(overrides: &[&str], max_err: f64) {
-    // Applied in order: the overrides replace the defaults before them.
+/// The `cooling` preset under DSMC (2 CPU threads, no snapshots, run.tau = 100) with
+/// `overrides` applied after those defaults, run in the scratch directory `{prefix}-{N}`: the
+/// scene, its merged runs and the directory.
+fn dsmc_cooling(prefix: &str, overrides: &[&str]) -> (Scene, Vec<RunSummary>, PathBuf) {
     let sets: Vec<String> = [
         "method=dsmc",
         "execution.backend=\"cpu\"",
@@ -222,9 +222,16 @@ fn hcs_check(overrides: &[&str], max_err: f64) {
         .unwrap()
         .with_overrides(&sets)
         .unwrap();
-    let n = s.system.n;
-    let dir = scratch(&format!("hcs-{n}"));
+    let dir = scratch(&format!("{prefix}-{}", s.system.n));
     let runs = run(&s, &dir);
+    (s, runs, dir)
+}
+
+/// The `cooling` preset under DSMC with `overrides`: a2, a3 of each e within 3 standard errors
+/// (plus the estimator's bias for a2) of the hierarchy, each error below `max_err`.
+fn hcs_check(overrides: &[&str], max_err: f64) {
+    let (s, runs, dir) = dsmc_cooling("hcs", overrides);
+    let n = s.system.n;
     assert_eq!(runs.len(), 3);
     for r in &runs {
         let e = r.e;
@@ -246,6 +253,50 @@ fn hcs_check(overrides: &[&str], max_err: f64) {
                 h
             );
         }
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// The HCS at e = 0.8 to 1e-5: 288 seeds of N = 1e5 (about 8 minutes on the 2-core machine)
+/// against the hierarchy without its linearisation (`theory::nonlinear`): a2..a5 within 3
+/// standard errors, each error <= 1.5e-5 (288 seeds give a2 1.3e-5, a3..a5 0.8-1.0e-5,
+/// docs/dsmc.md's table; a first bound of 1.2e-5 was below a2's and failed on it alone, before
+/// any agreement was checked). At this precision the linearised hierarchy's a3..a5
+/// lie 3-4 errors away (docs/dsmc.md, "How exact the hierarchy is"), printed beside:
+/// `cargo test --release --test dsmc nonlinear -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn homogeneous_cooling_state_matches_the_nonlinear_hierarchy_to_1e_5() {
+    let (s, runs, dir) = dsmc_cooling(
+        "hcs-nonlinear",
+        &[
+            "run.restitution=[0.8]",
+            "system.n=100000",
+            "seeds.count=288",
+            "run.tau=400",
+        ],
+    );
+    let r = &runs[0];
+    let nonlinear = theory::nonlinear::nonlinear_sonine(0.8, theory::State::Hcs).unwrap();
+    let linear = theory::hcs_sonine(0.8);
+    for k in 0..4 {
+        let (a, err) = (r.a[k], r.a_err[k]);
+        eprintln!(
+            "HCS e = 0.8: a{} = {a:.6} +- {err:.6}; nonlinear {:.6} ({:+.1} sigma), linear {:.6} ({:+.1} sigma)",
+            k + 2,
+            nonlinear[k],
+            (a - nonlinear[k]) / err,
+            linear[k],
+            (a - linear[k]) / err
+        );
+        assert!(err > 0.0 && err <= 1.5e-5, "a{} error {err}", k + 2);
+        let allow = 3.0 * err + if k == 0 { a2_bias(s.system.n) } else { 0.0 };
+        assert!(
+            (a - nonlinear[k]).abs() < allow,
+            "a{} = {a} +- {err} against the nonlinear hierarchy's {}",
+            k + 2,
+            nonlinear[k]
+        );
     }
     std::fs::remove_dir_all(dir).ok();
 }
