@@ -26,7 +26,7 @@ use super::hierarchy::{K_MAX, State, balance, m_pk, s, sonine_hierarchy};
 use super::quadrature::{gauss_hermite, gauss_legendre};
 
 /// Largest Sonine order whose products a_k a_l (2 <= k, l <= 4) [`nonlinear_sonine`] keeps:
-/// the products with a5..a8 change a2..a5 by at most 2e-7 at e >= 0.8 and 1.5e-6 at e = 0.6
+/// the products with a5..a8 change a2..a5 by at most 2e-7 at e = 0.8 and 1.5e-6 at e = 0.6
 /// (`products_past_a4_are_negligible`).
 pub const QUADRATIC_K: usize = 4;
 
