@@ -13,6 +13,7 @@ use common::files::quiet;
 use granular::formats::read_json;
 use granular::formats::run::{EngineCounters, RunJson};
 use granular::formats::summary::{RunSummary, Summary};
+use granular::run::merge::a2_estimator_bias;
 use granular::run::{Control, run_scene, task_list};
 use granular::scene::{Method, Scene};
 use granular::stages::NoiseLaw;
@@ -46,10 +47,10 @@ fn run(scene: &Scene, dir: &Path) -> Vec<RunSummary> {
     read_json::<Summary>(&summary).unwrap().runs
 }
 
-/// Known bias of the a2 estimator (a ratio of one snapshot's moments) for N velocities,
-/// about -2 / (3 N) (physics.md "Sonine coefficients"): allowed for, not subtracted.
+/// The size of the a2 estimator's known bias for N velocities, 2 / (3 N)
+/// ([`a2_estimator_bias`], the one `summary.md` notes): allowed for, not subtracted.
 fn a2_bias(n: usize) -> f64 {
-    2.0 / (3.0 * n as f64)
+    a2_estimator_bias(n).abs()
 }
 
 /// Elastic DSMC without heating is the Boltzmann equilibrium: a2..a5 vanish within errors.

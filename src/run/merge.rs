@@ -446,7 +446,7 @@ mod tests {
             .ensemble
             .summary
             .runs;
-        let bias = 2.0 / 900.0;
+        let bias = a2_estimator_bias(300).abs();
         runs[0].a_err[0] = bias / 0.29;
         assert!(!summary_markdown(&scene, &runs).contains("Note: "));
         runs[0].a_err[0] = bias / 1.5;
