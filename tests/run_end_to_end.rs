@@ -66,6 +66,10 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
     ] {
         assert!(all.join(f).is_file(), "{f} missing");
     }
+    assert!(
+        !all.join("relaxed").exists(),
+        "the merged run keeps the seeds' relaxed states"
+    );
     let ts = read(&all.join("timeseries.csv"));
     assert_eq!(
         ts.lines().next().unwrap(),
@@ -135,7 +139,12 @@ fn tiny_scene_end_to_end_and_merge_of_tasks_equals_all_in_one() {
                 .is_none()
         );
     }
+    assert!(
+        array.join("relaxed").is_dir(),
+        "the tasks share no relaxed state"
+    );
     merge_dir(&array).unwrap();
+    assert!(!array.join("relaxed").exists());
     for f in MERGED {
         assert_eq!(
             read(&all.join(f)),

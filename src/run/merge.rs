@@ -76,7 +76,25 @@ pub fn merge_dir(out: &Path) -> Result<PathBuf> {
     #[cfg(feature = "plot")]
     crate::plot::plot_run_dir(out)
         .with_context(|| format!("drawing the figures of {}", out.display()))?;
+    drop_relaxed_states(out);
     Ok(out.join("summary.json"))
+}
+
+/// Remove `relaxed/`, the seeds' shared relaxed states, once the run is merged: every task has
+/// its `run.json`, so no task will start from them again (a finished run is resumed by nothing
+/// and redone only with `--force`, which clears them). For big ensembles they are most of the
+/// directory (one state per seed: 560 MB for 1000 seeds at N = 1e4). A failure to remove them
+/// is a warning: the merged results are already written.
+fn drop_relaxed_states(out: &Path) {
+    let dir = out.join("relaxed");
+    match std::fs::remove_dir_all(&dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => eprintln!(
+            "warning: could not remove {} (the seeds' relaxed states, no longer needed): {e}",
+            dir.display()
+        ),
+    }
 }
 
 /// The ensemble of a scene's finished tasks: per e (in `run.restitution`'s order), the seeds'

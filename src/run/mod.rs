@@ -11,7 +11,7 @@
 //! results written as files and merged from them ([`merge::merge_dir`]).
 //!
 //! A run directory holds `scene.toml` (the resolved scene), `relaxed/` (the shared relaxed
-//! state of each seed), `tasks/<seed>_<e>/` (per task `timeseries.csv`, `vdf.csv`, `run.json`, or
+//! state of each seed, until the merge removes it), `tasks/<seed>_<e>/` (per task `timeseries.csv`, `vdf.csv`, `run.json`, or
 //! a `checkpoint.ckpt` while unfinished, and the particle snapshots `snapshot_*.xyz[.gz]` that
 //! the scene asks for, [`crate::snapshot`]) and, once merged, `timeseries.csv`, `vdf.csv`,
 //! `summary.json`, `summary.md` and `figures/`.
