@@ -70,12 +70,20 @@ pub fn sincos_turns(c: f32) -> (f32, f32) {
     let s = (ps * z).mul_add(x, x);
     let pc = COS_P[0].mul_add(z, COS_P[1]).mul_add(z, COS_P[2]);
     let co = (pc * z).mul_add(z, (-0.5f32).mul_add(z, 1.0));
-    match (q as i32) & 3 {
-        0 => (s, co),
-        1 => (co, -s),
-        2 => (-s, -co),
-        _ => (-co, s),
-    }
+    // Quadrant q & 3: 0 (s, c), 1 (c, -s), 2 (-s, -c), 3 (-c, s), chosen without a branch
+    // (as `kick_avx2::sincos_turns8`): a `match` compiled to a jump table on a random
+    // quadrant, mispredicted three times in four (the DSMC's collisions call this once each).
+    // The swap by masks, the signs by flipping the sign bit, which is what `-x` does: the same
+    // bits as the `match`.
+    let qi = q as i32 as u32;
+    let swap = 0u32.wrapping_sub(qi & 1);
+    let (sb, cb) = (s.to_bits(), co.to_bits());
+    let sin = (sb & !swap) | (cb & swap);
+    let cos = (cb & !swap) | (sb & swap);
+    (
+        f32::from_bits(sin ^ ((qi & 2) << 30)),
+        f32::from_bits(cos ^ ((qi.wrapping_add(1) & 2) << 30)),
+    )
 }
 
 /// The three normals of Philox words `(u0, c1, u2, c3)` given as U0 = open unit of word 0,
@@ -124,6 +132,52 @@ mod tests {
         }
         assert_eq!(ln_unit(1.0), 0.0);
         eprintln!("ln_unit: worst error {worst:.3} of the bound");
+    }
+
+    /// The branch-free quadrant choice gives the bits of the `match` it replaced, sign of zero
+    /// included, in every quadrant and on its edges.
+    #[test]
+    fn sincos_turns_quadrants_are_the_match_bit_for_bit() {
+        let by_match = |c: f32| {
+            let q = (4.0 * c).round_ties_even();
+            let x = std::f32::consts::TAU * (c - 0.25 * q);
+            let z = x * x;
+            let ps = SIN_P[0].mul_add(z, SIN_P[1]).mul_add(z, SIN_P[2]);
+            let s = (ps * z).mul_add(x, x);
+            let pc = COS_P[0].mul_add(z, COS_P[1]).mul_add(z, COS_P[2]);
+            let co = (pc * z).mul_add(z, (-0.5f32).mul_add(z, 1.0));
+            match (q as i32) & 3 {
+                0 => (s, co),
+                1 => (co, -s),
+                2 => (-s, -co),
+                _ => (-co, s),
+            }
+        };
+        let mut rng = PhiloxRng::new(13, Stream::Test);
+        let edges = [
+            -0.5f32, -0.375, -0.25, -0.125, -0.0, 0.0, 0.125, 0.25, 0.375, 0.5,
+        ];
+        let near = edges.iter().flat_map(|&c| {
+            [
+                c,
+                f32::from_bits(c.to_bits() + 1),
+                f32::from_bits(c.to_bits().max(1) - 1),
+            ]
+        });
+        let draws = (0..200_000)
+            .map(|_| ((rng.next_u64() >> 32) as u32 ^ 0x8000_0000) as i32 as f32 * 2.328_306_4e-10);
+        let mut quadrants = [0u32; 4];
+        for c in near.filter(|c| c.abs() <= 0.5).chain(draws) {
+            let (s, co) = sincos_turns(c);
+            let (ws, wc) = by_match(c);
+            assert_eq!(
+                (s.to_bits(), co.to_bits()),
+                (ws.to_bits(), wc.to_bits()),
+                "c = {c:e}"
+            );
+            quadrants[((4.0 * c).round_ties_even() as i32 & 3) as usize] += 1;
+        }
+        assert!(quadrants.iter().all(|&n| n > 40_000), "{quadrants:?}");
     }
 
     #[test]
