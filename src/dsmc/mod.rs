@@ -171,6 +171,11 @@ pub struct Dsmc {
     tiers_from: f64,
     /// Layouts rebuilt within an advance (the unit tests check that it is exercised).
     tier_rebuilds: u64,
+    /// Each slot's last attempt in the tiers' current window (`tiers::SlotStamps`).
+    stamps: tiers::SlotStamps,
+    /// Collisions of the tiers' windowed loop whose particles a later attempt of the window
+    /// involves (the unit tests check that this path is exercised).
+    tier_touches: u64,
 }
 
 /// The majorant in force during an advance: the speed bound `v`, the pair bound `b = 2 v` that
@@ -389,6 +394,8 @@ impl Dsmc {
             tier_slack: None,
             tiers_from: tiers::TIERS_FROM,
             tier_rebuilds: 0,
+            stamps: tiers::SlotStamps::default(),
+            tier_touches: 0,
         }
     }
 

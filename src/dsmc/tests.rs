@@ -267,7 +267,7 @@ fn closed_form_collision_is_the_restitution_rule() {
 /// the layout is rebuilt.
 #[test]
 fn tiers_are_their_sequential_loop_bit_for_bit() {
-    let (mut raises, mut moves, mut rebuilds) = (0, 0, 0);
+    let (mut raises, mut moves, mut rebuilds, mut touches) = (0, 0, 0, 0);
     for (n, e, slack) in [
         (3, 0.8, None),
         (40, 0.8, Some(1)),
@@ -294,6 +294,7 @@ fn tiers_are_their_sequential_loop_bit_for_bit() {
         raises += da.stats.bound_raises;
         moves += da.tiers.moves;
         rebuilds += da.tier_rebuilds;
+        touches += da.tier_touches;
         assert!(
             a.collisions > 3 * n as u64,
             "N {n}: {} collisions",
@@ -305,6 +306,10 @@ fn tiers_are_their_sequential_loop_bit_for_bit() {
     assert!(
         rebuilds > 10,
         "{rebuilds} layouts rebuilt within an advance tested"
+    );
+    assert!(
+        touches > 100,
+        "{touches} collisions touched by a later attempt of their window tested"
     );
 }
 

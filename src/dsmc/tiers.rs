@@ -127,6 +127,53 @@ fn touches_after(b: &Batch, k: usize, i: usize, j: usize) -> bool {
     (m >> (k + 1 - base)) != 0
 }
 
+/// [`touches_after`] for the windowed loop, by stamps: on entering a window, each slot records
+/// the stamp of the window's last attempt on it (attempt q of the window at `epoch + q - base`,
+/// epochs rising by a window each time), so that an attempt after k involves slot i exactly
+/// where slot i's stamp exceeds k's. The fill costs two stores per attempt, once; comparing
+/// the window's 32 attempts after every collision had cost about a seventh of the elastic
+/// advance. The stamps outlive layouts: an earlier window's, or an earlier layout's, are all
+/// below the current epoch.
+#[derive(Clone, Debug, Default)]
+pub(super) struct SlotStamps {
+    /// Per slot of the layout, the stamp of its last attempt in the windows entered so far;
+    /// one more entry, where null attempts (`u32::MAX`) write.
+    last: Vec<u32>,
+    /// The next window's epoch (0 is no attempt; restarts from 1, the stamps cleared, before
+    /// it would overflow).
+    next: u32,
+}
+
+impl SlotStamps {
+    /// Enter the window `base..wend` of batch `b` from attempt `w0` on, over a layout of `len`
+    /// slots; returns its epoch.
+    #[inline(always)]
+    fn enter(&mut self, b: &Batch, w0: usize, wend: usize, len: usize) -> u32 {
+        if self.last.len() != len + 1 || self.next > u32::MAX - 2 * WINDOW as u32 {
+            self.last.clear();
+            self.last.resize(len + 1, 0);
+            self.next = 1;
+        }
+        let epoch = self.next;
+        self.next += WINDOW as u32;
+        let base = wend - WINDOW;
+        for q in w0..wend {
+            let stamp = epoch + (q - base) as u32;
+            self.last[(b.pi[q] as usize).min(len)] = stamp;
+            self.last[(b.pj[q] as usize).min(len)] = stamp;
+        }
+        epoch
+    }
+
+    /// Whether an attempt after k of the window entered at `epoch` (base `base`) involves
+    /// slot i or j: [`touches_after`]'s answer.
+    #[inline(always)]
+    fn touches_after(&self, epoch: u32, base: usize, k: usize, i: usize, j: usize) -> bool {
+        let at = epoch + (k - base) as u32;
+        (self.last[i] > at) | (self.last[j] > at)
+    }
+}
+
 /// The accepted attempts among `start..end`, as bits: attempt k is accepted where
 /// `(accept_k b_kl)^2 < g^2` (never on a null attempt or a spare slot).
 #[inline(always)]
@@ -244,6 +291,7 @@ impl Dsmc {
             'windows: while w0 < end {
                 let wend = window_end(w0);
                 let w1 = wend.min(end);
+                let epoch = self.stamps.enter(b, w0, wend, self.tiers.vel.len());
                 let mut mask = decide(b, &self.tiers.vel, w0, w1, &m, s_cap);
                 while mask != 0 {
                     let k = mask.trailing_zeros() as usize;
@@ -263,7 +311,8 @@ impl Dsmc {
                         break 'windows;
                     }
                     // A later attempt of the window on i or j: the tiers are settled first.
-                    if touches_after(b, k, i, j) {
+                    if self.stamps.touches_after(epoch, wend - WINDOW, k, i, j) {
+                        self.tier_touches += 1;
                         if !self.tiers.flush(slow2(&m)) {
                             cut = Some((k, true));
                             break 'windows;
