@@ -173,8 +173,8 @@ pub struct Dsmc {
     tier_rebuilds: u64,
     /// Each slot's last attempt in the tiers' current window (`tiers::SlotStamps`).
     stamps: tiers::SlotStamps,
-    /// Collisions of the tiers' windowed loop whose particles a later attempt of the window
-    /// involves (the unit tests check that this path is exercised).
+    /// Collisions of the tiers' loops whose particles a later attempt of the window involves
+    /// (the unit tests check that this path is exercised, and the same in both loops).
     tier_touches: u64,
 }
 

@@ -282,6 +282,10 @@ fn tiers_are_their_sequential_loop_bit_for_bit() {
         let mut db = Dsmc::new(config(e, None));
         db.sequential = true;
         (da.tier_slack, db.tier_slack) = (slack, slack);
+        if n == 500 {
+            // The stamps restart within the first advance (a run would take 2^32 attempts).
+            da.stamps = super::tiers::SlotStamps::near_overflow();
+        }
         let free = 1.0 / omega_maxwell(0.02, a.temperature());
         for step in 0..12 {
             let h = free * [3.0, 0.5, 0.01, 1.7][step % 4];
@@ -295,6 +299,9 @@ fn tiers_are_their_sequential_loop_bit_for_bit() {
         moves += da.tiers.moves;
         rebuilds += da.tier_rebuilds;
         touches += da.tier_touches;
+        // The stamps find exactly the sequential loop's touches (an extra one would flush the
+        // tiers early: still exact, but another layout).
+        assert_eq!(da.tier_touches, db.tier_touches, "N {n}: touches");
         assert!(
             a.collisions > 3 * n as u64,
             "N {n}: {} collisions",

@@ -5,19 +5,24 @@ use super::PairRule;
 use super::batched::WINDOW;
 use crate::geometry::{Vec3, norm2};
 
-/// A particle's velocity and its state slot, in one 32-byte line share: a move copies one
-/// record, and a decision loads one line per particle.
+/// A particle's velocity, its state slot and its slot's stamp, in one 32-byte line share: a
+/// move copies one record, a decision loads one line per particle, and the stamp a collision
+/// reads is in the line it has just written.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 pub(super) struct Rec {
     pub(super) v: Vec3,
-    from: u64,
+    from: u32,
+    /// The slot's last attempt in the windows entered so far (`tiers::SlotStamps`): it belongs
+    /// to the slot, not the particle, so a move leaves both slots' stamps in place.
+    pub(super) stamp: u32,
 }
 
 /// A spare slot: every attempt on it is null (its `g^2` is NaN, never accepted).
 const SPARE: Rec = Rec {
     v: [f64::NAN; 3],
-    from: u64::MAX,
+    from: u32::MAX,
+    stamp: 0,
 };
 
 impl super::Slot for Rec {
@@ -106,7 +111,8 @@ impl Tiers {
         for (k, v) in vel.iter().enumerate() {
             let r = Rec {
                 v: *v,
-                from: k as u64,
+                from: k as u32,
+                stamp: 0,
             };
             if norm2(*v) > c2 {
                 self.fast.push(r);
@@ -167,7 +173,7 @@ impl Tiers {
     /// Copy the velocities back to their state slots.
     pub(super) fn write_back(&self, vel: &mut [Vec3]) {
         for r in &self.vel {
-            if r.from != u64::MAX {
+            if r.from != u32::MAX {
                 vel[r.from as usize] = r.v;
             }
         }
@@ -217,8 +223,15 @@ impl Tiers {
         };
         from.push(k as u32);
         let d = d as usize;
-        vel[d] = vel[k];
-        vel[k] = SPARE;
+        let (stamp_d, stamp_k) = (vel[d].stamp, vel[k].stamp);
+        vel[d] = Rec {
+            stamp: stamp_d,
+            ..vel[k]
+        };
+        vel[k] = Rec {
+            stamp: stamp_k,
+            ..SPARE
+        };
         Placed::Moved
     }
 }

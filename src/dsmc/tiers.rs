@@ -128,39 +128,47 @@ fn touches_after(b: &Batch, k: usize, i: usize, j: usize) -> bool {
 }
 
 /// [`touches_after`] for the windowed loop, by stamps: on entering a window, each slot records
-/// the stamp of the window's last attempt on it (attempt q of the window at `epoch + q - base`,
-/// epochs rising by a window each time), so that an attempt after k involves slot i exactly
-/// where slot i's stamp exceeds k's. The fill costs two stores per attempt, once; comparing
-/// the window's 32 attempts after every collision had cost about a seventh of the elastic
-/// advance. The stamps outlive layouts: an earlier window's, or an earlier layout's, are all
-/// below the current epoch.
+/// in its record the stamp of the window's last attempt on it (attempt q of the window at
+/// `epoch + q - base`), so that an attempt after k involves slot i exactly where slot i's stamp
+/// exceeds k's. A collided slot's stamp always comes from the current window (the collision's
+/// own attempt wrote it, or a later one), so the stamps of earlier windows and layouts never
+/// count and are never cleared, and the epochs only have to rise within a window. The fill
+/// costs a store per particle of an attempt, into the line the decision loads next, and the
+/// test two loads from the lines the collision has just written; comparing the window's 32
+/// attempts after every collision had cost about a seventh of the elastic advance.
 #[derive(Clone, Debug, Default)]
 pub(super) struct SlotStamps {
-    /// Per slot of the layout, the stamp of its last attempt in the windows entered so far;
-    /// one more entry, where null attempts (`u32::MAX`) write.
-    last: Vec<u32>,
-    /// The next window's epoch (0 is no attempt; restarts from 1, the stamps cleared, before
-    /// it would overflow).
+    /// The next window's epoch (back to 0 before a window's stamps would overflow).
     next: u32,
 }
 
 impl SlotStamps {
-    /// Enter the window `base..wend` of batch `b` from attempt `w0` on, over a layout of `len`
-    /// slots; returns its epoch.
-    #[inline(always)]
-    fn enter(&mut self, b: &Batch, w0: usize, wend: usize, len: usize) -> u32 {
-        if self.last.len() != len + 1 || self.next > u32::MAX - 2 * WINDOW as u32 {
-            self.last.clear();
-            self.last.resize(len + 1, 0);
-            self.next = 1;
+    /// Stamps a few windows short of their wrap (the unit tests exercise it).
+    #[cfg(test)]
+    pub(super) fn near_overflow() -> Self {
+        Self {
+            next: u32::MAX - 5 * WINDOW as u32,
         }
-        let epoch = self.next;
-        self.next += WINDOW as u32;
+    }
+
+    /// Enter the window `base..wend` of batch `b` from attempt `w0` on, over the layout's
+    /// records `vel`; returns its epoch.
+    #[inline(always)]
+    fn enter(&mut self, b: &Batch, w0: usize, wend: usize, vel: &mut [Rec]) -> u32 {
+        let epoch = if self.next > u32::MAX - WINDOW as u32 {
+            0
+        } else {
+            self.next
+        };
+        self.next = epoch + WINDOW as u32;
         let base = wend - WINDOW;
         for q in w0..wend {
-            let stamp = epoch + (q - base) as u32;
-            self.last[(b.pi[q] as usize).min(len)] = stamp;
-            self.last[(b.pj[q] as usize).min(len)] = stamp;
+            let (i, j) = (b.pi[q], b.pj[q]);
+            if i != u32::MAX {
+                let stamp = epoch + (q - base) as u32;
+                vel[i as usize].stamp = stamp;
+                vel[j as usize].stamp = stamp;
+            }
         }
         epoch
     }
@@ -168,9 +176,9 @@ impl SlotStamps {
     /// Whether an attempt after k of the window entered at `epoch` (base `base`) involves
     /// slot i or j: [`touches_after`]'s answer.
     #[inline(always)]
-    fn touches_after(&self, epoch: u32, base: usize, k: usize, i: usize, j: usize) -> bool {
+    fn touches_after(epoch: u32, base: usize, k: usize, vel: &[Rec], i: usize, j: usize) -> bool {
         let at = epoch + (k - base) as u32;
-        (self.last[i] > at) | (self.last[j] > at)
+        (vel[i].stamp > at) | (vel[j].stamp > at)
     }
 }
 
@@ -291,7 +299,7 @@ impl Dsmc {
             'windows: while w0 < end {
                 let wend = window_end(w0);
                 let w1 = wend.min(end);
-                let epoch = self.stamps.enter(b, w0, wend, self.tiers.vel.len());
+                let epoch = self.stamps.enter(b, w0, wend, &mut self.tiers.vel);
                 let mut mask = decide(b, &self.tiers.vel, w0, w1, &m, s_cap);
                 while mask != 0 {
                     let k = mask.trailing_zeros() as usize;
@@ -311,7 +319,8 @@ impl Dsmc {
                         break 'windows;
                     }
                     // A later attempt of the window on i or j: the tiers are settled first.
-                    if self.stamps.touches_after(epoch, wend - WINDOW, k, i, j) {
+                    let vel = &self.tiers.vel;
+                    if SlotStamps::touches_after(epoch, wend - WINDOW, k, vel, i, j) {
                         self.tier_touches += 1;
                         if !self.tiers.flush(slow2(&m)) {
                             cut = Some((k, true));
@@ -378,8 +387,11 @@ impl Dsmc {
             self.tiers.pending.push(i, j, s);
             if raise(&mut m, &mut self.stats, s) {
                 self.next_segment(state, &mut seg, &mut m, t_end, false);
-            } else if touches_after(&self.batch, k, i, j) && !self.tiers.flush(slow2(&m)) {
-                self.next_segment(state, &mut seg, &mut m, t_end, true);
+            } else if touches_after(&self.batch, k, i, j) {
+                self.tier_touches += 1;
+                if !self.tiers.flush(slow2(&m)) {
+                    self.next_segment(state, &mut seg, &mut m, t_end, true);
+                }
             }
         }
         self.tiers.write_back(&mut state.vel);
