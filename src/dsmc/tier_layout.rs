@@ -105,6 +105,10 @@ impl Tiers {
     /// through a scratch list, each slot written once (not cleared first: at N = 1e5 that
     /// would be 3.2 MB more to write at every call).
     pub(super) fn build(&mut self, vel: &[Vec3], c2: f64, slack: Option<usize>) {
+        assert!(
+            vel.len() < u32::MAX as usize,
+            "the tiers index slots by u32"
+        );
         self.vel.clear();
         self.fast.clear();
         self.pending.len = 0;
