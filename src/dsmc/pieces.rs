@@ -38,7 +38,7 @@ const CHUNK: usize = 8;
 /// What a piece boundary costs, in attempts per particle (the cost model of [`pieces`]): its
 /// pass over the velocities runs at memory speed, about 70 us at N = 1e5 against ~60 ns an
 /// attempt; 0.02 puts the benchmark's advance (N = 1e5, half a mean free time) at K = 6, where
-/// K = 4..10 measured alike (docs/dsmc.md, seventh round).
+/// K = 4..10 measured alike (docs/dsmc.md, "What the cost rests on", the continuum thermostat).
 const BOUNDARY_ATTEMPTS_PER_PARTICLE: f64 = 0.02;
 
 /// The margin `m(s) = 6 sqrt(3 D s)`: 6 standard deviations of the norm of a Wiener increment

@@ -134,8 +134,9 @@ fn touches_after(b: &Batch, k: usize, i: usize, j: usize) -> bool {
 /// own attempt wrote it, or a later one), so the stamps of earlier windows and layouts never
 /// count and are never cleared, and the epochs only have to rise within a window. The fill
 /// costs a store per particle of an attempt, into the line the decision loads next, and the
-/// test two loads from the lines the collision has just written; comparing the window's 32
-/// attempts after every collision had cost about a seventh of the elastic advance.
+/// test two loads from the lines the collision has just written, where comparing the window's
+/// 32 attempts after every collision had taken the elastic collision 1/0.87 of the time
+/// (docs/dsmc.md, "What the cost rests on").
 #[derive(Clone, Debug, Default)]
 pub(super) struct SlotStamps {
     /// The next window's epoch (back to 0 before a window's stamps would overflow).
